@@ -1,0 +1,23 @@
+"""kickocp: optimal control of a two-joint kicking leg on Lie groups.
+
+Public API::
+
+    import kickocp
+    cfg = kickocp.load_config("configs/planar_front_kick.toml")
+    result = kickocp.solve(cfg)          # direct method (collocation or multiple shooting)
+    result.save("results/front")         # summary.json + trajectory.npz, written atomically
+    again = kickocp.load("results/front")
+
+Layers, each in its own module: :mod:`kickocp.lie` (rotors, exp/Cayley, right-trivialized
+derivatives), :mod:`kickocp.models` (mechanics), :mod:`kickocp.problem` and
+:mod:`kickocp.kicks` (optimal-control problems), :mod:`kickocp.transcriptions` (NLPs),
+:mod:`kickocp.solve` (Ipopt and diagnostics), :mod:`kickocp.result`, :mod:`kickocp.cli`.
+"""
+
+__version__ = "0.1.0"
+
+from .config import ConfigError, apply_override, load_config, resolve  # noqa: E402
+from .result import Result, load  # noqa: E402
+from .solve import solve  # noqa: E402
+
+__all__ = ["ConfigError", "Result", "apply_override", "load", "load_config", "resolve", "solve", "__version__"]

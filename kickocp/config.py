@@ -1,0 +1,209 @@
+"""TOML configuration: the schema, defaults, validation and ``--set`` overrides.
+
+A config is validated against :data:`SCHEMA` before anything is built: every key must be known,
+every value of the right type and range. Problems raise :class:`ConfigError` with one line that
+names the key, which the CLI prints and exits with code 2.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+PROBLEMS = ("planar_front_kick",)
+METHODS = ("collocation", "ms")
+
+
+class ConfigError(ValueError):
+    """An invalid configuration; the message is one line naming the offending key."""
+
+
+@dataclass(frozen=True)
+class Key:
+    kind: str  # "float", "int", "str", "bool", "range", "table"
+    default: Any
+    check: Callable[[Any], str | None] | None = None
+    doc: str = ""
+
+
+def _positive(v):
+    return None if v > 0 else "must be positive"
+
+
+def _non_negative(v):
+    return None if v >= 0 else "must be non-negative"
+
+
+def _one_of(*choices):
+    return lambda v: None if v in choices else f"must be one of {', '.join(map(repr, choices))}"
+
+
+def _ordered(v):
+    return None if v[0] <= v[1] else f"lower bound {v[0]} is above upper bound {v[1]}"
+
+
+def _positive_lower(v):
+    return _ordered(v) or (None if v[0] > 0 else "lower bound must be positive (the horizon must not collapse)")
+
+
+def _ordered_with(check):
+    return lambda v: _ordered(v) or check(v)
+
+
+INF = math.inf
+PI = math.pi
+
+SCHEMA: dict[str, Any] = {
+    "problem": Key("str", "planar_front_kick", _one_of(*PROBLEMS), "which kick"),
+    "model": {
+        "l1": Key("float", 1.0, _positive, "thigh length"),
+        "l2": Key("float", 0.5, _positive, "knee to shank centre of mass (half the shank)"),
+        "m1": Key("float", 1.0, _positive, "thigh mass"),
+        "m2": Key("float", 1.0, _positive, "shank mass"),
+        "g": Key("float", 0.98, _non_negative, "gravity"),
+        "radius": Key("float", 0.2, _positive, "limb radius for the axial inertias (SPEC §3)"),
+        "torque_convention": Key("str", "joint", _one_of("joint", "thesis")),
+    },
+    "cost": {
+        "a": Key("float", 1.0, _non_negative, "hip effort weight"),
+        "b": Key("float", 0.5, _non_negative, "knee effort weight"),
+        "power_weight": Key("float", 0.0, _non_negative, "w: terminal reward -w/2 nu(t1)^2"),
+    },
+    "terminal": {
+        "mode": Key("str", "hard", _one_of("hard", "soft")),
+        "soft_weight": Key("float", 100.0, _positive, "d: soft end cost d/2 (cos^2 a + sin^2 b + e^2)"),
+    },
+    "bounds": {
+        "final_time": Key("range", [0.1, 20.0], _positive_lower),
+        "hip_angle": Key("range", [-INF, INF], _ordered),
+        "knee_angle": Key("range", [-PI, 0.0], _ordered),
+        "hip_torque": Key("range", [-INF, INF], _ordered),
+        "knee_torque": Key("range", [-INF, INF], _ordered),
+    },
+    "path": {
+        "hip_rate": Key("range", [-INF, INF], _ordered, "bounds on the hip rate e along the path"),
+    },
+    "method": {
+        "name": Key("str", "collocation", _one_of(*METHODS)),
+        "N": Key("int", 60, _positive),
+        "scheme": Key("str", "radau", _one_of("radau", "legendre")),
+        "degree": Key("int", 3, lambda v: None if 1 <= v <= 5 else "must be from 1 to 5"),
+        "substeps": Key("int", 4, _positive),
+    },
+    "guess": {
+        "kind": Key("str", "smooth", _one_of("smooth", "linear", "rest")),
+        "final_time": Key("float", 2.0, _positive),
+        "knee_flexion": Key("float", 1.0, None, "peak knee flexion of the smooth guess (rad)"),
+    },
+    "solver": {
+        "max_iter": Key("int", 1000, _positive),
+        "tol": Key("float", 1e-10, _positive),
+        "print_level": Key("int", 0, lambda v: None if 0 <= v <= 12 else "must be from 0 to 12"),
+        "ipopt": Key("table", {}, None, "further Ipopt options, passed through verbatim"),
+    },
+}
+
+
+def _type_error(path, kind, value):
+    return ConfigError(f"config key {path}: expected {kind}, got {type(value).__name__} {value!r}")
+
+
+def _coerce(path: str, key: Key, value):
+    kind = key.kind
+    if kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise _type_error(path, "a number", value)
+        value = float(value)
+        if math.isnan(value):
+            raise ConfigError(f"config key {path}: NaN is not allowed")
+    elif kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise _type_error(path, "an integer", value)
+    elif kind == "str":
+        if not isinstance(value, str):
+            raise _type_error(path, "a string", value)
+    elif kind == "bool":
+        if not isinstance(value, bool):
+            raise _type_error(path, "true or false", value)
+    elif kind == "range":
+        if not (isinstance(value, list) and len(value) == 2
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+            raise _type_error(path, "a [lower, upper] pair of numbers", value)
+        value = [float(v) for v in value]
+        if any(math.isnan(v) for v in value):
+            raise ConfigError(f"config key {path}: NaN is not allowed")
+    elif kind == "table":
+        if not isinstance(value, dict):
+            raise _type_error(path, "a table", value)
+    if key.check is not None:
+        problem = key.check(value)
+        if problem:
+            raise ConfigError(f"config key {path} = {value!r}: {problem}")
+    return value
+
+
+def _defaults(schema) -> dict:
+    return {k: (_defaults(v) if isinstance(v, dict) else copy.deepcopy(v.default)) for k, v in schema.items()}
+
+
+def _merge(path: str, schema: dict, given: dict, out: dict):
+    for name, value in given.items():
+        full = f"{path}{name}"
+        if name not in schema:
+            known = ", ".join(sorted(schema))
+            raise ConfigError(f"unknown config key {full!r} (known here: {known})")
+        spec = schema[name]
+        if isinstance(spec, dict):
+            if not isinstance(value, dict):
+                raise _type_error(full, "a table", value)
+            _merge(f"{full}.", spec, value, out[name])
+        else:
+            out[name] = _coerce(full, spec, value)
+
+
+def resolve(given: dict | None = None) -> dict:
+    """Validate ``given`` against the schema and fill in every default."""
+    out = _defaults(SCHEMA)
+    _merge("", SCHEMA, given or {}, out)
+    return out
+
+
+def load_config(path) -> dict:
+    """Read and resolve a TOML config file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"config file not found: {path}") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {path}: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config file {path} is not valid TOML: {exc}") from None
+    return resolve(data)
+
+
+def apply_override(config: dict, assignment: str) -> dict:
+    """Apply one ``section.key=VALUE`` (VALUE in TOML syntax) and re-validate."""
+    if "=" not in assignment:
+        raise ConfigError(f"--set expects section.key=VALUE, got {assignment!r}")
+    dotted, raw = (part.strip() for part in assignment.split("=", 1))
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        # A bare word is taken as a string, so --set method.name=ms works without quotes.
+        value = raw
+    keys = dotted.split(".")
+    tree: dict = {}
+    node = tree
+    for k in keys[:-1]:
+        node = node.setdefault(k, {})
+    node[keys[-1]] = value
+    merged = copy.deepcopy(config)
+    _merge("", SCHEMA, tree, merged)
+    return merged

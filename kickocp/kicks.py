@@ -1,0 +1,98 @@
+"""The kicks as optimal-control problems (SPEC §2): costs, boundary sets, bounds, guesses.
+
+This is the only module that knows both what a leg is and what an optimal-control problem is;
+it turns a resolved config into an :class:`~kickocp.problem.OptimalControlProblem`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from .models import LegParameters, PlanarFrontKick
+from .problem import BoundarySet, Box, InitialGuess, OptimalControlProblem, PathConstraint
+
+
+def leg_parameters(cfg: dict) -> LegParameters:
+    m = cfg["model"]
+    return LegParameters(l1=m["l1"], l2=m["l2"], m1=m["m1"], m2=m["m2"], g=m["g"], radius=m["radius"])
+
+
+def build_model(cfg: dict):
+    if cfg["problem"] == "planar_front_kick":
+        return PlanarFrontKick(leg_parameters(cfg), cfg["model"]["torque_convention"])
+    raise ValueError(f"unknown problem {cfg['problem']!r}")
+
+
+def _effort_cost(cfg, u):
+    c = cfg["cost"]
+    return 1 + c["a"] / 2 * u[0] ** 2 + c["b"] / 2 * u[1] ** 2
+
+
+def planar_front_kick(cfg: dict) -> OptimalControlProblem:
+    model = build_model(cfg)
+    x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
+    hip_angle, knee_angle, knee_momentum = x[0], x[1], x[3]
+    hip_rate = model.velocities(x)[0]
+
+    running = ca.Function("running_cost", [x, u], [_effort_cost(cfg, u)], ["x", "u"], ["l"])
+    phi = -cfg["cost"]["power_weight"] / 2 * knee_momentum**2
+    hard = cfg["terminal"]["mode"] == "hard"
+    if hard:
+        end = ca.Function("terminal_set", [x], [ca.vertcat(hip_angle - math.pi / 2, knee_angle, hip_rate)], ["x"], ["residual"])
+        terminal = BoundarySet(end, "hip_angle = pi/2, knee_angle = 0, hip_rate = 0", free=("knee_rate",))
+    else:
+        d = cfg["terminal"]["soft_weight"]
+        phi += d / 2 * (ca.cos(hip_angle) ** 2 + ca.sin(knee_angle) ** 2 + hip_rate**2)
+        terminal = BoundarySet(ca.Function("terminal_set", [x], [ca.DM.zeros(0, 1)], ["x"], ["residual"]), "free (soft end cost)")
+
+    b = cfg["bounds"]
+    state_bounds = Box([b["hip_angle"][0], b["knee_angle"][0], -np.inf, -np.inf], [b["hip_angle"][1], b["knee_angle"][1], np.inf, np.inf])
+    control_bounds = Box([b["hip_torque"][0], b["knee_torque"][0]], [b["hip_torque"][1], b["knee_torque"][1]])
+    path = []
+    rate_lo, rate_hi = cfg["path"]["hip_rate"]
+    if math.isfinite(rate_lo) or math.isfinite(rate_hi):
+        rate = ca.Function("hip_rate", [x], [hip_rate], ["x"], ["c"])
+        path.append(PathConstraint(rate, Box([rate_lo], [rate_hi]), ("hip_rate",)))
+
+    return OptimalControlProblem(
+        name=model.name,
+        dynamics=model.dynamics,
+        running_cost=running,
+        terminal_cost=ca.Function("terminal_cost", [x], [phi], ["x"], ["phi"]),
+        initial=BoundarySet.point(np.zeros(model.nx), model.state_names),
+        terminal=terminal,
+        state_names=model.state_names,
+        control_names=model.control_names,
+        final_time=Box([b["final_time"][0]], [b["final_time"][1]]),
+        state_bounds=state_bounds,
+        control_bounds=control_bounds,
+        guess=planar_guess(model, cfg["guess"]),
+        path_constraints=path,
+        outputs={"hamiltonian": model.hamiltonian, "velocities": model.velocities},
+    )
+
+
+def planar_guess(model: PlanarFrontKick, g: dict, samples: int = 101) -> InitialGuess:
+    """Three families of starts: a smooth lift with the knee flexing, a straight line, rest."""
+    s = np.linspace(0.0, 1.0, samples)
+    t1 = g["final_time"]
+    if g["kind"] == "rest":
+        q, qdot = np.zeros((samples, 2)), np.zeros((samples, 2))
+    elif g["kind"] == "linear":
+        q = np.column_stack([math.pi / 2 * s, np.zeros(samples)])
+        qdot = np.column_stack([np.full(samples, math.pi / 2 / t1), np.zeros(samples)])
+    else:
+        smooth = s**2 * (3 - 2 * s)
+        q = np.column_stack([math.pi / 2 * smooth, -g["knee_flexion"] * np.sin(math.pi * s) ** 2])
+        qdot = np.column_stack([math.pi / 2 * 6 * s * (1 - s), -g["knee_flexion"] * math.pi * np.sin(2 * math.pi * s)]) / t1
+    momenta = np.array([np.asarray(model.metric(qk)) @ vk for qk, vk in zip(q, qdot)])
+    return InitialGuess(s, np.hstack([q, momenta]), s, np.zeros((samples, model.nu)), t1)
+
+
+def build_problem(cfg: dict) -> OptimalControlProblem:
+    if cfg["problem"] == "planar_front_kick":
+        return planar_front_kick(cfg)
+    raise ValueError(f"unknown problem {cfg['problem']!r}")

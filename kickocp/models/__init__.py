@@ -1,0 +1,7 @@
+"""Mechanical models: they describe G, V and H and derive their flows, nothing else."""
+
+from ._mechanics import HamiltonianModel
+from .leg import Leg, LegParameters
+from .planar import PlanarFrontKick
+
+__all__ = ["HamiltonianModel", "Leg", "LegParameters", "PlanarFrontKick"]

@@ -1,0 +1,93 @@
+"""The two-limb leg both kicks share: limb geometry, inertias and energies from rotors.
+
+Both limbs hang along -e3 when their rotors are the identity. The thigh turns about the hip
+(rotor ``w_α``), the shank about the knee relative to the thigh (rotor ``w_β``). Positions
+(SPEC §3): knee ``R_α(r1)``, shank centre of mass ``R_α(r1 + R_β(r2/2))``, foot
+``R_α(r1 + R_β(r2))``, with ``r1 = -l1 e3`` and ``r2 = -2 l2 e3``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from .. import lie
+
+
+@dataclass(frozen=True)
+class LegParameters:
+    """Thesis Table 3.1 by default; ``radius`` sets the axial inertias (SPEC §3)."""
+
+    l1: float = 1.0  # thigh length
+    l2: float = 0.5  # knee to shank centre of mass (shank length 2 l2)
+    m1: float = 1.0
+    m2: float = 1.0
+    g: float = 0.98
+    radius: float = 0.2
+
+    def __post_init__(self):
+        for name in ("l1", "l2", "m1", "m2", "radius"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"leg parameter {name} must be positive (got {getattr(self, name)})")
+        if not self.g >= 0:
+            raise ValueError(f"leg parameter g must be non-negative (got {self.g})")
+
+    @property
+    def thigh_inertia(self) -> ca.DM:
+        """Body-frame inertia of the thigh about the hip: thin rod across, cylinder along."""
+        transverse = self.m1 * self.l1**2 / 3
+        return ca.diag(ca.DM([transverse, transverse, self.m1 * self.radius**2 / 2]))
+
+    @property
+    def shank_inertia(self) -> ca.DM:
+        """Body-frame inertia of the shank about its centre of mass."""
+        transverse = self.m2 * self.l2**2 / 3
+        return ca.diag(ca.DM([transverse, transverse, self.m2 * self.radius**2 / 2]))
+
+
+class Leg:
+    """Kinematics and energies of the leg as functions of the two rotors."""
+
+    def __init__(self, params: LegParameters):
+        self.params = params
+        self.r1 = ca.DM([0.0, 0.0, -params.l1])
+        self.r2 = ca.DM([0.0, 0.0, -2 * params.l2])
+
+    def knee(self, hip_rotor, knee_rotor=None):
+        return lie.rotate(hip_rotor, self.r1)
+
+    def thigh_com(self, hip_rotor, knee_rotor=None):
+        return lie.rotate(hip_rotor, self.r1 / 2)
+
+    def shank_com(self, hip_rotor, knee_rotor):
+        return lie.rotate(hip_rotor, self.r1 + lie.rotate(knee_rotor, self.r2 / 2))
+
+    def foot(self, hip_rotor, knee_rotor):
+        return lie.rotate(hip_rotor, self.r1 + lie.rotate(knee_rotor, self.r2))
+
+    def potential(self, hip_rotor, knee_rotor):
+        p = self.params
+        height = p.m1 * self.thigh_com(hip_rotor)[2] + p.m2 * self.shank_com(hip_rotor, knee_rotor)[2]
+        return p.g * height
+
+    def kinetic_energy(self, hip_rotor, knee_rotor, hip_rate, knee_rate, axes):
+        """T from the rotors: every velocity is an AD derivative along the body rates.
+
+        ``hip_rate`` and ``knee_rate`` are the body velocities on the Lie-algebra directions
+        ``axes`` (a pair of 3xk matrices), so the same code serves the torus and SO(3)xSO(2).
+        """
+        p = self.params
+        rotors = [hip_rotor, knee_rotor]
+        rates = ca.vertcat(hip_rate, knee_rate)
+        thigh_omega = ca.mtimes(axes[0], hip_rate)
+        shank_rotor = lambda wa, wb: lie.qmul(wa, wb)  # noqa: E731
+        # Body angular velocity of the shank, 2 (w̄ ẇ) for its world rotor w = w_α w_β.
+        shank_rotor_rate = lie.right_derivative(shank_rotor, rotors, axes, rates)
+        shank_omega = 2 * lie.qmul(lie.qconj(shank_rotor(*rotors)), shank_rotor_rate)[1:4]
+        shank_com_velocity = lie.right_derivative(self.shank_com, rotors, axes, rates)
+        return 0.5 * (
+            ca.dot(thigh_omega, ca.mtimes(p.thigh_inertia, thigh_omega))
+            + ca.dot(shank_omega, ca.mtimes(p.shank_inertia, shank_omega))
+            + p.m2 * ca.dot(shank_com_velocity, shank_com_velocity)
+        )

@@ -1,0 +1,118 @@
+"""Results: what a solve produced, saved atomically as summary.json + trajectory.npz."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+SUMMARY = "summary.json"
+TRAJECTORY = "trajectory.npz"
+
+
+def _atomic_write(path: Path, write):
+    """Write through a temporary file in the same folder, then rename over ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else ("inf" if v > 0 else "-inf" if v < 0 else "nan")
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+@dataclass
+class Result:
+    """A solve's outcome. ``status`` is ``"solved"`` only when the solver converged."""
+
+    summary: dict[str, Any]
+    arrays: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def status(self) -> str:
+        return self.summary["status"]
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "solved"
+
+    @property
+    def cost(self) -> float:
+        return self.summary["cost"]
+
+    @property
+    def final_time(self) -> float:
+        return self.summary["final_time"]
+
+    @property
+    def config(self) -> dict:
+        return self.summary["config"]
+
+    def __getitem__(self, name) -> np.ndarray:
+        return self.arrays[name]
+
+    def save(self, directory) -> Path:
+        directory = Path(directory)
+        _atomic_write(directory / TRAJECTORY, lambda fh: np.savez(fh, **self.arrays))
+        text = json.dumps(_jsonable(self.summary), indent=2) + "\n"
+        _atomic_write(directory / SUMMARY, lambda fh: fh.write(text.encode()))
+        return directory
+
+    def short_summary(self) -> str:
+        s = self.summary
+        lines = [
+            f"{s['problem']} by {s['method_description']}: {s['status'].upper()}"
+            + ("" if self.solved else f" ({s['message']})"),
+            f"  cost {s['cost']:.10g}   final time t1 = {s['final_time']:.6g}",
+            f"  boundary residual {s['boundary_residual']:.2e}   max defect {s['max_defect']:.2e}",
+            f"  iterations {s['iterations']}   build {s['build_time_s']:.2f} s   solve {s['solve_time_s']:.2f} s",
+        ]
+        return "\n".join(lines)
+
+
+def _unjson(value):
+    if isinstance(value, dict):
+        return {k: _unjson(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_unjson(v) for v in value]
+    if value in ("inf", "-inf", "nan"):
+        return float(value)
+    return value
+
+
+def load(directory) -> Result:
+    """Load a result written by :meth:`Result.save`."""
+    directory = Path(directory)
+    summary_path = directory / SUMMARY
+    if not summary_path.is_file():
+        raise FileNotFoundError(f"no {SUMMARY} in {directory}: not a kickocp result folder")
+    summary = _unjson(json.loads(summary_path.read_text()))
+    with np.load(directory / TRAJECTORY, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    return Result(summary, arrays)

@@ -1,0 +1,93 @@
+"""The template every transcription fills in: variables, dynamics, cost, boundaries, bounds.
+
+A transcription turns an :class:`~kickocp.problem.OptimalControlProblem` into an :class:`NLP`.
+The steps common to all of them (the free final time as a variable, the state at the N + 1
+nodes, the boundary sets, path constraints, the objective) live here once; a subclass adds its
+controls and its discrete dynamics in :meth:`add_dynamics`, and says how its controls look on one
+interval (:meth:`control_basis`), which the diagnostics use to re-integrate each interval.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..nlp import NLP, NLPSolution
+from ..problem import InitialGuess, OptimalControlProblem
+
+
+@dataclass
+class Trajectory:
+    """A solved (or partial) discrete trajectory on the transcription's own grids."""
+
+    t: np.ndarray  # node times, N + 1
+    state: np.ndarray  # (N + 1, nx)
+    t_control: np.ndarray
+    control: np.ndarray  # (len(t_control), nu)
+    interval_controls: np.ndarray  # (N, nu, d): coefficients of control_basis per interval
+    final_time: float
+
+
+class Transcription(ABC):
+    name: str
+    #: Order of convergence of the cost in N that the scheme is expected to show.
+    order: int
+
+    def __init__(self, N: int):
+        if int(N) != N or N < 1:
+            raise ValueError(f"N must be a positive integer (got {N})")
+        self.N = int(N)
+
+    def transcribe(self, problem: OptimalControlProblem) -> NLP:
+        nlp = NLP()
+        guess = problem.guess
+        T = nlp.variable("final_time", 1, 1, problem.final_time.lower, problem.final_time.upper, guess.final_time)
+        s_nodes = np.linspace(0.0, 1.0, self.N + 1)
+        X = nlp.variable("state", problem.nx, self.N + 1, problem.state_bounds.lower, problem.state_bounds.upper, guess.state_at(s_nodes).T)
+        h = T / self.N
+        running_cost = self.add_dynamics(nlp, problem, X, h)
+        nlp.constrain("initial", problem.initial.residual(X[:, 0]))
+        if problem.terminal.size:
+            nlp.constrain("terminal", problem.terminal.residual(X[:, -1]))
+        for pc in problem.path_constraints:
+            values = pc.function.map(self.N + 1)(X)
+            nlp.constrain(f"path:{'+'.join(pc.names)}", values, pc.bounds.lower, pc.bounds.upper)
+        nlp.minimize(running_cost + problem.terminal_cost(X[:, -1]))
+        return nlp
+
+    @abstractmethod
+    def add_dynamics(self, nlp: NLP, problem: OptimalControlProblem, X, h):
+        """Add controls and the discrete dynamics; return the quadrature of the running cost."""
+
+    @abstractmethod
+    def control_basis(self) -> ca.Function:
+        """``s -> basis`` such that on interval k, ``u = interval_controls[k] @ basis(s)``."""
+
+    @abstractmethod
+    def control_times(self) -> np.ndarray:
+        """Normalised times (in [0, 1]) of the control samples, in storage order."""
+
+    def trajectory(self, solution: NLPSolution) -> Trajectory:
+        t1 = float(solution.value("final_time")[0, 0])
+        control = solution.value("control")  # (nu, n_samples)
+        d = control.shape[1] // self.N
+        return Trajectory(
+            t=np.linspace(0.0, t1, self.N + 1),
+            state=solution.value("state").T,
+            t_control=self.control_times() * t1,
+            control=control.T,
+            interval_controls=control.reshape(control.shape[0], self.N, d).transpose(1, 0, 2),
+            final_time=t1,
+        )
+
+    def describe(self) -> str:
+        return f"{self.name} N={self.N}"
+
+
+def guess_from_trajectory(traj: Trajectory) -> InitialGuess:
+    """An initial guess (for any transcription and N) from a solved trajectory."""
+    t1 = traj.final_time
+    return InitialGuess(traj.t / t1, traj.state, traj.t_control / t1, traj.control, t1)

@@ -1,0 +1,84 @@
+"""Direct collocation (Legendre or Radau), controls at the collocation points.
+
+With the controls as collocation-point variables the scheme keeps its full order (2d - 1 for
+Radau, 2d for Legendre) in the cost; piecewise-constant controls would cap it at 2 (SPEC §6).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..integrators import lagrange_basis
+from ._template import Transcription
+
+SCHEMES = ("legendre", "radau")
+
+
+def collocation_coefficients(tau):
+    """Derivative matrix C, continuity D and quadrature B for nodes ``[0] + tau``."""
+    nodes = [0.0] + list(tau)
+    d = len(tau)
+    C, D, B = np.zeros((d + 1, d + 1)), np.zeros(d + 1), np.zeros(d + 1)
+    for j in range(d + 1):
+        p = np.poly1d([1.0])
+        for r in range(d + 1):
+            if r != j:
+                p *= np.poly1d([1.0, -nodes[r]]) / (nodes[j] - nodes[r])
+        D[j] = p(1.0)
+        dp = np.polyder(p)
+        for r in range(d + 1):
+            C[j, r] = dp(nodes[r])
+        B[j] = np.polyint(p)(1.0)
+    return C, D, B
+
+
+class Collocation(Transcription):
+    name = "collocation"
+
+    def __init__(self, N: int, scheme: str = "radau", degree: int = 3):
+        super().__init__(N)
+        if scheme not in SCHEMES:
+            raise ValueError(f"collocation scheme must be one of {SCHEMES} (got {scheme!r})")
+        if int(degree) != degree or not 1 <= degree <= 5:
+            raise ValueError(f"collocation degree must be an integer from 1 to 5 (got {degree})")
+        self.scheme, self.degree = scheme, int(degree)
+        self.tau = np.array(ca.collocation_points(self.degree, scheme))
+        self.C, self.D, self.B = collocation_coefficients(self.tau)
+        self.order = 2 * self.degree - 1 if scheme == "radau" else 2 * self.degree
+
+    def _interval(self, problem) -> ca.Function:
+        """Defects, end state and cost quadrature of one interval."""
+        nx, nu, d = problem.nx, problem.nu, self.degree
+        x0, Xc, Uc, h = ca.SX.sym("x0", nx), ca.SX.sym("Xc", nx, d), ca.SX.sym("Uc", nu, d), ca.SX.sym("h")
+        Z = ca.horzcat(x0, Xc)
+        defects, cost = [], 0
+        for j in range(1, d + 1):
+            slope = ca.mtimes(Z, self.C[:, j])
+            x_j, u_j = Xc[:, j - 1], Uc[:, j - 1]
+            # Scaled by h (not divided): SPEC §6's multiplier mapping assumes this form.
+            defects.append(h * problem.dynamics(x_j, u_j) - slope)
+            cost += self.B[j] * h * problem.running_cost(x_j, u_j)
+        x_end = ca.mtimes(Z, self.D)
+        return ca.Function("collocation_interval", [x0, Xc, Uc, h], [ca.horzcat(*defects), x_end, cost],
+                           ["x0", "Xc", "Uc", "h"], ["defects", "xf", "q"])
+
+    def add_dynamics(self, nlp, problem, X, h):
+        s_points = self.control_times()
+        Xc = nlp.variable("collocation_state", problem.nx, self.N * self.degree,
+                          problem.state_bounds.lower, problem.state_bounds.upper, problem.guess.state_at(s_points).T)
+        U = nlp.variable("control", problem.nu, self.N * self.degree,
+                         problem.control_bounds.lower, problem.control_bounds.upper, problem.guess.control_at(s_points).T)
+        defects, X_next, cost = self._interval(problem).map(self.N)(X[:, :-1], Xc, U, h)
+        nlp.constrain("collocation", defects)
+        nlp.equal("continuity", X[:, 1:], X_next)  # X[k+1] == Z_k D
+        return ca.sum2(cost)
+
+    def control_basis(self):
+        return lagrange_basis(self.tau)
+
+    def control_times(self):
+        return ((np.arange(self.N)[:, None] + self.tau[None, :]) / self.N).ravel()
+
+    def describe(self):
+        return f"{self.scheme} collocation, degree {self.degree}, N={self.N}"

@@ -1,0 +1,40 @@
+"""Direct multiple shooting: one RK4 interval map, continuity at the nodes."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..integrators import lagrange_basis, rk4_step
+from ._template import Transcription
+
+
+class MultipleShooting(Transcription):
+    """Piecewise-constant controls, RK4 with ``substeps`` steps per interval."""
+
+    name = "ms"
+    order = 4
+
+    def __init__(self, N: int, substeps: int = 4):
+        super().__init__(N)
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer (got {substeps})")
+        self.substeps = int(substeps)
+
+    def add_dynamics(self, nlp, problem, X, h):
+        s_controls = self.control_times()
+        U = nlp.variable("control", problem.nu, self.N, problem.control_bounds.lower, problem.control_bounds.upper,
+                         problem.guess.control_at(s_controls).T)
+        F = rk4_step(problem.dynamics, problem.running_cost, self.substeps).map(self.N)
+        X_next, cost = F(X[:, :-1], U, h)
+        nlp.equal("continuity", X[:, 1:], X_next)  # X[k+1] == F(X[k], U[k])
+        return ca.sum2(cost)
+
+    def control_basis(self):
+        return lagrange_basis([0.0])
+
+    def control_times(self):
+        return np.arange(self.N) / self.N
+
+    def describe(self):
+        return f"multiple shooting, RK4 x{self.substeps}, N={self.N}"
