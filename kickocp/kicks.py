@@ -71,8 +71,20 @@ def planar_front_kick(cfg: dict) -> OptimalControlProblem:
         control_bounds=control_bounds,
         guess=planar_guess(model, cfg["guess"]),
         path_constraints=path,
-        outputs={"hamiltonian": model.hamiltonian, "velocities": model.velocities},
+        outputs=model_outputs(model),
     )
+
+
+def model_outputs(model) -> dict[str, ca.Function]:
+    """Reported along the trajectory: energy, body velocities, world positions of knee and foot."""
+    x = ca.SX.sym("x", model.nx)
+    knee, foot = model.world_points(x[: model.nq])
+    return {
+        "hamiltonian": model.hamiltonian,
+        "velocities": model.velocities,
+        "knee_position": ca.Function("knee_position", [x], [knee], ["x"], ["p"]),
+        "foot_position": ca.Function("foot_position", [x], [foot], ["x"], ["p"]),
+    }
 
 
 def planar_guess(model: PlanarFrontKick, g: dict, samples: int = 101) -> InitialGuess:
