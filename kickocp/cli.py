@@ -31,7 +31,7 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                        help="override any config key with a TOML value, e.g. --set cost.a=2.0 (repeatable)")
     solve.add_argument("--init", metavar="RESULT_DIR", help="start from a saved result (any N or method)")
-    solve.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    solve.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     return parser
 
 

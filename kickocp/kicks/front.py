@@ -1,8 +1,4 @@
-"""The kicks as optimal-control problems (SPEC §2): costs, boundary sets, bounds, guesses.
-
-This is the only module that knows both what a leg is and what an optimal-control problem is;
-it turns a resolved config into an :class:`~kickocp.problem.OptimalControlProblem`.
-"""
+"""The planar front kick as an optimal-control problem (SPEC §2): costs, boundary sets, guesses."""
 
 from __future__ import annotations
 
@@ -11,8 +7,8 @@ import math
 import casadi as ca
 import numpy as np
 
-from .models import LegParameters, PlanarFrontKick
-from .problem import BoundarySet, Box, InitialGuess, OptimalControlProblem, PathConstraint
+from ..models import LegParameters, PlanarFrontKick
+from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem, PathConstraint
 
 
 def leg_parameters(cfg: dict) -> LegParameters:
@@ -20,15 +16,14 @@ def leg_parameters(cfg: dict) -> LegParameters:
     return LegParameters(l1=m["l1"], l2=m["l2"], m1=m["m1"], m2=m["m2"], g=m["g"], radius=m["radius"])
 
 
-def build_model(cfg: dict):
-    if cfg["problem"] == "planar_front_kick":
-        return PlanarFrontKick(leg_parameters(cfg), cfg["model"]["torque_convention"])
-    raise ValueError(f"unknown problem {cfg['problem']!r}")
+def build_model(cfg: dict) -> PlanarFrontKick:
+    return PlanarFrontKick(leg_parameters(cfg), cfg["model"]["torque_convention"])
 
 
-def _effort_cost(cfg, u):
+def effort_cost(cfg, hip_torque, knee_torque):
+    """The running cost of thesis 2.2.1: ``1 + a/2 |γ|² + b/2 μ²``."""
     c = cfg["cost"]
-    return 1 + c["a"] / 2 * u[0] ** 2 + c["b"] / 2 * u[1] ** 2
+    return 1 + c["a"] / 2 * ca.sumsqr(hip_torque) + c["b"] / 2 * knee_torque**2
 
 
 def planar_front_kick(cfg: dict) -> OptimalControlProblem:
@@ -37,7 +32,7 @@ def planar_front_kick(cfg: dict) -> OptimalControlProblem:
     hip_angle, knee_angle, knee_momentum = x[0], x[1], x[3]
     hip_rate = model.velocities(x)[0]
 
-    running = ca.Function("running_cost", [x, u], [_effort_cost(cfg, u)], ["x", "u"], ["l"])
+    running = ca.Function("running_cost", [x, u], [effort_cost(cfg, u[0], u[1])], ["x", "u"], ["l"])
     phi = -cfg["cost"]["power_weight"] / 2 * knee_momentum**2
     hard = cfg["terminal"]["mode"] == "hard"
     if hard:
@@ -102,9 +97,3 @@ def planar_guess(model: PlanarFrontKick, g: dict, samples: int = 101) -> Initial
         qdot = np.column_stack([math.pi / 2 * 6 * s * (1 - s), -g["knee_flexion"] * math.pi * np.sin(2 * math.pi * s)]) / t1
     momenta = np.array([np.asarray(model.metric(qk)) @ vk for qk, vk in zip(q, qdot)])
     return InitialGuess(s, np.hstack([q, momenta]), s, np.zeros((samples, model.nu)), t1)
-
-
-def build_problem(cfg: dict) -> OptimalControlProblem:
-    if cfg["problem"] == "planar_front_kick":
-        return planar_front_kick(cfg)
-    raise ValueError(f"unknown problem {cfg['problem']!r}")
