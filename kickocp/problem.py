@@ -96,6 +96,8 @@ class OptimalControlProblem:
     control_bounds: Box
     guess: InitialGuess
     path_constraints: list[PathConstraint] = field(default_factory=list)
+    # Inequalities on x(t1) alone (e.g. what a path bound implies at an end point it touches).
+    terminal_constraints: list[PathConstraint] = field(default_factory=list)
     # Functions of the state that are reported but not constrained (velocities, energy...).
     outputs: dict[str, ca.Function] = field(default_factory=dict)
 

@@ -52,6 +52,14 @@ def planar_front_kick(cfg: dict) -> OptimalControlProblem:
         rate = ca.Function("hip_rate", [x], [hip_rate], ["x"], ["c"])
         path.append(PathConstraint(rate, Box([rate_lo], [rate_hi]), ("hip_rate",)))
 
+    terminal_inequalities = []
+    if hard and b["knee_angle"][1] == 0.0:
+        # beta <= 0 up to t1 with beta(t1) = 0 forces n(t1) >= 0. Nodes alone do not see this:
+        # without it the last collocation polynomial dips into hyperextension and the cost
+        # converges slowly from below as N grows.
+        knee_rate = ca.Function("knee_rate", [x], [model.velocities(x)[1]], ["x"], ["c"])
+        terminal_inequalities.append(PathConstraint(knee_rate, Box([0.0], [np.inf]), ("knee_rate",)))
+
     return OptimalControlProblem(
         name=model.name,
         dynamics=model.dynamics,
@@ -66,6 +74,7 @@ def planar_front_kick(cfg: dict) -> OptimalControlProblem:
         control_bounds=control_bounds,
         guess=planar_guess(model, cfg["guess"]),
         path_constraints=path,
+        terminal_constraints=terminal_inequalities,
         outputs=model_outputs(model),
     )
 

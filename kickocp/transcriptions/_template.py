@@ -55,6 +55,8 @@ class Transcription(ABC):
         for pc in problem.path_constraints:
             values = pc.function.map(self.N + 1)(X)
             nlp.constrain(f"path:{'+'.join(pc.names)}", values, pc.bounds.lower, pc.bounds.upper)
+        for tc in problem.terminal_constraints:
+            nlp.constrain(f"terminal:{'+'.join(tc.names)}", tc.function(X[:, -1]), tc.bounds.lower, tc.bounds.upper)
         nlp.minimize(running_cost + problem.terminal_cost(X[:, -1]))
         return nlp
 
