@@ -118,7 +118,7 @@ def cayley(v):
 def cayley_inverse(q):
     """Inverse of :func:`cayley` (defined away from rotations by π)."""
     q = _col(q)
-    return 2 * q[1:4] / (1 + q[0])
+    return 4 * q[1:4] / (1 + q[0])
 
 
 def bivector_to_quaternion(b):

@@ -25,7 +25,9 @@ def make_transcription(method: dict) -> Transcription:
 
 def ipopt_options(solver_cfg: dict) -> dict:
     ipopt = {"max_iter": solver_cfg["max_iter"], "tol": solver_cfg["tol"], "print_level": solver_cfg["print_level"],
-             "sb": "yes", "hessian_approximation": "exact"}
+             "sb": "yes", "hessian_approximation": "exact",
+             # Ipopt relaxes bounds by 1e-8 internally; return iterates inside the bounds as given.
+             "honor_original_bounds": "yes"}
     ipopt.update(solver_cfg["ipopt"])
     return {"ipopt": ipopt, "print_time": False}
 

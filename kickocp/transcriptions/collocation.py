@@ -15,21 +15,29 @@ from ._template import Transcription
 SCHEMES = ("legendre", "radau")
 
 
+def _lagrange(nodes, j) -> np.poly1d:
+    p = np.poly1d([1.0])
+    for r, node in enumerate(nodes):
+        if r != j:
+            p *= np.poly1d([1.0, -node]) / (nodes[j] - node)
+    return p
+
+
 def collocation_coefficients(tau):
-    """Derivative matrix C, continuity D and quadrature B for nodes ``[0] + tau``."""
+    """Derivative matrix C and continuity D on the nodes ``[0] + tau``; quadrature weights B.
+
+    B are the weights of the interpolant through the collocation points alone (the Gauss or
+    Radau weights): the integrand is only known there. (The weights of the basis that includes
+    0 coincide for d >= 2, but not for Radau with d = 1, where ∫ℓ_0 = 1/2.)
+    """
     nodes = [0.0] + list(tau)
     d = len(tau)
-    C, D, B = np.zeros((d + 1, d + 1)), np.zeros(d + 1), np.zeros(d + 1)
+    C, D = np.zeros((d + 1, d + 1)), np.zeros(d + 1)
     for j in range(d + 1):
-        p = np.poly1d([1.0])
-        for r in range(d + 1):
-            if r != j:
-                p *= np.poly1d([1.0, -nodes[r]]) / (nodes[j] - nodes[r])
+        p = _lagrange(nodes, j)
         D[j] = p(1.0)
-        dp = np.polyder(p)
-        for r in range(d + 1):
-            C[j, r] = dp(nodes[r])
-        B[j] = np.polyint(p)(1.0)
+        C[j] = np.polyder(p)(nodes)
+    B = np.array([np.polyint(_lagrange(list(tau), j))(1.0) for j in range(d)])
     return C, D, B
 
 
@@ -58,7 +66,7 @@ class Collocation(Transcription):
             x_j, u_j = Xc[:, j - 1], Uc[:, j - 1]
             # Scaled by h (not divided): SPEC §6's multiplier mapping assumes this form.
             defects.append(h * problem.dynamics(x_j, u_j) - slope)
-            cost += self.B[j] * h * problem.running_cost(x_j, u_j)
+            cost += self.B[j - 1] * h * problem.running_cost(x_j, u_j)
         x_end = ca.mtimes(Z, self.D)
         return ca.Function("collocation_interval", [x0, Xc, Uc, h], [ca.horzcat(*defects), x_end, cost],
                            ["x0", "Xc", "Uc", "h"], ["defects", "xf", "q"])

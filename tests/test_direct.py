@@ -1,0 +1,123 @@
+"""The direct method on the planar kick: both transcriptions, convergence, guesses, results."""
+
+import json
+
+import numpy as np
+import pytest
+
+import kickocp
+from kickocp.config import load_config
+
+CONFIGS = ["configs/planar_front_kick.toml", "configs/planar_front_kick_thesis.toml"]
+_cache = {}
+
+
+def solved(config_path, method, N=60, **sections):
+    key = (config_path, method, N, json.dumps(sections, sort_keys=True))
+    if key not in _cache:
+        cfg = load_config(config_path)
+        cfg["method"].update(name=method, N=N)
+        for section, values in sections.items():
+            cfg[section].update(values)
+        _cache[key] = kickocp.solve(cfg)
+    return _cache[key]
+
+
+@pytest.mark.parametrize("method", ["collocation", "ms"])
+@pytest.mark.parametrize("config", CONFIGS)
+def test_solves_to_the_required_accuracy(config, method):
+    r = solved(config, method)
+    assert r.status == "solved", r.summary["message"]
+    assert r.summary["boundary_residual"] < 1e-8
+    assert r.summary["max_defect"] < 1e-6
+    # The anatomical optimum: the knee only flexes, the thigh overshoots horizontal (SPEC §6).
+    assert np.max(r["state"][:, 1]) <= 1e-9
+    assert np.max(r["state"][:, 0]) > np.pi / 2 + 0.1
+
+
+@pytest.mark.parametrize("config", CONFIGS)
+def test_transcriptions_agree(config):
+    a, b = solved(config, "collocation"), solved(config, "ms")
+    assert abs(a.cost - b.cost) / abs(a.cost) < 1e-3
+    assert abs(a.final_time - b.final_time) / a.final_time < 1e-3
+
+
+def test_the_region_problem_is_stricter():
+    free, region = solved(CONFIGS[0], "collocation"), solved("configs/planar_front_kick_region.toml", "collocation")
+    assert region.solved
+    assert region.cost > free.cost
+    assert np.max(region["state"][:, 0]) <= np.pi / 2 + 1e-8
+    assert np.min(region["velocities"][:, 0]) >= -1e-8
+
+
+@pytest.mark.parametrize("guess", [{"kind": "linear"}, {"kind": "rest"}, {"kind": "smooth", "knee_flexion": 2.0, "final_time": 3.0}])
+def test_different_initial_guesses_reach_the_same_optimum(guess):
+    reference = solved(CONFIGS[0], "collocation")
+    r = solved(CONFIGS[0], "collocation", guess=guess)
+    assert r.solved
+    assert abs(r.cost - reference.cost) < 1e-8
+    assert abs(r.final_time - reference.final_time) < 1e-6
+
+
+def test_collocation_cost_converges_at_the_declared_order():
+    """Radau degree 3 is of order 2d - 1 = 5 in the cost; regress the error on N."""
+    reference = solved(CONFIGS[0], "collocation", N=320).cost
+    Ns = [15, 30, 60]
+    errors = [abs(solved(CONFIGS[0], "collocation", N=N).cost - reference) for N in Ns]
+    slope = np.polyfit(np.log(Ns), np.log(errors), 1)[0]
+    assert solved(CONFIGS[0], "collocation").summary["order"] == 5
+    assert -slope > 5 - 0.5, (errors, slope)
+
+
+@pytest.mark.parametrize("scheme,degree", [("legendre", 1), ("legendre", 3), ("radau", 1), ("radau", 2), ("radau", 5)])
+def test_every_scheme_solves_and_converges(scheme, degree):
+    """Each scheme converges to the Radau-3 N = 320 cost (the order itself is checked above)."""
+    reference = solved(CONFIGS[0], "collocation", N=320).cost
+    errors = []
+    for N in (20, 40):
+        cfg = load_config(CONFIGS[0])
+        cfg["method"].update(N=N, scheme=scheme, degree=degree)
+        r = kickocp.solve(cfg)
+        assert r.solved
+        errors.append(abs(r.cost - reference))
+    assert errors[1] < errors[0] / 2 or errors[1] < 1e-10, errors
+
+
+def test_save_load_round_trip_and_summary_keys(tmp_path):
+    r = solved(CONFIGS[0], "collocation")
+    r.save(tmp_path / "res")
+    back = kickocp.load(tmp_path / "res")
+    for key in ("status", "cost", "final_time", "boundary_residual", "max_defect", "iterations", "solve_time_s",
+                "build_time_s", "problem", "method", "N", "config", "kickocp_version"):
+        assert key in back.summary
+    assert back.summary == json.loads(json.dumps(back.summary))
+    assert back.config == r.config
+    np.testing.assert_array_equal(back["state"], r["state"])
+    assert list(back["state_names"]) == ["hip_angle", "knee_angle", "hip_momentum", "knee_momentum"]
+    assert back["control"].shape == (60 * 3, 2) and back["t_control"].shape == (180,)
+    assert not list((tmp_path / "res").glob(".*tmp"))  # atomic writes leave no temporaries
+
+
+def test_warm_start_from_a_result_at_another_N_and_method():
+    coarse = solved(CONFIGS[0], "ms", N=30)
+    cfg = load_config(CONFIGS[0])
+    r = kickocp.solve(cfg, init=coarse)
+    assert r.solved
+    assert abs(r.cost - solved(CONFIGS[0], "collocation").cost) < 1e-9
+    assert r.summary["iterations"] < solved(CONFIGS[0], "collocation").summary["iterations"]
+
+
+def test_a_solver_failure_is_reported_not_passed_off():
+    cfg = load_config(CONFIGS[0])
+    cfg["solver"]["max_iter"] = 3
+    r = kickocp.solve(cfg)
+    assert r.status == "failed"
+    assert r.summary["message"] == "Maximum_Iterations_Exceeded"
+    assert r.summary["iterations"] == 3
+
+
+def test_same_config_same_result():
+    cfg = load_config(CONFIGS[0])
+    a, b = kickocp.solve(cfg), kickocp.solve(cfg)
+    assert a.cost == b.cost
+    np.testing.assert_array_equal(a["state"], b["state"])
