@@ -198,6 +198,8 @@ def planar_rotor(angle, axis=E2):
     """SO(2) specialisation: the rotor of a rotation by ``angle`` about a fixed ``axis``.
 
     The planar kick's torus SO(2) x SO(2) is the maximal torus of the roundhouse kick's group
-    (SPEC §3), so it uses the same quaternions, restricted to the plane b2.
+    (SPEC §3), so it uses the same quaternions, restricted to the plane b2. It is
+    ``exp(angle * axis)`` for a unit axis, written without exp's small-angle branch.
     """
-    return exp(_col(axis) * angle)
+    axis = _col(axis)
+    return ca.vertcat(ca.cos(angle / 2), ca.sin(angle / 2) * axis)

@@ -93,9 +93,14 @@ class HamiltonianModel(ABC):
         """Hamilton's equations on the group (SPEC §1), the torques of ``u`` added."""
         q, momentum = x[: self.nq], x[self.nq :]
         rotors = self.rotors(q)
-        H = self.hamiltonian_of(rotors, momentum)
-        velocity = ca.jacobian(H, momentum).T
-        dH_dw = lie.right_gradient(lambda *w: self.hamiltonian_of(list(w), momentum), rotors, self.algebra_axes)
+        velocity = ca.solve(self.metric_of(rotors), momentum)
+        # H(w, π) = ⟨π, v⟩ - T(w, v) + V(w) at v = G⁻¹π, stationary in v, so at fixed π
+        # δH/δw = -δT/δw (at fixed v) + δV/δw: the same AD derivative as differentiating H
+        # through G⁻¹, with a far smaller expression graph.
+        v = (ca.MX if isinstance(x, ca.MX) else ca.SX).sym("v", self.nv)
+        dT_dw = lie.right_gradient(lambda *w: self.kinetic_energy(list(w), v), rotors, self.algebra_axes)
+        dV_dw = lie.right_gradient(lambda *w: self.potential(list(w)), rotors, self.algebra_axes)
+        dH_dw = -ca.substitute(dT_dw, v, velocity) + dV_dw
         momentum_rate = -dH_dw + self._coadjoint(velocity, momentum) + self.generalized_force(q, u)
         return ca.vertcat(self.configuration_rate(q, velocity), momentum_rate)
 
