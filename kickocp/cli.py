@@ -61,7 +61,7 @@ def _solve(args) -> int:
         except (FileNotFoundError, KeyError, ValueError) as exc:
             raise _BadInput(f"cannot use --init {args.init}: {exc}") from None
     out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
-    result = solve(cfg, init=init)
+    result = solve(cfg, init=init, progress=not args.quiet and sys.stderr.isatty())
     result.save(out)
     if not args.quiet:
         print(result.short_summary())

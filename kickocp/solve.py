@@ -51,12 +51,14 @@ def boundary_residual(problem: OptimalControlProblem, traj: Trajectory) -> float
     return max(problem.initial.violation(traj.state[0]), problem.terminal.violation(traj.state[-1]))
 
 
-def solve(config: dict | None = None, init: Result | None = None, problem: OptimalControlProblem | None = None) -> Result:
+def solve(config: dict | None = None, init: Result | None = None, problem: OptimalControlProblem | None = None,
+          progress: bool = False) -> Result:
     """Solve the kick of ``config`` by the direct method and return a :class:`Result`.
 
     ``init`` starts from a previous result (any N or transcription). A solver that does not
     converge still returns a Result, with ``status == "failed"`` and the solver's message; its
-    trajectory is the last iterate, kept for inspection, never a solution.
+    trajectory is the last iterate, kept for inspection, never a solution. ``progress`` shows
+    Ipopt's iterations on one self-rewriting line of stderr.
     """
     cfg = resolve(config)  # idempotent: a resolved config resolves to itself
     t_build = time.perf_counter()
@@ -65,8 +67,16 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
         problem.guess = guess_from_result(init)
     transcription = make_transcription(cfg["method"])
     nlp = transcription.transcribe(problem)
+    options = ipopt_options(cfg["solver"])
+    monitor = None
+    if progress:
+        from .progress import IpoptProgress
+
+        b = nlp.bounds()
+        monitor = IpoptProgress(len(nlp.guess), len(b["lbg"]), len(nlp.parameter_values), b["lbg"], b["ubg"], problem.name)
+        options["iteration_callback"] = monitor
     try:
-        solver = nlp.solver(ipopt_options(cfg["solver"]))
+        solver = nlp.solver(options)
     except RuntimeError as exc:
         raise ConfigError(f"Ipopt rejected the solver options: {str(exc).splitlines()[-1]}") from None
     build_time = time.perf_counter() - t_build
@@ -74,6 +84,8 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     t_solve = time.perf_counter()
     out = solver(x0=nlp.guess, p=nlp.parameter_values, **nlp.bounds())
     solve_time = time.perf_counter() - t_solve
+    if monitor is not None:
+        monitor.finish()
     stats = solver.stats()
     solution = NLPSolution(nlp, np.asarray(out["x"]).ravel(), np.asarray(out["lam_x"]).ravel(),
                            np.asarray(out["lam_g"]).ravel(), float(out["f"]), stats)
