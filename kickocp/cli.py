@@ -1,6 +1,6 @@
 """The ``kickocp`` command: a thin layer over the Python API.
 
-Exit codes: 0 solved, 1 the solver failed (its partial result is still written, labelled
+Exit codes: 0 solved (or simulated), 1 the solver (or a simulation step) failed (its partial result is still written, labelled
 "failed"), 2 bad input (config, flags, files), reported in one line without a traceback.
 """
 
@@ -32,6 +32,15 @@ def _parser() -> argparse.ArgumentParser:
                        help="override any config key with a TOML value, e.g. --set cost.a=2.0 (repeatable)")
     solve.add_argument("--init", metavar="RESULT_DIR", help="start from a saved result (any N or method)")
     solve.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+
+    simulate = sub.add_parser("simulate", help="integrate the leg forward under zero, constant or replayed torques")
+    simulate.add_argument("--config", required=True, help="TOML config file with a [simulate] section")
+    simulate.add_argument("--out", default=None, help="result folder (default: results/<config name>)")
+    simulate.add_argument("--controls", metavar="RESULT_DIR",
+                          help="replay the torques of a solved result (its model, start and horizon too)")
+    simulate.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                          help="override any config key, e.g. --set simulate.integrator=rk4 (repeatable)")
+    simulate.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     return parser
 
 
@@ -40,9 +49,9 @@ def _resolve_config(args):
 
     cfg = load_config(args.config)
     overrides = list(args.set)
-    if args.method:
+    if getattr(args, "method", None):
         overrides.append(f"method.name={args.method}")
-    if args.N is not None:
+    if getattr(args, "N", None) is not None:
         overrides.append(f"method.N={args.N}")
     for assignment in overrides:
         cfg = apply_override(cfg, assignment)
@@ -69,6 +78,26 @@ def _solve(args) -> int:
     return EXIT_OK if result.solved else EXIT_FAILED
 
 
+def _simulate(args) -> int:
+    from .result import load
+    from .simulate import run, short_summary
+
+    cfg = _resolve_config(args)
+    controls = None
+    if args.controls:
+        try:
+            controls = load(args.controls)
+        except (FileNotFoundError, KeyError, ValueError) as exc:
+            raise _BadInput(f"cannot use --controls {args.controls}: {exc}") from None
+    out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
+    result = run(cfg, controls, controls_source=args.controls or "a result")
+    result.save(out)
+    if not args.quiet:
+        print(short_summary(result))
+        print(f"  written to {out}/")
+    return EXIT_OK if result.status == "simulated" else EXIT_FAILED
+
+
 class _BadInput(Exception):
     pass
 
@@ -86,7 +115,7 @@ def main(argv=None) -> int:
     from .config import ConfigError
 
     try:
-        return {"solve": _solve}[args.command](args)
+        return {"solve": _solve, "simulate": _simulate}[args.command](args)
     except (ConfigError, _BadInput, ValueError) as exc:
         print(f"kickocp: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

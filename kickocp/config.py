@@ -16,6 +16,7 @@ from typing import Any, Callable
 
 PROBLEMS = ("planar_front_kick",)
 METHODS = ("collocation", "ms")
+INTEGRATORS = ("rk4", "midpoint", "gauss4", "gauss6", "cvodes")  # kickocp.stepping.STEPPERS
 
 
 class ConfigError(ValueError):
@@ -24,7 +25,7 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class Key:
-    kind: str  # "float", "int", "str", "bool", "range", "table"
+    kind: str  # "float", "int", "str", "bool", "range", "vector", "table"
     default: Any
     check: Callable[[Any], str | None] | None = None
     doc: str = ""
@@ -99,6 +100,16 @@ SCHEMA: dict[str, Any] = {
         "final_time": Key("float", 2.0, _positive),
         "knee_flexion": Key("float", 1.0, None, "peak knee flexion of the smooth guess (rad)"),
     },
+    "simulate": {
+        "t_end": Key("float", 10.0, _positive, "length of the simulated horizon [0, t_end]"),
+        "step": Key("float", 0.01, _positive, "largest time step (steps are equal within each torque segment)"),
+        "integrator": Key("str", "gauss6", _one_of(*INTEGRATORS)),
+        "tolerance": Key("float", 1e-12, _positive, "relative and absolute tolerance of cvodes"),
+        "initial_configuration": Key("vector", [], None,
+                                     "configuration coordinates at t = 0 (empty: the rest pose; quaternions are normalised)"),
+        "initial_momentum": Key("vector", [], None, "body-frame momenta at t = 0 (empty: at rest)"),
+        "constant_torque": Key("vector", [], None, "a constant torque for the whole run (empty: zero torque)"),
+    },
     "solver": {
         "max_iter": Key("int", 1000, _positive),
         "tol": Key("float", 1e-10, _positive),
@@ -136,6 +147,13 @@ def _coerce(path: str, key: Key, value):
         value = [float(v) for v in value]
         if any(math.isnan(v) for v in value):
             raise ConfigError(f"config key {path}: NaN is not allowed")
+    elif kind == "vector":
+        if not (isinstance(value, list)
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+            raise _type_error(path, "a list of numbers", value)
+        value = [float(v) for v in value]
+        if not all(math.isfinite(v) for v in value):
+            raise ConfigError(f"config key {path}: values must be finite")
     elif kind == "table":
         if not isinstance(value, dict):
             raise _type_error(path, "a table", value)

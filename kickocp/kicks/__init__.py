@@ -1,15 +1,20 @@
 """The kicks as optimal-control problems: the only package that knows both legs and OCPs.
 
 Each kick is a function ``resolved config -> OptimalControlProblem`` registered in
-:data:`PROBLEMS` under the config's ``problem`` name.
+:data:`PROBLEMS` under the config's ``problem`` name, and its mechanical model (for the
+simulator, which needs the Hamiltonian, the power and the group structure, not an OCP) a
+function ``resolved config -> HamiltonianModel`` registered in :data:`MODELS` under the same name.
 """
 
 from __future__ import annotations
 
+from ..models import HamiltonianModel
 from ..problem import OptimalControlProblem
+from .front import build_model as build_planar_model
 from .front import planar_front_kick
 
 PROBLEMS = {"planar_front_kick": planar_front_kick}
+MODELS = {"planar_front_kick": build_planar_model}
 
 
 def build_problem(cfg: dict) -> OptimalControlProblem:
@@ -17,4 +22,12 @@ def build_problem(cfg: dict) -> OptimalControlProblem:
         builder = PROBLEMS[cfg["problem"]]
     except KeyError:
         raise ValueError(f"unknown problem {cfg['problem']!r} (known: {', '.join(PROBLEMS)})") from None
+    return builder(cfg)
+
+
+def build_model(cfg: dict) -> HamiltonianModel:
+    try:
+        builder = MODELS[cfg["problem"]]
+    except KeyError:
+        raise ValueError(f"no model registered for problem {cfg['problem']!r} (known: {', '.join(MODELS)})") from None
     return builder(cfg)
