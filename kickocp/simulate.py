@@ -99,6 +99,10 @@ class TorqueInput(ABC):
     def segments(self, t_end: float) -> list[tuple[float, float, np.ndarray]]:
         """``(t_start, t_stop, p)`` covering ``[0, t_end]``; the torque is smooth on each."""
 
+    @abstractmethod
+    def interval_controls(self) -> np.ndarray:
+        """``(segments, nu, d)`` coefficients, as a transcription's result stores them."""
+
 
 class ConstantTorque(TorqueInput):
     def __init__(self, value):
@@ -112,16 +116,19 @@ class ConstantTorque(TorqueInput):
     def segments(self, t_end):
         return [(0.0, float(t_end), self.value)]
 
+    def interval_controls(self):
+        return self.value.reshape(1, -1, 1)
+
 
 class ReplayedTorque(TorqueInput):
     """A transcription's torques: on interval k, ``u = interval_controls[k] @ basis((t - t_k)/h_k)``."""
 
     def __init__(self, node_times, interval_controls, basis: ca.Function, description="replayed torque"):
         self.node_times = np.asarray(node_times, float)
-        self.interval_controls = np.asarray(interval_controls, float)  # (N, nu, d)
+        self.coefficients = np.asarray(interval_controls, float)  # (N, nu, d)
         self.basis = basis
         self.description = description
-        N, _, d = self.interval_controls.shape
+        N, _, d = self.coefficients.shape
         if len(self.node_times) != N + 1 or basis.size1_out(0) != d:
             raise ValueError(f"replayed torque: {N} intervals of {d} coefficients do not fit "
                              f"{len(self.node_times)} nodes and a basis of {basis.size1_out(0)}")
@@ -135,7 +142,7 @@ class ReplayedTorque(TorqueInput):
                    f"torques of {source} ({result.summary.get('method_description', 'unknown method')})")
 
     def function(self):
-        _, nu, d = self.interval_controls.shape
+        _, nu, d = self.coefficients.shape
         t, p = ca.SX.sym("t"), ca.SX.sym("p", 2 + nu * d)
         coeffs = ca.reshape(p[2:], nu, d)
         return ca.Function("torque", [t, p], [ca.mtimes(coeffs, self.basis((t - p[0]) / p[1]))], ["t", "p"], ["u"])
@@ -143,7 +150,10 @@ class ReplayedTorque(TorqueInput):
     def segments(self, t_end=None):
         t = self.node_times
         return [(t[k], t[k + 1], np.concatenate([[t[k], t[k + 1] - t[k]], U.ravel(order="F")]))
-                for k, U in enumerate(self.interval_controls)]
+                for k, U in enumerate(self.coefficients)]
+
+    def interval_controls(self):
+        return self.coefficients
 
 
 # --- the simulation ----------------------------------------------------------------------------------
@@ -277,7 +287,7 @@ def _result(cfg, model_cfg, model, problem, torque, sim: Simulation, replayed: R
         "state": sim.state,
         "t_control": sim.t,
         "control": sim.control,
-        "interval_controls": getattr(torque, "interval_controls", torque_value_as_interval(torque)),
+        "interval_controls": torque.interval_controls(),
         "state_names": np.array(model.state_names),
         "control_names": np.array(model.control_names),
         "work": sim.work,
@@ -286,10 +296,6 @@ def _result(cfg, model_cfg, model, problem, torque, sim: Simulation, replayed: R
         **outputs,
     }
     return Result(summary, arrays)
-
-
-def torque_value_as_interval(torque) -> np.ndarray:
-    return np.asarray(torque.value, float).reshape(1, -1, 1)
 
 
 def replay_summary(problem, sim: Simulation, replayed: Result, model_cfg) -> dict:

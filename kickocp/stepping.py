@@ -9,8 +9,8 @@ Why Gauss–Legendre: an s-stage Gauss method has order 2s, is symplectic on can
 coordinates (the planar kick's angles and their momenta) and preserves every quadratic
 invariant of the flow exactly, so on ambient unit quaternions with ``q̇ = ½ q ⊗ (0, ω)`` the
 norm ``|q|²`` is kept to rounding with no projection. Its stage equations are solved by Newton
-(CasADi ``rootfinder``) to a residual at rounding level: a loose solve would break both
-properties at the size of the solver tolerance.
+to a residual at rounding level: a loose solve would break both properties at the size of the
+solver tolerance.
 """
 
 from __future__ import annotations
@@ -51,49 +51,49 @@ class Stepper(ABC):
 
 
 class OneStepMethod(Stepper):
-    """A method given by one step ``z_{k+1} = Φ(z_k, t_k, dt, p)``, run CHUNK steps per call."""
+    """A method given by one step ``z_{k+1} = Φ(z_k, t_k, dt, p)``, run CHUNK steps per call.
+
+    ``step_expression`` also returns the residual of whatever equations the step solves (zero
+    for an explicit method). A chunk with a step whose residual exceeds ``residual_tol`` is
+    taken again with the next, costlier setting in ``efforts`` (Newton iterations for an
+    implicit method); when the last one fails too, the step has failed.
+    """
+
+    residual_tol = math.inf
+    efforts: tuple = (None,)
 
     @abstractmethod
-    def step_expression(self, z, t, dt, p):
-        """Symbolic ``Φ(z, t, dt, p)``."""
+    def step_expression(self, z, t, dt, p, effort):
+        """Symbolic ``(Φ(z, t, dt, p), residual)``."""
 
     def __init__(self, rhs: ca.Function):
         super().__init__(rhs)
+        self._step = lru_cache(maxsize=None)(self._build_step)
+        self._chunk = lru_cache(maxsize=8)(lambda effort, m: self._step(effort).mapaccum(m))
+
+    def _build_step(self, effort) -> ca.Function:
         z, t, dt, p = ca.MX.sym("z", self.nz), ca.MX.sym("t"), ca.MX.sym("dt"), ca.MX.sym("p", self.np)
-        self.step = ca.Function(f"{self.name}_step", [z, t, dt, p], [self.step_expression(z, t, dt, p)],
-                                ["z", "t", "dt", "p"], ["zf"])
-        self._accumulated = lru_cache(maxsize=4)(self.step.mapaccum)
+        return ca.Function(f"{self.name}_step", [z, t, dt, p], list(self.step_expression(z, t, dt, p, effort)),
+                           ["z", "t", "dt", "p"], ["zf", "residual"])
 
     def segment(self, z0, t0, dt, n, p):
-        states = [np.asarray(z0, float).reshape(1, -1)]
+        states = np.asarray(z0, float).reshape(1, -1)
         p = np.asarray(p, float).ravel()
-        done = 0
-        while done < n:
-            m = min(CHUNK, n - done)
-            times = t0 + dt * np.arange(done, done + m)
-            try:
-                out = np.asarray(self._accumulated(m)(states[-1][-1], times, dt, p)).T
-            except RuntimeError:
-                self._fail_inside(np.vstack(states), times, dt, p)
-            if not np.all(np.isfinite(out)):
-                self._fail_inside(np.vstack(states), times, dt, p)
-            states.append(out)
-            done += m
-        return np.vstack(states)
-
-    def _fail_inside(self, states, times, dt, p):
-        """Step one at a time through the failed chunk to report exactly where it failed."""
-        z = states[-1]
-        for t in times:
-            try:
-                z_next = np.asarray(self.step(z, t, dt, p)).ravel()
-            except RuntimeError as exc:
-                raise SteppingError(f"{self.name} step failed at t = {t:.6g}: {str(exc).splitlines()[-1]}", states) from None
-            if not np.all(np.isfinite(z_next)):
-                raise SteppingError(f"{self.name} step produced a non-finite state at t = {t:.6g}", states)
-            states = np.vstack([states, z_next])
-            z = z_next
-        raise SteppingError(f"{self.name} chunk failed but no single step did", states)
+        while len(states) <= n:
+            times = t0 + dt * np.arange(len(states) - 1, min(n, len(states) - 1 + CHUNK))
+            for effort in self.efforts:
+                out, residual = self._chunk(effort, len(times))(states[-1], times, dt, p)
+                out, residual = np.asarray(out).T, np.asarray(residual).ravel()
+                bad = np.flatnonzero(~(np.all(np.isfinite(out), axis=1) & (residual <= self.residual_tol)))
+                if not bad.size:
+                    break
+            else:
+                k = bad[0]
+                raise SteppingError(f"{self.name} step failed at t = {times[k]:.6g} (equation residual "
+                                    f"{residual[k]:.1e} > {self.residual_tol:.0e}): try a smaller step",
+                                    np.vstack([states, out[:k]]))
+            states = np.vstack([states, out])
+        return states
 
 
 class RK4(OneStepMethod):
@@ -102,13 +102,13 @@ class RK4(OneStepMethod):
     name = "rk4"
     order = 4
 
-    def step_expression(self, z, t, dt, p):
+    def step_expression(self, z, t, dt, p, effort=None):
         f = self.rhs
         k1 = f(z, t, p)
         k2 = f(z + dt / 2 * k1, t + dt / 2, p)
         k3 = f(z + dt / 2 * k2, t + dt / 2, p)
         k4 = f(z + dt * k3, t + dt, p)
-        return z + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return z + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4), ca.MX(0)
 
 
 def gauss_legendre_tableau(stages: int):
@@ -131,34 +131,41 @@ class GaussLegendre(OneStepMethod):
     """s-stage Gauss–Legendre collocation (order 2s), stage equations solved by Newton.
 
     The unknowns are the stage increments ``Z_i = dt Σ_j a_ij f(z + Z_j)`` rather than the stage
-    slopes, which keeps them O(dt) and their rounding error small (Hairer, Lubich & Wanner,
-    *Geometric Numerical Integration*, VIII.5); the update is ``z + Σ_i d_i Z_i`` with
-    ``dᵀ = bᵀ A⁻¹``, exact for the collocation polynomial.
+    slopes, which keeps them O(dt) and their rounding error small; the update is
+    ``z + Σ_i d_i Z_i`` with ``dᵀ = bᵀ A⁻¹``, exact for the collocation polynomial. Newton is the
+    simplified one of Hairer & Wanner (*Solving ODEs II*, IV.8): the Jacobian of ``f`` once per
+    step, at the step's midpoint time, so an iteration costs s evaluations of ``f`` and one LU
+    of the ``s·nz`` system, against s Jacobians of ``f`` for full Newton (ten times the cost of
+    ``f`` for the spatial leg). It contracts by O(dt²) per iteration from an O(dt²) guess, so a
+    fixed number of iterations reaches rounding level at sensible steps; every step reports its
+    final residual; a chunk of steps that leaves one above ``residual_tol`` is redone with more
+    iterations (``efforts``), and fails loudly if the most still do not get there.
     """
 
     stages: int
+    efforts = (4, 8, 16)  # 4 reach rounding level at dt = 0.01 on both legs
+    residual_tol = 1e-13
 
-    def __init__(self, rhs: ca.Function, newton_tol: float = 1e-14, max_newton: int = 30):
+    def __init__(self, rhs: ca.Function):
         self.A, self.b, self.c = gauss_legendre_tableau(self.stages)
         self.d = np.linalg.solve(self.A.T, self.b)
-        self.newton_tol, self.max_newton = newton_tol, max_newton
         super().__init__(rhs)
 
-    def step_expression(self, z, t, dt, p):
-        s, nz = self.stages, self.nz
-        Zs, params = ca.SX.sym("Z", nz, s), ca.SX.sym("params", nz + 2 + self.np)
-        zs, ts, dts, ps = params[:nz], params[nz], params[nz + 1], params[nz + 2:]
-        slopes = ca.horzcat(*[self.rhs(zs + Zs[:, j], ts + self.c[j] * dts, ps) for j in range(s)])
-        residual = Zs - dts * ca.mtimes(slopes, ca.DM(self.A.T))
-        equations = ca.Function("gauss_stages", [ca.vec(Zs), params], [ca.vec(residual)])
-        # abstolStep at 0 makes Newton stop on the residual only, at rounding level.
-        newton = ca.rootfinder("gauss_newton", "newton", equations,
-                               {"abstol": self.newton_tol, "abstolStep": 0.0, "max_iter": self.max_newton,
-                                "error_on_fail": True})
-        # Start from the explicit Euler predictor of each stage.
-        guess = ca.mtimes(dt * self.rhs(z, t, p), ca.DM(self.c).T)
-        Z = ca.reshape(newton(ca.vec(guess), ca.vertcat(z, t, dt, p)), nz, s)
-        return z + ca.mtimes(Z, ca.DM(self.d))
+    def step_expression(self, z, t, dt, p, effort):
+        s, nz, A = self.stages, self.nz, ca.DM(self.A)
+        zs, ts, ps = ca.SX.sym("z", nz), ca.SX.sym("t"), ca.SX.sym("p", self.np)
+        jac = ca.Function("rhs_jacobian", [zs, ts, ps], [ca.jacobian(self.rhs(zs, ts, ps), zs)])
+        # d(residual_i)/d(Z_j) = δ_ij I - dt a_ij J, J frozen at the step's start state.
+        newton_matrix = ca.DM.eye(s * nz) - dt * ca.kron(A, jac(z, t + dt / 2, p))
+
+        def residual(Z):
+            slopes = ca.horzcat(*[self.rhs(z + Z[:, j], t + self.c[j] * dt, p) for j in range(s)])
+            return Z - dt * ca.mtimes(slopes, A.T)
+
+        Z = ca.mtimes(dt * self.rhs(z, t, p), ca.DM(self.c).T)  # explicit Euler to each stage time
+        for _ in range(effort):
+            Z = Z - ca.reshape(ca.solve(newton_matrix, ca.vec(residual(Z)), "lapacklu"), nz, s)
+        return z + ca.mtimes(Z, ca.DM(self.d)), ca.mmax(ca.fabs(residual(Z)))
 
     def describe(self):
         return f"Gauss–Legendre collocation, {self.stages} stage{'s' if self.stages > 1 else ''} (order {self.order})"
