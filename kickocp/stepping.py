@@ -84,13 +84,14 @@ class OneStepMethod(Stepper):
             for effort in self.efforts:
                 out, residual = self._chunk(effort, len(times))(states[-1], times, dt, p)
                 out, residual = np.asarray(out).T, np.asarray(residual).ravel()
-                bad = np.flatnonzero(~(np.all(np.isfinite(out), axis=1) & (residual <= self.residual_tol)))
+                finite = np.all(np.isfinite(out), axis=1) & np.isfinite(residual)
+                bad = np.flatnonzero(~(finite & (residual <= self.residual_tol)))
                 if not bad.size:
                     break
             else:
                 k = bad[0]
-                raise SteppingError(f"{self.name} step failed at t = {times[k]:.6g} (equation residual "
-                                    f"{residual[k]:.1e} > {self.residual_tol:.0e}): try a smaller step",
+                why = f"equation residual {residual[k]:.1e} > {self.residual_tol:.0e}" if finite[k] else "not finite"
+                raise SteppingError(f"{self.name} step failed at t = {times[k]:.6g} ({why}): try a smaller step",
                                     np.vstack([states, out[:k]]))
             states = np.vstack([states, out])
         return states
@@ -165,7 +166,7 @@ class GaussLegendre(OneStepMethod):
         Z = ca.mtimes(dt * self.rhs(z, t, p), ca.DM(self.c).T)  # explicit Euler to each stage time
         for _ in range(effort):
             Z = Z - ca.reshape(ca.solve(newton_matrix, ca.vec(residual(Z)), "lapacklu"), nz, s)
-        return z + ca.mtimes(Z, ca.DM(self.d)), ca.mmax(ca.fabs(residual(Z)))
+        return z + ca.mtimes(Z, ca.DM(self.d)), ca.norm_inf(residual(Z))
 
     def describe(self):
         return f"Gauss–Legendre collocation, {self.stages} stage{'s' if self.stages > 1 else ''} (order {self.order})"
