@@ -58,43 +58,40 @@ def _resolve_config(args):
     return cfg
 
 
-def _solve(args) -> int:
+def _load_result(path, flag):
     from .result import load
+
+    try:
+        return load(path)
+    except (FileNotFoundError, KeyError, ValueError) as exc:
+        raise _BadInput(f"cannot use {flag} {path}: {exc}") from None
+
+
+def _save(result, args, summary: str) -> None:
+    out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
+    result.save(out)
+    if not args.quiet:
+        print(summary)
+        print(f"  written to {out}/")
+
+
+def _solve(args) -> int:
     from .solve import solve
 
     cfg = _resolve_config(args)
-    init = None
-    if args.init:
-        try:
-            init = load(args.init)
-        except (FileNotFoundError, KeyError, ValueError) as exc:
-            raise _BadInput(f"cannot use --init {args.init}: {exc}") from None
-    out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
+    init = _load_result(args.init, "--init") if args.init else None
     result = solve(cfg, init=init)
-    result.save(out)
-    if not args.quiet:
-        print(result.short_summary())
-        print(f"  written to {out}/")
+    _save(result, args, result.short_summary())
     return EXIT_OK if result.solved else EXIT_FAILED
 
 
 def _simulate(args) -> int:
-    from .result import load
     from .simulate import run, short_summary
 
     cfg = _resolve_config(args)
-    controls = None
-    if args.controls:
-        try:
-            controls = load(args.controls)
-        except (FileNotFoundError, KeyError, ValueError) as exc:
-            raise _BadInput(f"cannot use --controls {args.controls}: {exc}") from None
-    out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
+    controls = _load_result(args.controls, "--controls") if args.controls else None
     result = run(cfg, controls, controls_source=args.controls or "a result")
-    result.save(out)
-    if not args.quiet:
-        print(short_summary(result))
-        print(f"  written to {out}/")
+    _save(result, args, short_summary(result))
     return EXIT_OK if result.status == "simulated" else EXIT_FAILED
 
 

@@ -17,17 +17,16 @@ PROBLEMS = {"planar_front_kick": planar_front_kick}
 MODELS = {"planar_front_kick": build_planar_model}
 
 
-def build_problem(cfg: dict) -> OptimalControlProblem:
+def _registered(registry: dict, cfg: dict, what: str):
     try:
-        builder = PROBLEMS[cfg["problem"]]
+        return registry[cfg["problem"]]
     except KeyError:
-        raise ValueError(f"unknown problem {cfg['problem']!r} (known: {', '.join(PROBLEMS)})") from None
-    return builder(cfg)
+        raise ValueError(f"no {what} registered for problem {cfg['problem']!r} (known: {', '.join(registry)})") from None
+
+
+def build_problem(cfg: dict) -> OptimalControlProblem:
+    return _registered(PROBLEMS, cfg, "optimal-control problem")(cfg)
 
 
 def build_model(cfg: dict) -> HamiltonianModel:
-    try:
-        builder = MODELS[cfg["problem"]]
-    except KeyError:
-        raise ValueError(f"no model registered for problem {cfg['problem']!r} (known: {', '.join(MODELS)})") from None
-    return builder(cfg)
+    return _registered(MODELS, cfg, "model")(cfg)
