@@ -183,10 +183,13 @@ def simulate(model: HamiltonianModel, x0, torque: TorqueInput, t_end: float, ste
              integrator: str = "gauss6", tolerance: float = 1e-12) -> Simulation:
     """Integrate ``model`` from ``x0`` under ``torque`` over ``[0, t_end]``."""
     blocks = configuration_blocks(model)
+    x0 = np.asarray(x0, float).ravel()
+    if len(x0) != model.nx:
+        raise ValueError(f"initial state has {len(x0)} components, {model.name} has {model.nx} ({', '.join(model.state_names)})")
     torque_fn = torque.function()
     stepper = make_stepper(integrator, augmented_rhs(model, torque_fn), tolerance)
-    pieces, controls, nodes, max_step, failure = [np.append(np.asarray(x0, float), 0.0)[None, :]], [], [0], 0.0, None
-    times = [np.zeros(1)]
+    pieces, times = [np.append(x0, 0.0)[None, :]], [np.zeros(1)]  # z = (x, W), W(0) = 0
+    controls, nodes, max_step, failure = [], [0], 0.0, None
     start = time.perf_counter()
     for t0, t1, p in torque.segments(t_end):
         n = max(1, math.ceil((t1 - t0) / step * (1 - 1e-12)))
@@ -304,6 +307,7 @@ def replay_summary(problem, sim: Simulation, replayed: Result, model_cfg) -> dic
         "terminal_miss": problem.terminal.violation(sim.state[-1]) if not sim.failure else math.inf,
         "model_config": model_cfg,
         "replayed_method": replayed.summary.get("method_description"),
+        "replayed_status": replayed.summary.get("status"),
         "replayed_max_defect": replayed.summary.get("max_defect"),
         "replayed_boundary_residual": replayed.summary.get("boundary_residual"),
     }
