@@ -1,0 +1,139 @@
+"""What a result looks like in space: joint positions, limb directions, the Eq. 3.1 map.
+
+Everything is computed from the ``knee_position`` and ``foot_position`` arrays a result stores
+(world frame, e3 up, hip at the origin), so one code path serves both kicks. The only
+model-specific piece is :func:`torus_map`, which lifts a planar result onto SO(3) x SO(2).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+REST_DIRECTION = np.array([0.0, 0.0, -1.0])  # both limbs hang along -e3 at the identity
+
+
+@dataclass(frozen=True)
+class LegTrack:
+    """Joint positions over time: ``t`` (n,), ``hip``, ``knee``, ``foot`` (n, 3)."""
+
+    t: np.ndarray
+    hip: np.ndarray
+    knee: np.ndarray
+    foot: np.ndarray
+    label: str = ""
+
+    @property
+    def thigh_length(self) -> float:
+        return float(np.median(np.linalg.norm(self.knee - self.hip, axis=1)))
+
+    @property
+    def shank_length(self) -> float:
+        return float(np.median(np.linalg.norm(self.foot - self.knee, axis=1)))
+
+    @property
+    def planar(self) -> bool:
+        """True when the whole motion stays in the e1-e3 plane (the front kick)."""
+        return bool(np.all(np.abs(self.knee[:, 1]) < 1e-9) and np.all(np.abs(self.foot[:, 1]) < 1e-9))
+
+    def points(self) -> np.ndarray:
+        return np.vstack([self.hip, self.knee, self.foot])
+
+
+def track_from_result(result) -> LegTrack:
+    t = np.asarray(result["t"], dtype=float)
+    knee = np.asarray(result["knee_position"], dtype=float).reshape(len(t), 3)
+    foot = np.asarray(result["foot_position"], dtype=float).reshape(len(t), 3)
+    return LegTrack(t, np.zeros_like(knee), knee, foot, result.summary.get("problem", ""))
+
+
+def is_planar_result(result) -> bool:
+    names = [str(n) for n in result["state_names"]]
+    return "hip_angle" in names and "knee_angle" in names
+
+
+def planar_angles(result) -> tuple[np.ndarray, np.ndarray]:
+    """Hip and knee angles ``(α, β)`` of a planar result."""
+    names = [str(n) for n in result["state_names"]]
+    state = np.asarray(result["state"])
+    return state[:, names.index("hip_angle")], state[:, names.index("knee_angle")]
+
+
+def _between(a, b):
+    """Smallest rotation taking unit vector ``a`` to unit vector ``b``, as (w, x, y, z)."""
+    q = np.concatenate([[1.0 + a @ b], np.cross(a, b)])
+    n = np.linalg.norm(q)
+    if n < 1e-12:  # antiparallel: any half turn about an axis orthogonal to a
+        axis = np.cross(a, [1.0, 0.0, 0.0])
+        if np.linalg.norm(axis) < 1e-6:
+            axis = np.cross(a, [0.0, 1.0, 0.0])
+        return np.concatenate([[0.0], axis / np.linalg.norm(axis)])
+    return q / n
+
+
+def _qmul(p, q):
+    return np.concatenate([
+        [p[0] * q[0] - p[1:] @ q[1:]],
+        p[0] * q[1:] + q[0] * p[1:] + np.cross(p[1:], q[1:]),
+    ])
+
+
+def rotate(q, v):
+    """Rotate ``v`` by the unit quaternion ``q`` (w, x, y, z), numpy version of lie.rotate."""
+    t = 2 * np.cross(q[1:], v)
+    return v + q[0] * t + np.cross(q[1:], t)
+
+
+def limb_orientations(proximal: np.ndarray, distal: np.ndarray) -> np.ndarray:
+    """Unit quaternions (w, x, y, z), one per frame, turning -e3 onto the limb direction.
+
+    A limb drawn as a cylinder only fixes its axis; the spin about the axis is chosen by
+    parallel transport (each frame the smallest rotation from the previous direction), so
+    consecutive keyframes are close and the browser's slerp between them never flips.
+    """
+    directions = distal - proximal
+    directions = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    out = np.empty((len(directions), 4))
+    q = _between(REST_DIRECTION, directions[0])
+    previous = directions[0]
+    for k, d in enumerate(directions):
+        q = _qmul(_between(previous, d), q)
+        q = q / np.linalg.norm(q)
+        out[k] = q
+        previous = d
+    return out
+
+
+def torus_rotors(alpha: float, beta: float) -> tuple[np.ndarray, np.ndarray]:
+    """Thesis Eq. 3.1 (SPEC §3): the planar angles as rotors on SO(3) x SO(2).
+
+    ``w_α = cos α - sin α (b3 + b2)/√2`` and ``w_β = cos(β/2) - sin(β/2) b2``, turned into
+    quaternions by the dictionary of :mod:`kickocp.lie` (i = -b1, j = -b2, k = -b3).
+    """
+    from .. import lie
+
+    hip = math.cos(alpha) * lie.IDENTITY + lie.bivector_to_quaternion(
+        -math.sin(alpha) * np.array([0.0, 1.0, 1.0]) / math.sqrt(2))
+    knee = math.cos(beta / 2) * lie.IDENTITY + lie.bivector_to_quaternion(
+        -math.sin(beta / 2) * np.array([0.0, 1.0, 0.0]))
+    return np.asarray(hip).ravel(), np.asarray(knee).ravel()
+
+
+def torus_map(result) -> LegTrack:
+    """A planar result lifted by Eq. 3.1 and drawn with the shared leg model."""
+    from ..models.leg import Leg, LegParameters
+
+    m = result.config["model"]
+    leg = Leg(LegParameters(l1=m["l1"], l2=m["l2"], m1=m["m1"], m2=m["m2"], g=m["g"],
+                            radius=m.get("radius", LegParameters.radius)))
+    alpha, beta = planar_angles(result)
+    knee, foot = [], []
+    for a, b in zip(alpha, beta):
+        hip_rotor, knee_rotor = torus_rotors(a, b)
+        knee.append(np.asarray(leg.knee(hip_rotor)).ravel())
+        foot.append(np.asarray(leg.foot(hip_rotor, knee_rotor)).ravel())
+    knee, foot = np.array(knee), np.array(foot)
+    t = np.asarray(result["t"], dtype=float)
+    return LegTrack(t, np.zeros_like(knee), knee, foot, "planar kick mapped by Eq. 3.1")

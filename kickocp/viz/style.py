@@ -1,0 +1,65 @@
+"""One look for every figure: rc settings, colours, labels, and an Agg-only figure factory.
+
+Figures are ``matplotlib.figure.Figure`` objects on an Agg canvas (no pyplot, no display, no
+global figure registry). Units are those of the thesis parameters (Table 3.1), read as SI.
+"""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+from functools import wraps
+
+RC = {
+    "font.size": 10, "axes.titlesize": 11, "axes.labelsize": 10, "legend.fontsize": 9,
+    "axes.grid": True, "grid.alpha": 0.3, "grid.linewidth": 0.6,
+    "axes.spines.top": False, "axes.spines.right": False, "legend.frameon": False,
+    "lines.linewidth": 1.6, "savefig.dpi": 150, "savefig.bbox": "tight", "figure.dpi": 100,
+    "svg.hashsalt": "kickocp", "pdf.compression": 6,
+}
+COLORS = {"hip": "#3b6fb6", "knee": "#e07b24", "foot": "#c62828", "leg": "0.25",
+          "target": "0.55", "torus": "#9aa7b8", "start": "#2e7d32", "end": "#c62828"}
+CYCLE = ["#3b6fb6", "#e07b24", "#2e7d32", "#8e44ad", "#c62828", "#00838f", "#6d4c41"]
+LABELS = {
+    "t": "time $t$ [s]", "hip_angle": r"hip angle $\alpha$ [rad]", "knee_angle": r"knee angle $\beta$ [rad]",
+    "H": "Hamiltonian $H$ [J]", "torque": "torque [N m]", "x": "$-e_1$ [m]", "z": "$e_3$ [m]",
+}
+
+
+@contextmanager
+def style():
+    import matplotlib
+
+    with matplotlib.rc_context(RC):
+        yield
+
+
+def styled(make):
+    """Decorator: build the figure inside :func:`style` so every artist gets the same rc."""
+    @wraps(make)
+    def wrapper(*args, **kwargs):
+        with style():
+            return make(*args, **kwargs)
+    return wrapper
+
+
+def new_figure(width: float = 6.4, height: float = 4.0):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save(fig, path, fmt: str):
+    """Save atomically in format ``fmt`` (png, pdf, svg)."""
+    from io import BytesIO
+
+    from ..result import _atomic_write
+
+    buffer = BytesIO()
+    with style():
+        metadata = {"Software": None} if fmt == "png" else ({"Creator": None, "Producer": None, "CreationDate": None} if fmt == "pdf" else {"Date": None})
+        fig.savefig(buffer, format=fmt, metadata=metadata)
+    _atomic_write(path, lambda fh: fh.write(buffer.getvalue()))
+    return path
