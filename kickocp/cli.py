@@ -32,6 +32,19 @@ def _parser() -> argparse.ArgumentParser:
                        help="override any config key with a TOML value, e.g. --set cost.a=2.0 (repeatable)")
     solve.add_argument("--init", metavar="RESULT_DIR", help="start from a saved result (any N or method)")
     solve.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    solve.add_argument("--plot", action="store_true", help="then write the figures to <out>/figures/")
+    solve.add_argument("--animate", action="store_true", help="then play the result in a live meshcat viewer")
+
+    animate = sub.add_parser("animate", help="play a result in the browser (meshcat), live or as one HTML file")
+    animate.add_argument("result", metavar="RESULT_DIR", help="folder written by kickocp solve")
+    animate.add_argument("--speed", type=float, default=1.0, help="playback speed (0.5 = half speed)")
+    animate.add_argument("--html", metavar="FILE", help="write a self-contained offline page instead of serving")
+
+    plot = sub.add_parser("plot", help="thesis chapter 3 figures of one or more results")
+    plot.add_argument("results", metavar="RESULT_DIR", nargs="+", help="folders written by kickocp solve")
+    plot.add_argument("--out", help="figure folder (default: <first RESULT_DIR>/figures)")
+    plot.add_argument("--format", default="png", help="comma-separated: png,pdf,svg (default png)")
+    plot.add_argument("--overlay", action="store_true", help="also overlay all planar results on one torus (Fig. 3.3)")
     return parser
 
 
@@ -66,7 +79,67 @@ def _solve(args) -> int:
     if not args.quiet:
         print(result.short_summary())
         print(f"  written to {out}/")
+    if args.plot:
+        _write_figures([result], [out.name], out / "figures", ["png"], False, args.quiet)
+    if args.animate:
+        _serve(result, 1.0)
     return EXIT_OK if result.solved else EXIT_FAILED
+
+
+def _load_result(directory):
+    from .result import load
+
+    try:
+        return load(directory)
+    except (FileNotFoundError, KeyError, ValueError, OSError) as exc:
+        raise _BadInput(f"cannot read result {directory}: {exc}") from None
+
+
+def _serve(result, speed):
+    from .viz.animation import serve
+
+    try:
+        serve(result, speed)
+    except KeyboardInterrupt:
+        print("kickocp: viewer stopped", file=sys.stderr)
+
+
+def _animate(args) -> int:
+    if not args.speed > 0:
+        raise _BadInput(f"--speed must be positive (got {args.speed})")
+    result = _load_result(args.result)
+    if args.html:
+        from .viz.animation import export_html
+
+        path = export_html(result, args.html, args.speed)
+        print(f"written {path} ({path.stat().st_size / 1e6:.2f} MB, plays offline)")
+    else:
+        _serve(result, args.speed)
+    return EXIT_OK
+
+
+def _write_figures(results, names, out, formats, overlay, quiet=False):
+    from .viz.figures import plot_results
+
+    announce = (lambda msg: None) if quiet else print
+    written = plot_results(results, names, out, formats, overlay, announce=announce)
+    if not quiet:
+        print(f"{len(written)} figure files written to {out}/")
+    return written
+
+
+def _plot(args) -> int:
+    from .viz.figures import FORMATS
+
+    formats = [f.strip() for f in args.format.split(",") if f.strip()]
+    unknown = [f for f in formats if f not in FORMATS]
+    if unknown or not formats:
+        raise _BadInput(f"--format: unknown {', '.join(unknown) or '(empty)'} (known: {', '.join(FORMATS)})")
+    results = [_load_result(d) for d in args.results]
+    names = [Path(d).resolve().name for d in args.results]
+    out = Path(args.out) if args.out else Path(args.results[0]) / "figures"
+    _write_figures(results, names, out, formats, args.overlay)
+    return EXIT_OK
 
 
 class _BadInput(Exception):
@@ -86,7 +159,7 @@ def main(argv=None) -> int:
     from .config import ConfigError
 
     try:
-        return {"solve": _solve}[args.command](args)
+        return {"solve": _solve, "animate": _animate, "plot": _plot}[args.command](args)
     except (ConfigError, _BadInput, ValueError) as exc:
         print(f"kickocp: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

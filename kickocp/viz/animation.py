@@ -14,6 +14,8 @@ HOLD_SECONDS = 0.5  # rest on the target pose before the loop restarts
 
 def scene_for(result, speed: float = 1.0, hold: float = HOLD_SECONDS):
     """The commands and a description (``meta``) of the animation of ``result``."""
+    if not speed > 0:
+        raise ValueError(f"speed must be positive (got {speed})")
     track = track_from_result(result)
     t1 = float(track.t[-1] - track.t[0])
     meta = {

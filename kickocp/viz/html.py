@@ -19,7 +19,7 @@ from pathlib import Path
 
 import umsgpack
 
-from ..result import _atomic_write
+from ._files import write_bytes
 from .scene import ROOT
 
 PROBE_ID = "kickocp-probe"
@@ -109,9 +109,7 @@ def page(commands: list[dict], title: str, caption: str, meta: dict) -> str:
 
 def write_html(path, commands: list[dict], title: str, caption: str, meta: dict) -> Path:
     path = Path(path)
-    text = page(commands, title, caption, meta).encode("utf-8")
-    _atomic_write(path, lambda fh: fh.write(text))
-    return path
+    return write_bytes(path, page(commands, title, caption, meta).encode("utf-8"))
 
 
 def read_commands(path) -> list[dict]:

@@ -55,11 +55,10 @@ def save(fig, path, fmt: str):
     """Save atomically in format ``fmt`` (png, pdf, svg)."""
     from io import BytesIO
 
-    from ..result import _atomic_write
+    from ._files import write_bytes
 
     buffer = BytesIO()
     with style():
         metadata = {"Software": None} if fmt == "png" else ({"Creator": None, "Producer": None, "CreationDate": None} if fmt == "pdf" else {"Date": None})
         fig.savefig(buffer, format=fmt, metadata=metadata)
-    _atomic_write(path, lambda fh: fh.write(buffer.getvalue()))
-    return path
+    return write_bytes(path, buffer.getvalue())

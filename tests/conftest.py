@@ -1,0 +1,84 @@
+"""Shared fixtures: a real planar result (solved once per session) and a synthetic spatial one."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from kickocp import load, load_config, solve
+from kickocp.result import Result
+
+
+@pytest.fixture(scope="session")
+def planar_dir(tmp_path_factory):
+    """The shipped planar front kick, solved by the direct method (N = 30 keeps it fast)."""
+    from kickocp.config import apply_override
+
+    cfg = apply_override(load_config("configs/planar_front_kick.toml"), "method.N=30")
+    result = solve(cfg)
+    assert result.solved
+    return result.save(tmp_path_factory.mktemp("planar"))
+
+
+@pytest.fixture(scope="session")
+def planar_result(planar_dir):
+    return load(planar_dir)
+
+
+def _slerp(q0, q1, s):
+    dot = float(np.dot(q0, q1))
+    theta = math.acos(min(1.0, abs(dot)))
+    q1 = q1 if dot >= 0 else -q1
+    if theta < 1e-12:
+        return q0
+    return (math.sin((1 - s) * theta) * q0 + math.sin(s * theta) * q1) / math.sin(theta)
+
+
+@pytest.fixture(scope="session")
+def roundhouse_dir(tmp_path_factory):
+    """A roundhouse-like result file: not a solution, a smooth spatial motion with the same
+    arrays a roundhouse solve writes (hip quaternion, knee angle, world knee/foot positions).
+
+    The hip turns from the identity to the terminal rotor of SPEC §3 while twisting, the knee
+    flexes and re-extends; positions come from the shared leg model.
+    """
+    from kickocp import lie
+    from kickocp.models.leg import Leg, LegParameters
+
+    leg = Leg(LegParameters())
+    n, t1 = 41, 1.7
+    t = np.linspace(0.0, t1, n)
+    s = t / t1
+    smooth = s**2 * (3 - 2 * s)
+    target = np.array([0.0, 0.0, 1.0, 1.0]) / math.sqrt(2)
+    hip, knee_angle, knee, foot = [], [], [], []
+    for sk, mk in zip(s, smooth):
+        twist = np.asarray(lie.exp(np.array([0.0, 0.0, 0.8 * math.sin(math.pi * sk)]))).ravel()
+        q = np.asarray(lie.qmul(_slerp(np.array([1.0, 0, 0, 0]), target, mk), twist)).ravel()
+        beta = -1.3 * math.sin(math.pi * sk) ** 2
+        qb = np.asarray(lie.planar_rotor(beta)).ravel()
+        hip.append(q)
+        knee_angle.append(beta)
+        knee.append(np.asarray(leg.knee(q)).ravel())
+        foot.append(np.asarray(leg.foot(q, qb)).ravel())
+    hip = np.array(hip)
+    state = np.column_stack([hip, knee_angle, np.zeros((n, 4))])
+    state_names = ["hip_qw", "hip_qx", "hip_qy", "hip_qz", "knee_angle",
+                   "hip_momentum_1", "hip_momentum_2", "hip_momentum_3", "knee_momentum"]
+    control_names = ["hip_torque_1", "hip_torque_2", "hip_torque_3", "knee_torque"]
+    t_control = t[:-1]
+    control = np.column_stack([np.sin(3 * t_control), np.cos(2 * t_control), 0.3 * t_control, -np.sin(t_control)])
+    summary = {"status": "solved", "message": "synthetic roundhouse-like motion (test fixture)",
+               "cost": 3.0, "final_time": t1, "problem": "roundhouse_kick", "config": {}}
+    arrays = {"t": t, "state": state, "t_control": t_control, "control": control,
+              "state_names": np.array(state_names), "control_names": np.array(control_names),
+              "hamiltonian": np.cos(t).reshape(-1, 1), "knee_position": np.array(knee),
+              "foot_position": np.array(foot)}
+    return Result(summary, arrays).save(tmp_path_factory.mktemp("roundhouse"))
+
+
+@pytest.fixture(scope="session")
+def roundhouse_result(roundhouse_dir):
+    return load(roundhouse_dir)

@@ -1,0 +1,117 @@
+"""The animation's meshcat commands, read back from the HTML page (never its bytes)."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from kickocp.viz.animation import HOLD_SECONDS, export_html
+from kickocp.viz.html import read_commands
+from kickocp.viz.kinematics import limb_orientations, rotate, track_from_result
+
+MOVING = ("thigh", "shank", "knee", "foot")
+
+
+def _animation(commands):
+    (anim,) = [c for c in commands if c["type"] == "set_animation"]
+    return {a["path"].rsplit("/", 1)[-1]: {t["name"][1:]: t for t in a["clip"]["tracks"]} for a in anim["animations"]}, anim
+
+
+def _values(track):
+    return np.array([k["value"] for k in track["keys"]]), np.array([k["time"] for k in track["keys"]])
+
+
+def _wxyz(xyzw):
+    return np.array([xyzw[3], xyzw[0], xyzw[1], xyzw[2]])
+
+
+@pytest.fixture(params=["planar", "roundhouse"])
+def kick(request, planar_result, roundhouse_result):
+    return planar_result if request.param == "planar" else roundhouse_result
+
+
+@pytest.mark.parametrize("speed", [1.0, 0.5])
+def test_tracks_frames_duration(kick, speed, tmp_path):
+    page = export_html(kick, tmp_path / "kick.html", speed=speed)
+    parts, anim = _animation(read_commands(page))
+    assert set(parts) == set(MOVING)
+    assert anim["options"]["play"] and anim["options"]["repetitions"] == float("inf")  # loops
+    t = kick["t"]
+    expected_times = np.append(t / speed, t[-1] / speed + HOLD_SECONDS)
+    for part, tracks in parts.items():
+        assert set(tracks) == ({"position"} if part in ("knee", "foot") else {"position", "quaternion"})
+        for track in tracks.values():
+            values, times = _values(track)
+            assert len(times) == len(t) + 1  # one key per node, plus the hold on the target
+            np.testing.assert_allclose(times, expected_times, rtol=0, atol=1e-12)
+            np.testing.assert_array_equal(values[-1], values[-2])
+    duration = max(k["time"] for tracks in parts.values() for tr in tracks.values() for k in tr["keys"])
+    assert duration == pytest.approx(t[-1] / speed + HOLD_SECONDS, abs=1e-12)
+
+
+def test_every_frame_is_the_result(kick, tmp_path):
+    """Limb groups rotate -e3 onto the limb; positions are the stored world positions."""
+    parts, _ = _animation(read_commands(export_html(kick, tmp_path / "kick.html")))
+    knee, foot = kick["knee_position"], kick["foot_position"]
+    np.testing.assert_array_equal(_values(parts["foot"]["position"])[0][:-1], foot)
+    np.testing.assert_array_equal(_values(parts["knee"]["position"])[0][:-1], knee)
+    np.testing.assert_array_equal(_values(parts["shank"]["position"])[0][:-1], knee)
+    l1 = np.linalg.norm(knee[0])
+    l2 = np.linalg.norm(foot[0] - knee[0])
+    thigh_q = _values(parts["thigh"]["quaternion"])[0]
+    shank_q = _values(parts["shank"]["quaternion"])[0]
+    for k in range(len(knee)):
+        np.testing.assert_allclose(rotate(_wxyz(thigh_q[k]), [0, 0, -l1]), knee[k], atol=1e-9)
+        np.testing.assert_allclose(knee[k] + rotate(_wxyz(shank_q[k]), [0, 0, -l2]), foot[k], atol=1e-9)
+    # Final pose = the last node; ghosted target pose = the same final pose.
+    np.testing.assert_allclose(_values(parts["foot"]["position"])[0][-1], foot[-1], atol=0)
+
+
+def test_target_pose_is_final_pose(kick, tmp_path):
+    commands = read_commands(export_html(kick, tmp_path / "kick.html"))
+    transforms = {c["path"]: np.array(c["matrix"]).reshape(4, 4).T for c in commands if c["type"] == "set_transform"}
+    np.testing.assert_allclose(transforms["/meshcat/kick/target/foot"][:3, 3], kick["foot_position"][-1], atol=1e-12)
+    np.testing.assert_allclose(transforms["/meshcat/kick/target/shank"][:3, 3], kick["knee_position"][-1], atol=1e-12)
+    l2 = np.linalg.norm(kick["foot_position"][0] - kick["knee_position"][0])
+    shank = transforms["/meshcat/kick/target/shank"]
+    np.testing.assert_allclose(shank[:3, :3] @ [0, 0, -l2] + shank[:3, 3], kick["foot_position"][-1], atol=1e-9)
+    kinds = {c["path"]: c for c in commands if c["type"] == "set_object"}
+    assert kinds["/meshcat/kick/target/thigh"]["object"]["materials"][0]["opacity"] < 1  # ghosted
+    trail = kinds["/meshcat/kick/trail"]["object"]
+    assert trail["object"]["type"] == "Line"
+
+
+def test_limb_orientation_is_continuous(roundhouse_result):
+    track = track_from_result(roundhouse_result)
+    q = limb_orientations(track.knee, track.foot)
+    assert np.all(np.sum(q[1:] * q[:-1], axis=1) > 0.95)  # no flips between keyframes
+
+
+def test_page_is_self_contained(planar_result, tmp_path):
+    page = export_html(planar_result, tmp_path / "kick.html")
+    text = page.read_text(encoding="utf-8")
+    assert page.stat().st_size < 5e6
+    # No resource is loaded from anywhere: no src/href attributes on any loading tag ...
+    assert not re.findall(r"<(?:script|link|img|iframe|source|video|audio)\b[^>]*\b(?:src|href)\s*=", text, re.I)
+    # ... and the only URLs in the text are the XHTML namespace (an identifier three.js passes
+    # to document.createElementNS, never fetched) and the default of the bundle's
+    # Viewer.connect(), which the page's own script never calls.
+    urls = set(re.findall(r"\b(?:https?|wss?|ftp)://[^\s\"'<>)]*", text, re.I))
+    assert urls <= {"http://www.w3.org/1999/xhtml", "ws://${location.host}`"}, urls
+    own_script = text.rsplit("<script>", 1)[1]
+    assert "MeshCat.Viewer(" in own_script and "connect(" not in own_script
+
+
+def test_atomic_write_replaces(planar_result, tmp_path):
+    target = tmp_path / "kick.html"
+    target.write_text("old")
+    export_html(planar_result, target)
+    assert target.read_text(encoding="utf-8").startswith("<!DOCTYPE html>")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kick.html"]
+
+
+def test_bad_speed(planar_result, tmp_path):
+    with pytest.raises(ValueError):
+        export_html(planar_result, tmp_path / "kick.html", speed=0)
