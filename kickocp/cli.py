@@ -45,6 +45,7 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("--out", help="figure folder (default: <first RESULT_DIR>/figures)")
     plot.add_argument("--format", default="png", help="comma-separated: png,pdf,svg (default png)")
     plot.add_argument("--overlay", action="store_true", help="also overlay all planar results on one torus (Fig. 3.3)")
+    plot.add_argument("--dpi", type=float, help="resolution of PNG output (default 150)")
     return parser
 
 
@@ -118,11 +119,11 @@ def _animate(args) -> int:
     return EXIT_OK
 
 
-def _write_figures(results, names, out, formats, overlay, quiet=False):
+def _write_figures(results, names, out, formats, overlay, quiet=False, dpi=None):
     from .viz.figures import plot_results
 
     announce = (lambda msg: None) if quiet else print
-    written = plot_results(results, names, out, formats, overlay, announce=announce)
+    written = plot_results(results, names, out, formats, overlay, announce=announce, dpi=dpi)
     if not quiet:
         print(f"{len(written)} figure files written to {out}/")
     return written
@@ -138,7 +139,9 @@ def _plot(args) -> int:
     results = [_load_result(d) for d in args.results]
     names = [Path(d).resolve().name for d in args.results]
     out = Path(args.out) if args.out else Path(args.results[0]) / "figures"
-    _write_figures(results, names, out, formats, args.overlay)
+    if args.dpi is not None and not args.dpi > 0:
+        raise _BadInput(f"--dpi must be positive (got {args.dpi})")
+    _write_figures(results, names, out, formats, args.overlay, dpi=args.dpi)
     return EXIT_OK
 
 

@@ -197,7 +197,7 @@ def figures_for(result):
     return out
 
 
-def plot_results(results, names, out, formats=("png",), overlay=False, announce=print) -> list[Path]:
+def plot_results(results, names, out, formats=("png",), overlay=False, announce=print, dpi=None) -> list[Path]:
     """Write every applicable figure of every result (prefixed by its name when several)."""
     out = Path(out)
     written = []
@@ -207,7 +207,7 @@ def plot_results(results, names, out, formats=("png",), overlay=False, announce=
 
     def emit(stem, fig):
         for fmt in formats:
-            written.append(save(fig, out / f"{stem}.{fmt}", fmt))
+            written.append(save(fig, out / f"{stem}.{fmt}", fmt, dpi))
 
     for result, name in zip(results, names):
         prefix = f"{name}_" if len(results) > 1 else ""

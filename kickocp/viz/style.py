@@ -51,8 +51,8 @@ def new_figure(width: float = 6.4, height: float = 4.0):
     return fig
 
 
-def save(fig, path, fmt: str):
-    """Save atomically in format ``fmt`` (png, pdf, svg)."""
+def save(fig, path, fmt: str, dpi: float | None = None):
+    """Save atomically in format ``fmt`` (png, pdf, svg); ``dpi`` for raster output."""
     from io import BytesIO
 
     from ._files import write_bytes
@@ -60,5 +60,5 @@ def save(fig, path, fmt: str):
     buffer = BytesIO()
     with style():
         metadata = {"Software": None} if fmt == "png" else ({"Creator": None, "Producer": None, "CreationDate": None} if fmt == "pdf" else {"Date": None})
-        fig.savefig(buffer, format=fmt, metadata=metadata)
+        fig.savefig(buffer, format=fmt, metadata=metadata, dpi=dpi or RC["savefig.dpi"])
     return write_bytes(path, buffer.getvalue())
