@@ -7,7 +7,7 @@ websocket, base64 in a JSON array, fed to ``viewer.handle_command_bytearray`` on
 
 A small probe (``window.kickocp``) lets tests and users seek the animation: opening the page
 as ``kick.html#seek=T`` pauses it at wall time ``T`` (``#seek=end``: the end of the kick) and
-writes the world positions of the joints into ``<pre id="kickocp-probe">`` as JSON.
+writes the positions of the joints (in the result's world frame) into ``<pre id="kickocp-probe">`` as JSON.
 """
 
 from __future__ import annotations
@@ -45,7 +45,9 @@ _PROBE_JS = """
     var v = new MeshCat.THREE.Vector3();
     viewer.scene.updateMatrixWorld(true);
     node.object.getWorldPosition(v);
-    viewer.scene.worldToLocal(v);  // undo meshcat's y-up scene rotation: back to e3 up
+    // Back to the result's frame (e3 up, hip at the origin): undo meshcat's y-up scene
+    // rotation and the shift of the kick's root that centres the view.
+    viewer.scene_tree.find(root).object.worldToLocal(v);
     return [v.x, v.y, v.z];
   }
   function seek(time) {

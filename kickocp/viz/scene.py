@@ -30,7 +30,7 @@ FOREVER = float("inf")  # three.js LoopRepeat count: loop until the page closes
 
 
 def _path(name: str) -> Path:
-    return Path(tuple(p for p in f"{ROOT}/{name}".split("/") if p))
+    return Path(tuple(p for p in f"{ROOT}/{name}".split("/") if p))  # "" is ROOT itself
 
 
 def _translation(v) -> np.ndarray:
@@ -70,33 +70,42 @@ def _sphere(radius, color, opacity=1.0):
     return g.Mesh(g.Sphere(radius), g.MeshPhongMaterial(color=color, opacity=opacity))
 
 
+def _view_centre(track: LegTrack) -> np.ndarray:
+    points = track.points()
+    return (points.min(axis=0) + points.max(axis=0)) / 2
+
+
 def _camera_commands(track: LegTrack) -> list[dict]:
-    """Orbit centre at the middle of the motion, looking across the final leg from above."""
+    """Look across the final leg from above, at the middle of the motion.
+
+    meshcat's orbit controls always look at the world origin, so the kick's root is shifted
+    by ``-centre`` instead of moving the camera's target (see :func:`_environment`).
+    """
     points = track.points()
     low, high = points.min(axis=0), points.max(axis=0)
-    centre = (low + high) / 2
     final = track.foot[-1] - track.hip[-1]
     final = final / max(np.linalg.norm(final), 1e-12)
     side = np.cross(final, [0.0, 0.0, 1.0])
     if np.linalg.norm(side) < 1e-6:
         side = np.array([0.0, 1.0, 0.0])
-    direction = side / np.linalg.norm(side) + 0.35 * np.array([0.0, 0.0, 1.0]) - 0.3 * final
+    direction = side / np.linalg.norm(side) + 0.5 * np.array([0.0, 0.0, 1.0]) - 0.3 * final
     direction /= np.linalg.norm(direction)
     radius = max(np.linalg.norm(high - low) / 2, 0.5)
-    distance = 1.35 * radius / math.tan(math.radians(75) / 2)  # meshcat's default 75° fov
+    distance = 1.25 * radius / math.tan(math.radians(75) / 2)  # meshcat's default 75° fov
     a, b, c = distance * direction
-    return [
-        SetTransform(_translation(centre), Path(("Cameras", "default"))).lower(),
-        # The camera lives in meshcat's y-up "rotated" frame: scene (a, b, c) is (a, c, -b).
-        SetProperty("position", [float(a), float(c), float(-b)],
-                    Path(("Cameras", "default", "rotated", "<object>"))).lower(),
-    ]
+    # The camera lives in meshcat's y-up "rotated" frame: scene (a, b, c) is (a, c, -b).
+    return [SetProperty("position", [float(a), float(c), float(-b)],
+                        Path(("Cameras", "default", "rotated", "<object>"))).lower()]
 
 
 def _environment(track: LegTrack) -> list[dict]:
+    centre = _view_centre(track)
     ground = float(min(track.foot[:, 2].min(), track.knee[:, 2].min())) - FOOT_RADIUS
     return [
-        SetTransform(_translation([0.0, 0.0, ground]), Path(("Grid",))).lower(),
+        # Kick coordinates (hip at the origin) are those of the root: everything below
+        # ROOT, animation keys included, stays in the result's world frame.
+        SetTransform(_translation(-centre), _path("")).lower(),
+        SetTransform(_translation([0.0, 0.0, ground - centre[2]]), Path(("Grid",))).lower(),
         SetProperty("visible", False, Path(("Axes",))).lower(),
         *_camera_commands(track),
     ]
