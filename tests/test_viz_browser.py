@@ -75,3 +75,20 @@ def test_screenshot_shows_the_leg(planar_result, tmp_path):
     r, g, b = pixels[..., 0], pixels[..., 1], pixels[..., 2]
     shank = (r > 150) & (g > 60) & (g < 170) & (b < 90)  # the orange shank (scene.COLORS["shank"])
     assert shank.sum() > 300, f"only {shank.sum()} shank-coloured pixels: the leg is not drawn"
+
+
+@pytest.mark.slow
+def test_solved_roundhouse_reaches_target(tmp_path):
+    """A real roundhouse solve (once that kick is registered) played in the browser."""
+    from kickocp import load_config, solve
+    from kickocp.kicks import PROBLEMS
+
+    config = Path("configs/roundhouse_kick.toml")
+    if "roundhouse_kick" not in PROBLEMS or not config.exists():
+        pytest.skip("the roundhouse kick is not in this checkout (kickocp.kicks.PROBLEMS)")
+    result = solve(load_config(config))
+    assert result.solved
+    page = export_html(result, tmp_path / "kick.html")
+    assert page.stat().st_size < 5e6
+    end = probe(tmp_path, page, "end")
+    np.testing.assert_allclose(end["foot"], result["foot_position"][-1], rtol=0, atol=1e-6)

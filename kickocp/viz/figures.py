@@ -175,6 +175,10 @@ def kick3d_figure(track, poses: int = 9, title="The kick in space (cf. thesis Fi
     ax.set(xlim=(centre[0] - half, centre[0] + half), ylim=(centre[1] - half, centre[1] + half),
            zlim=(centre[2] - half, centre[2] + half), xlabel="$e_1$ [m]", ylabel="$e_2$ [m]", zlabel="$e_3$ [m]")
     ax.set_box_aspect((1, 1, 1))
+    from matplotlib.ticker import MaxNLocator
+
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(5))
     ax.view_init(elev=20, azim=-35)
     ax.legend(loc="upper left")
     ax.set_title(title + (f"\n{track.label}" if track.label else ""))
