@@ -16,7 +16,8 @@ MOVING = ("thigh", "shank", "knee", "foot")
 
 def _animation(commands):
     (anim,) = [c for c in commands if c["type"] == "set_animation"]
-    return {a["path"].rsplit("/", 1)[-1]: {t["name"][1:]: t for t in a["clip"]["tracks"]} for a in anim["animations"]}, anim
+    return {a["path"].removeprefix("/meshcat/kick/"): {t["name"][1:]: t for t in a["clip"]["tracks"]}
+            for a in anim["animations"]}, anim
 
 
 def _values(track):
@@ -36,11 +37,12 @@ def kick(request, planar_result, roundhouse_result):
 def test_tracks_frames_duration(kick, speed, tmp_path):
     page = export_html(kick, tmp_path / "kick.html", speed=speed)
     parts, anim = _animation(read_commands(page))
-    assert set(parts) == set(MOVING)
+    segments = {f"trail/{k:04d}" for k in range(len(kick["t"]) - 1)}
+    assert set(parts) == set(MOVING) | segments
     assert anim["options"]["play"] and anim["options"]["repetitions"] == float("inf")  # loops
     t = kick["t"]
     expected_times = np.append(t / speed, t[-1] / speed + HOLD_SECONDS)
-    for part, tracks in parts.items():
+    for part, tracks in ((p, parts[p]) for p in MOVING):
         assert set(tracks) == ({"position"} if part in ("knee", "foot") else {"position", "quaternion"})
         for track in tracks.values():
             values, times = _values(track)
@@ -79,8 +81,26 @@ def test_target_pose_is_final_pose(kick, tmp_path):
     np.testing.assert_allclose(shank[:3, :3] @ [0, 0, -l2] + shank[:3, 3], kick["foot_position"][-1], atol=1e-9)
     kinds = {c["path"]: c for c in commands if c["type"] == "set_object"}
     assert kinds["/meshcat/kick/target/thigh"]["object"]["materials"][0]["opacity"] < 1  # ghosted
-    trail = kinds["/meshcat/kick/trail"]["object"]
-    assert trail["object"]["type"] == "Line"
+    assert kinds["/meshcat/kick/path"]["object"]["object"]["type"] == "Line"
+
+
+def test_trail_grows_with_the_foot(kick, tmp_path):
+    """Segment k (foot k -> k+1) is hidden until the foot is halfway along it, then stays."""
+    speed = 0.5
+    commands = read_commands(export_html(kick, tmp_path / "kick.html", speed=speed))
+    parts, _ = _animation(commands)
+    objects = {c["path"]: c["object"] for c in commands if c["type"] == "set_object"}
+    t, foot = kick["t"], kick["foot_position"]
+    end = t[-1] / speed + HOLD_SECONDS
+    for k in range(len(t) - 1):
+        name = f"trail/{k:04d}"
+        keys = parts[name]["visible"]["keys"]
+        assert parts[name]["visible"]["type"] == "boolean"
+        assert [key["value"] for key in keys] == [False, True, True]
+        np.testing.assert_allclose([key["time"] for key in keys], [0.0, (t[k] + t[k + 1]) / 2 / speed, end], rtol=0, atol=1e-12)
+        attributes = objects[f"/meshcat/kick/{name}"]["geometries"][0]["data"]["attributes"]
+        ends = np.frombuffer(attributes["position"]["array"].data, dtype=np.float32).reshape(2, 3)
+        np.testing.assert_allclose(ends, foot[k:k + 2], atol=1e-6)  # float32 vertex buffer
 
 
 def test_limb_orientation_is_continuous(roundhouse_result):

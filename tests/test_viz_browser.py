@@ -51,10 +51,12 @@ def test_foot_reaches_target_on_last_frame(which, planar_result, roundhouse_resu
     assert end["time"] == pytest.approx(result["t"][-1])
     np.testing.assert_allclose(end["foot"], result["foot_position"][-1], rtol=0, atol=1e-6)
     np.testing.assert_allclose(end["knee"], result["knee_position"][-1], rtol=0, atol=1e-6)
+    assert end["trail_visible"] == len(result["t"]) - 1  # the whole trail is drawn
     # Mid-kick the page is somewhere else: the probe really follows the animation.
     k = len(result["t"]) // 2
     mid = probe(tmp_path, page, repr(float(result["t"][k])))
     np.testing.assert_allclose(mid["foot"], result["foot_position"][k], rtol=0, atol=1e-6)
+    assert mid["trail_visible"] == k  # segments up to node k
 
 
 def test_slowed_page_reaches_target_later(planar_result, tmp_path):

@@ -56,6 +56,8 @@ _PROBE_JS = """
     viewer.animator.display_progress(time);
     var probe = {time: time, duration: viewer.animator.duration};
     parts.forEach(function (p) { probe[p] = worldPosition(p); });
+    var trail = viewer.scene_tree.find(root.concat(["trail"])).children;
+    probe.trail_visible = Object.keys(trail).filter(function (k) { return trail[k].object.visible; }).length;
     document.getElementById("%(probe)s").textContent = JSON.stringify(probe);
     return probe;
   }

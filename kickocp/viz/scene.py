@@ -3,7 +3,8 @@
 The same commands go to a live meshcat server (:mod:`.live`) or into a self-contained page
 (:mod:`.html`); each is the ``lower()`` form meshcat-python sends, msgpack-encoded later.
 Scene paths (under ``/meshcat/kick``): ``hip``, ``thigh``, ``knee``, ``shank``, ``foot`` move;
-``trail`` is the foot path; ``target/*`` is the final pose, ghosted.
+``path`` is the whole foot path, faint; ``trail/<k>`` are its segments, each shown once the
+foot is halfway along it (a growing trail); ``target/*`` is the final pose, ghosted.
 
 Animation: one keyframe per result node at wall time ``t / speed``, plus one repeated key
 ``hold`` seconds later so the loop rests on the target pose before it restarts.
@@ -133,8 +134,21 @@ def _xyzw(q) -> list[float]:
 
 
 def _track(name, kind, times, values) -> dict:
+    def value(v):
+        return bool(v) if kind == "boolean" else [float(x) for x in v]
+
     return {"name": f".{name}", "type": kind,
-            "keys": [{"time": float(t), "value": [float(x) for x in v]} for t, v in zip(times, values)]}
+            "keys": [{"time": float(t), "value": value(v)} for t, v in zip(times, values)]}
+
+
+def trail_segment(k: int) -> str:
+    return f"trail/{k:04d}"
+
+
+def _clip(part: str, tracks) -> dict:
+    # fps 1: key times are seconds (three.js scales key times by 1/fps).
+    return {"path": _path(part).lower(),
+            "clip": {"fps": 1, "name": "default", "tracks": [_track(n, k, t, v) for n, k, t, v in tracks]}}
 
 
 def animation_command(track: LegTrack, speed: float = 1.0, hold: float = 0.5) -> dict:
@@ -151,23 +165,30 @@ def animation_command(track: LegTrack, speed: float = 1.0, hold: float = 0.5) ->
     thigh_q = [_xyzw(q) for q in limb_orientations(track.hip, track.knee)]
     shank_q = [_xyzw(q) for q in limb_orientations(track.knee, track.foot)]
     parts = {
-        "thigh": [("position", "vector3", held(track.hip)), ("quaternion", "quaternion", held(thigh_q))],
-        "shank": [("position", "vector3", held(track.knee)), ("quaternion", "quaternion", held(shank_q))],
-        "knee": [("position", "vector3", held(track.knee))],
-        "foot": [("position", "vector3", held(track.foot))],
+        "thigh": [("position", "vector3", times, held(track.hip)), ("quaternion", "quaternion", times, held(thigh_q))],
+        "shank": [("position", "vector3", times, held(track.knee)), ("quaternion", "quaternion", times, held(shank_q))],
+        "knee": [("position", "vector3", times, held(track.knee))],
+        "foot": [("position", "vector3", times, held(track.foot))],
     }
-    animations = [{
-        "path": _path(part).lower(),
-        # fps 1: key times are seconds (three.js scales key times by 1/fps).
-        "clip": {"fps": 1, "name": "default", "tracks": [_track(n, k, times, v) for n, k, v in tracks]},
-    } for part, tracks in parts.items()]
+    # Segment k (foot k -> k+1) appears halfway between its nodes (a discrete track): at a
+    # node time t_j exactly j segments show, with no switch at t_j itself, where the float32
+    # key times of three.js would make the count depend on rounding. The last key at the
+    # clip's end keeps every clip the same length, so all loop together.
+    for k in range(len(track.t) - 1):
+        appear = (times[k] + times[k + 1]) / 2
+        parts[trail_segment(k)] = [("visible", "boolean", [0.0, appear, times[-1]], [False, True, True])]
+    animations = [_clip(part, tracks) for part, tracks in parts.items()]
     return {"type": "set_animation", "animations": animations,
             "options": {"play": True, "repetitions": FOREVER}, "path": ""}
 
 
 def kick_commands(track: LegTrack, speed: float = 1.0, hold: float = 0.5) -> list[dict]:
     """Every command of the animated scene, in the order they must be applied."""
-    trail = np.asarray(track.foot, dtype=np.float32).T
+    foot = np.asarray(track.foot, dtype=np.float32)
+    path = g.Line(g.PointsGeometry(foot.T), g.LineBasicMaterial(color=COLORS["trail"], opacity=0.3))
+    segments = [_set_object(trail_segment(k), g.Line(g.PointsGeometry(foot[k:k + 2].T),
+                                                     g.LineBasicMaterial(color=COLORS["trail"])))
+                for k in range(len(foot) - 1)]
     commands = [
         *_environment(track),
         _set_object("hip", _sphere(JOINT_RADIUS, COLORS["joint"])),
@@ -176,7 +197,8 @@ def kick_commands(track: LegTrack, speed: float = 1.0, hold: float = 0.5) -> lis
         _set_object("shank", _limb_object(track.shank_length, COLORS["shank"])),
         _set_object("knee", _sphere(JOINT_RADIUS, COLORS["joint"])),
         _set_object("foot", _sphere(FOOT_RADIUS, COLORS["foot"])),
-        _set_object("trail", g.Line(g.PointsGeometry(trail), g.LineBasicMaterial(color=COLORS["trail"]))),
+        _set_object("path", path),
+        *segments,
         *_static_pose("target", track, -1, COLORS["target"], 0.25),
         animation_command(track, speed, hold),
     ]
