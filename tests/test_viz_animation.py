@@ -135,3 +135,27 @@ def test_atomic_write_replaces(planar_result, tmp_path):
 def test_bad_speed(planar_result, tmp_path):
     with pytest.raises(ValueError):
         export_html(planar_result, tmp_path / "kick.html", speed=0)
+
+
+def test_long_result_stays_small(planar_result, tmp_path):
+    """A 2000-interval result (resampled from the solved one) still makes a page < 5 MB."""
+    from kickocp.result import Result
+    from kickocp.viz.scene import MAX_TRAIL_SEGMENTS
+
+    t = np.linspace(0, planar_result["t"][-1], 2001)
+    arrays = {name: np.column_stack([np.interp(t, planar_result["t"], col) for col in planar_result[name].T])
+              for name in ("knee_position", "foot_position")}
+    long = Result(planar_result.summary, dict(planar_result.arrays, t=t, **arrays))
+    page = export_html(long, tmp_path / "kick.html")
+    assert page.stat().st_size < 5e6
+    commands = read_commands(page)
+    parts, _ = _animation(commands)
+    segments = sorted(p for p in parts if p.startswith("trail/"))
+    assert len(segments) == MAX_TRAIL_SEGMENTS
+    assert len(parts["foot"]["position"]["keys"]) == len(t) + 1
+    # The segments join up into the whole foot path.
+    objects = {c["path"]: c["object"] for c in commands if c["type"] == "set_object"}
+    points = [np.frombuffer(objects[f"/meshcat/kick/{s}"]["geometries"][0]["data"]["attributes"]["position"]["array"].data,
+                            dtype=np.float32).reshape(-1, 3) for s in segments]
+    joined = np.vstack([points[0]] + [p[1:] for p in points[1:]])
+    np.testing.assert_allclose(joined, arrays["foot_position"], atol=1e-6)

@@ -27,6 +27,7 @@ JOINT_RADIUS = 0.085
 FOOT_RADIUS = 0.09
 COLORS = {"thigh": 0x3b6fb6, "shank": 0xe07b24, "joint": 0x333333, "foot": 0xc62828,
           "trail": 0xc62828, "target": 0x7a7a7a}
+MAX_TRAIL_SEGMENTS = 240
 FOREVER = float("inf")  # three.js LoopRepeat count: loop until the page closes
 
 
@@ -145,6 +146,12 @@ def trail_segment(k: int) -> str:
     return f"trail/{k:04d}"
 
 
+def trail_breaks(nodes: int, most: int = MAX_TRAIL_SEGMENTS) -> np.ndarray:
+    """Node indices where trail segments start and end: every node, or at most ``most``
+    segments for long results (each object costs about 1 kB of page)."""
+    return np.unique(np.round(np.linspace(0, nodes - 1, min(nodes - 1, most) + 1)).astype(int))
+
+
 def _clip(part: str, tracks) -> dict:
     # fps 1: key times are seconds (three.js scales key times by 1/fps).
     return {"path": _path(part).lower(),
@@ -170,12 +177,13 @@ def animation_command(track: LegTrack, speed: float = 1.0, hold: float = 0.5) ->
         "knee": [("position", "vector3", times, held(track.knee))],
         "foot": [("position", "vector3", times, held(track.foot))],
     }
-    # Segment k (foot k -> k+1) appears halfway between its nodes (a discrete track): at a
-    # node time t_j exactly j segments show, with no switch at t_j itself, where the float32
-    # key times of three.js would make the count depend on rounding. The last key at the
-    # clip's end keeps every clip the same length, so all loop together.
-    for k in range(len(track.t) - 1):
-        appear = (times[k] + times[k + 1]) / 2
+    # Segment k (nodes a -> b) appears halfway between its last two nodes (a discrete track):
+    # at a node time t_j exactly the segments with b <= j show, with no switch at t_j itself,
+    # where the float32 key times of three.js would make the count depend on rounding. The
+    # last key at the clip's end keeps every clip the same length, so all loop together.
+    breaks = trail_breaks(len(track.t))
+    for k, b in enumerate(breaks[1:]):
+        appear = (times[b - 1] + times[b]) / 2
         parts[trail_segment(k)] = [("visible", "boolean", [0.0, appear, times[-1]], [False, True, True])]
     animations = [_clip(part, tracks) for part, tracks in parts.items()]
     return {"type": "set_animation", "animations": animations,
@@ -186,9 +194,10 @@ def kick_commands(track: LegTrack, speed: float = 1.0, hold: float = 0.5) -> lis
     """Every command of the animated scene, in the order they must be applied."""
     foot = np.asarray(track.foot, dtype=np.float32)
     path = g.Line(g.PointsGeometry(foot.T), g.LineBasicMaterial(color=COLORS["trail"], opacity=0.3))
-    segments = [_set_object(trail_segment(k), g.Line(g.PointsGeometry(foot[k:k + 2].T),
+    breaks = trail_breaks(len(foot))
+    segments = [_set_object(trail_segment(k), g.Line(g.PointsGeometry(foot[a:b + 1].T),
                                                      g.LineBasicMaterial(color=COLORS["trail"])))
-                for k in range(len(foot) - 1)]
+                for k, (a, b) in enumerate(zip(breaks[:-1], breaks[1:]))]
     commands = [
         *_environment(track),
         _set_object("hip", _sphere(JOINT_RADIUS, COLORS["joint"])),
