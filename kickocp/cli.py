@@ -87,13 +87,22 @@ def _solve(args) -> int:
     return EXIT_OK if result.solved else EXIT_FAILED
 
 
+# What animate and plot read from a result folder (kickocp.viz works from these alone).
+_VIEW_ARRAYS = ("t", "state", "state_names", "control", "t_control", "control_names", "hamiltonian",
+                "knee_position", "foot_position")
+
+
 def _load_result(directory):
     from .result import load
 
     try:
-        return load(directory)
+        result = load(directory)
     except (FileNotFoundError, KeyError, ValueError, OSError) as exc:
         raise _BadInput(f"cannot read result {directory}: {exc}") from None
+    missing = [name for name in _VIEW_ARRAYS if name not in result.arrays]
+    if missing:
+        raise _BadInput(f"result {directory} lacks {', '.join(missing)} (written by an older kickocp?)")
+    return result
 
 
 def _serve(result, speed):
@@ -112,7 +121,10 @@ def _animate(args) -> int:
     if args.html:
         from .viz.animation import export_html
 
-        path = export_html(result, args.html, args.speed)
+        try:
+            path = export_html(result, args.html, args.speed)
+        except OSError as exc:
+            raise _BadInput(f"cannot write {args.html}: {exc}") from None
         print(f"written {path} ({path.stat().st_size / 1e6:.2f} MB, plays offline)")
     else:
         _serve(result, args.speed)
@@ -141,7 +153,10 @@ def _plot(args) -> int:
     out = Path(args.out) if args.out else Path(args.results[0]) / "figures"
     if args.dpi is not None and not args.dpi > 0:
         raise _BadInput(f"--dpi must be positive (got {args.dpi})")
-    _write_figures(results, names, out, formats, args.overlay, dpi=args.dpi)
+    try:
+        _write_figures(results, names, out, formats, args.overlay, dpi=args.dpi)
+    except OSError as exc:
+        raise _BadInput(f"cannot write figures to {out}: {exc}") from None
     return EXIT_OK
 
 

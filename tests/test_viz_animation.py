@@ -159,3 +159,34 @@ def test_long_result_stays_small(planar_result, tmp_path):
                             dtype=np.float32).reshape(-1, 3) for s in segments]
     joined = np.vstack([points[0]] + [p[1:] for p in points[1:]])
     np.testing.assert_allclose(joined, arrays["foot_position"], atol=1e-6)
+
+
+def _cli(*args):
+    import os
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "kickocp", *args], capture_output=True, text=True,
+                          env=dict(os.environ, PYTHONPATH=os.getcwd()))
+
+
+def test_animate_html_cli(planar_dir, tmp_path):
+    done = _cli("animate", str(planar_dir), "--html", str(tmp_path / "k.html"), "--speed", "0.25")
+    assert done.returncode == 0, done.stderr
+    parts, _ = _animation(read_commands(tmp_path / "k.html"))
+    t1 = max(k["time"] for k in parts["foot"]["position"]["keys"]) - HOLD_SECONDS
+    from kickocp import load
+
+    assert t1 == pytest.approx(4 * load(planar_dir).final_time)
+
+
+def test_animate_cli_bad_input(planar_result, tmp_path):
+    from kickocp.result import Result
+
+    for args in (["--speed", "0"], ["--speed", "-1"]):
+        bad = _cli("animate", "nowhere", *args)
+        assert bad.returncode == 2 and bad.stderr.count("\n") == 1
+    old = Result(planar_result.summary, {k: v for k, v in planar_result.arrays.items() if k != "foot_position"})
+    old.save(tmp_path / "old")
+    bad = _cli("animate", str(tmp_path / "old"), "--html", str(tmp_path / "k.html"))
+    assert bad.returncode == 2 and "foot_position" in bad.stderr and bad.stderr.count("\n") == 1

@@ -66,3 +66,25 @@ def test_cli_cleans_up_on_signal(planar_dir, sig):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_solve_animate_shortcut(tmp_path):
+    env = dict(os.environ, PYTHONPATH=os.getcwd())
+    proc = subprocess.Popen([sys.executable, "-m", "kickocp", "solve", "--config", "configs/planar_front_kick.toml",
+                             "--N", "20", "--out", str(tmp_path / "r"), "--animate"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+    try:
+        line = ""
+        deadline = time.monotonic() + 120
+        while "meshcat server pid" not in line and time.monotonic() < deadline:
+            line = proc.stdout.readline()
+        server_pid = int(re.search(r"pid (\d+)", line).group(1))
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0  # solved, viewer stopped by the user
+        time.sleep(0.2)
+        assert not _alive(server_pid)
+        assert (tmp_path / "r" / "summary.json").exists()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
