@@ -29,6 +29,9 @@ def test_torus_figure_draws_the_angles(planar_result):
     # The curve lies on the drawn torus: distance to the tube centre circle = tube radius.
     from kickocp.viz.torus import MAJOR, MINOR
     np.testing.assert_allclose(np.hypot(np.hypot(x, y) - MAJOR, z), MINOR, atol=1e-12)
+    # The reference circles pass through the rest pose (α = β = 0).
+    for label in (r"$\beta = 0$", r"$\alpha = 0$"):
+        np.testing.assert_allclose(np.array(_line(ax, label).get_data_3d())[:, 0], torus_point(0.0, 0.0), atol=1e-12)
 
 
 def test_overlay_has_one_curve_per_result(planar_result, tmp_path):
@@ -39,7 +42,7 @@ def test_overlay_has_one_curve_per_result(planar_result, tmp_path):
     other = solve(cfg)
     fig = F.overlay_figure([planar_result, other], ["a=1", "a=3"])
     ax = fig.axes[0]
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    labels = [t.get_text() for t in ax.get_legend().get_texts() if "=" in t.get_text() and "J" in t.get_text()]
     assert len(labels) == 2 and labels[0].startswith("a=1") and labels[1].startswith("a=3")
     for result, label in zip([planar_result, other], labels):
         x, y, z = _line(ax, label).get_data_3d()

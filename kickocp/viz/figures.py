@@ -13,7 +13,7 @@ import numpy as np
 
 from .kinematics import is_planar_result, planar_angles, torus_map, track_from_result
 from .style import COLORS, CYCLE, LABELS, new_figure, save, styled
-from .torus import draw_curve, draw_torus
+from .torus import ANGLE_NOTE, draw_curve, draw_torus
 
 FORMATS = ("png", "pdf", "svg")
 
@@ -42,6 +42,7 @@ def torus_figure(result, title="Trajectory on the torus SO(2) x SO(2) (cf. thesi
     ax.plot([], [], "s", color=COLORS["end"], label="end")
     ax.legend(loc="upper left")
     ax.set_title(title)
+    fig.text(0.5, 0.02, ANGLE_NOTE, ha="center", fontsize=8)
     _status_note(fig, result)
     return fig
 
@@ -57,6 +58,7 @@ def overlay_figure(results, names=None, title="Trajectories on the torus (cf. th
         draw_curve(ax, alpha, beta, CYCLE[k % len(CYCLE)], label=label_of(result, name), markers=(k == 0))
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(title)
+    fig.text(0.5, 0.02, ANGLE_NOTE, ha="center", fontsize=8)
     return fig
 
 

@@ -25,6 +25,14 @@ def draw_torus(ax, color, samples: int = 48):
     ax.set(xlim=(-lim, lim), ylim=(-lim, lim), zlim=(-MINOR * 1.2, MINOR * 1.2))
     ax.set_axis_off()
     ax.view_init(elev=35, azim=-60)
+    # Reference circles through the rest pose: the outer equator β = 0, the meridian α = 0.
+    s = np.linspace(0, 2 * np.pi, 200)
+    ax.plot(*torus_point(s, 0 * s), color="0.35", linestyle="--", linewidth=0.8, label=r"$\beta = 0$")
+    ax.plot(*torus_point(0 * s, s), color="0.35", linestyle=":", linewidth=0.9, label=r"$\alpha = 0$")
+
+
+ANGLE_NOTE = (r"$\alpha$ (hip angle, rad) runs around the torus's axis, "
+              r"$\beta$ (knee angle, rad) around its tube")
 
 
 def draw_curve(ax, alpha, beta, color, label=None, markers=True):
