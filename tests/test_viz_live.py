@@ -44,47 +44,36 @@ def test_server_stops_on_error(planar_result):
     assert not _alive(pid)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_cli_cleans_up_on_signal(planar_dir, sig):
+def _interrupt_viewer(args, sig=signal.SIGINT) -> int:
+    """Run ``kickocp ARGS`` until its viewer is up, signal it; return the server's pid."""
     env = dict(os.environ, PYTHONPATH=os.getcwd())
-    proc = subprocess.Popen([sys.executable, "-m", "kickocp", "animate", str(planar_dir)],
+    proc = subprocess.Popen([sys.executable, "-m", "kickocp", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
     try:
         line = ""
-        deadline = time.monotonic() + 60
-        while "meshcat server pid" not in line and time.monotonic() < deadline:
+        deadline = time.monotonic() + 120
+        while "meshcat server pid" not in line and time.monotonic() < deadline and proc.poll() is None:
             line = proc.stdout.readline()
         match = re.search(r"open (http://\S+) .*pid (\d+)", line)
         assert match, line
         server_pid = int(match.group(2))
         assert _alive(server_pid)
         proc.send_signal(sig)
-        assert proc.wait(timeout=20) == 0
+        assert proc.wait(timeout=20) == 0  # a viewer stopped by the user is a normal exit
         time.sleep(0.2)
-        assert not _alive(server_pid)
+        return server_pid
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_cli_cleans_up_on_signal(planar_dir, sig):
+    assert not _alive(_interrupt_viewer(["animate", str(planar_dir)], sig))
 
 
 def test_solve_animate_shortcut(tmp_path):
-    env = dict(os.environ, PYTHONPATH=os.getcwd())
-    proc = subprocess.Popen([sys.executable, "-m", "kickocp", "solve", "--config", "configs/planar_front_kick.toml",
-                             "--N", "20", "--out", str(tmp_path / "r"), "--animate"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
-    try:
-        line = ""
-        deadline = time.monotonic() + 120
-        while "meshcat server pid" not in line and time.monotonic() < deadline:
-            line = proc.stdout.readline()
-        server_pid = int(re.search(r"pid (\d+)", line).group(1))
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=20) == 0  # solved, viewer stopped by the user
-        time.sleep(0.2)
-        assert not _alive(server_pid)
-        assert (tmp_path / "r" / "summary.json").exists()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    args = ["solve", "--config", "configs/planar_front_kick.toml", "--N", "20", "--out", str(tmp_path / "r"), "--animate"]
+    assert not _alive(_interrupt_viewer(args))
+    assert (tmp_path / "r" / "summary.json").exists()
