@@ -32,6 +32,8 @@ def _parser() -> argparse.ArgumentParser:
                        help="override any config key with a TOML value, e.g. --set cost.a=2.0 (repeatable)")
     solve.add_argument("--init", metavar="RESULT_DIR", help="start from a saved result (any N or method)")
     solve.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    solve.add_argument("--plot", action="store_true", help="then write the figures to <out>/figures/")
+    solve.add_argument("--animate", action="store_true", help="then play the result in a live meshcat viewer")
 
     simulate = sub.add_parser("simulate", help="integrate the leg forward under zero, constant or replayed torques")
     simulate.add_argument("--config", required=True, help="TOML config file with a [simulate] section")
@@ -41,6 +43,18 @@ def _parser() -> argparse.ArgumentParser:
     simulate.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                           help="override any config key, e.g. --set simulate.integrator=rk4 (repeatable)")
     simulate.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+
+    animate = sub.add_parser("animate", help="play a result in the browser (meshcat), live or as one HTML file")
+    animate.add_argument("result", metavar="RESULT_DIR", help="folder written by kickocp solve")
+    animate.add_argument("--speed", type=float, default=1.0, help="playback speed (0.5 = half speed)")
+    animate.add_argument("--html", metavar="FILE", help="write a self-contained offline page instead of serving")
+
+    plot = sub.add_parser("plot", help="thesis chapter 3 figures of one or more results")
+    plot.add_argument("results", metavar="RESULT_DIR", nargs="+", help="folders written by kickocp solve")
+    plot.add_argument("--out", help="figure folder (default: <first RESULT_DIR>/figures)")
+    plot.add_argument("--format", default="png", help="comma-separated: png,pdf,svg (default png)")
+    plot.add_argument("--overlay", action="store_true", help="also overlay all planar results on one torus (Fig. 3.3)")
+    plot.add_argument("--dpi", type=float, help="resolution of PNG output (default 150)")
     return parser
 
 
@@ -63,16 +77,17 @@ def _load_result(path, flag):
 
     try:
         return load(path)
-    except (FileNotFoundError, KeyError, ValueError) as exc:
+    except (FileNotFoundError, KeyError, ValueError, OSError) as exc:
         raise _BadInput(f"cannot use {flag} {path}: {exc}") from None
 
 
-def _save(result, args, summary: str) -> None:
+def _save(result, args, summary: str) -> Path:
     out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
     result.save(out)
     if not args.quiet:
         print(summary)
         print(f"  written to {out}/")
+    return out
 
 
 def _solve(args) -> int:
@@ -81,7 +96,11 @@ def _solve(args) -> int:
     cfg = _resolve_config(args)
     init = _load_result(args.init, "--init") if args.init else None
     result = solve(cfg, init=init, progress=not args.quiet and sys.stderr.isatty())
-    _save(result, args, result.short_summary())
+    out = _save(result, args, result.short_summary())
+    if args.plot:
+        _write_figures([result], [out.name], out / "figures", ["png"], False, args.quiet)
+    if args.animate:
+        _serve(result, 1.0)
     return EXIT_OK if result.solved else EXIT_FAILED
 
 
@@ -93,6 +112,74 @@ def _simulate(args) -> int:
     result = run(cfg, controls, controls_source=args.controls or "a result")
     _save(result, args, short_summary(result))
     return EXIT_OK if result.status == "simulated" else EXIT_FAILED
+
+
+# What animate and plot read from a result folder (kickocp.viz works from these alone).
+_VIEW_ARRAYS = ("t", "state", "state_names", "control", "t_control", "control_names", "hamiltonian",
+                "knee_position", "foot_position")
+
+
+def _load_view(directory):
+    result = _load_result(directory, "result")
+    missing = [name for name in _VIEW_ARRAYS if name not in result.arrays]
+    if missing:
+        raise _BadInput(f"result {directory} lacks {', '.join(missing)} (written by an older kickocp?)")
+    return result
+
+
+def _serve(result, speed):
+    from .viz.animation import serve
+
+    try:
+        serve(result, speed)
+    except KeyboardInterrupt:
+        print("kickocp: viewer stopped", file=sys.stderr)
+
+
+def _animate(args) -> int:
+    if not args.speed > 0:
+        raise _BadInput(f"--speed must be positive (got {args.speed})")
+    result = _load_view(args.result)
+    if args.html:
+        from .viz.animation import export_html
+
+        try:
+            path = export_html(result, args.html, args.speed)
+        except OSError as exc:
+            raise _BadInput(f"cannot write {args.html}: {exc}") from None
+        print(f"written {path} ({path.stat().st_size / 1e6:.2f} MB, plays offline)")
+    else:
+        _serve(result, args.speed)
+    return EXIT_OK
+
+
+def _write_figures(results, names, out, formats, overlay, quiet=False, dpi=None):
+    from .viz.figures import plot_results
+
+    announce = (lambda msg: None) if quiet else print
+    written = plot_results(results, names, out, formats, overlay, announce=announce, dpi=dpi)
+    if not quiet:
+        print(f"{len(written)} figure files written to {out}/")
+    return written
+
+
+def _plot(args) -> int:
+    from .viz.figures import FORMATS
+
+    formats = [f.strip() for f in args.format.split(",") if f.strip()]
+    unknown = [f for f in formats if f not in FORMATS]
+    if unknown or not formats:
+        raise _BadInput(f"--format: unknown {', '.join(unknown) or '(empty)'} (known: {', '.join(FORMATS)})")
+    results = [_load_view(d) for d in args.results]
+    names = [Path(d).resolve().name for d in args.results]
+    out = Path(args.out) if args.out else Path(args.results[0]) / "figures"
+    if args.dpi is not None and not args.dpi > 0:
+        raise _BadInput(f"--dpi must be positive (got {args.dpi})")
+    try:
+        _write_figures(results, names, out, formats, args.overlay, dpi=args.dpi)
+    except OSError as exc:
+        raise _BadInput(f"cannot write figures to {out}: {exc}") from None
+    return EXIT_OK
 
 
 class _BadInput(Exception):
@@ -112,7 +199,7 @@ def main(argv=None) -> int:
     from .config import ConfigError
 
     try:
-        return {"solve": _solve, "simulate": _simulate}[args.command](args)
+        return {"solve": _solve, "simulate": _simulate, "animate": _animate, "plot": _plot}[args.command](args)
     except (ConfigError, _BadInput, ValueError) as exc:
         print(f"kickocp: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
