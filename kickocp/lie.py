@@ -158,12 +158,17 @@ def _sym_like(x, name, n):
 
 
 def _perturbed(rotors, axes, eps):
-    """Rotors ``w_i ⊗ exp(A_i ε_i)``; ``axes[i]`` is a 3xk matrix of body directions."""
+    """Rotors moved along the body directions: ``w_i ⊗ exp(A_i ε_i)``.
+
+    A quaternion rotor (4 components) moves along the columns of its 3xk matrix ``axes[i]``;
+    a unit complex rotor (2 components, SO(2)) along its single direction (``axes[i]`` is 1x1).
+    """
     out, start = [], 0
     for w, a in zip(rotors, axes):
         a = _col(a)
         k = a.shape[1]
-        out.append(qmul(w, exp(ca.mtimes(a, eps[start:start + k]))))
+        step = ca.mtimes(a, eps[start:start + k])
+        out.append(cmul(w, complex_rotor(step)) if w.shape[0] == 2 else qmul(w, exp(step)))
         start += k
     return out
 
@@ -192,6 +197,41 @@ def right_derivative(fun, rotors, axes, velocity):
     eps = _sym_like(rotors[0], "eps", 1)
     value = fun(*_perturbed(rotors, axes, eps * velocity))
     return ca.substitute(ca.jacobian(value, eps), eps, ca.DM.zeros(1))
+
+
+# --- SO(2) as unit complex numbers ------------------------------------------------------------
+# The planar kick's own specialisation: a rotation by θ of the plane is the unit complex number
+# (cos θ, sin θ) acting on plane vectors by complex multiplication (no double cover is needed on
+# SO(2)). It is the quaternion ``planar_rotor(θ)`` squared, read in the plane it rotates, and it
+# makes the planar model's expression graphs several times smaller.
+
+
+def complex_rotor(angle):
+    """The unit complex number of a rotation of the plane by ``angle``."""
+    return ca.vertcat(ca.cos(angle), ca.sin(angle))
+
+
+def cmul(z, w):
+    """Complex product, i.e. composition of plane rotations."""
+    z, w = _col(z), _col(w)
+    return ca.vertcat(z[0] * w[0] - z[1] * w[1], z[0] * w[1] + z[1] * w[0])
+
+
+def cconj(z):
+    z = _col(z)
+    return ca.vertcat(z[0], -z[1])
+
+
+def crotate(z, v):
+    """The plane vector ``v`` rotated by the unit complex ``z`` (counterclockwise for θ > 0)."""
+    return cmul(z, v)
+
+
+def body_rate(rotor, rotor_rate):
+    """Body angular velocity of a moving rotor: ``2 vec(w̄ ẇ)`` (SU(2)) or ``Im(z̄ ż)`` (SO(2))."""
+    if rotor.shape[0] == 2:
+        return cmul(cconj(rotor), rotor_rate)[1]
+    return 2 * qmul(qconj(rotor), rotor_rate)[1:4]
 
 
 def planar_rotor(angle, axis=E2):

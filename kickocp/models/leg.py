@@ -47,47 +47,65 @@ class LegParameters:
 
 
 class Leg:
-    """Kinematics and energies of the leg as functions of the two rotors."""
+    """Kinematics and energies of the leg as functions of the two rotors.
 
-    def __init__(self, params: LegParameters):
+    With ``planar=False`` the rotors are quaternions acting on 3-vectors (the roundhouse kick's
+    SO(3) x SO(2), and the torus inside it). With ``planar=True`` they are unit complex numbers
+    acting on vectors of the kick's plane, in coordinates ``(h, z)`` with ``h = -e1`` and
+    ``z = e3`` (a documented specialisation for the planar kick: the same formulas, much smaller
+    expression graphs).
+    """
+
+    def __init__(self, params: LegParameters, planar: bool = False):
         self.params = params
-        self.r1 = ca.DM([0.0, 0.0, -params.l1])
-        self.r2 = ca.DM([0.0, 0.0, -2 * params.l2])
+        self.planar = planar
+        down = ca.DM([0.0, -1.0]) if planar else ca.DM([0.0, 0.0, -1.0])
+        self.r1 = params.l1 * down
+        self.r2 = 2 * params.l2 * down
+        self._rotate = lie.crotate if planar else lie.rotate
+        self._compose = lie.cmul if planar else lie.qmul
 
     def knee(self, hip_rotor, knee_rotor=None):
-        return lie.rotate(hip_rotor, self.r1)
+        return self._rotate(hip_rotor, self.r1)
 
     def thigh_com(self, hip_rotor, knee_rotor=None):
-        return lie.rotate(hip_rotor, self.r1 / 2)
+        return self._rotate(hip_rotor, self.r1 / 2)
 
     def shank_com(self, hip_rotor, knee_rotor):
-        return lie.rotate(hip_rotor, self.r1 + lie.rotate(knee_rotor, self.r2 / 2))
+        return self._rotate(hip_rotor, self.r1 + self._rotate(knee_rotor, self.r2 / 2))
 
     def foot(self, hip_rotor, knee_rotor):
-        return lie.rotate(hip_rotor, self.r1 + lie.rotate(knee_rotor, self.r2))
+        return self._rotate(hip_rotor, self.r1 + self._rotate(knee_rotor, self.r2))
 
     def potential(self, hip_rotor, knee_rotor):
         p = self.params
-        height = p.m1 * self.thigh_com(hip_rotor)[2] + p.m2 * self.shank_com(hip_rotor, knee_rotor)[2]
+        height = p.m1 * self.thigh_com(hip_rotor)[-1] + p.m2 * self.shank_com(hip_rotor, knee_rotor)[-1]
         return p.g * height
 
     def kinetic_energy(self, hip_rotor, knee_rotor, hip_rate, knee_rate, axes):
         """T from the rotors: every velocity is an AD derivative along the body rates.
 
         ``hip_rate`` and ``knee_rate`` are the body velocities on the Lie-algebra directions
-        ``axes`` (a pair of 3xk matrices), so the same code serves the torus and SO(3)xSO(2).
+        ``axes`` (a pair of 3xk matrices, or 1x1 for complex rotors), so the same code serves
+        the torus and SO(3)xSO(2).
         """
         p = self.params
-        rotors = [hip_rotor, knee_rotor]
+        # T is invariant under rotations of the whole world, so it does not depend on the hip
+        # rotor (body rates are the same in every world frame). Evaluating it with the hip at
+        # the identity gives the same T without R_α in it, which AD would otherwise carry
+        # through terms that only cancel numerically. The tests check T against SPEC §2's G.
+        identity = ca.DM([1.0, 0.0]) if self.planar else lie.IDENTITY
+        rotors = [identity, knee_rotor]
         rates = ca.vertcat(hip_rate, knee_rate)
-        thigh_omega = ca.mtimes(axes[0], hip_rate)
-        shank_rotor = lambda wa, wb: lie.qmul(wa, wb)  # noqa: E731
-        # Body angular velocity of the shank, 2 (w̄ ẇ) for its world rotor w = w_α w_β.
-        shank_rotor_rate = lie.right_derivative(shank_rotor, rotors, axes, rates)
-        shank_omega = 2 * lie.qmul(lie.qconj(shank_rotor(*rotors)), shank_rotor_rate)[1:4]
+        shank_rotor_rate = lie.right_derivative(self._compose, rotors, axes, rates)
+        shank_omega = lie.body_rate(self._compose(*rotors), shank_rotor_rate)
         shank_com_velocity = lie.right_derivative(self.shank_com, rotors, axes, rates)
+        if self.planar:  # plane rotations turn about e2: only the transverse inertias act
+            thigh_omega, thigh_inertia, shank_inertia = hip_rate, p.thigh_inertia[1, 1], p.shank_inertia[1, 1]
+        else:
+            thigh_omega, thigh_inertia, shank_inertia = ca.mtimes(axes[0], hip_rate), p.thigh_inertia, p.shank_inertia
         return 0.5 * (
-            ca.dot(thigh_omega, ca.mtimes(p.thigh_inertia, thigh_omega))
-            + ca.dot(shank_omega, ca.mtimes(p.shank_inertia, shank_omega))
+            ca.dot(thigh_omega, ca.mtimes(thigh_inertia, thigh_omega))
+            + ca.dot(shank_omega, ca.mtimes(shank_inertia, shank_omega))
             + p.m2 * ca.dot(shank_com_velocity, shank_com_velocity)
         )

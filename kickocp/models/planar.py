@@ -1,11 +1,13 @@
 """The planar front kick on the torus SO(2) x SO(2) (SPEC §2, thesis 2.2).
 
-Coordinates are the hip and knee angles ``(α, β)``; the rotors are
-``w_α = exp(-α/2 b2)``, ``w_β = exp(-β/2 b2)`` (quaternions in the plane b2), so the leg moves in
-the e1-e3 plane and, seen with e1 pointing backwards, exactly as the thesis draws it: the planar
-horizontal coordinate is ``-e1`` (the roundhouse model restricted to b2 is this model, mirrored).
-The momenta ``η, ν`` are conjugate to ``α, β``; on this abelian group the right-trivialized
-derivative is the partial derivative in the angle.
+Coordinates are the hip and knee angles ``(α, β)``. The rotors are the SO(2) specialisation of
+the Lie layer: unit complex numbers ``(cos α, sin α)`` acting on the kick's plane, the e1-e3
+plane seen with e1 pointing backwards, exactly as the thesis draws it (planar horizontal
+coordinate ``h = -e1``). They are the rotations of the quaternions ``exp(-α/2 b2)``,
+``exp(-β/2 b2)``: the roundhouse model restricted to b2 is this model, mirrored, which the
+roundhouse tests check against this independent implementation. The momenta ``η, ν`` are
+conjugate to ``α, β``; on this abelian group the right-trivialized derivative is the partial
+derivative in the angle, and it is still taken by AD along ``z ⊗ exp(ε)``.
 """
 
 from __future__ import annotations
@@ -31,14 +33,14 @@ class PlanarFrontKick(HamiltonianModel):
             raise ValueError(f"torque_convention must be one of {TORQUE_CONVENTIONS} (got {torque_convention!r})")
         self.params = params or LegParameters()
         self.torque_convention = torque_convention
-        self.leg = Leg(self.params)
+        self.leg = Leg(self.params, planar=True)
 
     @property
     def algebra_axes(self):
-        return [lie.E2, lie.E2]
+        return [ca.DM(1.0), ca.DM(1.0)]
 
     def rotors(self, q):
-        return [lie.planar_rotor(q[0]), lie.planar_rotor(q[1])]
+        return [lie.complex_rotor(q[0]), lie.complex_rotor(q[1])]
 
     def configuration_rate(self, q, velocity):
         return velocity
@@ -58,6 +60,7 @@ class PlanarFrontKick(HamiltonianModel):
         return ca.vertcat(hip_torque - knee_torque, knee_torque)
 
     def world_points(self, q):
-        """Knee and foot in world coordinates (the planar picture is x = -e1, z = e3)."""
+        """Knee and foot in world coordinates (the plane's h is -e1, its z is e3)."""
         w = self.rotors(q)
-        return self.leg.knee(w[0]), self.leg.foot(*w)
+        to_world = lambda p: ca.vertcat(-p[0], 0, p[1])  # noqa: E731
+        return to_world(self.leg.knee(w[0])), to_world(self.leg.foot(*w))
