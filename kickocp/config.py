@@ -94,6 +94,8 @@ SCHEMA: dict[str, Any] = {
         "scheme": Key("str", "radau", _one_of("radau", "legendre")),
         "degree": Key("int", 3, lambda v: None if 1 <= v <= 5 else "must be from 1 to 5"),
         "substeps": Key("int", 4, _positive),
+        "controls": Key("str", "points", _one_of("points", "intervals"),
+                        "collocation controls at the collocation points, or one per interval"),
     },
     "guess": {
         "kind": Key("str", "smooth", _one_of("smooth", "linear", "rest")),

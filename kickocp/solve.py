@@ -20,7 +20,7 @@ from .transcriptions import Collocation, MultipleShooting, Transcription, Trajec
 def make_transcription(method: dict) -> Transcription:
     if method["name"] == "ms":
         return MultipleShooting(method["N"], method["substeps"])
-    return Collocation(method["N"], method["scheme"], method["degree"])
+    return Collocation(method["N"], method["scheme"], method["degree"], method["controls"])
 
 
 def ipopt_options(solver_cfg: dict) -> dict:

@@ -121,3 +121,17 @@ def test_same_config_same_result():
     a, b = kickocp.solve(cfg), kickocp.solve(cfg)
     assert a.cost == b.cost
     np.testing.assert_array_equal(a["state"], b["state"])
+
+
+def test_piecewise_constant_collocation_controls_converge_at_order_2():
+    """SPEC §6: with one control per interval collocation drops to order 2 in the cost."""
+    reference = solved(CONFIGS[0], "collocation", N=320).cost
+    errors = []
+    for N in (20, 40, 80):
+        cfg = load_config(CONFIGS[0])
+        cfg["method"].update(N=N, controls="intervals")
+        r = kickocp.solve(cfg)
+        assert r.solved and r.summary["order"] == 2
+        errors.append(abs(r.cost - reference))
+    slope = np.polyfit(np.log([20, 40, 80]), np.log(errors), 1)[0]
+    assert 1.5 < -slope < 2.5, (errors, slope)

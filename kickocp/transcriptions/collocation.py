@@ -1,7 +1,8 @@
-"""Direct collocation (Legendre or Radau), controls at the collocation points.
+"""Direct collocation (Legendre or Radau), controls at the collocation points by default.
 
 With the controls as collocation-point variables the scheme keeps its full order (2d - 1 for
-Radau, 2d for Legendre) in the cost; piecewise-constant controls would cap it at 2 (SPEC §6).
+Radau, 2d for Legendre) in the cost; piecewise-constant controls (``controls="intervals"``, what
+rockit's DirectCollocation does) cap it at 2 (SPEC §6).
 """
 
 from __future__ import annotations
@@ -44,8 +45,11 @@ def collocation_coefficients(tau):
 class Collocation(Transcription):
     name = "collocation"
 
-    def __init__(self, N: int, scheme: str = "radau", degree: int = 3):
+    def __init__(self, N: int, scheme: str = "radau", degree: int = 3, controls: str = "points"):
         super().__init__(N)
+        if controls not in ("points", "intervals"):
+            raise ValueError(f"collocation controls must be 'points' or 'intervals' (got {controls!r})")
+        self.controls = controls
         if scheme not in SCHEMES:
             raise ValueError(f"collocation scheme must be one of {SCHEMES} (got {scheme!r})")
         if int(degree) != degree or not 1 <= degree <= 5:
@@ -53,7 +57,7 @@ class Collocation(Transcription):
         self.scheme, self.degree = scheme, int(degree)
         self.tau = np.array(ca.collocation_points(self.degree, scheme))
         self.C, self.D, self.B = collocation_coefficients(self.tau)
-        self.order = 2 * self.degree - 1 if scheme == "radau" else 2 * self.degree
+        self.order = (2 * self.degree - 1 if scheme == "radau" else 2 * self.degree) if controls == "points" else 2
 
     def _interval(self, problem) -> ca.Function:
         """Defects, end state and cost quadrature of one interval."""
@@ -72,21 +76,28 @@ class Collocation(Transcription):
                            ["x0", "Xc", "Uc", "h"], ["defects", "xf", "q"])
 
     def add_dynamics(self, nlp, problem, X, h):
-        s_points = self.control_times()
         Xc = nlp.variable("collocation_state", problem.nx, self.N * self.degree,
-                          problem.state_bounds.lower, problem.state_bounds.upper, problem.guess.state_at(s_points).T)
-        U = nlp.variable("control", problem.nu, self.N * self.degree,
-                         problem.control_bounds.lower, problem.control_bounds.upper, problem.guess.control_at(s_points).T)
-        defects, X_next, cost = self._interval(problem).map(self.N)(X[:, :-1], Xc, U, h)
+                          problem.state_bounds.lower, problem.state_bounds.upper, problem.guess.state_at(self.point_times()).T)
+        s_controls = self.control_times()
+        U = nlp.variable("control", problem.nu, len(s_controls),
+                         problem.control_bounds.lower, problem.control_bounds.upper, problem.guess.control_at(s_controls).T)
+        # One control per interval is the same control at each of its collocation points.
+        U_points = U if self.controls == "points" else ca.reshape(ca.repmat(U, self.degree, 1), problem.nu, self.N * self.degree)
+        defects, X_next, cost = self._interval(problem).map(self.N)(X[:, :-1], Xc, U_points, h)
         nlp.constrain("collocation", defects)
         nlp.equal("continuity", X[:, 1:], X_next)  # X[k+1] == Z_k D
         return ca.sum2(cost)
 
     def control_basis(self):
-        return lagrange_basis(self.tau)
+        return lagrange_basis(self.tau if self.controls == "points" else [0.0])
 
-    def control_times(self):
+    def point_times(self):
+        """Normalised times of the collocation points, interval by interval."""
         return ((np.arange(self.N)[:, None] + self.tau[None, :]) / self.N).ravel()
 
+    def control_times(self):
+        return self.point_times() if self.controls == "points" else np.arange(self.N) / self.N
+
     def describe(self):
-        return f"{self.scheme} collocation, degree {self.degree}, N={self.N}"
+        held = "" if self.controls == "points" else ", piecewise-constant controls"
+        return f"{self.scheme} collocation, degree {self.degree}{held}, N={self.N}"
