@@ -13,7 +13,9 @@ class MultipleShooting(Transcription):
     """Piecewise-constant controls, RK4 with ``substeps`` steps per interval."""
 
     name = "ms"
-    order = 4
+    # RK4 is of order 4 in the state, but a piecewise-constant control approximates the optimal
+    # control to first order, and the cost converges at order 2 in N (measured: slope -2.00).
+    order = 2
 
     def __init__(self, N: int, substeps: int = 4):
         super().__init__(N)
