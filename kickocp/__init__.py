@@ -7,6 +7,8 @@ Public API::
     result = kickocp.solve(cfg)          # direct method (collocation or multiple shooting)
     result.save("results/front")         # summary.json + trajectory.npz, written atomically
     again = kickocp.load("results/front")
+    solver = kickocp.DirectSolver(cfg)   # built once: re-solve with new weights, warm-started
+    first, second = solver.solve(), solver.solve(cost={"a": 1.1})
 
 Layers, each in its own module: :mod:`kickocp.lie` (rotors, exp/Cayley, right-trivialized
 derivatives), :mod:`kickocp.models` (mechanics), :mod:`kickocp.problem` and
@@ -18,6 +20,6 @@ __version__ = "0.1.0"
 
 from .config import ConfigError, apply_override, load_config, resolve  # noqa: E402
 from .result import Result, load  # noqa: E402
-from .solve import solve  # noqa: E402
+from .solve import DirectSolver, solve  # noqa: E402
 
-__all__ = ["ConfigError", "Result", "apply_override", "load", "load_config", "resolve", "solve", "__version__"]
+__all__ = ["ConfigError", "DirectSolver", "Result", "apply_override", "load", "load_config", "resolve", "solve", "__version__"]

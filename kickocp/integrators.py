@@ -9,15 +9,17 @@ import numpy as np
 def rk4_step(dynamics: ca.Function, running_cost: ca.Function | None, substeps: int = 1) -> ca.Function:
     """Classic RK4 over one interval of length ``h`` with ``substeps`` equal steps.
 
-    Returns ``F(x, u, h) -> (xf, q)`` with ``q`` the RK4 quadrature of the running cost, which
-    is integrated alongside the state so that cost and state are of the same order.
+    Returns ``F(x, u, h, p) -> (xf, q)`` with ``q`` the RK4 quadrature of the running cost
+    ``running_cost(x, u, p)``, integrated alongside the state so that cost and state are of the
+    same order (without a running cost ``p`` is empty and ``q`` zero).
     """
     nx, nu = dynamics.size1_in(0), dynamics.size1_in(1)
-    x, u, h = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("h")
+    n_params = running_cost.size1_in(2) if running_cost is not None else 0
+    x, u, h, p = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("h"), ca.SX.sym("p", n_params)
 
     def rhs(z):
         xdot = dynamics(z[:nx], u)
-        qdot = running_cost(z[:nx], u) if running_cost is not None else 0
+        qdot = running_cost(z[:nx], u, p) if running_cost is not None else 0
         return ca.vertcat(xdot, qdot)
 
     z = ca.vertcat(x, 0)
@@ -28,7 +30,7 @@ def rk4_step(dynamics: ca.Function, running_cost: ca.Function | None, substeps: 
         k3 = rhs(z + dt / 2 * k2)
         k4 = rhs(z + dt * k3)
         z = z + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("rk4_interval", [x, u, h], [z[:nx], z[nx]], ["x", "u", "h"], ["xf", "q"])
+    return ca.Function("rk4_interval", [x, u, h, p], [z[:nx], z[nx]], ["x", "u", "h", "p"], ["xf", "q"])
 
 
 def lagrange_basis(nodes) -> ca.Function:
@@ -46,25 +48,49 @@ def lagrange_basis(nodes) -> ca.Function:
 
 
 class ReferenceIntegrator:
-    """CVODES at tight tolerance over one interval, the control a polynomial in time.
+    """CVODES at tight tolerance over whole intervals, the control a polynomial in time.
 
     ``u(t0 + s h) = Σ_j U[:, j] ℓ_j(s)``; independent of every transcription's own scheme, it is
-    the yardstick for their defects and for replays.
+    the yardstick for their defects and for replays. :meth:`intervals` integrates all N
+    intervals of a trajectory as one stacked system in one call (they share the normalised time
+    s in [0, 1]), which is much faster than N calls. CVODES controls a weighted RMS norm, so
+    with n stacked states one component may reach sqrt(n) times the tolerance: still 1e-10
+    for N = 480 at the default 1e-12.
     """
 
     def __init__(self, dynamics: ca.Function, basis: ca.Function, tol: float = 1e-12):
-        nx, nu = dynamics.size1_in(0), dynamics.size1_in(1)
-        d = basis.size1_out(0)
-        x, s = ca.SX.sym("x", nx), ca.SX.sym("s")
-        h, coeffs = ca.SX.sym("h"), ca.SX.sym("U", nu, d)
-        u = ca.mtimes(coeffs, basis(s))
-        # Time is a state (s' = 1) so the integrator's time argument is not needed.
-        ode = {"x": ca.vertcat(x, s), "p": ca.vertcat(h, ca.vec(coeffs)), "ode": ca.vertcat(h * dynamics(x, u), 1)}
-        opts = {"abstol": tol, "reltol": tol, "max_num_steps": 100000}
-        self._integrator = ca.integrator("reference", "cvodes", ode, 0.0, 1.0, opts)
-        self.nx = nx
+        self.dynamics, self.basis, self.tol = dynamics, basis, tol
+        self.nx, self.nu, self.d = dynamics.size1_in(0), dynamics.size1_in(1), basis.size1_out(0)
+        self._by_count: dict[int, ca.Function] = {}
+
+    def _integrator(self, count: int) -> ca.Function:
+        if count not in self._by_count:
+            nx, nu, d = self.nx, self.nu, self.d
+            x, s = ca.SX.sym("x", nx), ca.SX.sym("s")
+            h, coeffs = ca.SX.sym("h"), ca.SX.sym("U", nu, d)
+            rate = ca.Function("scaled_rate", [x, s, h, ca.vec(coeffs)],
+                               [h * self.dynamics(x, ca.mtimes(coeffs, self.basis(s)))]).map(count)
+            X, S = ca.MX.sym("X", nx, count), ca.MX.sym("s")
+            H, C = ca.MX.sym("H", 1, count), ca.MX.sym("C", nu * d, count)
+            # Time is a state (s' = 1) so one integrator serves every interval.
+            ode = {"x": ca.vertcat(ca.vec(X), S), "p": ca.vertcat(ca.vec(H), ca.vec(C)),
+                   "ode": ca.vertcat(ca.vec(rate(X, S, H, C)), 1)}
+            # The leg is not stiff: Adams with functional iteration needs no Jacobian of the
+            # stacked system, 3-4x faster than BDF here for the same defects (to 1e-10).
+            opts = {"abstol": self.tol, "reltol": self.tol, "max_num_steps": 100000,
+                    "linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"}
+            self._by_count[count] = ca.integrator("reference", "cvodes", ode, 0.0, 1.0, opts)
+        return self._by_count[count]
+
+    def intervals(self, x0, coeffs, h) -> np.ndarray:
+        """End states of intervals starting at ``x0[k]`` (count x nx) with controls ``coeffs[k]``."""
+        x0 = np.atleast_2d(np.asarray(x0, float))
+        coeffs = np.asarray(coeffs, float).reshape(len(x0), self.nu, self.d)
+        count = len(x0)
+        h = np.broadcast_to(np.asarray(h, float), (count,))
+        p = np.concatenate([h, np.stack([c.ravel(order="F") for c in coeffs], axis=1).ravel(order="F")])
+        out = self._integrator(count)(x0=np.concatenate([x0.T.ravel(order="F"), [0.0]]), p=p)
+        return np.asarray(out["xf"]).ravel()[:-1].reshape(count, self.nx)
 
     def interval(self, x0, coeffs, h) -> np.ndarray:
-        p = np.concatenate([[h], np.asarray(coeffs, float).ravel(order="F")])
-        out = self._integrator(x0=np.concatenate([np.asarray(x0, float).ravel(), [0.0]]), p=p)
-        return np.asarray(out["xf"]).ravel()[: self.nx]
+        return self.intervals(np.asarray(x0, float)[None, :], np.asarray(coeffs, float)[None], h)[0]

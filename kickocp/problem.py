@@ -15,6 +15,47 @@ import casadi as ca
 import numpy as np
 
 
+class Parameters:
+    """Named numbers that a problem's costs or targets depend on, kept symbolic.
+
+    A transcription makes them NLP parameters, so a solver can change them (a weight, a target)
+    and re-solve without rebuilding anything. Names are config keys (``"cost.a"``).
+    """
+
+    def __init__(self, values: dict[str, float] | None = None):
+        values = values or {}
+        self.names = tuple(values)
+        self.values = np.array([float(v) for v in values.values()])
+        self.symbol = ca.SX.sym("p", len(self.names))
+
+    @property
+    def size(self) -> int:
+        return len(self.names)
+
+    def __getitem__(self, name):
+        return self.symbol[self.names.index(name)]
+
+    def updated(self, changes: dict[str, float]) -> np.ndarray:
+        unknown = [k for k in changes if k not in self.names]
+        if unknown:
+            raise KeyError(f"not a parameter of this problem: {', '.join(unknown)} (parameters: {', '.join(self.names)})")
+        return np.array([float(changes.get(n, v)) for n, v in zip(self.names, self.values)])
+
+    def function(self, name, inputs, expr, in_names, out_names) -> tuple[ca.Function, ca.Function]:
+        """``(fixed, parametric)``: the function at the current values, and with ``p`` last."""
+        parametric = ca.Function(name, [*inputs, self.symbol], [expr], [*in_names, "p"], out_names)
+        fixed = ca.Function(name, inputs, [parametric(*inputs, self.values)], in_names, out_names)
+        return fixed, parametric
+
+
+def with_parameter_input(fn: ca.Function, n_params: int) -> ca.Function:
+    """``fn`` with an extra last input ``p`` (of size ``n_params``) that it ignores."""
+    inputs = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+    p = ca.SX.sym("p", n_params)
+    return ca.Function(fn.name(), [*inputs, p], fn(*inputs) if fn.n_out() > 1 else [fn(*inputs)],
+                       [*fn.name_in(), "p"], fn.name_out())
+
+
 @dataclass(frozen=True)
 class BoundarySet:
     """The set ``{x : residual(x) = 0}``; ``free`` names what the set leaves unconstrained."""
@@ -100,10 +141,20 @@ class OptimalControlProblem:
     terminal_constraints: list[PathConstraint] = field(default_factory=list)
     # Functions of the state that are reported but not constrained (velocities, energy...).
     outputs: dict[str, ca.Function] = field(default_factory=dict)
+    # Symbolic numbers (weights, targets) and the versions of the functions that take them.
+    parameters: Parameters = field(default_factory=Parameters)
+    parametric: dict[str, ca.Function] = field(default_factory=dict)
 
     def __post_init__(self):
         if not self.final_time.lower[0] > 0:
             raise ValueError("the lower bound on t1 must be positive, or the horizon can collapse")
+
+    def with_parameters(self, name: str) -> ca.Function:
+        """The function ``name`` (e.g. ``"running_cost"``) with the parameter vector as last input."""
+        if name in self.parametric:
+            return self.parametric[name]
+        plain = self.terminal.residual if name == "terminal_residual" else getattr(self, name)
+        return with_parameter_input(plain, self.parameters.size)
 
     @property
     def nx(self) -> int:

@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 
 from . import __version__
-from .config import ConfigError, resolve
+from .config import ConfigError, apply_override, resolve
 from .integrators import ReferenceIntegrator
 from .kicks import build_problem
 from .nlp import NLPSolution
@@ -38,17 +38,108 @@ def guess_from_result(result: Result):
     return guess_from_trajectory(traj)
 
 
-def max_defect(problem: OptimalControlProblem, transcription: Transcription, traj: Trajectory) -> float:
+def max_defect(problem: OptimalControlProblem, transcription: Transcription, traj: Trajectory,
+               reference: ReferenceIntegrator | None = None) -> float:
     """Largest gap between each node and a tight CVODES integration of its interval."""
-    reference = ReferenceIntegrator(problem.dynamics, transcription.control_basis())
+    reference = reference or ReferenceIntegrator(problem.dynamics, transcription.control_basis())
     h = traj.final_time / transcription.N
-    gaps = [np.max(np.abs(reference.interval(traj.state[k], traj.interval_controls[k], h) - traj.state[k + 1]))
-            for k in range(transcription.N)]
-    return float(np.max(gaps))
+    ends = reference.intervals(traj.state[:-1], traj.interval_controls, h)
+    return float(np.max(np.abs(ends - traj.state[1:])))
 
 
 def boundary_residual(problem: OptimalControlProblem, traj: Trajectory) -> float:
     return max(problem.initial.violation(traj.state[0]), problem.terminal.violation(traj.state[-1]))
+
+
+# Warm re-solves start next to the last solution: a small barrier parameter (kept fixed:
+# monotone) and small bound pushes keep Ipopt from first walking away from it. Measured on the
+# planar kick, a 10 % weight change: 3 iterations instead of 13 from the same start without them.
+WARM_START_OPTIONS = {"warm_start_init_point": "yes", "mu_strategy": "monotone", "mu_init": 1e-7,
+                      "warm_start_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
+                      "warm_start_slack_bound_push": 1e-8}
+
+
+class DirectSolver:
+    """The direct method for one problem structure: built once, solved as often as needed.
+
+    ``solve()`` solves from the initial guess; ``solve(cost={"a": 1.1})`` changes parameters
+    (the weights in ``problem.parameters``) and re-solves, warm-started from the last solution,
+    rebuilding nothing. Changing anything structural (N, the method, bounds on t1 are fine
+    since bounds are solver inputs, but not the model) needs a new DirectSolver.
+    """
+
+    def __init__(self, config: dict | None = None, init: Result | None = None,
+                 problem: OptimalControlProblem | None = None, progress: bool = False, resolvable: bool = True):
+        self.config = resolve(config)  # idempotent: a resolved config resolves to itself
+        t_build = time.perf_counter()
+        self.problem = problem or build_problem(self.config)
+        if init is not None:
+            self.problem.guess = guess_from_result(init)
+        self.transcription = make_transcription(self.config["method"])
+        self.nlp = self.transcription.transcribe(self.problem)
+        options = ipopt_options(self.config["solver"])
+        self._monitor = None
+        if progress:
+            from .progress import IpoptProgress
+
+            b = self.nlp.bounds()
+            self._monitor = IpoptProgress(len(self.nlp.guess), len(b["lbg"]), len(self.nlp.parameter_values),
+                                          b["lbg"], b["ubg"], self.problem.name)
+            options["iteration_callback"] = self._monitor
+        self._cold = self._build(options)
+        self._warm = None
+        if resolvable:
+            # The re-solver is expanded to SX: slower to build once, faster per iteration.
+            warm = dict(options, expand=True, ipopt=dict(options["ipopt"], **WARM_START_OPTIONS))
+            self._warm = self._build(warm)
+        self.build_time = time.perf_counter() - t_build
+        self._parameters = self.nlp.parameter_values.copy()
+        self._last: NLPSolution | None = None
+        self._reference: ReferenceIntegrator | None = None
+
+    def _build(self, options):
+        try:
+            return self.nlp.solver(options)
+        except RuntimeError as exc:
+            raise ConfigError(f"Ipopt rejected the solver options: {str(exc).splitlines()[-1]}") from None
+
+    def _apply(self, changes: dict[str, dict]):
+        flat = {f"{section}.{key}": value for section, values in changes.items() for key, value in values.items()}
+        if not flat:
+            return
+        cfg = self.config
+        for key, value in flat.items():
+            cfg = apply_override(cfg, f"{key}={value!r}")  # validated like any config value
+        try:
+            values = self.problem.parameters.updated({k: cfg[k.split(".")[0]][k.split(".")[1]] for k in flat})
+        except KeyError as exc:
+            raise ConfigError(f"{exc.args[0]}: changing it needs a new DirectSolver") from None
+        block = self.nlp.parameters["problem"]
+        self._parameters[block.start:block.start + block.size] = values
+        self.config = cfg
+
+    def solve(self, warm: bool = True, **changes) -> Result:
+        """Solve; keyword sections (``cost={"a": 1.1}``) change parameters first."""
+        self._apply(changes)
+        if warm and self._last is not None and self._warm is not None:
+            solver, start = self._warm, {"x0": self._last.x, "lam_x0": self._last.lam_x, "lam_g0": self._last.lam_g}
+        else:
+            solver, start = self._cold, {"x0": self.nlp.guess}
+        t_solve = time.perf_counter()
+        out = solver(p=self._parameters, **start, **self.nlp.bounds())
+        solve_time = time.perf_counter() - t_solve
+        if self._monitor is not None:
+            self._monitor.finish()
+        solution = NLPSolution(self.nlp, np.asarray(out["x"]).ravel(), np.asarray(out["lam_x"]).ravel(),
+                               np.asarray(out["lam_g"]).ravel(), float(out["f"]), solver.stats())
+        if solution.stats.get("success"):
+            self._last = solution
+        traj = self.transcription.trajectory(solution)
+        build_time, self.build_time = self.build_time, 0.0  # a re-solve builds nothing
+        if self._reference is None:
+            self._reference = ReferenceIntegrator(self.problem.dynamics, self.transcription.control_basis())
+        return _result(self.config, self.problem, self.transcription, solution, traj, build_time, solve_time,
+                       self._reference)
 
 
 def solve(config: dict | None = None, init: Result | None = None, problem: OptimalControlProblem | None = None,
@@ -58,42 +149,13 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     ``init`` starts from a previous result (any N or transcription). A solver that does not
     converge still returns a Result, with ``status == "failed"`` and the solver's message; its
     trajectory is the last iterate, kept for inspection, never a solution. ``progress`` shows
-    Ipopt's iterations on one self-rewriting line of stderr.
+    Ipopt's iterations on one self-rewriting line of stderr. For repeated solves with changed
+    weights, keep a :class:`DirectSolver`.
     """
-    cfg = resolve(config)  # idempotent: a resolved config resolves to itself
-    t_build = time.perf_counter()
-    problem = problem or build_problem(cfg)
-    if init is not None:
-        problem.guess = guess_from_result(init)
-    transcription = make_transcription(cfg["method"])
-    nlp = transcription.transcribe(problem)
-    options = ipopt_options(cfg["solver"])
-    monitor = None
-    if progress:
-        from .progress import IpoptProgress
-
-        b = nlp.bounds()
-        monitor = IpoptProgress(len(nlp.guess), len(b["lbg"]), len(nlp.parameter_values), b["lbg"], b["ubg"], problem.name)
-        options["iteration_callback"] = monitor
-    try:
-        solver = nlp.solver(options)
-    except RuntimeError as exc:
-        raise ConfigError(f"Ipopt rejected the solver options: {str(exc).splitlines()[-1]}") from None
-    build_time = time.perf_counter() - t_build
-
-    t_solve = time.perf_counter()
-    out = solver(x0=nlp.guess, p=nlp.parameter_values, **nlp.bounds())
-    solve_time = time.perf_counter() - t_solve
-    if monitor is not None:
-        monitor.finish()
-    stats = solver.stats()
-    solution = NLPSolution(nlp, np.asarray(out["x"]).ravel(), np.asarray(out["lam_x"]).ravel(),
-                           np.asarray(out["lam_g"]).ravel(), float(out["f"]), stats)
-    traj = transcription.trajectory(solution)
-    return _result(cfg, problem, transcription, solution, traj, build_time, solve_time)
+    return DirectSolver(config, init, problem, progress, resolvable=False).solve()
 
 
-def _result(cfg, problem, transcription, solution, traj, build_time, solve_time) -> Result:
+def _result(cfg, problem, transcription, solution, traj, build_time, solve_time, reference=None) -> Result:
     stats = solution.stats
     success = bool(stats.get("success"))
     outputs = {name: np.asarray(fn.map(len(traj.t))(traj.state.T)).T for name, fn in problem.outputs.items()}
@@ -103,7 +165,7 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time)
         "cost": solution.objective,
         "final_time": traj.final_time,
         "boundary_residual": boundary_residual(problem, traj),
-        "max_defect": max_defect(problem, transcription, traj),
+        "max_defect": max_defect(problem, transcription, traj, reference),
         "iterations": int(stats.get("iter_count", -1)),
         "solve_time_s": solve_time,
         "build_time_s": build_time,

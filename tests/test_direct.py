@@ -135,3 +135,30 @@ def test_piecewise_constant_collocation_controls_converge_at_order_2():
         errors.append(abs(r.cost - reference))
     slope = np.polyfit(np.log([20, 40, 80]), np.log(errors), 1)[0]
     assert 1.5 < -slope < 2.5, (errors, slope)
+
+
+def test_warm_resolve_with_a_changed_weight_matches_a_fresh_solve():
+    cfg = load_config(CONFIGS[0])
+    solver = kickocp.DirectSolver(cfg)
+    first = solver.solve()
+    again = solver.solve(cost={"a": 1.1})
+    fresh_cfg = load_config(CONFIGS[0])
+    fresh_cfg["cost"]["a"] = 1.1
+    fresh = kickocp.solve(fresh_cfg)
+    assert first.solved and again.solved
+    assert abs(first.cost - solved(CONFIGS[0], "collocation").cost) < 1e-9
+    assert abs(again.cost - fresh.cost) < 1e-9 * fresh.cost
+    assert again.summary["build_time_s"] == 0.0  # nothing rebuilt
+    assert again.summary["iterations"] < fresh.summary["iterations"]
+    assert again.config["cost"]["a"] == 1.1
+    with pytest.raises(kickocp.ConfigError, match="changing it needs a new DirectSolver"):
+        solver.solve(method={"N": 30})
+    with pytest.raises(kickocp.ConfigError, match="cost.a = -1.0: must be non-negative"):
+        solver.solve(cost={"a": -1.0})
+
+
+def test_parameters_are_nlp_parameters_not_constants():
+    cfg = load_config(CONFIGS[0])
+    solver = kickocp.DirectSolver(cfg, resolvable=False)
+    assert solver.problem.parameters.names == ("cost.a", "cost.b", "cost.power_weight", "terminal.soft_weight")
+    assert solver.nlp.parameters["problem"].size == 4

@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 
 from ..models import LegParameters, PlanarFrontKick
-from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem, PathConstraint
+from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem, Parameters, PathConstraint
 
 
 def leg_parameters(cfg: dict) -> LegParameters:
@@ -20,10 +20,15 @@ def build_model(cfg: dict) -> PlanarFrontKick:
     return PlanarFrontKick(leg_parameters(cfg), cfg["model"]["torque_convention"])
 
 
-def effort_cost(cfg, hip_torque, knee_torque):
+def cost_parameters(cfg) -> Parameters:
+    """The weights a re-solve may change without rebuilding (config keys)."""
+    return Parameters({"cost.a": cfg["cost"]["a"], "cost.b": cfg["cost"]["b"],
+                       "cost.power_weight": cfg["cost"]["power_weight"], "terminal.soft_weight": cfg["terminal"]["soft_weight"]})
+
+
+def effort_cost(P: Parameters, hip_torque, knee_torque):
     """The running cost of thesis 2.2.1: ``1 + a/2 |γ|² + b/2 μ²``."""
-    c = cfg["cost"]
-    return 1 + c["a"] / 2 * ca.sumsqr(hip_torque) + c["b"] / 2 * knee_torque**2
+    return 1 + P["cost.a"] / 2 * ca.sumsqr(hip_torque) + P["cost.b"] / 2 * knee_torque**2
 
 
 def planar_front_kick(cfg: dict) -> OptimalControlProblem:
@@ -32,15 +37,15 @@ def planar_front_kick(cfg: dict) -> OptimalControlProblem:
     hip_angle, knee_angle, knee_momentum = x[0], x[1], x[3]
     hip_rate = model.velocities(x)[0]
 
-    running = ca.Function("running_cost", [x, u], [effort_cost(cfg, u[0], u[1])], ["x", "u"], ["l"])
-    phi = -cfg["cost"]["power_weight"] / 2 * knee_momentum**2
+    P = cost_parameters(cfg)
+    running, running_p = P.function("running_cost", [x, u], effort_cost(P, u[0], u[1]), ["x", "u"], ["l"])
+    phi = -P["cost.power_weight"] / 2 * knee_momentum**2
     hard = cfg["terminal"]["mode"] == "hard"
     if hard:
         end = ca.Function("terminal_set", [x], [ca.vertcat(hip_angle - math.pi / 2, knee_angle, hip_rate)], ["x"], ["residual"])
         terminal = BoundarySet(end, "hip_angle = pi/2, knee_angle = 0, hip_rate = 0", free=("knee_rate",))
     else:
-        d = cfg["terminal"]["soft_weight"]
-        phi += d / 2 * (ca.cos(hip_angle) ** 2 + ca.sin(knee_angle) ** 2 + hip_rate**2)
+        phi += P["terminal.soft_weight"] / 2 * (ca.cos(hip_angle) ** 2 + ca.sin(knee_angle) ** 2 + hip_rate**2)
         terminal = BoundarySet(ca.Function("terminal_set", [x], [ca.DM.zeros(0, 1)], ["x"], ["residual"]), "free (soft end cost)")
 
     b = cfg["bounds"]
@@ -60,11 +65,12 @@ def planar_front_kick(cfg: dict) -> OptimalControlProblem:
         knee_rate = ca.Function("knee_rate", [x], [model.velocities(x)[1]], ["x"], ["c"])
         terminal_inequalities.append(PathConstraint(knee_rate, Box([0.0], [np.inf]), ("knee_rate",)))
 
+    terminal_cost, terminal_cost_p = P.function("terminal_cost", [x], phi, ["x"], ["phi"])
     return OptimalControlProblem(
         name=model.name,
         dynamics=model.dynamics,
         running_cost=running,
-        terminal_cost=ca.Function("terminal_cost", [x], [phi], ["x"], ["phi"]),
+        terminal_cost=terminal_cost,
         initial=BoundarySet.point(np.zeros(model.nx), model.state_names),
         terminal=terminal,
         state_names=model.state_names,
@@ -76,6 +82,8 @@ def planar_front_kick(cfg: dict) -> OptimalControlProblem:
         path_constraints=path,
         terminal_constraints=terminal_inequalities,
         outputs=model_outputs(model),
+        parameters=P,
+        parametric={"running_cost": running_p, "terminal_cost": terminal_cost_p},
     )
 
 

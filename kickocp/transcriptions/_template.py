@@ -48,7 +48,9 @@ class Transcription(ABC):
         s_nodes = np.linspace(0.0, 1.0, self.N + 1)
         X = nlp.variable("state", problem.nx, self.N + 1, problem.state_bounds.lower, problem.state_bounds.upper, guess.state_at(s_nodes).T)
         h = T / self.N
-        running_cost = self.add_dynamics(nlp, problem, X, h)
+        # Weights and targets enter as NLP parameters: changing them rebuilds nothing.
+        P = nlp.parameter("problem", problem.parameters.values)
+        running_cost = self.add_dynamics(nlp, problem, X, h, P)
         nlp.constrain("initial", problem.initial.residual(X[:, 0]))
         if problem.terminal.size:
             nlp.constrain("terminal", problem.terminal.residual(X[:, -1]))
@@ -57,12 +59,16 @@ class Transcription(ABC):
             nlp.constrain(f"path:{'+'.join(pc.names)}", values, pc.bounds.lower, pc.bounds.upper)
         for tc in problem.terminal_constraints:
             nlp.constrain(f"terminal:{'+'.join(tc.names)}", tc.function(X[:, -1]), tc.bounds.lower, tc.bounds.upper)
-        nlp.minimize(running_cost + problem.terminal_cost(X[:, -1]))
+        nlp.minimize(running_cost + problem.with_parameters("terminal_cost")(X[:, -1], P))
         return nlp
 
     @abstractmethod
-    def add_dynamics(self, nlp: NLP, problem: OptimalControlProblem, X, h):
-        """Add controls and the discrete dynamics; return the quadrature of the running cost."""
+    def add_dynamics(self, nlp: NLP, problem: OptimalControlProblem, X, h, P):
+        """Add controls and the discrete dynamics; return the quadrature of the running cost.
+
+        ``P`` is the NLP parameter vector of ``problem.parameters``, for
+        ``problem.with_parameters("running_cost")``.
+        """
 
     @abstractmethod
     def control_basis(self) -> ca.Function:

@@ -63,6 +63,8 @@ class Collocation(Transcription):
         """Defects, end state and cost quadrature of one interval."""
         nx, nu, d = problem.nx, problem.nu, self.degree
         x0, Xc, Uc, h = ca.SX.sym("x0", nx), ca.SX.sym("Xc", nx, d), ca.SX.sym("Uc", nu, d), ca.SX.sym("h")
+        p = ca.SX.sym("p", problem.parameters.size)
+        running_cost = problem.with_parameters("running_cost")
         Z = ca.horzcat(x0, Xc)
         defects, cost = [], 0
         for j in range(1, d + 1):
@@ -70,12 +72,12 @@ class Collocation(Transcription):
             x_j, u_j = Xc[:, j - 1], Uc[:, j - 1]
             # Scaled by h (not divided): SPEC §6's multiplier mapping assumes this form.
             defects.append(h * problem.dynamics(x_j, u_j) - slope)
-            cost += self.B[j - 1] * h * problem.running_cost(x_j, u_j)
+            cost += self.B[j - 1] * h * running_cost(x_j, u_j, p)
         x_end = ca.mtimes(Z, self.D)
-        return ca.Function("collocation_interval", [x0, Xc, Uc, h], [ca.horzcat(*defects), x_end, cost],
-                           ["x0", "Xc", "Uc", "h"], ["defects", "xf", "q"])
+        return ca.Function("collocation_interval", [x0, Xc, Uc, h, p], [ca.horzcat(*defects), x_end, cost],
+                           ["x0", "Xc", "Uc", "h", "p"], ["defects", "xf", "q"])
 
-    def add_dynamics(self, nlp, problem, X, h):
+    def add_dynamics(self, nlp, problem, X, h, P):
         Xc = nlp.variable("collocation_state", problem.nx, self.N * self.degree,
                           problem.state_bounds.lower, problem.state_bounds.upper, problem.guess.state_at(self.point_times()).T)
         s_controls = self.control_times()
@@ -83,7 +85,7 @@ class Collocation(Transcription):
                          problem.control_bounds.lower, problem.control_bounds.upper, problem.guess.control_at(s_controls).T)
         # One control per interval is the same control at each of its collocation points.
         U_points = U if self.controls == "points" else ca.reshape(ca.repmat(U, self.degree, 1), problem.nu, self.N * self.degree)
-        defects, X_next, cost = self._interval(problem).map(self.N)(X[:, :-1], Xc, U_points, h)
+        defects, X_next, cost = self._interval(problem).map(self.N)(X[:, :-1], Xc, U_points, h, P)
         nlp.constrain("collocation", defects)
         nlp.equal("continuity", X[:, 1:], X_next)  # X[k+1] == Z_k D
         return ca.sum2(cost)

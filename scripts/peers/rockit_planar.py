@@ -45,11 +45,12 @@ if method == "ms":
     ocp.method(MultipleShooting(N=N, M=4, intg="rk"))
 else:
     ocp.method(DirectCollocation(N=N, M=1, degree=3, scheme="radau"))
-sol = ocp.solve()
+t_solve = time.perf_counter()
+sol = ocp.solve()  # rockit transcribes and builds the NLP inside solve(), then runs Ipopt
 t_end = time.perf_counter()
 stats = sol.stats
+function_time = sum(v for k, v in stats.items() if k.startswith("t_wall_nlp"))
 print(json.dumps({"cost": float(sol.value(ocp.objective)), "final_time": float(sol.value(ocp.T)),
                   "iterations": int(stats["iter_count"]), "success": bool(stats["success"]),
-                  "solve_time_s": float(stats.get("t_wall_total", float("nan"))),
-                  "build_time_s": t_end - t_build - float(stats.get("t_wall_total", 0.0)),
-                  "script_time_s": t_end - t_start}))
+                  "declare_time_s": t_solve - t_build, "build_and_solve_time_s": t_end - t_solve,
+                  "function_time_s": function_time, "script_time_s": t_end - t_start}))

@@ -1,0 +1,186 @@
+"""kickocp against rockit on identical problems, measured in the same run.
+
+    python scripts/bench.py            # the full table (a few minutes), writes BENCHMARKS.md + bench.json
+    python scripts/bench.py --quick    # tiny N, for the test suite: checks the script, not the speed
+
+Both tools get the same model equations (kickocp's CasADi functions), the same transcription
+(Radau-3 collocation with one control per interval, rockit's DirectCollocation; or multiple
+shooting with 4 RK4 steps per interval), the same N, Ipopt options and tolerances. rockit runs as
+a plain script in its own process (scripts/peers/rockit_planar.py); "end to end" times whole
+processes as a user runs them: `kickocp solve ...` against `python rockit_planar.py ...`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+PEER = ROOT / "scripts" / "peers" / "rockit_planar.py"
+CONFIG = ROOT / "configs" / "planar_front_kick.toml"
+ENV = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import casadi
+
+    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, CasADi {casadi.__version__}"
+
+
+def have_rockit() -> bool:
+    try:
+        import rockit  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def kickocp_case(method: str, N: int) -> dict:
+    import kickocp
+
+    cfg = kickocp.load_config(CONFIG)
+    cfg["method"].update(name=method, N=N, controls="intervals")
+    r = kickocp.solve(cfg)
+    s = r.summary
+    return {"cost": s["cost"], "iterations": s["iterations"], "build_time_s": s["build_time_s"],
+            "solve_time_s": s["solve_time_s"], "solved": r.solved}
+
+
+def rockit_case(method: str, N: int) -> dict:
+    out = subprocess.run([sys.executable, str(PEER), method, str(N)], capture_output=True, text=True, env=ENV,
+                         cwd=ROOT, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def wall(cmd: list[str], repeat: int) -> float:
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True, env=ENV, cwd=ROOT)
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def end_to_end(N: int, repeat: int, out_dir: Path) -> dict:
+    kick = [sys.executable, "-m", "kickocp", "solve", "--config", str(CONFIG), "--N", str(N), "--set",
+            "method.controls=intervals", "--out", str(out_dir), "-q"]
+    peer = [sys.executable, str(PEER), "collocation", str(N)]
+    k, r = wall(kick, repeat), (wall(peer, repeat) if have_rockit() else np.nan)
+    return {"kickocp_s": k, "rockit_s": r, "ratio": r / k}
+
+
+def resolve_case(N: int) -> dict:
+    """A cold solve against a warm re-solve after changing the effort weight a by 10 %."""
+    import kickocp
+
+    cfg = kickocp.load_config(CONFIG)
+    cfg["method"].update(N=N)
+    t = time.perf_counter()
+    solver = kickocp.DirectSolver(cfg)
+    first = solver.solve()
+    cold = time.perf_counter() - t
+    t = time.perf_counter()
+    again = solver.solve(cost={"a": 1.1 * cfg["cost"]["a"]})
+    warm = time.perf_counter() - t
+    fresh = cfg.copy()
+    fresh["cost"] = dict(cfg["cost"], a=1.1 * cfg["cost"]["a"])
+    check = kickocp.solve(fresh)
+    return {"cold_s": cold, "warm_s": warm, "ratio": cold / warm, "cold_iterations": first.summary["iterations"],
+            "warm_iterations": again.summary["iterations"], "warm_cost": again.cost, "fresh_cost": check.cost,
+            "agree": abs(again.cost - check.cost) < 1e-8 * abs(check.cost)}
+
+
+def fit_exponent(Ns, times) -> float:
+    return float(np.polyfit(np.log(Ns), np.log(times), 1)[0])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="tiny N and one repeat (checks the script only)")
+    parser.add_argument("--out", default=str(ROOT / "BENCHMARKS.md"))
+    parser.add_argument("--json", default=str(ROOT / "bench.json"))
+    parser.add_argument("--repeat", type=int, default=3, help="end-to-end runs per tool (best is kept)")
+    args = parser.parse_args(argv)
+    Ns = [6, 12] if args.quick else [30, 60, 120, 240, 480]
+    repeat = 1 if args.quick else args.repeat
+    rockit = have_rockit()
+    if not rockit:
+        print("rockit is not installed (pip install 'kickocp[bench]'): kickocp columns only", file=sys.stderr)
+
+    rows = []
+    for method in ("collocation", "ms"):
+        for N in Ns:
+            print(f"  {method} N={N} ...", file=sys.stderr, flush=True)
+            k = kickocp_case(method, N)
+            r = rockit_case(method, N) if rockit else {}
+            rows.append({"method": method, "N": N, "kickocp": k, "rockit": r})
+    e2e = end_to_end(Ns[1], repeat, Path(args.json).with_suffix(".e2e"))
+    resolve = resolve_case(Ns[1])
+    exponents = {m: fit_exponent(Ns, [row["kickocp"]["solve_time_s"] for row in rows if row["method"] == m])
+                 for m in ("collocation", "ms")}
+    report = {"machine": machine(), "rows": rows, "end_to_end": e2e, "resolve": resolve, "solve_time_exponent": exponents,
+              "quick": args.quick}
+    Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+    Path(args.out).write_text(markdown(report))
+    print(markdown(report))
+    return 0
+
+
+def markdown(rep: dict) -> str:
+    lines = ["# Benchmarks: kickocp against rockit", "",
+             f"Generated by `python scripts/bench.py`{' --quick (tiny N: not a measurement)' if rep['quick'] else ''}"
+             f" on {rep['machine']}. Times in seconds; ratios are rockit / kickocp (above 1: kickocp is faster).",
+             "", "Planar front kick, Radau-3 collocation with one control per interval (rockit's DirectCollocation)"
+             " and multiple shooting (RK4 x4), same model equations, N, Ipopt options (tol 1e-10, exact Hessian).",
+             "rockit builds its NLP inside `solve()`, so its build and solve are one column.", "",
+             "| method | N | kickocp build | kickocp solve | kickocp iter | rockit build+solve | rockit iter | ratio (build+solve) | kickocp cost | rockit cost | costs |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for row in rep["rows"]:
+        k, r = row["kickocp"], row["rockit"]
+        total = k["build_time_s"] + k["solve_time_s"]
+        if r:
+            agree = abs(k["cost"] - r["cost"]) <= 1e-7 * abs(k["cost"])
+            note = "agree" if agree else f"differ by {abs(k['cost'] - r['cost']):.1e} (different local optimum or iterate)"
+            lines.append(f"| {row['method']} | {row['N']} | {k['build_time_s']:.3f} | {k['solve_time_s']:.3f} | {k['iterations']} "
+                         f"| {r['build_and_solve_time_s']:.3f} | {r['iterations']} | {r['build_and_solve_time_s'] / total:.1f}x "
+                         f"| {k['cost']:.10f} | {r['cost']:.10f} | {note} |")
+        else:
+            lines.append(f"| {row['method']} | {row['N']} | {k['build_time_s']:.3f} | {k['solve_time_s']:.3f} | {k['iterations']} "
+                         f"| – | – | – | {k['cost']:.10f} | – | rockit not installed |")
+    e = rep["end_to_end"]
+    ex = rep["solve_time_exponent"]
+    rs = rep["resolve"]
+    lines += ["", "## End to end (whole process, best of runs)", "",
+              f"`kickocp solve` {e['kickocp_s']:.2f} s against the rockit script {e['rockit_s']:.2f} s: "
+              f"**{e['ratio']:.1f}x** (collocation, N = {rep['rows'][1]['N']}). Python start-up and `import casadi` "
+              "alone take about 0.2 s of kickocp's time.",
+              "", "## Scaling in N", "",
+              f"Fitted exponent of kickocp's solve time in N: collocation **{ex['collocation']:.2f}**, multiple shooting "
+              f"**{ex['ms']:.2f}** (N = {rep['rows'][0]['N']}..{rep['rows'][len(rep['rows']) // 2 - 1]['N']}).",
+              "", "## Warm re-solve", "",
+              f"Changing the effort weight a by 10 %: a cold solve (build + solve) {rs['cold_s']:.3f} s, "
+              f"{rs['cold_iterations']} iterations; the warm re-solve (nothing rebuilt, primal and dual start from the "
+              f"last solution) {rs['warm_s']:.4f} s, {rs['warm_iterations']} iterations: **{rs['ratio']:.1f}x**. "
+              f"Its cost {rs['warm_cost']:.10f} {'agrees with' if rs['agree'] else 'DIFFERS from'} a fresh solve's "
+              f"{rs['fresh_cost']:.10f}.", ""]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
