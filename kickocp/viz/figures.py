@@ -27,7 +27,7 @@ def label_of(result, name=None) -> str:
 
 
 def _status_note(fig, result):
-    if result.summary.get("status") != "solved":
+    if result.summary.get("status") not in ("solved", "simulated"):
         fig.suptitle(f"solver status: {result.summary.get('status')} (not a converged solution)", color="#c62828")
 
 
