@@ -3,5 +3,6 @@
 from ._mechanics import HamiltonianModel
 from .leg import Leg, LegParameters
 from .planar import PlanarFrontKick
+from .roundhouse import RoundhouseKick
 
-__all__ = ["HamiltonianModel", "Leg", "LegParameters", "PlanarFrontKick"]
+__all__ = ["HamiltonianModel", "Leg", "LegParameters", "PlanarFrontKick", "RoundhouseKick"]
