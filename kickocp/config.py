@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-PROBLEMS = ("planar_front_kick",)
+PROBLEMS = ("planar_front_kick", "roundhouse_kick")
 METHODS = ("collocation", "ms")
 
 
@@ -24,7 +24,7 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class Key:
-    kind: str  # "float", "int", "str", "bool", "range", "table"
+    kind: str  # "float", "int", "str", "bool", "range", "vector" (3 numbers), "table"
     default: Any
     check: Callable[[Any], str | None] | None = None
     doc: str = ""
@@ -40,6 +40,14 @@ def _non_negative(v):
 
 def _one_of(*choices):
     return lambda v: None if v in choices else f"must be one of {', '.join(map(repr, choices))}"
+
+
+def _nonzero_vector(v):
+    return None if math.fsum(c * c for c in v) > 1e-24 else "must be a non-zero vector"
+
+
+def _finite(v):
+    return None if math.isfinite(v) else "must be finite"
 
 
 def _ordered(v):
@@ -77,6 +85,11 @@ SCHEMA: dict[str, Any] = {
         "mode": Key("str", "hard", _one_of("hard", "soft")),
         "soft_weight": Key("float", 100.0, _positive, "d: soft end cost d/2 (cos^2 a + sin^2 b + e^2)"),
     },
+    "target": {  # roundhouse kick only: the terminal hip rotation w_α(t1) = ±exp(angle/2 · axis)
+        "hip_axis": Key("vector", [0.0, 1 / math.sqrt(2), 1 / math.sqrt(2)], _nonzero_vector,
+                        "axis of the terminal hip rotation (normalised; SPEC §3 default (0,1,1)/sqrt 2)"),
+        "hip_angle": Key("float", math.pi, _finite, "angle of the terminal hip rotation (rad)"),
+    },
     "bounds": {
         "final_time": Key("range", [0.1, 20.0], _positive_lower),
         "hip_angle": Key("range", [-INF, INF], _ordered),
@@ -98,6 +111,7 @@ SCHEMA: dict[str, Any] = {
         "kind": Key("str", "smooth", _one_of("smooth", "linear", "rest")),
         "final_time": Key("float", 2.0, _positive),
         "knee_flexion": Key("float", 1.0, None, "peak knee flexion of the smooth guess (rad)"),
+        "thigh_twist": Key("float", 0.0, _finite, "roundhouse only: peak twist of the thigh about its axis (rad)"),
     },
     "solver": {
         "max_iter": Key("int", 1000, _positive),
@@ -136,6 +150,13 @@ def _coerce(path: str, key: Key, value):
         value = [float(v) for v in value]
         if any(math.isnan(v) for v in value):
             raise ConfigError(f"config key {path}: NaN is not allowed")
+    elif kind == "vector":
+        if not (isinstance(value, list) and len(value) == 3
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+            raise _type_error(path, "a list of 3 numbers", value)
+        value = [float(v) for v in value]
+        if not all(math.isfinite(v) for v in value):
+            raise ConfigError(f"config key {path}: components must be finite")
     elif kind == "table":
         if not isinstance(value, dict):
             raise _type_error(path, "a table", value)

@@ -98,10 +98,19 @@ class OptimalControlProblem:
     path_constraints: list[PathConstraint] = field(default_factory=list)
     # Functions of the state that are reported but not constrained (velocities, energy...).
     outputs: dict[str, ca.Function] = field(default_factory=dict)
+    # Start indices of the state blocks that are unit quaternions (rotors). Group-preserving
+    # transcriptions keep these on the unit sphere; nothing else about them is assumed.
+    rotor_blocks: tuple[int, ...] = ()
 
     def __post_init__(self):
         if not self.final_time.lower[0] > 0:
             raise ValueError("the lower bound on t1 must be positive, or the horizon can collapse")
+        for b in self.rotor_blocks:
+            if not 0 <= b <= self.nx - 4:
+                raise ValueError(f"rotor block at {b} does not fit in a state of size {self.nx}")
+        taken = [i for b in self.rotor_blocks for i in range(b, b + 4)]
+        if len(set(taken)) != len(taken):
+            raise ValueError(f"rotor blocks {self.rotor_blocks} overlap")
 
     @property
     def nx(self) -> int:

@@ -14,13 +14,16 @@ from .kicks import build_problem
 from .nlp import NLPSolution
 from .problem import OptimalControlProblem
 from .result import Result
-from .transcriptions import Collocation, MultipleShooting, Transcription, Trajectory, guess_from_trajectory
+from .transcriptions import (Collocation, LieCollocation, LieMultipleShooting, MultipleShooting, Transcription,
+                             Trajectory, guess_from_trajectory)
 
 
-def make_transcription(method: dict) -> Transcription:
+def make_transcription(method: dict, problem: OptimalControlProblem | None = None) -> Transcription:
+    """The configured transcription; its group-preserving variant when the state holds rotors."""
+    on_group = problem is not None and bool(problem.rotor_blocks)
     if method["name"] == "ms":
-        return MultipleShooting(method["N"], method["substeps"])
-    return Collocation(method["N"], method["scheme"], method["degree"])
+        return (LieMultipleShooting if on_group else MultipleShooting)(method["N"], method["substeps"])
+    return (LieCollocation if on_group else Collocation)(method["N"], method["scheme"], method["degree"])
 
 
 def ipopt_options(solver_cfg: dict) -> dict:
@@ -61,7 +64,7 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     problem = problem or build_problem(cfg)
     if init is not None:
         problem.guess = guess_from_result(init)
-    transcription = make_transcription(cfg["method"])
+    transcription = make_transcription(cfg["method"], problem)
     nlp = transcription.transcribe(problem)
     try:
         solver = nlp.solver(ipopt_options(cfg["solver"]))
@@ -90,6 +93,7 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time)
         "final_time": traj.final_time,
         "boundary_residual": boundary_residual(problem, traj),
         "max_defect": max_defect(problem, transcription, traj),
+        **({"max_unit_norm_error": transcription.unit_norm_error(solution)} if problem.rotor_blocks else {}),
         "iterations": int(stats.get("iter_count", -1)),
         "solve_time_s": solve_time,
         "build_time_s": build_time,

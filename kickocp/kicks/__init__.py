@@ -8,8 +8,9 @@ from __future__ import annotations
 
 from ..problem import OptimalControlProblem
 from .front import planar_front_kick
+from .roundhouse import roundhouse_kick
 
-PROBLEMS = {"planar_front_kick": planar_front_kick}
+PROBLEMS = {"planar_front_kick": planar_front_kick, "roundhouse_kick": roundhouse_kick}
 
 
 def build_problem(cfg: dict) -> OptimalControlProblem:

@@ -2,6 +2,7 @@
 
 from ._template import Trajectory, Transcription, guess_from_trajectory
 from .collocation import Collocation
+from .lie_group import LieCollocation, LieMultipleShooting, RotorChart
 from .multiple_shooting import MultipleShooting
 
-__all__ = ["Collocation", "MultipleShooting", "Trajectory", "Transcription", "guess_from_trajectory"]
+__all__ = ["Collocation", "LieCollocation", "LieMultipleShooting", "MultipleShooting", "RotorChart", "Trajectory", "Transcription", "guess_from_trajectory"]

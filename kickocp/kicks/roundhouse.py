@@ -1,0 +1,137 @@
+"""The roundhouse kick as an optimal-control problem (SPEC §3): SO(3) x SO(2), free final time.
+
+The terminal hip orientation is a rotation, not a quaternion: the residual is
+``vec(w_target⁻¹ ⊗ w)`` (3 equations), zero exactly at ``w = ±w_target`` for a unit ``w`` and of
+full rank 3 there, so the NLP keeps a full-rank constraint Jacobian and either sign is accepted.
+The knee ends straight (β = 0; with β ∈ [-π, 0] that is ``w_β = ±1``), the thigh at rest (e = 0),
+the knee rate n free.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from .. import lie
+from ..models import RoundhouseKick
+from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem
+from .front import effort_cost, leg_parameters, model_outputs
+
+
+def build_model(cfg: dict) -> RoundhouseKick:
+    return RoundhouseKick(leg_parameters(cfg), cfg["model"]["torque_convention"])
+
+
+def target_rotor(cfg: dict) -> np.ndarray:
+    """``exp(θ/2 â)`` of config ``target.hip_axis`` (normalised) and ``target.hip_angle``."""
+    axis = np.asarray(cfg["target"]["hip_axis"], float)
+    return np.asarray(lie.exp(axis / np.linalg.norm(axis) * cfg["target"]["hip_angle"])).ravel()
+
+
+def orientation_error(target, q):
+    """``vec(w_target⁻¹ ⊗ w)``: the sine-of-half-angle vector of the remaining rotation."""
+    return lie.qmul(lie.qconj(ca.DM(target)), q)[1:4]
+
+
+def roundhouse_kick(cfg: dict) -> OptimalControlProblem:
+    model = build_model(cfg)
+    x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
+    q, knee_angle, knee_momentum = x[0:4], x[4], x[8]
+    hip_rate = model.velocities(x)[0:3]
+    target = target_rotor(cfg)
+
+    running = ca.Function("running_cost", [x, u], [effort_cost(cfg, u[0:3], u[3])], ["x", "u"], ["l"])
+    phi = -cfg["cost"]["power_weight"] / 2 * knee_momentum**2
+    if cfg["terminal"]["mode"] == "hard":
+        end = ca.Function("terminal_set", [x], [ca.vertcat(orientation_error(target, q), knee_angle, hip_rate)],
+                          ["x"], ["residual"])
+        terminal = BoundarySet(end, "hip rotor = ±target, knee_angle = 0, hip_rate = 0", free=("knee_rate",))
+    else:
+        # The soft end of SPEC §2 carried over: |vec(w_t⁻¹ w)|² = sin²(angle to target / 2).
+        d = cfg["terminal"]["soft_weight"]
+        phi += d / 2 * (ca.sumsqr(orientation_error(target, q)) + ca.sin(knee_angle) ** 2 + ca.sumsqr(hip_rate))
+        terminal = BoundarySet(ca.Function("terminal_set", [x], [ca.DM.zeros(0, 1)], ["x"], ["residual"]), "free (soft end cost)")
+
+    b = cfg["bounds"]
+    inf3 = [-np.inf] * 4
+    state_bounds = Box(inf3 + [b["knee_angle"][0]] + [-np.inf] * 4, [np.inf] * 4 + [b["knee_angle"][1]] + [np.inf] * 4)
+    control_bounds = Box([b["hip_torque"][0]] * 3 + [b["knee_torque"][0]], [b["hip_torque"][1]] * 3 + [b["knee_torque"][1]])
+    if any(math.isfinite(v) for v in b["hip_angle"] + cfg["path"]["hip_rate"]):
+        raise ValueError("bounds.hip_angle and path.hip_rate are planar-only; the roundhouse hip is a rotor")
+    x0 = np.zeros(model.nx)
+    x0[0] = 1.0
+    return OptimalControlProblem(
+        name=model.name,
+        dynamics=model.dynamics,
+        running_cost=running,
+        terminal_cost=ca.Function("terminal_cost", [x], [phi], ["x"], ["phi"]),
+        initial=BoundarySet.point(x0, model.state_names),
+        terminal=terminal,
+        state_names=model.state_names,
+        control_names=model.control_names,
+        final_time=Box([b["final_time"][0]], [b["final_time"][1]]),
+        state_bounds=state_bounds,
+        control_bounds=control_bounds,
+        guess=lift_guess(model, cfg),
+        outputs=model_outputs(model),
+        rotor_blocks=model.rotor_blocks,
+    )
+
+
+def guess_from_path(model: RoundhouseKick, s, hip_rotors, knee_angles, t1, controls=None) -> InitialGuess:
+    """A guess from sampled rotors and knee angles; velocities by differences, momenta G v."""
+    s = np.asarray(s, float)
+    hip_rotors = np.asarray(hip_rotors, float)
+    hip_rotors = hip_rotors / np.linalg.norm(hip_rotors, axis=1, keepdims=True)
+    t = s * t1
+    qdot = np.gradient(hip_rotors, t, axis=0)
+    omega = np.array([2 * np.asarray(lie.qmul(lie.qconj(qk), dk)).ravel()[1:4] for qk, dk in zip(hip_rotors, qdot)])
+    n = np.gradient(knee_angles, t)
+    q = np.column_stack([hip_rotors, knee_angles])
+    momenta = np.array([np.asarray(model.metric(qk)) @ np.r_[wk, nk] for qk, wk, nk in zip(q, omega, n)])
+    controls = np.zeros((len(s), model.nu)) if controls is None else np.asarray(controls, float)
+    return InitialGuess(s, np.hstack([q, momenta]), s, controls, t1)
+
+
+def lift_guess(model: RoundhouseKick, cfg: dict, samples: int = 101, twist: float | None = None) -> InitialGuess:
+    """Lift the thigh along the geodesic to its target while twisting it about its own axis.
+
+    ``w(s) = exp(σ(s) log w_target) ⊗ exp(τ sin(π s) e3)`` (σ smooth from 0 to 1, τ the twist,
+    body e3 is the thigh's axis) and the knee flexing as in the planar smooth guess.
+    """
+    g = cfg["guess"]
+    s = np.linspace(0.0, 1.0, samples)
+    twist = g["thigh_twist"] if twist is None else twist
+    if g["kind"] == "rest":
+        return guess_from_path(model, s, np.tile([1.0, 0, 0, 0], (samples, 1)), np.zeros(samples), g["final_time"])
+    log_target = np.asarray(lie.log(target_rotor(cfg))).ravel()
+    smooth = s if g["kind"] == "linear" else s**2 * (3 - 2 * s)
+    flexion = np.zeros(samples) if g["kind"] == "linear" else -g["knee_flexion"] * np.sin(math.pi * s) ** 2
+    rotors = [np.asarray(lie.qmul(lie.exp(sk * log_target), lie.exp([0.0, 0.0, twist * math.sin(math.pi * s0)]))).ravel()
+              for sk, s0 in zip(smooth, s)]
+    return guess_from_path(model, s, rotors, flexion, g["final_time"])
+
+
+def torus_map(model: RoundhouseKick, cfg: dict, t, planar_state, planar_velocity, t_control, planar_control) -> InitialGuess:
+    """Thesis Eq. 3.1 (SPEC §3): a planar (α, β) trajectory mapped onto SO(3) x SO(2).
+
+    The hip angle α ∈ [0, π/2] becomes a rotation about the target axis â by ``α θ/(π/2)``
+    (θ the target angle), so α = π/2 lands on the target; for the default target (θ = π,
+    â = (0,1,1)/√2) that is ``w_α = cos α - sin α (b3 + b2)/√2`` as printed. The knee is
+    unchanged, ``w_β = cos(β/2) - sin(β/2) b2``. Rotation about a fixed axis has body velocity
+    ``α̇ θ/(π/2) â``; momenta are ``G v``; the hip torque is carried along â likewise.
+    """
+    axis = np.asarray(cfg["target"]["hip_axis"], float)
+    axis = axis / np.linalg.norm(axis)
+    scale = cfg["target"]["hip_angle"] / (math.pi / 2)
+    t, planar_state, planar_velocity = np.asarray(t, float), np.asarray(planar_state, float), np.asarray(planar_velocity, float)
+    t1 = float(t[-1])
+    rotors = np.array([np.asarray(lie.exp(axis * scale * a)).ravel() for a in planar_state[:, 0]])
+    q = np.column_stack([rotors, planar_state[:, 1]])
+    v = np.column_stack([np.outer(planar_velocity[:, 0] * scale, axis), planar_velocity[:, 1]])
+    momenta = np.array([np.asarray(model.metric(qk)) @ vk for qk, vk in zip(q, v)])
+    pu = np.asarray(planar_control, float)
+    controls = np.column_stack([np.outer(pu[:, 0] * scale, axis), pu[:, 1]])
+    return InitialGuess(t / t1, np.hstack([q, momenta]), np.asarray(t_control, float) / t1, controls, t1)

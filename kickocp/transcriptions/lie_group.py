@@ -1,0 +1,198 @@
+"""Group-preserving transcriptions for problems whose state holds unit quaternions (rotors).
+
+Both work in exponential coordinates about each interval's start node (Munthe-Kaas): on
+interval k the rotor is ``q(t) = q_k ⊗ exp(ξ(t))`` with ``ξ(t_k) = 0``, and ``ξ`` obeys
+``ξ̇ = dexp⁻¹_ξ(ω)``, ``ω = 2 vec(q̄ ⊗ q̇) / |q|²`` the body angular velocity read off the
+problem's own dynamics. The other state components are integrated as they are. The next node is
+``q_k ⊗ exp(ξ(t_{k+1}))``: a unit quaternion whenever ``q_k`` is, with no projection; the
+initial condition fixes ``q_0``, so by induction every node, every collocation point and every
+Runge–Kutta stage is unit to rounding (and to the converged continuity constraints).
+
+* :class:`LieMultipleShooting` — RK4 in these coordinates: the classical RKMK4 method.
+* :class:`LieCollocation` — collocation (Radau or Legendre) of the same local ODE: the
+  collocation variables of a rotor block are its 3 exponential coordinates, not 4 quaternion
+  components, so collocation points lie on the group by construction.
+
+``dexp⁻¹`` is not written by hand: ``M(ξ) = 2 vec(exp(ξ)‾ ⊗ ∂exp/∂ξ)`` (the body velocity of
+``exp(ξ(t))`` per unit ``ξ̇``) is an AD Jacobian and ``ξ̇ = M(ξ)⁻¹ ω``. For a rotor turning about
+a fixed axis ``ξ`` is the angle times that axis and ``M ω = ω``, so on the maximal torus these
+schemes are exactly RK4 / collocation in the joint angles: the planar kick's discrete problem
+embeds unchanged (tested).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .. import lie
+from ..integrators import rk4_step
+from ..problem import OptimalControlProblem
+from .collocation import Collocation
+from .multiple_shooting import MultipleShooting
+
+
+class RotorChart:
+    """Split of a state into rotor blocks and the rest, and the local coordinates about a base."""
+
+    def __init__(self, problem: OptimalControlProblem):
+        self.nx, self.nu = problem.nx, problem.nu
+        self.blocks = tuple(problem.rotor_blocks)
+        rotor = [i for b in self.blocks for i in range(b, b + 4)]
+        self.rotor_index = rotor
+        self.other_index = [i for i in range(self.nx) if i not in rotor]
+        self.nb = len(self.blocks)
+        self.nz = 3 * self.nb + len(self.other_index)  # local state: (ξ per block, rest)
+        self._build(problem)
+
+    def _state_of(self, base, z):
+        """Full state from the stacked base rotors and local coordinates ``z = (ξ..., y)``."""
+        parts = [None] * self.nx
+        for j, b in enumerate(self.blocks):
+            q = lie.qmul(base[4 * j : 4 * j + 4], lie.exp(z[3 * j : 3 * j + 3]))
+            for i in range(4):
+                parts[b + i] = q[i]
+        for k, i in enumerate(self.other_index):
+            parts[i] = z[3 * self.nb + k]
+        return ca.vertcat(*parts)
+
+    def _build(self, problem):
+        base, z, u = ca.SX.sym("base", 4 * self.nb), ca.SX.sym("z", self.nz), ca.SX.sym("u", self.nu)
+        x = self._state_of(base, z)
+        xdot = problem.dynamics(x, u)
+        rates = []
+        for j, b in enumerate(self.blocks):
+            q, qdot, xi = x[b : b + 4], xdot[b : b + 4], z[3 * j : 3 * j + 3]
+            omega = 2 * lie.qmul(lie.qconj(q), qdot)[1:4] / ca.dot(q, q)
+            E = lie.exp(xi)
+            J = ca.jacobian(E, xi)
+            M = ca.horzcat(*[2 * lie.qmul(lie.qconj(E), J[:, c])[1:4] for c in range(3)])
+            rates.append(ca.solve(M, omega))
+        rates.append(xdot[self.other_index])
+        # The base rotors ride along as extra "controls" so rk4_step can be reused unchanged.
+        ue = ca.vertcat(u, base)
+        self.local_dynamics = ca.Function("local_dynamics", [z, ue], [ca.vertcat(*rates)], ["x", "u"], ["xdot"])
+        self.local_cost = ca.Function("local_cost", [z, ue], [problem.running_cost(x, u)], ["x", "u"], ["l"])
+        self.state_of = ca.Function("state_of", [base, z], [x], ["base", "z"], ["x"])
+        xs = ca.SX.sym("x", self.nx)
+        self.base_of = ca.Function("base_of", [xs], [xs[self.rotor_index]])
+        self.start_of = ca.Function("start_of", [xs], [ca.vertcat(ca.DM.zeros(3 * self.nb), xs[self.other_index])])
+
+    # --- numeric helpers for guesses and diagnostics -----------------------------------------
+    def normalized(self, states: np.ndarray) -> np.ndarray:
+        """Guess states with each rotor block scaled to unit norm (guesses only, never iterates)."""
+        out = np.array(states, float)
+        for b in self.blocks:
+            out[:, b : b + 4] /= np.linalg.norm(out[:, b : b + 4], axis=1, keepdims=True)
+        return out
+
+    def local(self, base_state: np.ndarray, states: np.ndarray) -> np.ndarray:
+        """Local coordinates of ``states`` (rows) about the rotors of ``base_state``."""
+        out = np.zeros((len(states), self.nz))
+        for r, x in enumerate(states):
+            for j, b in enumerate(self.blocks):
+                rel = lie.qmul(lie.qconj(base_state[b : b + 4]), x[b : b + 4])
+                out[r, 3 * j : 3 * j + 3] = np.asarray(lie.log(rel)).ravel()
+            out[r, 3 * self.nb :] = x[self.other_index]
+        return out
+
+    def unit_norm_error(self, states: np.ndarray) -> float:
+        if not self.nb or not len(states):
+            return 0.0
+        return float(max(np.max(np.abs(np.linalg.norm(states[:, b : b + 4], axis=1) - 1)) for b in self.blocks))
+
+
+class _GroupPreserving:
+    """Mixin: normalized node guesses and the unit-norm diagnostic."""
+
+    chart: RotorChart
+
+    def transcribe(self, problem):
+        self.chart = RotorChart(problem)
+        nlp = super().transcribe(problem)
+        s_nodes = np.linspace(0.0, 1.0, self.N + 1)
+        nlp.set_guess("state", self.chart.normalized(problem.guess.state_at(s_nodes)).T)
+        return nlp
+
+    def unit_norm_error(self, solution) -> float:
+        """max ||w| - 1| over every node (and, for collocation, every collocation point)."""
+        return self.chart.unit_norm_error(self.point_states(solution))
+
+    def point_states(self, solution) -> np.ndarray:
+        return solution.value("state").T
+
+
+class LieMultipleShooting(_GroupPreserving, MultipleShooting):
+    """Multiple shooting with RKMK4 (RK4 in exponential coordinates about each node)."""
+
+    name = "ms"
+
+    def add_dynamics(self, nlp, problem, X, h):
+        s_controls = self.control_times()
+        U = nlp.variable("control", problem.nu, self.N, problem.control_bounds.lower, problem.control_bounds.upper,
+                         problem.guess.control_at(s_controls).T)
+        chart = self.chart
+        step = rk4_step(chart.local_dynamics, chart.local_cost, self.substeps)
+        x0, u, hs = ca.SX.sym("x0", problem.nx), ca.SX.sym("u", problem.nu), ca.SX.sym("h")
+        base = chart.base_of(x0)
+        z_end, cost = step(chart.start_of(x0), ca.vertcat(u, base), hs)
+        interval = ca.Function("rkmk4_interval", [x0, u, hs], [chart.state_of(base, z_end), cost])
+        X_next, cost = interval.map(self.N)(X[:, :-1], U, h)
+        nlp.equal("continuity", X[:, 1:], X_next)  # X[k+1] == q_k ⊗ exp(ξ_end), rest by RK4
+        return ca.sum2(cost)
+
+    def describe(self):
+        return f"multiple shooting, RKMK4 (exp chart) x{self.substeps}, N={self.N}"
+
+
+class LieCollocation(_GroupPreserving, Collocation):
+    """Collocation of the local ODE in exponential coordinates about each interval's node."""
+
+    name = "collocation"
+
+    def _interval(self, problem) -> ca.Function:
+        chart, d, nu = self.chart, self.degree, problem.nu
+        x0, Zc, Uc, h = ca.SX.sym("x0", problem.nx), ca.SX.sym("Zc", chart.nz, d), ca.SX.sym("Uc", nu, d), ca.SX.sym("h")
+        base = chart.base_of(x0)
+        Z = ca.horzcat(chart.start_of(x0), Zc)
+        defects, cost = [], 0
+        for j in range(1, d + 1):
+            slope = ca.mtimes(Z, self.C[:, j])
+            ue = ca.vertcat(Uc[:, j - 1], base)
+            defects.append(h * chart.local_dynamics(Zc[:, j - 1], ue) - slope)  # scaled by h, as in Collocation
+            cost += self.B[j] * h * chart.local_cost(Zc[:, j - 1], ue)
+        x_end = chart.state_of(base, ca.mtimes(Z, self.D))
+        return ca.Function("lie_collocation_interval", [x0, Zc, Uc, h], [ca.horzcat(*defects), x_end, cost],
+                           ["x0", "Xc", "Uc", "h"], ["defects", "xf", "q"])
+
+    def add_dynamics(self, nlp, problem, X, h):
+        chart, d = self.chart, self.degree
+        s_points, s_nodes = self.control_times(), np.linspace(0.0, 1.0, self.N + 1)
+        nodes = chart.normalized(problem.guess.state_at(s_nodes))
+        points = chart.normalized(problem.guess.state_at(s_points))
+        z_guess = np.vstack([chart.local(nodes[k], points[k * d : (k + 1) * d]) for k in range(self.N)])
+        lower, upper = self._local_bounds(problem)
+        Zc = nlp.variable("collocation_state", chart.nz, self.N * d, lower, upper, z_guess.T)
+        U = nlp.variable("control", problem.nu, self.N * d, problem.control_bounds.lower, problem.control_bounds.upper,
+                         problem.guess.control_at(s_points).T)
+        defects, X_next, cost = self._interval(problem).map(self.N)(X[:, :-1], Zc, U, h)
+        nlp.constrain("collocation", defects)
+        nlp.equal("continuity", X[:, 1:], X_next)
+        return ca.sum2(cost)
+
+    def _local_bounds(self, problem):
+        """Exponential coordinates are unbounded; the other components keep their bounds."""
+        idx = self.chart.other_index
+        free = np.full(3 * self.chart.nb, np.inf)
+        return (np.r_[-free, problem.state_bounds.lower[idx]], np.r_[free, problem.state_bounds.upper[idx]])
+
+    def point_states(self, solution) -> np.ndarray:
+        nodes = solution.value("state")
+        Zc = solution.value("collocation_state")
+        d = self.degree
+        base = np.repeat(np.asarray(self.chart.base_of.map(self.N)(nodes[:, :-1])), d, axis=1)
+        points = np.asarray(self.chart.state_of.map(self.N * d)(base, Zc))
+        return np.vstack([nodes.T, points.T])
+
+    def describe(self):
+        return f"{self.scheme} collocation on the group (exp chart), degree {self.degree}, N={self.N}"
