@@ -30,7 +30,12 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--N", type=int, help="number of intervals (overrides method.N)")
     solve.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                        help="override any config key with a TOML value, e.g. --set cost.a=2.0 (repeatable)")
-    solve.add_argument("--init", metavar="RESULT_DIR", help="start from a saved result (any N or method)")
+    solve.add_argument("--init", metavar="RESULT_DIR|torus",
+                       help="start from a saved result (any N or method), or 'torus': the planar optimum "
+                            "mapped onto the group (thesis Eq. 3.1; roundhouse kick only)")
+    solve.add_argument("--starts", type=int, metavar="K",
+                       help="roundhouse kick: solve from K deterministic starts, keep the best, "
+                            "list the distinct optima in summary.json (local_optima)")
     solve.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     return parser
 
@@ -55,18 +60,35 @@ def _solve(args) -> int:
 
     cfg = _resolve_config(args)
     init = None
-    if args.init:
+    if args.init and args.init != "torus":
         try:
             init = load(args.init)
         except (FileNotFoundError, KeyError, ValueError) as exc:
             raise _BadInput(f"cannot use --init {args.init}: {exc}") from None
     out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
-    result = solve(cfg, init=init)
+    result = _solve_roundhouse_starts(args, cfg) if (args.starts or args.init == "torus") else solve(cfg, init=init)
     result.save(out)
     if not args.quiet:
         print(result.short_summary())
         print(f"  written to {out}/")
     return EXIT_OK if result.solved else EXIT_FAILED
+
+
+def _solve_roundhouse_starts(args, cfg):
+    """``--init torus`` and ``--starts K``: guesses that only the roundhouse kick has."""
+    from .starts import multistart, torus_guess
+    from .solve import solve
+
+    if cfg["problem"] != "roundhouse_kick":
+        raise _BadInput("--init torus and --starts apply to the roundhouse kick only")
+    if args.starts is not None and args.init is not None:
+        raise _BadInput("--starts chooses its own initial guesses; drop --init")
+    if args.starts is not None:
+        if args.starts < 1:
+            raise _BadInput(f"--starts must be at least 1 (got {args.starts})")
+        return multistart(cfg, args.starts, log=None if args.quiet else print)
+    guess, _ = torus_guess(cfg)
+    return solve(cfg, guess=guess)
 
 
 class _BadInput(Exception):

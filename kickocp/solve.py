@@ -12,7 +12,7 @@ from .config import ConfigError, resolve
 from .integrators import ReferenceIntegrator
 from .kicks import build_problem
 from .nlp import NLPSolution
-from .problem import OptimalControlProblem
+from .problem import InitialGuess, OptimalControlProblem
 from .result import Result
 from .transcriptions import (Collocation, LieCollocation, LieMultipleShooting, MultipleShooting, Transcription,
                              Trajectory, guess_from_trajectory)
@@ -52,10 +52,12 @@ def boundary_residual(problem: OptimalControlProblem, traj: Trajectory) -> float
     return max(problem.initial.violation(traj.state[0]), problem.terminal.violation(traj.state[-1]))
 
 
-def solve(config: dict | None = None, init: Result | None = None, problem: OptimalControlProblem | None = None) -> Result:
+def solve(config: dict | None = None, init: Result | None = None, problem: OptimalControlProblem | None = None,
+          guess: InitialGuess | None = None) -> Result:
     """Solve the kick of ``config`` by the direct method and return a :class:`Result`.
 
-    ``init`` starts from a previous result (any N or transcription). A solver that does not
+    ``init`` starts from a previous result (any N or transcription), ``guess`` from an explicit
+    :class:`InitialGuess` (e.g. the maximal-torus map, :mod:`kickocp.starts`). A solver that does not
     converge still returns a Result, with ``status == "failed"`` and the solver's message; its
     trajectory is the last iterate, kept for inspection, never a solution.
     """
@@ -64,6 +66,8 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     problem = problem or build_problem(cfg)
     if init is not None:
         problem.guess = guess_from_result(init)
+    if guess is not None:
+        problem.guess = guess
     transcription = make_transcription(cfg["method"], problem)
     nlp = transcription.transcribe(problem)
     try:

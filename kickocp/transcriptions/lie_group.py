@@ -107,8 +107,13 @@ class _GroupPreserving:
 
     chart: RotorChart
 
-    def transcribe(self, problem):
+    def bind(self, problem):
+        """Read the problem's rotor blocks (transcribe does this; tests call it directly)."""
         self.chart = RotorChart(problem)
+        return self
+
+    def transcribe(self, problem):
+        self.bind(problem)
         nlp = super().transcribe(problem)
         s_nodes = np.linspace(0.0, 1.0, self.N + 1)
         nlp.set_guess("state", self.chart.normalized(problem.guess.state_at(s_nodes)).T)
@@ -127,17 +132,20 @@ class LieMultipleShooting(_GroupPreserving, MultipleShooting):
 
     name = "ms"
 
+    def interval(self) -> ca.Function:
+        """``(x_k, u_k, h) -> (x_{k+1}, cost)``: RK4 on (ξ, rest) from ξ = 0, then q_k ⊗ exp(ξ)."""
+        chart = self.chart
+        step = rk4_step(chart.local_dynamics, chart.local_cost, self.substeps)
+        x0, u, hs = ca.SX.sym("x0", chart.nx), ca.SX.sym("u", chart.nu), ca.SX.sym("h")
+        base = chart.base_of(x0)
+        z_end, cost = step(chart.start_of(x0), ca.vertcat(u, base), hs)
+        return ca.Function("rkmk4_interval", [x0, u, hs], [chart.state_of(base, z_end), cost], ["x", "u", "h"], ["xf", "q"])
+
     def add_dynamics(self, nlp, problem, X, h):
         s_controls = self.control_times()
         U = nlp.variable("control", problem.nu, self.N, problem.control_bounds.lower, problem.control_bounds.upper,
                          problem.guess.control_at(s_controls).T)
-        chart = self.chart
-        step = rk4_step(chart.local_dynamics, chart.local_cost, self.substeps)
-        x0, u, hs = ca.SX.sym("x0", problem.nx), ca.SX.sym("u", problem.nu), ca.SX.sym("h")
-        base = chart.base_of(x0)
-        z_end, cost = step(chart.start_of(x0), ca.vertcat(u, base), hs)
-        interval = ca.Function("rkmk4_interval", [x0, u, hs], [chart.state_of(base, z_end), cost])
-        X_next, cost = interval.map(self.N)(X[:, :-1], U, h)
+        X_next, cost = self.interval().map(self.N)(X[:, :-1], U, h)
         nlp.equal("continuity", X[:, 1:], X_next)  # X[k+1] == q_k ⊗ exp(ξ_end), rest by RK4
         return ca.sum2(cost)
 

@@ -1,0 +1,109 @@
+"""Initial guesses that need a solve, and multi-start: the roundhouse kick's local optima.
+
+* :func:`torus_guess` — thesis Eq. 3.1: solve the planar kick with the same parameters, method
+  and N, then map it onto SO(3) x SO(2) (:func:`kickocp.kicks.roundhouse.torus_map`).
+* :func:`multistart` — K deterministic starts (the torus map, geodesic lifts with and without a
+  twist of the thigh about its own axis, seeded perturbations of both), each solved; the best is
+  returned and the distinct optima are listed in its summary as ``local_optima``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+
+from . import lie
+from .config import resolve
+from .kicks import build_problem
+from .kicks.roundhouse import build_model, lift_guess, torus_map
+from .problem import InitialGuess
+from .result import Result
+from .solve import solve
+
+
+def planar_config(cfg: dict) -> dict:
+    """The planar front kick with the roundhouse config's parameters, cost, bounds and method."""
+    planar = copy.deepcopy(resolve(cfg))
+    planar["problem"] = "planar_front_kick"
+    return planar
+
+
+def torus_guess(cfg: dict, planar: Result | None = None) -> tuple[InitialGuess, Result]:
+    """The Eq. 3.1 map of the planar optimum (solved here unless given)."""
+    cfg = resolve(cfg)
+    planar = planar if planar is not None else solve(planar_config(cfg))
+    if not planar.solved:
+        raise RuntimeError(f"the planar kick behind the torus guess did not solve ({planar.summary['message']})")
+    a = planar.arrays
+    guess = torus_map(build_model(cfg), cfg, a["t"], a["state"], a["velocities"], a["t_control"], a["control"])
+    return guess, planar
+
+
+def perturbed(guess: InitialGuess, rng: np.random.Generator, amplitude: float) -> InitialGuess:
+    """The guess with its hip rotor turned by ``amplitude sin(π s)`` about a random body axis,
+    its knee flexion and t1 scaled randomly; momenta and controls kept (a guess, not a motion)."""
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    state = np.array(guess.state, float)
+    for k, s in enumerate(guess.s):
+        turn = lie.exp(axis * amplitude * math.sin(math.pi * s))
+        state[k, 0:4] = np.asarray(lie.qmul(state[k, 0:4], turn)).ravel()
+    state[:, 4] *= rng.uniform(0.5, 1.5)
+    return InitialGuess(guess.s, state, guess.s_control, guess.control, guess.final_time * rng.uniform(0.8, 1.2))
+
+
+def start_guesses(cfg: dict, K: int, seed: int = 0):
+    """The first K of: torus map, lift, lift twisted ±1 rad, then seeded perturbations."""
+    cfg = resolve(cfg)
+    model = build_model(cfg)
+    torus, _ = torus_guess(cfg)
+    named = [("torus", torus), ("lift", lift_guess(model, cfg, twist=0.0)),
+             ("lift+twist", lift_guess(model, cfg, twist=1.0)), ("lift-twist", lift_guess(model, cfg, twist=-1.0))]
+    rng = np.random.default_rng(seed)
+    k = 0
+    while len(named) < K:
+        base_name, base = named[k % 2]
+        named.append((f"{base_name}~{k}", perturbed(base, rng, amplitude=0.6)))
+        k += 1
+    return named[:K]
+
+
+def distinct_optima(entries: list[dict], rel: float = 1e-6) -> list[dict]:
+    """Solved starts grouped by cost and t1 (equal to ``rel``), cheapest first."""
+    optima: list[dict] = []
+    for e in sorted((e for e in entries if e["status"] == "solved"), key=lambda e: e["cost"]):
+        for o in optima:
+            if abs(o["cost"] - e["cost"]) <= rel * abs(o["cost"]) and abs(o["final_time"] - e["final_time"]) <= 1e-4 * o["final_time"]:
+                o["starts"].append(e["start"])
+                break
+        else:
+            optima.append({"cost": e["cost"], "final_time": e["final_time"], "final_knee_rate": e["final_knee_rate"],
+                           "starts": [e["start"]]})
+    return optima
+
+
+def multistart(cfg: dict, K: int, seed: int = 0, log=None) -> Result:
+    """Solve from K deterministic starts; return the cheapest solved result (or the first one
+    if none solved) with ``starts`` and ``local_optima`` added to its summary."""
+    if int(K) != K or K < 1:
+        raise ValueError(f"--starts must be a positive integer (got {K})")
+    cfg = resolve(cfg)
+    results, entries = [], []
+    for name, guess in start_guesses(cfg, int(K), seed):
+        result = solve(cfg, problem=build_problem(cfg), guess=guess)
+        v = result.arrays["velocities"]
+        entries.append({"start": name, "status": result.status, "cost": result.cost, "final_time": result.final_time,
+                        "final_knee_rate": float(v[-1, -1]), "iterations": result.summary["iterations"],
+                        "solve_time_s": result.summary["solve_time_s"]})
+        results.append(result)
+        if log:
+            log(f"  start {name}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")
+    solved = [i for i, r in enumerate(results) if r.solved]
+    best = min(solved, key=lambda i: results[i].cost) if solved else 0
+    out = results[best]
+    out.summary["starts"] = entries
+    out.summary["best_start"] = entries[best]["start"]
+    out.summary["local_optima"] = distinct_optima(entries)
+    return out

@@ -1,0 +1,112 @@
+"""Group-preserving transcriptions: exact unit norm, order, the planar embedding, SO(3) targets."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from kickocp import ConfigError, lie, resolve
+from kickocp.cli import main
+from kickocp.integrators import ReferenceIntegrator, lagrange_basis, rk4_step
+from kickocp.kicks import build_problem
+from kickocp.kicks.roundhouse import target_rotor
+from kickocp.solve import solve
+from kickocp.transcriptions import LieCollocation, LieMultipleShooting, RotorChart
+
+RNG = np.random.default_rng(7)
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return build_problem(resolve({"problem": "roundhouse_kick"}))
+
+
+@pytest.fixture(scope="module")
+def planar_problem():
+    return build_problem(resolve({"problem": "planar_front_kick"}))
+
+
+def random_state(rng, scale=1.0):
+    q = rng.normal(size=4)
+    return np.r_[q / np.linalg.norm(q), rng.uniform(-2.5, 0.0), scale * rng.normal(size=4)]
+
+
+def test_chart_reads_the_body_angular_velocity_from_the_dynamics(problem):
+    chart = RotorChart(problem)
+    assert chart.nz == 8 and chart.other_index == [4, 5, 6, 7, 8]
+    velocities = problem.outputs["velocities"]
+    for _ in range(5):
+        x, u = random_state(RNG), RNG.normal(size=4)
+        z0 = np.asarray(chart.start_of(x)).ravel()
+        zdot = np.asarray(chart.local_dynamics(z0, np.r_[u, x[:4]])).ravel()
+        # At ξ = 0, dexp⁻¹ is the identity: ξ̇ is the body angular velocity e.
+        np.testing.assert_allclose(zdot[:3], np.asarray(velocities(x)).ravel()[:3], atol=1e-13)
+        np.testing.assert_allclose(zdot[3:], np.asarray(problem.dynamics(x, u)).ravel()[4:], atol=1e-13)
+
+
+def test_rkmk4_keeps_rotors_unit_and_has_order_four(problem):
+    ms = LieMultipleShooting(1, substeps=1).bind(problem)
+    F = ms.interval()
+    reference = ReferenceIntegrator(problem.dynamics, lagrange_basis([0.0]), tol=1e-13)
+    x, u = random_state(RNG, 0.5), RNG.normal(size=4)
+    for h in (0.5, 1.0):  # large steps: the norm is kept by construction, not by accuracy
+        xf = np.asarray(F(x, u, h)[0]).ravel()
+        assert abs(np.linalg.norm(xf[:4]) - 1) < 1e-14
+    errors = []
+    for h in (0.1, 0.05, 0.025):
+        xf = np.asarray(F(x, u, h)[0]).ravel()
+        errors.append(np.max(np.abs(xf - reference.interval(x, u[:, None], h))))
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(orders > 4.5), orders  # local error O(h^5)
+
+
+def embed(xp):
+    a, b, eta, nu = xp
+    return np.r_[np.cos(a / 2), 0.0, np.sin(a / 2), 0.0, b, 0.0, eta, 0.0, nu]
+
+
+def test_planar_discrete_problem_embeds_exactly(problem, planar_problem):
+    """On the maximal torus RKMK4 in the exp chart is RK4 in the joint angles, step for step."""
+    F = LieMultipleShooting(1, substeps=4).bind(problem).interval()
+    Fp = rk4_step(planar_problem.dynamics, planar_problem.running_cost, 4)
+    for _ in range(5):
+        xp, up, h = np.r_[RNG.uniform(-1, 2), RNG.uniform(-2, 0), RNG.normal(size=2)], RNG.normal(size=2), 0.05
+        xf, q = F(embed(xp), np.r_[0, up[0], 0, up[1]], h)
+        xpf, qp = Fp(xp, up, h)
+        np.testing.assert_allclose(np.asarray(xf).ravel(), embed(np.asarray(xpf).ravel()), atol=1e-13)
+        assert abs(float(q) - float(qp)) < 1e-13
+
+
+def test_terminal_set_accepts_both_signs_with_full_rank(problem):
+    target = target_rotor(resolve({"problem": "roundhouse_kick"}))
+    np.testing.assert_allclose(target, [0, 0, np.sqrt(0.5), np.sqrt(0.5)], atol=1e-15)  # SPEC §3
+    x = ca.SX.sym("x", 9)
+    J = ca.Function("J", [x], [ca.jacobian(problem.terminal.residual(x), x)])
+    from kickocp.models import RoundhouseKick
+
+    for sign in (1, -1):
+        q = np.r_[sign * target, 0.0]
+        momenta = np.asarray(RoundhouseKick().metric(q)) @ [0, 0, 0, 0.7]  # thigh at rest, knee moving
+        xs = np.r_[q, momenta]
+        assert problem.terminal.violation(xs) < 1e-13
+        assert np.linalg.matrix_rank(np.asarray(J(xs)), tol=1e-10) == problem.terminal.size == 7
+    assert problem.terminal.violation(np.r_[1, 0, 0, 0, 0, 0, 0, 0, 0.7]) > 0.5
+
+
+def test_lie_collocation_solves_a_coarse_roundhouse_kick_on_the_group():
+    cfg = resolve({"problem": "roundhouse_kick", "method": {"N": 12}})
+    result = solve(cfg)
+    assert result.solved
+    assert result.summary["method_description"].startswith("radau collocation on the group")
+    # Every node and every collocation point (3 per interval) is measured.
+    assert result.summary["max_unit_norm_error"] < 1e-12
+    assert result.summary["boundary_residual"] < 1e-8
+
+
+def test_roundhouse_config_errors_are_one_line():
+    with pytest.raises(ConfigError, match="target.hip_axis"):
+        resolve({"problem": "roundhouse_kick", "target": {"hip_axis": [0, 0, 0]}})
+    with pytest.raises(ConfigError, match="target.hip_axis"):
+        resolve({"problem": "roundhouse_kick", "target": {"hip_axis": [0, 1]}})
+    assert main(["solve", "--config", "configs/planar_front_kick.toml", "--init", "torus", "-q"]) == 2
