@@ -1,0 +1,88 @@
+"""The roundhouse kick solved end to end (slow): the issue's acceptance checks.
+
+The final pose is checked from the SAVED trajectory with scipy's rotations, not from the solver's
+own constraints; the planar restriction is checked against a separate planar solve.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from kickocp import load, resolve
+from kickocp.cli import main
+from kickocp.kicks import build_problem
+from kickocp.solve import solve
+from kickocp.starts import distinct_optima, multistart, perturbed, torus_guess
+
+PLANAR_TARGET = {"hip_axis": [0.0, 1.0, 0.0], "hip_angle": np.pi / 2}
+
+
+def _check_saved(out):
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "solved"
+    assert summary["boundary_residual"] < 1e-8
+    assert summary["max_defect"] < 1e-6
+    assert summary["max_unit_norm_error"] < 1e-12
+    result = load(out)
+    names = list(result["state_names"])
+    q = result["state"][-1, [names.index(n) for n in ("hip_qx", "hip_qy", "hip_qz", "hip_qw")]]
+    R = Rotation.from_quat(q / np.linalg.norm(q))
+    thigh, hinge = R.apply([0, 0, -1.0]), R.apply([0, 1.0, 0])
+    assert abs(thigh[2]) < 1e-8  # thigh horizontal
+    assert abs(abs(hinge[2]) - 1) < 1e-8  # knee hinge axis vertical
+    # The saved knee and foot positions agree with the saved state.
+    knee = result["knee_position"][-1]
+    np.testing.assert_allclose(knee, thigh * summary["config"]["model"]["l1"], atol=1e-12)
+    assert result["foot_position"].shape == (summary["N"] + 1, 3)
+    return summary
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["collocation", "ms"])
+def test_roundhouse_config_solves_on_the_group(tmp_path, method):
+    out = tmp_path / method
+    code = main(["solve", "--config", "configs/roundhouse_kick.toml", "--method", method, "--out", str(out), "-q"])
+    assert code == 0
+    _check_saved(out)
+
+
+@pytest.mark.slow
+def test_planar_restriction_in_the_nlp_and_the_cheaper_out_of_plane_kick():
+    """Target a rotation by π/2 about e2 (the planar end pose): the embedded planar optimum is
+    a critical point of the roundhouse NLP with the planar cost; a slightly perturbed start finds
+    a cheaper kick that leaves the plane (the thesis's §2.3.1 hypothesis does not hold)."""
+    cfg = resolve({"problem": "roundhouse_kick", "target": PLANAR_TARGET})
+    guess, planar = torus_guess(cfg)  # with this target, Eq. 3.1 is the plain embedding
+    assert planar.solved
+    embedded = solve(cfg, problem=build_problem(cfg), guess=guess)
+    assert embedded.solved
+    assert abs(embedded.cost - planar.cost) <= 1e-6 * planar.cost
+    assert np.max(np.abs(embedded["state"][:, [1, 3, 5, 7]])) < 1e-8  # it stayed in the plane
+
+    off = solve(cfg, problem=build_problem(cfg), guess=perturbed(guess, np.random.default_rng(1), 0.1))
+    assert off.solved and off.summary["boundary_residual"] < 1e-8
+    assert off.cost < 0.95 * planar.cost  # measured: 3.7513 vs 4.0194
+    assert np.max(np.abs(off["state"][:, [1, 3]])) > 0.5  # far out of the plane
+
+
+@pytest.mark.slow
+def test_multistart_lists_distinct_optima():
+    cfg = resolve({"problem": "roundhouse_kick", "method": {"N": 30}})
+    result = multistart(cfg, 2)
+    assert [s["start"] for s in result.summary["starts"]] == ["torus", "lift"]
+    optima = result.summary["local_optima"]
+    assert optima and result.cost == min(o["cost"] for o in optima)
+    assert {"cost", "final_time", "final_knee_rate", "starts"} <= set(optima[0])
+
+
+def test_distinct_optima_groups_equal_costs():
+    entries = [{"start": "a", "status": "solved", "cost": 2.0, "final_time": 1.0, "final_knee_rate": 3.0},
+               {"start": "b", "status": "solved", "cost": 2.0 + 1e-9, "final_time": 1.0, "final_knee_rate": 3.0},
+               {"start": "c", "status": "solved", "cost": 1.5, "final_time": 2.0, "final_knee_rate": 1.0},
+               {"start": "d", "status": "failed", "cost": 0.1, "final_time": 2.0, "final_knee_rate": 1.0}]
+    optima = distinct_optima(entries)
+    assert [o["starts"] for o in optima] == [["c"], ["a", "b"]]
