@@ -90,9 +90,14 @@ class Result:
             f"{s['problem']} by {s['method_description']}: {s['status'].upper()}"
             + ("" if self.solved else f" ({s['message']})"),
             f"  cost {s['cost']:.10g}   final time t1 = {s['final_time']:.6g}",
-            f"  boundary residual {s['boundary_residual']:.2e}   max defect {s['max_defect']:.2e}",
+            f"  boundary residual {s['boundary_residual']:.2e}   max defect {s['max_defect']:.2e}"
+            + (f"   max unit-norm error {s['max_unit_norm_error']:.2e}" if "max_unit_norm_error" in s else ""),
             f"  iterations {s['iterations']}   build {s['build_time_s']:.2f} s   solve {s['solve_time_s']:.2f} s",
         ]
+        if "local_optima" in s:
+            lines.append(f"  {len(s['starts'])} starts, best {s['best_start']!r}; distinct optima (cost, t1, final knee rate):")
+            lines += [f"    {o['cost']:.10g}  {o['final_time']:.6g}  {o['final_knee_rate']:.6g}  from {', '.join(o['starts'])}"
+                      for o in s["local_optima"]]
         return "\n".join(lines)
 
 

@@ -101,7 +101,9 @@ def multistart(cfg: dict, K: int, seed: int = 0, log=None) -> Result:
         if log:
             log(f"  start {name}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")
     solved = [i for i, r in enumerate(results) if r.solved]
-    best = min(solved, key=lambda i: results[i].cost) if solved else 0
+    # The earliest start among those within rounding of the cheapest (ties are the same optimum).
+    cheapest = min((results[i].cost for i in solved), default=None)
+    best = next((i for i in solved if results[i].cost <= cheapest + 1e-9 * abs(cheapest)), 0)
     out = results[best]
     out.summary["starts"] = entries
     out.summary["best_start"] = entries[best]["start"]
