@@ -66,7 +66,8 @@ def _solve(args) -> int:
         except (FileNotFoundError, KeyError, ValueError) as exc:
             raise _BadInput(f"cannot use --init {args.init}: {exc}") from None
     out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
-    result = _solve_roundhouse_starts(args, cfg) if (args.starts or args.init == "torus") else solve(cfg, init=init)
+    special = args.starts is not None or args.init == "torus"
+    result = _solve_roundhouse_starts(args, cfg) if special else solve(cfg, init=init)
     result.save(out)
     if not args.quiet:
         print(result.short_summary())

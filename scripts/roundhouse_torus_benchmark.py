@@ -8,7 +8,6 @@ numbers in docs/roundhouse.md come from this script. Times are wall-clock on a s
 from __future__ import annotations
 
 import copy
-import math
 import time
 
 from kickocp import load_config

@@ -6,13 +6,14 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from kickocp import ConfigError, lie, resolve
+from kickocp import ConfigError, resolve
 from kickocp.cli import main
 from kickocp.integrators import ReferenceIntegrator, lagrange_basis, rk4_step
 from kickocp.kicks import build_problem
 from kickocp.kicks.roundhouse import target_rotor
+from kickocp.models import RoundhouseKick
 from kickocp.solve import solve
-from kickocp.transcriptions import LieCollocation, LieMultipleShooting, RotorChart
+from kickocp.transcriptions import LieMultipleShooting, RotorChart
 
 RNG = np.random.default_rng(7)
 
@@ -83,8 +84,6 @@ def test_terminal_set_accepts_both_signs_with_full_rank(problem):
     np.testing.assert_allclose(target, [0, 0, np.sqrt(0.5), np.sqrt(0.5)], atol=1e-15)  # SPEC §3
     x = ca.SX.sym("x", 9)
     J = ca.Function("J", [x], [ca.jacobian(problem.terminal.residual(x), x)])
-    from kickocp.models import RoundhouseKick
-
     for sign in (1, -1):
         q = np.r_[sign * target, 0.0]
         momenta = np.asarray(RoundhouseKick().metric(q)) @ [0, 0, 0, 0.7]  # thigh at rest, knee moving
@@ -110,3 +109,8 @@ def test_roundhouse_config_errors_are_one_line():
     with pytest.raises(ConfigError, match="target.hip_axis"):
         resolve({"problem": "roundhouse_kick", "target": {"hip_axis": [0, 1]}})
     assert main(["solve", "--config", "configs/planar_front_kick.toml", "--init", "torus", "-q"]) == 2
+    assert main(["solve", "--config", "configs/planar_front_kick.toml", "--starts", "3", "-q"]) == 2
+    rh = "configs/roundhouse_kick.toml"
+    assert main(["solve", "--config", rh, "--starts", "0", "-q"]) == 2
+    assert main(["solve", "--config", rh, "--starts", "2", "--init", "torus", "-q"]) == 2
+    assert main(["solve", "--config", rh, "--set", "bounds.hip_angle=[0, 1]", "-q"]) == 2
