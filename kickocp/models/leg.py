@@ -13,6 +13,9 @@ from dataclasses import dataclass
 import casadi as ca
 
 from .. import lie
+from ._mechanics import HamiltonianModel
+
+TORQUE_CONVENTIONS = ("joint", "thesis")
 
 
 @dataclass(frozen=True)
@@ -91,3 +94,26 @@ class Leg:
             + ca.dot(shank_omega, ca.mtimes(p.shank_inertia, shank_omega))
             + p.m2 * ca.dot(shank_com_velocity, shank_com_velocity)
         )
+
+
+class LegModel(HamiltonianModel):
+    """What both kicks' models share: parameters, torque convention, potential, world points.
+
+    Subclasses give the group (rotors, algebra axes, configuration rate), the kinetic energy's
+    arguments and the generalized forces of each torque convention.
+    """
+
+    def __init__(self, params: LegParameters | None = None, torque_convention: str = "joint"):
+        if torque_convention not in TORQUE_CONVENTIONS:
+            raise ValueError(f"torque_convention must be one of {TORQUE_CONVENTIONS} (got {torque_convention!r})")
+        self.params = params or LegParameters()
+        self.torque_convention = torque_convention
+        self.leg = Leg(self.params)
+
+    def potential(self, rotors):
+        return self.leg.potential(*rotors)
+
+    def world_points(self, q):
+        """Knee and foot in world coordinates."""
+        w = self.rotors(q)
+        return self.leg.knee(w[0]), self.leg.foot(*w)

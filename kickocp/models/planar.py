@@ -13,25 +13,17 @@ from __future__ import annotations
 import casadi as ca
 
 from .. import lie
-from ._mechanics import HamiltonianModel
-from .leg import Leg, LegParameters
+from .leg import TORQUE_CONVENTIONS, LegModel
 
-TORQUE_CONVENTIONS = ("joint", "thesis")
+__all__ = ["PlanarFrontKick", "TORQUE_CONVENTIONS"]
 
 
-class PlanarFrontKick(HamiltonianModel):
+class PlanarFrontKick(LegModel):
     name = "planar_front_kick"
     configuration_names = ("hip_angle", "knee_angle")
     momentum_names = ("hip_momentum", "knee_momentum")
     control_names = ("hip_torque", "knee_torque")
     velocity_names = ("hip_rate", "knee_rate")
-
-    def __init__(self, params: LegParameters | None = None, torque_convention: str = "joint"):
-        if torque_convention not in TORQUE_CONVENTIONS:
-            raise ValueError(f"torque_convention must be one of {TORQUE_CONVENTIONS} (got {torque_convention!r})")
-        self.params = params or LegParameters()
-        self.torque_convention = torque_convention
-        self.leg = Leg(self.params)
 
     @property
     def algebra_axes(self):
@@ -46,9 +38,6 @@ class PlanarFrontKick(HamiltonianModel):
     def kinetic_energy(self, rotors, velocity):
         return self.leg.kinetic_energy(rotors[0], rotors[1], velocity[0], velocity[1], self.algebra_axes)
 
-    def potential(self, rotors):
-        return self.leg.potential(*rotors)
-
     def generalized_force(self, q, u):
         hip_torque, knee_torque = u[0], u[1]
         if self.torque_convention == "joint":
@@ -56,8 +45,3 @@ class PlanarFrontKick(HamiltonianModel):
             return ca.vertcat(hip_torque, knee_torque)
         # Thesis 2.2.1 as printed: the knee's reaction on the thigh is put into η as well.
         return ca.vertcat(hip_torque - knee_torque, knee_torque)
-
-    def world_points(self, q):
-        """Knee and foot in world coordinates (the planar picture is x = -e1, z = e3)."""
-        w = self.rotors(q)
-        return self.leg.knee(w[0]), self.leg.foot(*w)

@@ -4,7 +4,7 @@ The hip is a free rotor ``w_α`` (a unit quaternion, four state components); the
 about the thigh's body axis e2 (``w_β = exp(-β/2 b2)``, stored by its angle β). The momenta are
 body-frame: ``η`` (3, conjugate to the thigh's body angular velocity e) and ``ν`` (conjugate to
 the knee rate n). Everything dynamic — G, δH/δw, the coadjoint term — comes from
-:class:`HamiltonianModel` by AD of the kinetic energy written from the rotors (:class:`Leg`).
+:class:`~kickocp.models.HamiltonianModel` by AD of the kinetic energy written from the rotors (:class:`Leg`).
 
 Restricted to hip rotors about e2 this is :class:`PlanarFrontKick` exactly (the same rotors),
 which is SPEC §3's maximal-torus consistency; the tests check it.
@@ -15,14 +15,12 @@ from __future__ import annotations
 import casadi as ca
 
 from .. import lie
-from ._mechanics import HamiltonianModel
-from .leg import Leg, LegParameters
-from .planar import TORQUE_CONVENTIONS
+from .leg import LegModel
 
 HIP_QUATERNION = ("hip_qw", "hip_qx", "hip_qy", "hip_qz")
 
 
-class RoundhouseKick(HamiltonianModel):
+class RoundhouseKick(LegModel):
     name = "roundhouse_kick"
     configuration_names = HIP_QUATERNION + ("knee_angle",)
     momentum_names = ("hip_momentum_x", "hip_momentum_y", "hip_momentum_z", "knee_momentum")
@@ -31,13 +29,6 @@ class RoundhouseKick(HamiltonianModel):
     #: Start index of each unit-quaternion block of the state (what group-preserving
     #: transcriptions need to know; they know nothing else about the model).
     rotor_blocks = (0,)
-
-    def __init__(self, params: LegParameters | None = None, torque_convention: str = "joint"):
-        if torque_convention not in TORQUE_CONVENTIONS:
-            raise ValueError(f"torque_convention must be one of {TORQUE_CONVENTIONS} (got {torque_convention!r})")
-        self.params = params or LegParameters()
-        self.torque_convention = torque_convention
-        self.leg = Leg(self.params)
 
     @property
     def algebra_axes(self):
@@ -54,9 +45,6 @@ class RoundhouseKick(HamiltonianModel):
     def kinetic_energy(self, rotors, velocity):
         return self.leg.kinetic_energy(rotors[0], rotors[1], velocity[0:3], velocity[3], self.algebra_axes)
 
-    def potential(self, rotors):
-        return self.leg.potential(*rotors)
-
     def generalized_force(self, q, u):
         """Hip torque in the thigh body frame (3), knee torque about the hinge.
 
@@ -69,8 +57,3 @@ class RoundhouseKick(HamiltonianModel):
         if self.torque_convention == "joint":
             return ca.vertcat(hip_torque, knee_torque)
         return ca.vertcat(hip_torque - knee_torque * lie.E2, knee_torque)
-
-    def world_points(self, q):
-        """Knee and foot in world coordinates."""
-        w = self.rotors(q)
-        return self.leg.knee(w[0]), self.leg.foot(*w)
