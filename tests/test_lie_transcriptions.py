@@ -114,3 +114,33 @@ def test_roundhouse_config_errors_are_one_line():
     assert main(["solve", "--config", rh, "--starts", "0", "-q"]) == 2
     assert main(["solve", "--config", rh, "--starts", "2", "--init", "torus", "-q"]) == 2
     assert main(["solve", "--config", rh, "--set", "bounds.hip_angle=[0, 1]", "-q"]) == 2
+
+
+def test_torus_map_is_thesis_eq_3_1_and_the_plain_embedding_for_a_planar_target():
+    from kickocp.kicks.roundhouse import lift_guess, torus_map
+
+    model = RoundhouseKick()
+    t = np.linspace(0, 2.0, 21)
+    alpha, beta = np.pi / 2 * np.sin(np.pi * t / 4) ** 2, -np.sin(np.pi * t / 2)
+    state = np.column_stack([alpha, beta, np.zeros((21, 2))])
+    velocity = np.column_stack([np.gradient(alpha, t), np.gradient(beta, t)])
+    control = np.column_stack([np.ones(21), 2 * np.ones(21)])
+    cfg = resolve({"problem": "roundhouse_kick"})
+    g = torus_map(model, cfg, t, state, velocity, t, control)
+    # Eq. 3.1: w_α = cos α - sin α (b3 + b2)/√2 = (cos α, 0, sin α/√2, sin α/√2) as a quaternion.
+    expected = np.column_stack([np.cos(alpha), 0 * alpha, np.sin(alpha) / np.sqrt(2), np.sin(alpha) / np.sqrt(2)])
+    np.testing.assert_allclose(g.state[:, :4], expected, atol=1e-15)
+    np.testing.assert_allclose(g.state[-1, :4], target_rotor(cfg), atol=1e-15)
+    np.testing.assert_allclose(g.state[:, 4], beta, atol=0)
+    # Momenta are G v with body velocity 2 α̇ â, n = β̇.
+    axis = np.array([0, 1, 1]) / np.sqrt(2)
+    for k in (3, 10):
+        v = np.r_[2 * velocity[k, 0] * axis, velocity[k, 1]]
+        np.testing.assert_allclose(g.state[k, 5:], np.asarray(model.metric(g.state[k, :5])) @ v, atol=1e-14)
+    planar_cfg = resolve({"problem": "roundhouse_kick", "target": {"hip_axis": [0, 1, 0], "hip_angle": np.pi / 2}})
+    gp = torus_map(model, planar_cfg, t, state, velocity, t, control)
+    np.testing.assert_allclose(gp.state[:, :4], [embed(x)[:4] for x in state], atol=1e-15)
+    np.testing.assert_allclose(gp.control, np.column_stack([0 * t, control[:, 0], 0 * t, control[:, 1]]), atol=1e-15)
+    lift = lift_guess(model, cfg)
+    np.testing.assert_allclose(lift.state[0, :5], [1, 0, 0, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(lift.state[-1, :4], target_rotor(cfg), atol=1e-12)
