@@ -30,7 +30,12 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--N", type=int, help="number of intervals (overrides method.N)")
     solve.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                        help="override any config key with a TOML value, e.g. --set cost.a=2.0 (repeatable)")
-    solve.add_argument("--init", metavar="RESULT_DIR", help="start from a saved result (any N or method)")
+    solve.add_argument("--init", metavar="RESULT_DIR|torus",
+                       help="start from a saved result (any N or method), or 'torus': the planar optimum "
+                            "mapped onto the group (thesis Eq. 3.1; roundhouse kick only)")
+    solve.add_argument("--starts", type=int, metavar="K",
+                       help="roundhouse kick: solve from K deterministic starts, keep the best, "
+                            "list the distinct optima in summary.json (local_optima)")
     solve.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     solve.add_argument("--plot", action="store_true", help="then write the figures to <out>/figures/")
     solve.add_argument("--animate", action="store_true", help="then play the result in a live meshcat viewer")
@@ -94,8 +99,10 @@ def _solve(args) -> int:
     from .solve import solve
 
     cfg = _resolve_config(args)
-    init = _load_result(args.init, "--init") if args.init else None
-    result = solve(cfg, init=init, progress=not args.quiet and sys.stderr.isatty())
+    init = _load_result(args.init, "--init") if args.init and args.init != "torus" else None
+    special = args.starts is not None or args.init == "torus"
+    progress = not args.quiet and sys.stderr.isatty()
+    result = _solve_roundhouse_starts(args, cfg) if special else solve(cfg, init=init, progress=progress)
     out = _save(result, args, result.short_summary())
     if args.plot:
         _write_figures([result], [out.name], out / "figures", ["png"], False, args.quiet)
@@ -180,6 +187,23 @@ def _plot(args) -> int:
     except OSError as exc:
         raise _BadInput(f"cannot write figures to {out}: {exc}") from None
     return EXIT_OK
+
+
+def _solve_roundhouse_starts(args, cfg):
+    """``--init torus`` and ``--starts K``: guesses that only the roundhouse kick has."""
+    from .starts import multistart, torus_guess
+    from .solve import solve
+
+    if cfg["problem"] != "roundhouse_kick":
+        raise _BadInput("--init torus and --starts apply to the roundhouse kick only")
+    if args.starts is not None and args.init is not None:
+        raise _BadInput("--starts chooses its own initial guesses; drop --init")
+    if args.starts is not None:
+        if args.starts < 1:
+            raise _BadInput(f"--starts must be at least 1 (got {args.starts})")
+        return multistart(cfg, args.starts, log=None if args.quiet else print)
+    guess, _ = torus_guess(cfg)
+    return solve(cfg, guess=guess)
 
 
 class _BadInput(Exception):

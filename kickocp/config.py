@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-PROBLEMS = ("planar_front_kick",)
+PROBLEMS = ("planar_front_kick", "roundhouse_kick")
 METHODS = ("collocation", "ms")
 INTEGRATORS = ("rk4", "midpoint", "gauss4", "gauss6", "cvodes")  # kickocp.stepping.STEPPERS
 
@@ -25,7 +25,7 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class Key:
-    kind: str  # "float", "int", "str", "bool", "range", "vector", "table"
+    kind: str  # "float", "int", "str", "bool", "range", "vector" (a list of numbers), "table"
     default: Any
     check: Callable[[Any], str | None] | None = None
     doc: str = ""
@@ -41,6 +41,16 @@ def _non_negative(v):
 
 def _one_of(*choices):
     return lambda v: None if v in choices else f"must be one of {', '.join(map(repr, choices))}"
+
+
+def _nonzero_vector(v):
+    if len(v) != 3:
+        return "must be a list of 3 numbers"
+    return None if math.fsum(c * c for c in v) > 1e-24 else "must be a non-zero vector"
+
+
+def _finite(v):
+    return None if math.isfinite(v) else "must be finite"
 
 
 def _ordered(v):
@@ -78,6 +88,11 @@ SCHEMA: dict[str, Any] = {
         "mode": Key("str", "hard", _one_of("hard", "soft")),
         "soft_weight": Key("float", 100.0, _positive, "d: soft end cost d/2 (cos^2 a + sin^2 b + e^2)"),
     },
+    "target": {  # roundhouse kick only: the terminal hip rotation w_α(t1) = ±exp(angle/2 · axis)
+        "hip_axis": Key("vector", [0.0, 1 / math.sqrt(2), 1 / math.sqrt(2)], _nonzero_vector,
+                        "axis of the terminal hip rotation (normalised; SPEC §3 default (0,1,1)/sqrt 2)"),
+        "hip_angle": Key("float", math.pi, _finite, "angle of the terminal hip rotation (rad)"),
+    },
     "bounds": {
         "final_time": Key("range", [0.1, 20.0], _positive_lower),
         "hip_angle": Key("range", [-INF, INF], _ordered),
@@ -101,6 +116,7 @@ SCHEMA: dict[str, Any] = {
         "kind": Key("str", "smooth", _one_of("smooth", "linear", "rest")),
         "final_time": Key("float", 2.0, _positive),
         "knee_flexion": Key("float", 1.0, None, "peak knee flexion of the smooth guess (rad)"),
+        "thigh_twist": Key("float", 0.0, _finite, "roundhouse only: peak twist of the thigh about its axis (rad)"),
     },
     "simulate": {
         "t_end": Key("float", 10.0, _positive, "length of the simulated horizon [0, t_end]"),

@@ -12,14 +12,21 @@ from .config import ConfigError, apply_override, resolve
 from .integrators import ReferenceIntegrator
 from .kicks import build_problem
 from .nlp import NLPSolution
-from .problem import OptimalControlProblem
+from .problem import InitialGuess, OptimalControlProblem
 from .result import Result
-from .transcriptions import Collocation, MultipleShooting, Transcription, Trajectory, guess_from_trajectory
+from .transcriptions import (Collocation, LieCollocation, LieMultipleShooting, MultipleShooting, Transcription,
+                             Trajectory, guess_from_trajectory)
 
 
-def make_transcription(method: dict) -> Transcription:
+def make_transcription(method: dict, problem: OptimalControlProblem | None = None) -> Transcription:
+    """The configured transcription; its group-preserving variant when the state holds rotors."""
+    on_group = problem is not None and bool(problem.rotor_blocks)
     if method["name"] == "ms":
-        return MultipleShooting(method["N"], method["substeps"])
+        return (LieMultipleShooting if on_group else MultipleShooting)(method["N"], method["substeps"])
+    if on_group:
+        if method["controls"] != "points":
+            raise ConfigError("method.controls = 'intervals' is not available for problems on SO(3)")
+        return LieCollocation(method["N"], method["scheme"], method["degree"])
     return Collocation(method["N"], method["scheme"], method["degree"], method["controls"])
 
 
@@ -69,13 +76,16 @@ class DirectSolver:
     """
 
     def __init__(self, config: dict | None = None, init: Result | None = None,
-                 problem: OptimalControlProblem | None = None, progress: bool = False, resolvable: bool = True):
+                 problem: OptimalControlProblem | None = None, progress: bool = False, resolvable: bool = True,
+                 guess: InitialGuess | None = None):
         self.config = resolve(config)  # idempotent: a resolved config resolves to itself
         t_build = time.perf_counter()
         self.problem = problem or build_problem(self.config)
         if init is not None:
             self.problem.guess = guess_from_result(init)
-        self.transcription = make_transcription(self.config["method"])
+        if guess is not None:
+            self.problem.guess = guess
+        self.transcription = make_transcription(self.config["method"], self.problem)
         self.nlp = self.transcription.transcribe(self.problem)
         options = ipopt_options(self.config["solver"])
         self._monitor = None
@@ -143,16 +153,17 @@ class DirectSolver:
 
 
 def solve(config: dict | None = None, init: Result | None = None, problem: OptimalControlProblem | None = None,
-          progress: bool = False) -> Result:
+          guess: InitialGuess | None = None, progress: bool = False) -> Result:
     """Solve the kick of ``config`` by the direct method and return a :class:`Result`.
 
-    ``init`` starts from a previous result (any N or transcription). A solver that does not
+    ``init`` starts from a previous result (any N or transcription), ``guess`` from an explicit
+    :class:`InitialGuess` (e.g. the maximal-torus map, :mod:`kickocp.starts`). A solver that does not
     converge still returns a Result, with ``status == "failed"`` and the solver's message; its
     trajectory is the last iterate, kept for inspection, never a solution. ``progress`` shows
     Ipopt's iterations on one self-rewriting line of stderr. For repeated solves with changed
     weights, keep a :class:`DirectSolver`.
     """
-    return DirectSolver(config, init, problem, progress, resolvable=False).solve()
+    return DirectSolver(config, init, problem, progress, resolvable=False, guess=guess).solve()
 
 
 def _result(cfg, problem, transcription, solution, traj, build_time, solve_time, reference=None) -> Result:
@@ -166,6 +177,7 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
         "final_time": traj.final_time,
         "boundary_residual": boundary_residual(problem, traj),
         "max_defect": max_defect(problem, transcription, traj, reference),
+        **({"max_unit_norm_error": transcription.unit_norm_error(solution)} if problem.rotor_blocks else {}),
         "iterations": int(stats.get("iter_count", -1)),
         "solve_time_s": solve_time,
         "build_time_s": build_time,

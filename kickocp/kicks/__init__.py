@@ -12,9 +12,11 @@ from ..models import HamiltonianModel
 from ..problem import OptimalControlProblem
 from .front import build_model as build_planar_model
 from .front import planar_front_kick
+from .roundhouse import build_model as build_roundhouse_model
+from .roundhouse import roundhouse_kick
 
-PROBLEMS = {"planar_front_kick": planar_front_kick}
-MODELS = {"planar_front_kick": build_planar_model}
+PROBLEMS = {"planar_front_kick": planar_front_kick, "roundhouse_kick": roundhouse_kick}
+MODELS = {"planar_front_kick": build_planar_model, "roundhouse_kick": build_roundhouse_model}
 
 
 def _registered(registry: dict, cfg: dict, what: str):

@@ -57,14 +57,7 @@ def planar_front_kick(cfg: dict) -> OptimalControlProblem:
         rate = ca.Function("hip_rate", [x], [hip_rate], ["x"], ["c"])
         path.append(PathConstraint(rate, Box([rate_lo], [rate_hi]), ("hip_rate",)))
 
-    terminal_inequalities = []
-    if hard and b["knee_angle"][1] == 0.0:
-        # beta <= 0 up to t1 with beta(t1) = 0 forces n(t1) >= 0. Nodes alone do not see this:
-        # without it the last collocation polynomial dips into hyperextension and the cost
-        # converges slowly from below as N grows.
-        knee_rate = ca.Function("knee_rate", [x], [model.velocities(x)[1]], ["x"], ["c"])
-        terminal_inequalities.append(PathConstraint(knee_rate, Box([0.0], [np.inf]), ("knee_rate",)))
-
+    terminal_inequalities = knee_rate_at_the_end(model, x, cfg)
     terminal_cost, terminal_cost_p = P.function("terminal_cost", [x], phi, ["x"], ["phi"])
     return OptimalControlProblem(
         name=model.name,
@@ -85,6 +78,18 @@ def planar_front_kick(cfg: dict) -> OptimalControlProblem:
         parameters=P,
         parametric={"running_cost": running_p, "terminal_cost": terminal_cost_p},
     )
+
+
+def knee_rate_at_the_end(model, x, cfg) -> list[PathConstraint]:
+    """β ≤ 0 up to t1 with β(t1) = 0 forces the knee rate n(t1) ≥ 0.
+
+    Bounds at nodes alone do not see this: without it the last collocation polynomial dips into
+    hyperextension and the cost converges slowly from below as N grows (docs/direct.md).
+    """
+    if cfg["terminal"]["mode"] != "hard" or cfg["bounds"]["knee_angle"][1] != 0.0:
+        return []
+    knee_rate = ca.Function("knee_rate", [x], [model.velocities(x)[-1]], ["x"], ["c"])
+    return [PathConstraint(knee_rate, Box([0.0], [np.inf]), ("knee_rate",))]
 
 
 def model_outputs(model) -> dict[str, ca.Function]:
