@@ -65,7 +65,7 @@ def test_planar_restriction_in_the_nlp_and_the_cheaper_out_of_plane_kick():
 
     off = solve(cfg, problem=build_problem(cfg), guess=perturbed(guess, np.random.default_rng(1), 0.1))
     assert off.solved and off.summary["boundary_residual"] < 1e-8
-    assert off.cost < 0.95 * planar.cost  # measured: 3.7513 vs 4.0194
+    assert off.cost < 0.95 * planar.cost  # measured: 3.79998 vs 4.02322 (5.5 % cheaper)
     assert np.max(np.abs(off["state"][:, [1, 3]])) > 0.5  # far out of the plane
 
 
