@@ -25,6 +25,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 PEER = ROOT / "scripts" / "peers" / "rockit_planar.py"
+ROUNDHOUSE_PEER = ROOT / "scripts" / "peers" / "rockit_roundhouse.py"
 CONFIG = ROOT / "configs" / "planar_front_kick.toml"
 ENV = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
 
@@ -66,6 +67,33 @@ def rockit_case(method: str, N: int) -> dict:
     out = subprocess.run([sys.executable, str(PEER), method, str(N)], capture_output=True, text=True, env=ENV,
                          cwd=ROOT, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def roundhouse_case(N: int) -> dict:
+    """Multiple shooting (kickocp: RKMK4 on the group; rockit: RK4 in the ambient space).
+
+    kickocp starts from the maximal-torus guess, which lands in the same basin as rockit's
+    plain geodesic lift with zero momenta (kickocp's own lift guess, with momenta, reaches the
+    dearer optimum 4.1246 with ms: docs/roundhouse.md).
+    """
+    import kickocp
+    from kickocp.starts import torus_guess
+
+    cfg = kickocp.load_config(ROOT / "configs" / "roundhouse_kick.toml")
+    cfg["method"].update(name="ms", N=N)
+    t = time.perf_counter()
+    guess, _ = torus_guess(cfg)
+    planar_time = time.perf_counter() - t
+    r = kickocp.solve(cfg, guess=guess)
+    s = r.summary
+    k = {"cost": s["cost"], "iterations": s["iterations"], "build_time_s": s["build_time_s"] + planar_time,
+         "solve_time_s": s["solve_time_s"], "solved": r.solved, "unit_norm_error": s["max_unit_norm_error"]}
+    peer = {}
+    if have_rockit():
+        out = subprocess.run([sys.executable, str(ROUNDHOUSE_PEER), str(N)], capture_output=True, text=True,
+                             env=ENV, cwd=ROOT, check=True)
+        peer = json.loads(out.stdout.strip().splitlines()[-1])
+    return {"method": "roundhouse ms", "N": N, "kickocp": k, "rockit": peer}
 
 
 def wall(cmd: list[str], repeat: int) -> float:
@@ -130,11 +158,13 @@ def main(argv=None) -> int:
             k = kickocp_case(method, N)
             r = rockit_case(method, N) if rockit else {}
             rows.append({"method": method, "N": N, "kickocp": k, "rockit": r})
+    print(f"  roundhouse ms N={Ns[1]} ...", file=sys.stderr, flush=True)
+    roundhouse = roundhouse_case(Ns[1])
     e2e = end_to_end(Ns[1], repeat, Path(args.json).with_suffix(".e2e"))
     resolve = resolve_case(Ns[1])
     exponents = {m: fit_exponent(Ns, [row["kickocp"]["solve_time_s"] for row in rows if row["method"] == m])
                  for m in ("collocation", "ms")}
-    report = {"machine": machine(), "rows": rows, "end_to_end": e2e, "resolve": resolve, "solve_time_exponent": exponents,
+    report = {"machine": machine(), "rows": rows, "roundhouse": roundhouse, "end_to_end": e2e, "resolve": resolve, "solve_time_exponent": exponents,
               "quick": args.quick}
     Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
     Path(args.out).write_text(markdown(report))
@@ -163,6 +193,22 @@ def markdown(rep: dict) -> str:
         else:
             lines.append(f"| {row['method']} | {row['N']} | {k['build_time_s']:.3f} | {k['solve_time_s']:.3f} | {k['iterations']} "
                          f"| – | – | – | {k['cost']:.10f} | – | rockit not installed |")
+    rh = rep["roundhouse"]
+    k, r = rh["kickocp"], rh["rockit"]
+    total = k["build_time_s"] + k["solve_time_s"]
+    lines += ["", "## Roundhouse kick (multiple shooting, N = %d)" % rh["N"], "",
+              "kickocp: RKMK4 x4 on the group from the maximal-torus guess (its build column includes the planar "
+              "solve behind that guess); rockit: RK4 x4 on the ambient quaternion from a geodesic-lift guess.", ""]
+    if r:
+        agree = abs(k["cost"] - r["cost"]) <= 1e-6 * abs(k["cost"])
+        lines += ["| tool | build | solve | iterations | cost | max abs(abs(q) - 1) |", "| --- | --- | --- | --- | --- | --- |",
+                  f"| kickocp | {k['build_time_s']:.2f} | {k['solve_time_s']:.2f} | {k['iterations']} | {k['cost']:.10f} | {k['unit_norm_error']:.1e} |",
+                  f"| rockit | {r['build_and_solve_time_s']:.2f} (build+solve) | | {r['iterations']} | {r['cost']:.10f} | {r['unit_norm_error']:.1e} |",
+                  "", f"Ratio (build+solve): **{r['build_and_solve_time_s'] / total:.1f}x**. Costs "
+                  + ("agree to 1e-6 (the integrators differ: RKMK4 on the group, RK4 off it)." if agree else
+                     f"differ by {abs(k['cost'] - r['cost']):.1e}: different local optima of this multi-modal problem.")]
+    else:
+        lines += [f"kickocp: build {k['build_time_s']:.2f} s, solve {k['solve_time_s']:.2f} s, cost {k['cost']:.10f} (rockit not installed)"]
     e = rep["end_to_end"]
     ex = rep["solve_time_exponent"]
     rs = rep["resolve"]
