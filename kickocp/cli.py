@@ -26,7 +26,8 @@ def _parser() -> argparse.ArgumentParser:
     solve = sub.add_parser("solve", help="solve a kick by the direct method")
     solve.add_argument("--config", required=True, help="TOML config file (see configs/)")
     solve.add_argument("--out", default=None, help="result folder (default: results/<config name>)")
-    solve.add_argument("--method", choices=["collocation", "ms"], help="transcription (overrides method.name)")
+    solve.add_argument("--method", choices=["collocation", "ms", "indirect"],
+                       help="transcription, or indirect (direct solve, then Pontryagin shooting) (overrides method.name)")
     solve.add_argument("--N", type=int, help="number of intervals (overrides method.N)")
     solve.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                        help="override any config key with a TOML value, e.g. --set cost.a=2.0 (repeatable)")

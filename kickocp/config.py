@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 PROBLEMS = ("planar_front_kick",)
-METHODS = ("collocation", "ms")
+METHODS = ("collocation", "ms", "indirect")
 
 
 class ConfigError(ValueError):
@@ -93,6 +93,14 @@ SCHEMA: dict[str, Any] = {
         "scheme": Key("str", "radau", _one_of("radau", "legendre")),
         "degree": Key("int", 3, lambda v: None if 1 <= v <= 5 else "must be from 1 to 5"),
         "substeps": Key("int", 4, _positive),
+    },
+    "indirect": {  # Pontryagin shooting (docs/indirect.md); used when method.name = "indirect"
+        "direct": Key("str", "collocation", _one_of("collocation", "ms"), "transcription of the warm-start solve"),
+        "nodes": Key("int", 1, _positive, "shooting segments: 1 = single shooting"),
+        "tolerance": Key("float", 1e-11, _positive, "Newton stops when max |residual| <= tolerance"),
+        "max_newton": Key("int", 30, _positive, "Newton iteration limit"),
+        "integrator_tol": Key("float", 1e-12, _positive, "CVODES abstol = reltol (SPEC §6: 1e-12)"),
+        "dense_points": Key("int", 2000, _positive, "fine grid for max |H(t)| and the saved trajectory"),
     },
     "guess": {
         "kind": Key("str", "smooth", _one_of("smooth", "linear", "rest")),

@@ -90,9 +90,19 @@ class Result:
             f"{s['problem']} by {s['method_description']}: {s['status'].upper()}"
             + ("" if self.solved else f" ({s['message']})"),
             f"  cost {s['cost']:.10g}   final time t1 = {s['final_time']:.6g}",
-            f"  boundary residual {s['boundary_residual']:.2e}   max defect {s['max_defect']:.2e}",
-            f"  iterations {s['iterations']}   build {s['build_time_s']:.2f} s   solve {s['solve_time_s']:.2f} s",
         ]
+        if "shooting_residual" in s:  # the indirect method
+            lines += [
+                f"  boundary residual {s['boundary_residual']:.2e}   shooting residual {s['shooting_residual']:.2e}"
+                f"   max |H| {s['max_hamiltonian']:.2e}",
+                f"  direct cost {s['direct_cost']:.10g}   Newton iterations {s['newton_iterations']}"
+                f"   solve {s['solve_time_s']:.2f} s",
+            ]
+        else:
+            lines += [
+                f"  boundary residual {s['boundary_residual']:.2e}   max defect {s['max_defect']:.2e}",
+                f"  iterations {s['iterations']}   build {s['build_time_s']:.2f} s   solve {s['solve_time_s']:.2f} s",
+            ]
         return "\n".join(lines)
 
 

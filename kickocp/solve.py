@@ -52,11 +52,18 @@ def boundary_residual(problem: OptimalControlProblem, traj: Trajectory) -> float
 def solve(config: dict | None = None, init: Result | None = None, problem: OptimalControlProblem | None = None) -> Result:
     """Solve the kick of ``config`` by the direct method and return a :class:`Result`.
 
+    ``method.name = "indirect"`` hands over to :func:`kickocp.indirect.solve_indirect`, which
+    solves directly first (or starts from ``init``) and then shoots.
+
     ``init`` starts from a previous result (any N or transcription). A solver that does not
     converge still returns a Result, with ``status == "failed"`` and the solver's message; its
     trajectory is the last iterate, kept for inspection, never a solution.
     """
     cfg = resolve(config)  # idempotent: a resolved config resolves to itself
+    if cfg["method"]["name"] == "indirect":
+        from .indirect import solve_indirect
+
+        return solve_indirect(cfg, init=init, problem=problem)
     t_build = time.perf_counter()
     problem = problem or build_problem(cfg)
     if init is not None:
@@ -113,4 +120,6 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time)
     }
     for name in solution.nlp.constraints:
         arrays[f"multiplier:{name}"] = solution.multiplier(name)
+    for name, block in solution.nlp.variables.items():  # multipliers of the variable bounds
+        arrays[f"bound_multiplier:{name}"] = block.take(solution.lam_x)
     return Result(summary, arrays)

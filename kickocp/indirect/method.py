@@ -1,0 +1,195 @@
+"""The indirect method end to end: direct solve (or a saved one) -> warm start -> Newton -> Result."""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+
+import numpy as np
+
+from .. import __version__
+from ..config import resolve
+from ..kicks import build_problem
+from ..problem import OptimalControlProblem
+from ..result import Result
+from .pmp import PMPRefused, PMPSystem, pmp_system
+from .shooting import NewtonReport, ShootingProblem, newton
+from .warmstart import check_interior_activity, costate_estimate
+
+
+def direct_config(cfg: dict) -> dict:
+    """The config of the direct solve that warm-starts the shooting."""
+    out = copy.deepcopy(cfg)
+    out["method"]["name"] = cfg["indirect"]["direct"]
+    return out
+
+
+def warm_start_vector(shooting: ShootingProblem, direct: Result) -> np.ndarray:
+    """``z`` from a direct result: t1, λ(0) and, at interior nodes, the state and costate."""
+    est = costate_estimate(direct)
+    t = np.asarray(direct["t"], float)
+    T = float(direct.final_time)
+    M = shooting.layout.segments
+    nodes = []
+    for k in range(1, M):
+        tk = k * T / M
+        xk = [np.interp(tk, t, c) for c in np.asarray(direct["state"]).T]
+        nodes.append(np.concatenate([xk, est.at(tk).ravel()]))
+    return shooting.layout.pack(est.nodes[0], T, nodes)
+
+
+def shooting_problem(cfg: dict, pmp: PMPSystem, x1_guess) -> ShootingProblem:
+    ind = cfg["indirect"]
+    null_basis = pmp.free_terminal_directions(x1_guess)
+    return ShootingProblem(pmp, pmp.initial_state(), null_basis, ind["nodes"], ind["integrator_tol"])
+
+
+def solve_indirect(config: dict | None = None, init: Result | None = None,
+                   problem: OptimalControlProblem | None = None) -> Result:
+    """Solve by Pontryagin shooting, warm-started from a direct solve (or from ``init``).
+
+    ``init`` may be a saved direct result (its multipliers give the costates) or a saved
+    indirect result (its t1 and λ(0) are reused). Problems outside the method (constrained arcs,
+    controls not in closed form) raise :class:`PMPRefused` with a one-line message.
+    """
+    from ..solve import solve  # the direct method; imported here to keep the layers one-way
+
+    cfg = resolve(config)
+    t_build = time.perf_counter()
+    problem = problem or build_problem(cfg)
+    pmp = pmp_system(problem)
+    direct_time = 0.0
+    if init is not None and init.summary.get("method") == "indirect":
+        direct = None
+        direct_cost = init.summary.get("direct_cost", float("nan"))
+    else:
+        if init is None or init.summary.get("method") not in ("collocation", "ms"):
+            t0 = time.perf_counter()
+            direct = solve(direct_config(cfg), init=init)
+            direct_time = time.perf_counter() - t0
+        else:
+            direct = init
+        if not direct.solved:
+            return _failed_direct(cfg, problem, direct)
+        check_interior_activity(problem, direct)
+        direct_cost = float(direct.cost)
+    x1_guess = np.asarray(init["state"] if direct is None else direct["state"], float)[-1]
+    shooting = shooting_problem(cfg, pmp, x1_guess)
+    if direct is None:
+        z0 = shooting.layout.pack(init.summary["costate_initial"], init.final_time,
+                                  _nodes_from_indirect(init, shooting))
+    else:
+        z0 = warm_start_vector(shooting, direct)
+    build_time = time.perf_counter() - t_build - direct_time
+
+    t_solve = time.perf_counter()
+    ind = cfg["indirect"]
+    report = newton(shooting, z0, ind["tolerance"], ind["max_newton"])
+    solve_time = time.perf_counter() - t_solve
+    return indirect_result(cfg, shooting, report, direct, direct_cost, build_time, solve_time, direct_time)
+
+
+def _nodes_from_indirect(init: Result, shooting: ShootingProblem):
+    t, M = np.asarray(init["t"], float), shooting.layout.segments
+    y = np.hstack([init["state"], init["costate"]])
+    return [[np.interp(k * t[-1] / M, t, c) for c in y.T] for k in range(1, M)]
+
+
+def _failed_direct(cfg, problem, direct: Result) -> Result:
+    summary = dict(direct.summary)
+    summary.update(status="failed", message=f"the direct warm-start solve failed ({direct.summary['message']})",
+                   method="indirect", method_description=describe(cfg), direct_cost=direct.cost)
+    return Result(summary, dict(direct.arrays))
+
+
+def describe(cfg) -> str:
+    ind, m = cfg["indirect"], cfg["method"]
+    kind = "single shooting" if ind["nodes"] == 1 else f"multiple shooting ({ind['nodes']} segments)"
+    direct = f"{m['scheme']} collocation degree {m['degree']}" if ind["direct"] == "collocation" else "multiple shooting"
+    return f"indirect {kind}, warm start from {direct} N={m['N']}"
+
+
+def bound_violation(problem: OptimalControlProblem, t, x, u) -> tuple[float, str]:
+    """Largest violation inside (0, t1) of the state/control bounds and path constraints."""
+    inside = (t > 1e-9 * t[-1]) & (t < t[-1] * (1 - 1e-9))
+    worst, what = 0.0, ""
+    for values, box, names in ((x, problem.state_bounds, problem.state_names), (u, problem.control_bounds, problem.control_names)):
+        over = np.maximum(values[inside] - box.upper, box.lower - values[inside])
+        for i, name in enumerate(names):
+            if over[:, i].size and over[:, i].max() > worst:
+                worst, what = float(over[:, i].max()), f"the bound on {name}"
+    for pc in problem.path_constraints:
+        c = np.asarray(pc.function.map(len(t))(x.T)).T[inside]
+        over = np.maximum(c - pc.bounds.upper, pc.bounds.lower - c)
+        if over.size and over.max() > worst:
+            worst, what = float(over.max()), f"the path constraint on {'+'.join(pc.names)}"
+    return worst, what
+
+
+def indirect_result(cfg, shooting: ShootingProblem, report: NewtonReport, direct, direct_cost,
+                    build_time, solve_time, direct_time) -> Result:
+    pmp, problem = shooting.pmp, shooting.pmp.problem
+    z = report.z
+    lam0, T, _ = shooting.layout.split(z)
+    per_segment = max(1, math.ceil(cfg["indirect"]["dense_points"] / shooting.layout.segments))
+    try:
+        t, y = shooting.dense(z, per_segment)
+        x, lam = y[:, : pmp.nx], y[:, pmp.nx :]
+        u = np.asarray(pmp.control.map(len(t))(x.T, lam.T)).T
+        H = np.asarray(pmp.hamiltonian.map(len(t))(x.T, lam.T)).ravel()
+        cost = float(shooting.cost(z))
+        ok_integration = True
+    except RuntimeError:
+        t, x, lam, u, H, cost, ok_integration = (np.zeros(0),) * 5 + (float("nan"), False)
+    status, message = ("solved", "converged") if report.converged else ("failed", report.message)
+    violation, what = (0.0, "")
+    if ok_integration:
+        violation, what = bound_violation(problem, t, x, u)
+    if status == "solved" and violation > 1e-8:
+        status, message = "failed", f"the extremal violates {what} by {violation:.2e} inside (0, t1)"
+    if not ok_integration:
+        status, message = "failed", "the extremal cannot be integrated at the final iterate"
+    boundary = (max(problem.initial.violation(x[0]), problem.terminal.violation(x[-1])) if ok_integration else float("nan"))
+    summary = {
+        "status": status,
+        "message": message,
+        "cost": cost,
+        "final_time": float(T),
+        "boundary_residual": boundary,
+        "shooting_residual": report.residual,
+        "max_hamiltonian": float(np.max(np.abs(H))) if ok_integration else float("nan"),
+        "costate_initial": np.asarray(lam0, float).tolist(),
+        "terminal_multipliers": pmp.terminal_multipliers(x[-1], lam[-1]).tolist() if ok_integration else [],
+        "newton_iterations": report.iterations,
+        "newton_history": report.history,
+        "iterations": report.iterations,
+        "direct_cost": direct_cost,
+        "bound_violation": violation,
+        "shooting_segments": shooting.layout.segments,
+        "integrator_tol": shooting.integrator_tol,
+        "solve_time_s": solve_time,
+        "build_time_s": build_time,
+        "direct_time_s": direct_time,
+        "problem": problem.name,
+        "method": "indirect",
+        "method_description": describe(cfg),
+        "N": cfg["method"]["N"],
+        "config": cfg,
+        "kickocp_version": __version__,
+    }
+    outputs = {name: np.asarray(fn.map(len(t))(x.T)).T for name, fn in problem.outputs.items()} if ok_integration else {}
+    arrays = {
+        "t": t, "state": x, "costate": lam, "t_control": t, "control": u, "control_hamiltonian": H,
+        "state_names": np.array(problem.state_names), "control_names": np.array(problem.control_names),
+        "costate_names": np.array([f"costate:{n}" for n in problem.state_names]),
+        **outputs,
+    }
+    if direct is not None:
+        est = costate_estimate(direct)
+        arrays.update({"direct:t": np.asarray(direct["t"]), "direct:state": np.asarray(direct["state"]),
+                       "direct:costate_nodes": est.nodes})
+    return Result(summary, arrays)
+
+
+__all__ = ["PMPRefused", "solve_indirect"]
