@@ -13,6 +13,7 @@ from ..config import resolve
 from ..kicks import build_problem
 from ..problem import OptimalControlProblem
 from ..result import Result
+from .contact import pinned_bounds, with_tangential_arrival, wrong_way
 from .pmp import PMPRefused, PMPSystem, pmp_system
 from .shooting import NewtonReport, ShootingProblem, newton
 from .warmstart import check_interior_activity, costate_estimate
@@ -84,10 +85,29 @@ def solve_indirect(config: dict | None = None, init: Result | None = None,
     build_time = time.perf_counter() - t_build - direct_time
 
     t_solve = time.perf_counter()
+    shooting, report, contacts = shoot(cfg, problem, shooting, z0)
+    solve_time = time.perf_counter() - t_solve
+    return indirect_result(cfg, problem, shooting, report, contacts, direct, direct_cost, build_time, solve_time, direct_time)
+
+
+def shoot(cfg, problem: OptimalControlProblem, shooting: ShootingProblem, z0):
+    """Newton on the plain extremal; if it arrives through a bound it ends on, again with
+    tangential arrival there (:mod:`.contact`). Returns the final shooting problem, the Newton
+    report (iterations of both phases added up) and the contacts imposed."""
     ind = cfg["indirect"]
     report = newton(shooting, z0, ind["tolerance"], ind["max_newton"])
-    solve_time = time.perf_counter() - t_solve
-    return indirect_result(cfg, shooting, report, direct, direct_cost, build_time, solve_time, direct_time)
+    if not report.converged:
+        return shooting, report, []
+    x1 = shooting.end_state(report.z)[: problem.nx]
+    contacts = [c for c in pinned_bounds(problem, x1) if wrong_way(problem, c, x1)]
+    if not contacts:
+        return shooting, report, []
+    touched = with_tangential_arrival(problem, contacts)
+    second = shooting_problem(cfg, pmp_system(touched), x1)
+    again = newton(second, report.z, ind["tolerance"], ind["max_newton"])
+    again.iterations += report.iterations
+    again.history = report.history + again.history
+    return second, again, contacts
 
 
 def _nodes_from_indirect(init: Result, shooting: ShootingProblem):
@@ -127,9 +147,9 @@ def bound_violation(problem: OptimalControlProblem, t, x, u) -> tuple[float, str
     return worst, what
 
 
-def indirect_result(cfg, shooting: ShootingProblem, report: NewtonReport, direct, direct_cost,
+def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonReport, contacts, direct, direct_cost,
                     build_time, solve_time, direct_time) -> Result:
-    pmp, problem = shooting.pmp, shooting.pmp.problem
+    pmp = shooting.pmp
     z = report.z
     lam0, T, _ = shooting.layout.split(z)
     per_segment = max(1, math.ceil(cfg["indirect"]["dense_points"] / shooting.layout.segments))
@@ -148,6 +168,11 @@ def indirect_result(cfg, shooting: ShootingProblem, report: NewtonReport, direct
         violation, what = bound_violation(problem, t, x, u)
     if status == "solved" and violation > 1e-8:
         status, message = "failed", f"the extremal violates {what} by {violation:.2e} inside (0, t1)"
+    nu = pmp.terminal_multipliers(x[-1], lam[-1]) if ok_integration else np.zeros(0)
+    contact_multipliers = nu[len(nu) - len(contacts):] if contacts else np.zeros(0)
+    for c, k in zip(contacts, contact_multipliers):
+        if status == "solved" and c.multiplier_sign * k < -1e-9:  # KKT sign of the terminal inequality
+            status, message = "failed", f"tangential arrival of {c.name}: its multiplier {k:.3g} has the wrong sign"
     if not ok_integration:
         status, message = "failed", "the extremal cannot be integrated at the final iterate"
     boundary = (max(problem.initial.violation(x[0]), problem.terminal.violation(x[-1])) if ok_integration else float("nan"))
@@ -160,7 +185,9 @@ def indirect_result(cfg, shooting: ShootingProblem, report: NewtonReport, direct
         "shooting_residual": report.residual,
         "max_hamiltonian": float(np.max(np.abs(H))) if ok_integration else float("nan"),
         "costate_initial": np.asarray(lam0, float).tolist(),
-        "terminal_multipliers": pmp.terminal_multipliers(x[-1], lam[-1]).tolist() if ok_integration else [],
+        "terminal_multipliers": nu.tolist(),
+        "terminal_contacts": [f"{c.name} on its {c.side} bound at t1: d/dt {c.name}(t1) = 0" for c in contacts],
+        "terminal_conditions": pmp.problem.terminal.description,
         "newton_iterations": report.iterations,
         "newton_history": report.history,
         "iterations": report.iterations,

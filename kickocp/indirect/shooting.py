@@ -87,6 +87,13 @@ class ShootingProblem:
         x1 = yf[: pmp.nx]
         self.cost = ca.Function("shooting_cost", [z], [cost + pmp.problem.terminal_cost(x1)])
 
+    def end_state(self, z) -> np.ndarray:
+        """``y(t1)`` integrated from the last segment's start."""
+        z = np.asarray(z, float)
+        step = flow_integrator(self.pmp, self.integrator_tol)
+        out = step(x0=self.segment_starts(z)[-1], p=z[self.layout.nl] / self.layout.segments)
+        return np.asarray(out["xf"]).ravel()
+
     def segment_starts(self, z) -> list[np.ndarray]:
         lam0, _, nodes = self.layout.split(np.asarray(z, float))
         return [np.concatenate([self.x0, lam0])] + [np.asarray(n) for n in nodes]

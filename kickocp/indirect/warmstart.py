@@ -27,6 +27,7 @@ import numpy as np
 from ..problem import OptimalControlProblem
 from ..result import Result
 from ..transcriptions.collocation import collocation_coefficients
+from .contact import pinned_bounds
 from .pmp import PMPRefused
 
 
@@ -108,10 +109,21 @@ def check_interior_activity(problem: OptimalControlProblem, result: Result, mult
     else:
         # Piecewise-constant controls: every interval's control acts inside (0, t1).
         checks.append(("control", problem.control_names, problem.control_bounds, a["control"], np.full(N, 0.5 * t1)))
+    # A coordinate pinned on its bound at an end may touch it anywhere in that end's interval:
+    # that is the end contact of .contact (tangential arrival), checked after the shooting.
+    x = np.asarray(a["state"], float)
+    at_end = {c.index for c in pinned_bounds(problem, x[-1])}
+    at_start = {c.index for c in pinned_bounds(problem, x[0], boundary=problem.initial)}
     for block, names, box, values, times in checks:
         inside = _interior(times, t1)
         mult = a.get(f"bound_multiplier:{block}")
         for i, name in enumerate(names):
+            where = inside.copy()
+            if block != "control":
+                if i in at_end:
+                    where &= times < t1 - 1.001 * t1 / N
+                if i in at_start:
+                    where &= times > 1.001 * t1 / N
             if mult is not None:
                 active = np.abs(np.asarray(mult)[i]) > mult_tol
             elif values is not None:
@@ -119,7 +131,7 @@ def check_interior_activity(problem: OptimalControlProblem, result: Result, mult
                 active = (np.abs(v - box.lower[i]) < dist_tol) | (np.abs(v - box.upper[i]) < dist_tol)
             else:
                 continue
-            _refuse_if(active & inside, times, f"the bound on {name}", problem.name)
+            _refuse_if(active & where, times, f"the bound on {name}", problem.name)
     for pc in problem.path_constraints:
         key = f"multiplier:path:{'+'.join(pc.names)}"
         if key in a:
