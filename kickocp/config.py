@@ -99,7 +99,7 @@ SCHEMA: dict[str, Any] = {
         "nodes": Key("int", 1, _positive, "shooting segments: 1 = single shooting"),
         "tolerance": Key("float", 1e-11, _positive, "Newton stops when max |residual| <= tolerance"),
         "max_newton": Key("int", 30, _positive, "Newton iteration limit"),
-        "integrator_tol": Key("float", 1e-12, _positive, "CVODES abstol = reltol (SPEC §6: 1e-12)"),
+        "integrator_tol": Key("float", 1e-14, _positive, "CVODES (Adams) abstol = reltol; global error ~6e-12"),
         "dense_points": Key("int", 2000, _positive, "fine grid for max |H(t)| and the saved trajectory"),
     },
     "guess": {

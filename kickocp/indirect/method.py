@@ -85,29 +85,38 @@ def solve_indirect(config: dict | None = None, init: Result | None = None,
     build_time = time.perf_counter() - t_build - direct_time
 
     t_solve = time.perf_counter()
-    shooting, report, contacts = shoot(cfg, problem, shooting, z0)
+    shooting, report, contacts = shoot(cfg, problem, shooting, z0, x1_guess)
     solve_time = time.perf_counter() - t_solve
     return indirect_result(cfg, problem, shooting, report, contacts, direct, direct_cost, build_time, solve_time, direct_time)
 
 
-def shoot(cfg, problem: OptimalControlProblem, shooting: ShootingProblem, z0):
-    """Newton on the plain extremal; if it arrives through a bound it ends on, again with
-    tangential arrival there (:mod:`.contact`). Returns the final shooting problem, the Newton
-    report (iterations of both phases added up) and the contacts imposed."""
+def shoot(cfg, problem: OptimalControlProblem, shooting: ShootingProblem, z0, x1_guess):
+    """Newton on the extremal, with tangential arrival (:mod:`.contact`) at every bound the end
+    point sits on and that the guess reaches the wrong way; if the converged extremal still
+    arrives the wrong way at another, once more with that one added. Returns the final shooting
+    problem, the Newton report (iterations of all phases added up) and the contacts imposed."""
     ind = cfg["indirect"]
-    report = newton(shooting, z0, ind["tolerance"], ind["max_newton"])
-    if not report.converged:
-        return shooting, report, []
-    x1 = shooting.end_state(report.z)[: problem.nx]
-    contacts = [c for c in pinned_bounds(problem, x1) if wrong_way(problem, c, x1)]
-    if not contacts:
-        return shooting, report, []
-    touched = with_tangential_arrival(problem, contacts)
-    second = shooting_problem(cfg, pmp_system(touched), x1)
-    again = newton(second, report.z, ind["tolerance"], ind["max_newton"])
-    again.iterations += report.iterations
-    again.history = report.history + again.history
-    return second, again, contacts
+    contacts = _wrong_way(problem, x1_guess)
+    history, iterations = [], 0
+    while True:
+        if contacts:
+            touched = with_tangential_arrival(problem, contacts)
+            shooting = shooting_problem(cfg, pmp_system(touched), x1_guess)
+        report = newton(shooting, z0, ind["tolerance"], ind["max_newton"])
+        iterations += report.iterations
+        history += report.history
+        report.iterations, report.history = iterations, history
+        if not report.converged:
+            return shooting, report, contacts
+        x1 = shooting.end_state(report.z)[: problem.nx]
+        more = [c for c in _wrong_way(problem, x1) if c not in contacts]
+        if not more:
+            return shooting, report, contacts
+        contacts, z0, x1_guess = contacts + more, report.z, x1
+
+
+def _wrong_way(problem, x1):
+    return [c for c in pinned_bounds(problem, x1) if wrong_way(problem, c, x1)]
 
 
 def _nodes_from_indirect(init: Result, shooting: ShootingProblem):
@@ -175,7 +184,9 @@ def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonRepor
             status, message = "failed", f"tangential arrival of {c.name}: its multiplier {k:.3g} has the wrong sign"
     if not ok_integration:
         status, message = "failed", "the extremal cannot be integrated at the final iterate"
-    boundary = (max(problem.initial.violation(x[0]), problem.terminal.violation(x[-1])) if ok_integration else float("nan"))
+    # The end point of the shooting integration itself (the dense grid's is a second integration).
+    boundary = (max(problem.initial.violation(x[0]), problem.terminal.violation(shooting.end_state(z)[: pmp.nx]))
+                if ok_integration else float("nan"))
     summary = {
         "status": status,
         "message": message,

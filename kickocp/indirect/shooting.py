@@ -7,9 +7,9 @@ shooting) the unknowns are
 
 and the residual is the continuity of (x, λ) at the interior nodes followed by the n + 1
 terminal conditions of :meth:`PMPSystem.terminal_conditions`: a square system. The flow is
-integrated by CVODES at tolerance ``integrator_tol`` (1e-12 by default: SPEC §6 measured that
-at 1e-6 Newton converges on integrator noise) and its Jacobian comes from CVODES's forward
-sensitivities through CasADi's AD, so Newton uses the exact derivative of the integrated map.
+integrated by CVODES (Adams) at tolerance ``integrator_tol`` (1e-14 by default; SPEC §6 measured that
+at 1e-6 Newton converges on integrator noise); its Jacobian comes from the variational equations
+(the AD Jacobian of the flow, integrated with the flow under the same error control).
 """
 
 from __future__ import annotations
@@ -23,11 +23,33 @@ from .pmp import PMPSystem
 
 
 def flow_integrator(pmp: PMPSystem, tol: float, grid=None) -> ca.Function:
-    """``(y0, T) -> (y(1), ∫ l)`` of ``dy/ds = T F(y)`` over ``s ∈ [0, 1]`` (or on ``grid``)."""
-    y, T = ca.SX.sym("y", pmp.ny), ca.SX.sym("T")
-    dae = {"x": y, "p": T, "ode": T * pmp.flow(y), "quad": T * pmp.running(y[: pmp.nx], y[pmp.nx :])}
-    opts = {"abstol": tol, "reltol": tol, "max_num_steps": 200000, "fsens_err_con": True}
-    return ca.integrator("extremal_flow", "cvodes", dae, 0.0, 1.0 if grid is None else list(grid), opts)
+    """``(y0, P) -> (y(1), ∫ l)`` of ``dy/ds = P F(y)`` over ``s ∈ [0, 1]`` (or on ``grid``)."""
+    y, P = ca.SX.sym("y", pmp.ny), ca.SX.sym("P")
+    dae = {"x": y, "p": P, "ode": P * pmp.flow(y), "quad": P * pmp.running(y[: pmp.nx], y[pmp.nx :])}
+    return ca.integrator("extremal_flow", "cvodes", dae, 0.0, 1.0 if grid is None else list(grid), _cvodes_options(tol))
+
+
+def variational_integrator(pmp: PMPSystem, tol: float) -> ca.Function:
+    """The flow and its exact first derivatives, integrated together under one error control.
+
+    ``(y, Φ, ψ)`` with ``Φ = ∂y(s)/∂y(0)`` and ``ψ = ∂y(s)/∂P``: ``Φ' = P A Φ``, ``ψ' = F + P A ψ``
+    with ``A = ∂F/∂y`` by AD. CVODES controls the error of Φ and ψ like that of y, so the
+    Jacobian is as accurate as the map, which is what Newton's last steps need.
+    """
+    ny = pmp.ny
+    y, Phi, psi, P = ca.SX.sym("y", ny), ca.SX.sym("Phi", ny, ny), ca.SX.sym("psi", ny), ca.SX.sym("P")
+    F = pmp.flow(y)
+    A = ca.jacobian(F, y)
+    ode = ca.vertcat(P * F, ca.vec(P * ca.mtimes(A, Phi)), F + P * ca.mtimes(A, psi))
+    dae = {"x": ca.vertcat(y, ca.vec(Phi), psi), "p": P, "ode": ode}
+    return ca.integrator("variational_flow", "cvodes", dae, 0.0, 1.0, _cvodes_options(tol))
+
+
+def _cvodes_options(tol):
+    # Adams (non-stiff, high order): measured on the planar extremal flow, BDF at 1e-12 has a
+    # global error of 2e-9 while Adams at 1e-14 has 6e-12 (docs/indirect.md), in less time.
+    return {"abstol": tol, "reltol": tol, "max_num_steps": 500000,
+            "linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"}
 
 
 @dataclass
@@ -59,44 +81,76 @@ class ShootingLayout:
 class ShootingProblem:
     """The residual map ``z -> F(z)`` and its Jacobian for ``segments`` shooting segments."""
 
-    def __init__(self, pmp: PMPSystem, x0, null_basis, segments: int = 1, integrator_tol: float = 1e-12):
+    def __init__(self, pmp: PMPSystem, x0, null_basis, segments: int = 1, integrator_tol: float = 1e-14):
         if int(segments) != segments or segments < 1:
             raise ValueError(f"the number of shooting segments must be a positive integer (got {segments})")
         self.pmp, self.x0 = pmp, np.asarray(x0, float)
         self.layout = ShootingLayout(pmp.nx, pmp.nl, int(segments))
         self.integrator_tol = integrator_tol
         self.null_basis = np.asarray(null_basis, float)
-        step = flow_integrator(pmp, integrator_tol)
-        z = ca.MX.sym("z", self.layout.size)
-        lam0, T, nodes = self.layout.split(z)
-        M = self.layout.segments
-        starts = [ca.vertcat(ca.DM(self.x0), lam0)] + list(nodes)
-        residual, cost = [], 0
-        ends = []
-        for k in range(M):
-            out = step(x0=starts[k], p=T / M)
-            ends.append(out["xf"])
-            cost += out["qf"]
-        for k in range(M - 1):
-            residual.append(ends[k] - starts[k + 1])
-        yf = ends[-1]
-        residual.append(pmp.terminal_conditions(self.null_basis)(yf[: pmp.nx], yf[pmp.nx :]))
-        F = ca.vertcat(*residual)
-        self.residual = ca.Function("shooting_residual", [z], [F])
-        self.jacobian = ca.Function("shooting_jacobian", [z], [F, ca.jacobian(F, z)])
-        x1 = yf[: pmp.nx]
-        self.cost = ca.Function("shooting_cost", [z], [cost + pmp.problem.terminal_cost(x1)])
-
-    def end_state(self, z) -> np.ndarray:
-        """``y(t1)`` integrated from the last segment's start."""
-        z = np.asarray(z, float)
-        step = flow_integrator(self.pmp, self.integrator_tol)
-        out = step(x0=self.segment_starts(z)[-1], p=z[self.layout.nl] / self.layout.segments)
-        return np.asarray(out["xf"]).ravel()
+        self._flow = flow_integrator(pmp, integrator_tol)
+        self._variational = variational_integrator(pmp, integrator_tol)
+        tc = pmp.terminal_conditions(self.null_basis)
+        x, lam = ca.SX.sym("x", pmp.nx), ca.SX.sym("lam", pmp.nl)
+        r = tc(x, lam)
+        self._terminal = ca.Function("terminal", [x, lam], [r, ca.jacobian(r, ca.vertcat(x, lam))])
 
     def segment_starts(self, z) -> list[np.ndarray]:
         lam0, _, nodes = self.layout.split(np.asarray(z, float))
         return [np.concatenate([self.x0, lam0])] + [np.asarray(n) for n in nodes]
+
+    def _ends(self, z):
+        P = float(z[self.layout.nl]) / self.layout.segments
+        outs = [self._flow(x0=s, p=P) for s in self.segment_starts(z)]
+        return [np.asarray(o["xf"]).ravel() for o in outs], sum(float(o["qf"]) for o in outs)
+
+    def end_state(self, z) -> np.ndarray:
+        """``y(t1)`` integrated from the last segment's start."""
+        return self._ends(np.asarray(z, float))[0][-1]
+
+    def residual(self, z) -> np.ndarray:
+        z = np.asarray(z, float)
+        ends, _ = self._ends(z)
+        starts = self.segment_starts(z)
+        parts = [ends[k] - starts[k + 1] for k in range(self.layout.segments - 1)]
+        x1, lam1 = ends[-1][: self.pmp.nx], ends[-1][self.pmp.nx :]
+        parts.append(np.asarray(self._terminal(x1, lam1)[0]).ravel())
+        return np.concatenate(parts)
+
+    def jacobian(self, z):
+        """``(F(z), ∂F/∂z)`` from the variational equations of every segment."""
+        z = np.asarray(z, float)
+        L, M, ny, nl = self.layout, self.layout.segments, self.layout.ny, self.layout.nl
+        P = float(z[nl]) / M
+        starts = self.segment_starts(z)
+        J = np.zeros((L.size, L.size))
+        F = np.zeros(L.size)
+
+        def columns(k):  # where segment k's start lives in z, and which of its rows are unknowns
+            return (slice(0, nl), slice(ny - nl, ny)) if k == 0 else (slice(nl + 1 + (k - 1) * ny, nl + 1 + k * ny), slice(0, ny))
+
+        for k in range(M):
+            out = np.asarray(self._variational(x0=np.concatenate([starts[k], np.eye(ny).ravel(order="F"), np.zeros(ny)]), p=P)["xf"]).ravel()
+            end, Phi, psi = out[:ny], out[ny : ny + ny * ny].reshape(ny, ny, order="F"), out[ny + ny * ny :]
+            cols, sub = columns(k)
+            if k < M - 1:
+                rows = slice(k * ny, (k + 1) * ny)
+                F[rows] = end - starts[k + 1]
+                J[rows, cols] = Phi[:, sub]
+                J[rows, nl] = psi / M
+                J[rows, columns(k + 1)[0]] = -np.eye(ny)
+            else:
+                rows = slice((M - 1) * ny, L.size)
+                r, dr = self._terminal(end[: self.pmp.nx], end[self.pmp.nx :])
+                dr = np.asarray(dr)
+                F[rows] = np.asarray(r).ravel()
+                J[rows, cols] = dr @ Phi[:, sub]
+                J[rows, nl] = dr @ psi / M
+        return F, J
+
+    def cost(self, z) -> float:
+        ends, running = self._ends(np.asarray(z, float))
+        return running + float(self.pmp.problem.terminal_cost(ends[-1][: self.pmp.nx]))
 
     def dense(self, z, points_per_segment: int = 400):
         """Times and ``y = (x, λ)`` on a fine grid, integrated segment by segment."""
@@ -123,17 +177,24 @@ class NewtonReport:
     history: list = field(default_factory=list)  # max |F| before each step
 
 
-def newton(problem: ShootingProblem, z0, tol: float = 1e-11, max_iter: int = 30, min_step: float = 1e-6) -> NewtonReport:
-    """Newton's method with a backtracking (Armijo) line search on ½|F|².
+def newton(problem: ShootingProblem, z0, tol: float = 1e-11, max_iter: int = 30, min_step: float = 1e-6,
+           globalisation: str = "natural") -> NewtonReport:
+    """Newton's method with a backtracking line search.
 
-    A step is halved until ``|F(z + α δ)| ≤ (1 - 1e-4 α) |F(z)|`` or ``α < min_step``; a failed
-    integration (NaN, CVODES error) counts as a rejected step. Converged means ``max|F| ≤ tol``.
+    ``globalisation = "natural"`` (default): Deuflhard's natural monotonicity test, affine
+    invariant: accept the step length α when the simplified Newton correction at the trial point,
+    ``|J⁻¹ F(z + α δ)|``, is at most ``(1 - α/4) |δ|`` (J the Jacobian at z, reused).
+    ``"armijo"``: accept when ``|F(z + α δ)| ≤ (1 - 1e-4 α) |F(z)|``. Either way α is halved
+    down to ``min_step``; a failed integration (NaN, CVODES error) rejects the trial point.
+    Converged means ``max|F| ≤ tol``.
     """
+    if globalisation not in ("natural", "armijo"):
+        raise ValueError(f"globalisation must be 'natural' or 'armijo' (got {globalisation!r})")
     z = np.asarray(z0, float).copy()
 
     def evaluate(zz):
         try:
-            F = np.asarray(problem.residual(zz)).ravel()
+            F = problem.residual(zz)
         except RuntimeError:
             return None
         return F if np.all(np.isfinite(F)) else None
@@ -151,21 +212,38 @@ def newton(problem: ShootingProblem, z0, tol: float = 1e-11, max_iter: int = 30,
             break
         try:
             _, J = problem.jacobian(z)
-            delta = np.linalg.solve(np.asarray(J), -F)
+            lu = _factorised(J)
+            delta = lu(-F)
         except (RuntimeError, np.linalg.LinAlgError):
             return NewtonReport(z, norm, it, False, "singular Jacobian or failed sensitivity integration", history)
         if not np.all(np.isfinite(delta)):
             return NewtonReport(z, norm, it, False, "singular Jacobian", history)
-        alpha, l2 = 1.0, np.linalg.norm(F)
+        alpha, l2, dl2 = 1.0, np.linalg.norm(F), np.linalg.norm(delta)
         while alpha >= min_step:
             trial = z + alpha * delta
             if trial[problem.layout.nl] > 0:  # t1 must stay positive
                 F_new = evaluate(trial)
-                if F_new is not None and np.linalg.norm(F_new) <= (1 - 1e-4 * alpha) * l2:
-                    break
+                if F_new is not None:
+                    if globalisation == "armijo":
+                        ok = np.linalg.norm(F_new) <= (1 - 1e-4 * alpha) * l2
+                    else:
+                        ok = np.linalg.norm(lu(-F_new)) <= (1 - alpha / 4) * dl2
+                    # At the integrator's noise floor neither test can be met; a full step that
+                    # does not increase |F| is then the best there is.
+                    if ok or (alpha == 1.0 and np.max(np.abs(F_new)) <= max(norm, 100 * tol) and norm < 1e3 * tol):
+                        break
             alpha /= 2
         else:
-            # Near the root the merit can stall at the integrator's noise floor; report it.
-            return NewtonReport(z, norm, it, False, "line search failed (no decrease of |F|)", history)
+            return NewtonReport(z, norm, it, False, "line search failed (no acceptable step)", history)
         z, F = trial, F_new
     return NewtonReport(z, float(np.max(np.abs(F))), max_iter, False, f"no convergence in {max_iter} Newton steps", history)
+
+
+def _factorised(J):
+    """A solver for ``J x = b`` factorised once (numpy has no LU; solve is cheap at this size)."""
+    J = np.array(J, float)
+    if not np.all(np.isfinite(J)):
+        raise np.linalg.LinAlgError("non-finite Jacobian")
+    if np.linalg.cond(J) > 1e15:
+        raise np.linalg.LinAlgError("singular Jacobian")
+    return lambda b: np.linalg.solve(J, b)
