@@ -15,6 +15,7 @@ from ..problem import OptimalControlProblem
 from ..result import Result
 from .contact import pinned_bounds, with_tangential_arrival, wrong_way
 from .pmp import PMPRefused, PMPSystem, pmp_system
+from .flows import ExtremalFlow
 from .shooting import NewtonReport, ShootingProblem, newton
 from .warmstart import check_interior_activity, costate_estimate
 
@@ -43,7 +44,8 @@ def warm_start_vector(shooting: ShootingProblem, direct: Result) -> np.ndarray:
 def shooting_problem(cfg: dict, pmp: PMPSystem, x1_guess) -> ShootingProblem:
     ind = cfg["indirect"]
     null_basis = pmp.free_terminal_directions(x1_guess)
-    return ShootingProblem(pmp, pmp.initial_state(), null_basis, ind["nodes"], ind["integrator_tol"])
+    flow = ExtremalFlow(pmp, ind["integrator"], ind["steps"], ind["integrator_tol"])
+    return ShootingProblem(pmp, pmp.initial_state(), null_basis, ind["nodes"], flow)
 
 
 def solve_indirect(config: dict | None = None, init: Result | None = None,
@@ -51,57 +53,72 @@ def solve_indirect(config: dict | None = None, init: Result | None = None,
     """Solve by Pontryagin shooting, warm-started from a direct solve (or from ``init``).
 
     ``init`` may be a saved direct result (its multipliers give the costates) or a saved
-    indirect result (its t1 and λ(0) are reused). Problems outside the method (constrained arcs,
-    controls not in closed form) raise :class:`PMPRefused` with a one-line message.
+    indirect result (its t1 and λ(0) are reused). If the direct solution ends on a bound the
+    wrong way (:mod:`.contact`), the direct problem is solved once more with tangential arrival
+    (from the first solution) and that solution warm-starts the shooting. Problems outside the
+    method (constrained arcs, controls not in closed form) raise :class:`PMPRefused`.
     """
     from ..solve import solve  # the direct method; imported here to keep the layers one-way
 
     cfg = resolve(config)
     t_build = time.perf_counter()
     problem = problem or build_problem(cfg)
-    pmp = pmp_system(problem)
-    direct_time = 0.0
+    pmp_system(problem)  # refuse early (before any solve) what the method cannot handle
+    direct_time, contacts, direct, extra = 0.0, [], None, {}
     if init is not None and init.summary.get("method") == "indirect":
-        direct = None
         direct_cost = init.summary.get("direct_cost", float("nan"))
+        x1_guess = np.asarray(init["state"], float)[-1]
+        contacts = [c for c in pinned_bounds(problem, x1_guess)
+                    if any(s.startswith(c.name + " ") for s in init.summary.get("terminal_contacts", []))]
     else:
+        t0 = time.perf_counter()
         if init is None or init.summary.get("method") not in ("collocation", "ms"):
-            t0 = time.perf_counter()
-            direct = solve(direct_config(cfg), init=init)
-            direct_time = time.perf_counter() - t0
+            direct = solve(direct_config(cfg), init=init, problem=problem)
         else:
             direct = init
         if not direct.solved:
             return _failed_direct(cfg, problem, direct)
         check_interior_activity(problem, direct)
+        x1_guess = np.asarray(direct["state"], float)[-1]
+        contacts = _wrong_way(problem, x1_guess)
+        if contacts:
+            # The plain direct solution hides the crossing between its collocation points; the
+            # direct problem with tangential arrival gives the warm start (and the cost to match).
+            extra = {"direct_cost_without_contact": float(direct.cost)}
+            direct = solve(direct_config(cfg), init=direct, problem=with_tangential_arrival(problem, contacts))
+            if not direct.solved:
+                return _failed_direct(cfg, problem, direct)
+            check_interior_activity(problem, direct)
+            x1_guess = np.asarray(direct["state"], float)[-1]
         direct_cost = float(direct.cost)
-    x1_guess = np.asarray(init["state"] if direct is None else direct["state"], float)[-1]
-    shooting = shooting_problem(cfg, pmp, x1_guess)
+        direct_time = time.perf_counter() - t0
+    touched = with_tangential_arrival(problem, contacts) if contacts else problem
+    shooting = shooting_problem(cfg, pmp_system(touched), x1_guess)
     if direct is None:
-        z0 = shooting.layout.pack(init.summary["costate_initial"], init.final_time,
-                                  _nodes_from_indirect(init, shooting))
+        z0 = shooting.layout.pack(init.summary["costate_initial"], init.final_time, _nodes_from_indirect(init, shooting))
     else:
         z0 = warm_start_vector(shooting, direct)
     build_time = time.perf_counter() - t_build - direct_time
 
     t_solve = time.perf_counter()
-    shooting, report, contacts = shoot(cfg, problem, shooting, z0, x1_guess)
+    shooting, report, contacts = shoot(cfg, problem, z0, x1_guess, contacts)
     solve_time = time.perf_counter() - t_solve
-    return indirect_result(cfg, problem, shooting, report, contacts, direct, direct_cost, build_time, solve_time, direct_time)
+    result = indirect_result(cfg, problem, shooting, report, contacts, direct, direct_cost, build_time, solve_time, direct_time)
+    result.summary.update(extra)
+    return result
 
 
-def shoot(cfg, problem: OptimalControlProblem, shooting: ShootingProblem, z0, x1_guess):
-    """Newton on the extremal, with tangential arrival (:mod:`.contact`) at every bound the end
-    point sits on and that the guess reaches the wrong way; if the converged extremal still
-    arrives the wrong way at another, once more with that one added. Returns the final shooting
-    problem, the Newton report (iterations of all phases added up) and the contacts imposed."""
+def shoot(cfg, problem: OptimalControlProblem, z0, x1_guess, contacts=()):
+    """Newton on the extremal with tangential arrival (:mod:`.contact`) at ``contacts``; if the
+    converged extremal arrives the wrong way at another bound it ends on, once more with that one
+    added. Returns the final shooting problem, the Newton report (iterations of all phases added
+    up) and the contacts imposed."""
     ind = cfg["indirect"]
-    contacts = _wrong_way(problem, x1_guess)
+    contacts = list(contacts)
     history, iterations = [], 0
     while True:
-        if contacts:
-            touched = with_tangential_arrival(problem, contacts)
-            shooting = shooting_problem(cfg, pmp_system(touched), x1_guess)
+        touched = with_tangential_arrival(problem, contacts) if contacts else problem
+        shooting = shooting_problem(cfg, pmp_system(touched), x1_guess)
         report = newton(shooting, z0, ind["tolerance"], ind["max_newton"])
         iterations += report.iterations
         history += report.history
@@ -205,7 +222,8 @@ def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonRepor
         "direct_cost": direct_cost,
         "bound_violation": violation,
         "shooting_segments": shooting.layout.segments,
-        "integrator_tol": shooting.integrator_tol,
+        "integrator": f"{shooting.flow.kind} ({shooting.flow.steps} steps per segment)" if shooting.flow.kind == "gbs"
+        else f"cvodes adams tol {shooting.flow.tol:g}",
         "solve_time_s": solve_time,
         "build_time_s": build_time,
         "direct_time_s": direct_time,

@@ -6,10 +6,9 @@ shooting) the unknowns are
     z = (λ(0), t1, (x_k, λ_k) for the M - 1 interior nodes),
 
 and the residual is the continuity of (x, λ) at the interior nodes followed by the n + 1
-terminal conditions of :meth:`PMPSystem.terminal_conditions`: a square system. The flow is
-integrated by CVODES (Adams) at tolerance ``integrator_tol`` (1e-14 by default; SPEC §6 measured that
-at 1e-6 Newton converges on integrator noise); its Jacobian comes from the variational equations
-(the AD Jacobian of the flow, integrated with the flow under the same error control).
+terminal conditions of :meth:`PMPSystem.terminal_conditions`: a square system. The flow and its
+variational equations are integrated by :class:`.flows.ExtremalFlow` (order-12 extrapolation by
+default, accurate to ~2e-12; SPEC §6: a loose integrator makes Newton converge on its noise).
 """
 
 from __future__ import annotations
@@ -19,37 +18,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .flows import ExtremalFlow
 from .pmp import PMPSystem
-
-
-def flow_integrator(pmp: PMPSystem, tol: float, grid=None) -> ca.Function:
-    """``(y0, P) -> (y(1), ∫ l)`` of ``dy/ds = P F(y)`` over ``s ∈ [0, 1]`` (or on ``grid``)."""
-    y, P = ca.SX.sym("y", pmp.ny), ca.SX.sym("P")
-    dae = {"x": y, "p": P, "ode": P * pmp.flow(y), "quad": P * pmp.running(y[: pmp.nx], y[pmp.nx :])}
-    return ca.integrator("extremal_flow", "cvodes", dae, 0.0, 1.0 if grid is None else list(grid), _cvodes_options(tol))
-
-
-def variational_integrator(pmp: PMPSystem, tol: float) -> ca.Function:
-    """The flow and its exact first derivatives, integrated together under one error control.
-
-    ``(y, Φ, ψ)`` with ``Φ = ∂y(s)/∂y(0)`` and ``ψ = ∂y(s)/∂P``: ``Φ' = P A Φ``, ``ψ' = F + P A ψ``
-    with ``A = ∂F/∂y`` by AD. CVODES controls the error of Φ and ψ like that of y, so the
-    Jacobian is as accurate as the map, which is what Newton's last steps need.
-    """
-    ny = pmp.ny
-    y, Phi, psi, P = ca.SX.sym("y", ny), ca.SX.sym("Phi", ny, ny), ca.SX.sym("psi", ny), ca.SX.sym("P")
-    F = pmp.flow(y)
-    A = ca.jacobian(F, y)
-    ode = ca.vertcat(P * F, ca.vec(P * ca.mtimes(A, Phi)), F + P * ca.mtimes(A, psi))
-    dae = {"x": ca.vertcat(y, ca.vec(Phi), psi), "p": P, "ode": ode}
-    return ca.integrator("variational_flow", "cvodes", dae, 0.0, 1.0, _cvodes_options(tol))
-
-
-def _cvodes_options(tol):
-    # Adams (non-stiff, high order): measured on the planar extremal flow, BDF at 1e-12 has a
-    # global error of 2e-9 while Adams at 1e-14 has 6e-12 (docs/indirect.md), in less time.
-    return {"abstol": tol, "reltol": tol, "max_num_steps": 500000,
-            "linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"}
 
 
 @dataclass
@@ -81,15 +51,13 @@ class ShootingLayout:
 class ShootingProblem:
     """The residual map ``z -> F(z)`` and its Jacobian for ``segments`` shooting segments."""
 
-    def __init__(self, pmp: PMPSystem, x0, null_basis, segments: int = 1, integrator_tol: float = 1e-14):
+    def __init__(self, pmp: PMPSystem, x0, null_basis, segments: int = 1, flow: ExtremalFlow | None = None):
         if int(segments) != segments or segments < 1:
             raise ValueError(f"the number of shooting segments must be a positive integer (got {segments})")
         self.pmp, self.x0 = pmp, np.asarray(x0, float)
         self.layout = ShootingLayout(pmp.nx, pmp.nl, int(segments))
-        self.integrator_tol = integrator_tol
+        self.flow = flow or ExtremalFlow(pmp)
         self.null_basis = np.asarray(null_basis, float)
-        self._flow = flow_integrator(pmp, integrator_tol)
-        self._variational = variational_integrator(pmp, integrator_tol)
         tc = pmp.terminal_conditions(self.null_basis)
         x, lam = ca.SX.sym("x", pmp.nx), ca.SX.sym("lam", pmp.nl)
         r = tc(x, lam)
@@ -101,8 +69,8 @@ class ShootingProblem:
 
     def _ends(self, z):
         P = float(z[self.layout.nl]) / self.layout.segments
-        outs = [self._flow(x0=s, p=P) for s in self.segment_starts(z)]
-        return [np.asarray(o["xf"]).ravel() for o in outs], sum(float(o["qf"]) for o in outs)
+        outs = [self.flow.end(s, P) for s in self.segment_starts(z)]
+        return [y for y, _ in outs], sum(q for _, q in outs)
 
     def end_state(self, z) -> np.ndarray:
         """``y(t1)`` integrated from the last segment's start."""
@@ -130,8 +98,7 @@ class ShootingProblem:
             return (slice(0, nl), slice(ny - nl, ny)) if k == 0 else (slice(nl + 1 + (k - 1) * ny, nl + 1 + k * ny), slice(0, ny))
 
         for k in range(M):
-            out = np.asarray(self._variational(x0=np.concatenate([starts[k], np.eye(ny).ravel(order="F"), np.zeros(ny)]), p=P)["xf"]).ravel()
-            end, Phi, psi = out[:ny], out[ny : ny + ny * ny].reshape(ny, ny, order="F"), out[ny + ny * ny :]
+            end, Phi, psi = self.flow.variational(starts[k], P)
             cols, sub = columns(k)
             if k < M - 1:
                 rows = slice(k * ny, (k + 1) * ny)
@@ -157,13 +124,11 @@ class ShootingProblem:
         z = np.asarray(z, float)
         T = z[self.layout.nl]
         M = self.layout.segments
-        grid = np.linspace(0.0, 1.0, points_per_segment + 1)
-        integ = flow_integrator(self.pmp, self.integrator_tol, grid[1:])
+        s = np.linspace(0.0, 1.0, points_per_segment + 1)
         ts, ys = [], []
         for k, y0 in enumerate(self.segment_starts(z)):
-            yk = np.asarray(integ(x0=y0, p=T / M)["xf"]).T
-            ts.append((k + grid) * T / M)
-            ys.append(np.vstack([y0, yk]))
+            ts.append((k + s) * T / M)
+            ys.append(self.flow.grid(y0, T / M, points_per_segment))
         return np.concatenate(ts), np.vstack(ys)
 
 
