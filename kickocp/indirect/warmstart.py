@@ -8,7 +8,8 @@ Ipopt's Lagrangian is ``J + λ_gᵀ g + λ_xᵀ x`` with each ``g`` as the trans
   ``λ(t_kj) ≈ +μ_kj / B_j`` (no 1/h: the defect is already scaled by h);
 * continuity ``X[k+1] - X_next`` with multiplier σ_k: ``X[k+1]`` enters it with ``+I`` where the
   dynamics enter the defects (and the RK4 map) with ``-``, so ``λ(t_{k+1}) ≈ -σ_k`` (both
-  transcriptions);
+  transcriptions; with Radau, plus the bound multiplier of the interval's last collocation state,
+  which is the same point);
 * the initial set ``X0 - x0`` with multiplier ι: ``λ(0) = ∂J*/∂x0 ≈ -ι - λ_x(X0)``. The bound
   multiplier is added because a bound that holds with equality at t = 0 (the knee bound β ≤ 0
   with β(0) = 0) takes a share of the initial condition's multiplier (the two are degenerate).
@@ -76,6 +77,12 @@ def costate_estimate(result: Result) -> CostateEstimate:
     tau, B = _collocation_scheme(result)
     N, d = len(t) - 1, len(tau)
     h = t[-1] / N
+    if np.isclose(tau[-1], 1.0) and "bound_multiplier:collocation_state" in a:
+        # Radau: the last collocation state of interval k *is* X_next, so its bound multiplier
+        # enters the continuity row: λ(t_{k+1}) ≈ -σ_k + λ_x(Xc_k,d). It matters at t1, where
+        # the knee bound holds with equality (Ipopt's multiplier there is ~1e-3, not physical).
+        lam_xc = np.asarray(a["bound_multiplier:collocation_state"], float)
+        nodes[1:] = nodes[1:] + lam_xc.reshape(lam_xc.shape[0], N, d)[:, :, -1].T
     mu = np.asarray(a["multiplier:collocation"], float)  # (nx, N d), interval-major
     points = (mu.reshape(mu.shape[0], N, d) / B[None, None, :]).reshape(mu.shape[0], N * d).T
     t_points = ((np.arange(N)[:, None] + tau[None, :]) * h).ravel()
