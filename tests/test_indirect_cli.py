@@ -1,0 +1,67 @@
+"""`kickocp solve --method indirect` and `--init RESULT_DIR` from the command line."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def kickocp(*args):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-m", "kickocp", *args], cwd=ROOT, env=env, capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def direct_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("direct")
+    run = kickocp("solve", "--config", "configs/planar_front_kick.toml", "--out", str(out), "-q")
+    assert run.returncode == 0, run.stderr
+    return out
+
+
+def test_indirect_from_the_command_line(tmp_path):
+    run = kickocp("solve", "--config", "configs/planar_front_kick.toml", "--method", "indirect", "--out", str(tmp_path))
+    assert run.returncode == 0, run.stderr
+    assert "SOLVED" in run.stdout and "shooting residual" in run.stdout
+    s = json.loads((tmp_path / "summary.json").read_text())
+    for key in ("shooting_residual", "max_hamiltonian", "costate_initial", "newton_iterations", "direct_cost",
+                "status", "cost", "final_time", "boundary_residual"):
+        assert key in s
+    assert s["method"] == "indirect" and s["status"] == "solved"
+    assert (tmp_path / "trajectory.npz").is_file()
+
+
+def test_indirect_from_a_saved_direct_result(direct_dir, tmp_path):
+    run = kickocp("solve", "--config", "configs/planar_front_kick.toml", "--method", "indirect",
+                  "--init", str(direct_dir), "--out", str(tmp_path), "-q")
+    assert run.returncode == 0, run.stderr
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "solved" and s["shooting_residual"] < 1e-10 and s["newton_iterations"] <= 15
+    # The saved direct solution's cost is the one before tangential arrival at the knee.
+    direct = json.loads((direct_dir / "summary.json").read_text())
+    assert s["direct_cost_without_contact"] == pytest.approx(direct["cost"], rel=1e-12)
+    # And an indirect result can seed the indirect method again.
+    again = kickocp("solve", "--config", "configs/planar_front_kick.toml", "--method", "indirect",
+                    "--init", str(tmp_path), "--out", str(tmp_path / "again"), "-q")
+    assert again.returncode == 0, again.stderr
+    s2 = json.loads((tmp_path / "again" / "summary.json").read_text())
+    assert s2["newton_iterations"] <= 1 and s2["cost"] == pytest.approx(s["cost"], rel=1e-12)
+
+
+def test_constrained_arcs_are_refused_in_one_line(tmp_path):
+    run = kickocp("solve", "--config", "configs/planar_front_kick_region.toml", "--method", "indirect",
+                  "--out", str(tmp_path), "-q")
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "active inside (0, t1)" in lines[0]
+
+
+def test_bad_indirect_config_key_is_one_line(tmp_path):
+    run = kickocp("solve", "--config", "configs/planar_front_kick.toml", "--method", "indirect",
+                  "--set", "indirect.nodes=0", "--out", str(tmp_path))
+    assert run.returncode == 2 and "indirect.nodes" in run.stderr and len(run.stderr.strip().splitlines()) == 1
