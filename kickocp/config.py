@@ -100,7 +100,7 @@ SCHEMA: dict[str, Any] = {
         "tolerance": Key("float", 1e-11, _positive, "Newton stops when max |residual| <= tolerance"),
         "max_newton": Key("int", 30, _positive, "Newton iteration limit"),
         "integrator": Key("str", "gbs", _one_of("gbs", "cvodes"), "order-12 extrapolation (fixed steps) or CVODES"),
-        "steps": Key("int", 50, _positive, "gbs: macro steps per shooting segment"),
+        "steps": Key("int", 50, _positive, "gbs: macro steps over [0, t1], shared by the segments"),
         "integrator_tol": Key("float", 1e-14, _positive, "cvodes: abstol = reltol (Adams)"),
         "dense_points": Key("int", 2000, _positive, "fine grid for max |H(t)| and the saved trajectory"),
     },

@@ -44,7 +44,9 @@ def warm_start_vector(shooting: ShootingProblem, direct: Result) -> np.ndarray:
 def shooting_problem(cfg: dict, pmp: PMPSystem, x1_guess) -> ShootingProblem:
     ind = cfg["indirect"]
     null_basis = pmp.free_terminal_directions(x1_guess)
-    flow = ExtremalFlow(pmp, ind["integrator"], ind["steps"], ind["integrator_tol"])
+    # ``steps`` covers [0, t1]: each of the M segments gets its share, so the step length (and
+    # the accuracy) does not depend on M.
+    flow = ExtremalFlow(pmp, ind["integrator"], math.ceil(ind["steps"] / ind["nodes"]), ind["integrator_tol"])
     return ShootingProblem(pmp, pmp.initial_state(), null_basis, ind["nodes"], flow)
 
 
