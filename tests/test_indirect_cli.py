@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -65,3 +66,12 @@ def test_bad_indirect_config_key_is_one_line(tmp_path):
     run = kickocp("solve", "--config", "configs/planar_front_kick.toml", "--method", "indirect",
                   "--set", "indirect.nodes=0", "--out", str(tmp_path))
     assert run.returncode == 2 and "indirect.nodes" in run.stderr and len(run.stderr.strip().splitlines()) == 1
+
+
+def test_a_shooting_that_does_not_converge_is_kept_and_labelled_failed(direct_dir, tmp_path):
+    run = kickocp("solve", "--config", "configs/planar_front_kick.toml", "--method", "indirect", "--init", str(direct_dir),
+                  "--set", "indirect.max_newton=1", "--set", "indirect.tolerance=1e-30", "--out", str(tmp_path), "-q")
+    assert run.returncode == 1
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "failed" and "no convergence in 1 Newton steps" in s["message"]
+    assert s["newton_iterations"] == 1 and np.isfinite(s["shooting_residual"])
