@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 PROBLEMS = ("planar_front_kick", "roundhouse_kick")
-METHODS = ("collocation", "ms")
+METHODS = ("collocation", "ms", "indirect")
 INTEGRATORS = ("rk4", "midpoint", "gauss4", "gauss6", "cvodes")  # kickocp.stepping.STEPPERS
 
 
@@ -111,6 +111,16 @@ SCHEMA: dict[str, Any] = {
         "substeps": Key("int", 4, _positive),
         "controls": Key("str", "points", _one_of("points", "intervals"),
                         "collocation controls at the collocation points, or one per interval"),
+    },
+    "indirect": {  # Pontryagin shooting (docs/indirect.md); used when method.name = "indirect"
+        "direct": Key("str", "collocation", _one_of("collocation", "ms"), "transcription of the warm-start solve"),
+        "nodes": Key("int", 1, _positive, "shooting segments: 1 = single shooting"),
+        "tolerance": Key("float", 1e-11, _positive, "Newton stops when max |residual| <= tolerance"),
+        "max_newton": Key("int", 30, _positive, "Newton iteration limit"),
+        "integrator": Key("str", "gbs", _one_of("gbs", "cvodes"), "order-12 extrapolation (fixed steps) or CVODES"),
+        "steps": Key("int", 50, _positive, "gbs: macro steps over [0, t1], shared by the segments"),
+        "integrator_tol": Key("float", 1e-14, _positive, "cvodes: abstol = reltol (Adams)"),
+        "dense_points": Key("int", 2000, _positive, "fine grid for max |H(t)| and the saved trajectory"),
     },
     "guess": {
         "kind": Key("str", "smooth", _one_of("smooth", "linear", "rest")),

@@ -156,6 +156,9 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
           guess: InitialGuess | None = None, progress: bool = False) -> Result:
     """Solve the kick of ``config`` by the direct method and return a :class:`Result`.
 
+    ``method.name = "indirect"`` hands over to :func:`kickocp.indirect.solve_indirect`, which
+    solves directly first (or starts from ``init``) and then shoots.
+
     ``init`` starts from a previous result (any N or transcription), ``guess`` from an explicit
     :class:`InitialGuess` (e.g. the maximal-torus map, :mod:`kickocp.starts`). A solver that does not
     converge still returns a Result, with ``status == "failed"`` and the solver's message; its
@@ -163,7 +166,12 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     Ipopt's iterations on one self-rewriting line of stderr. For repeated solves with changed
     weights, keep a :class:`DirectSolver`.
     """
-    return DirectSolver(config, init, problem, progress, resolvable=False, guess=guess).solve()
+    cfg = resolve(config)  # idempotent: a resolved config resolves to itself
+    if cfg["method"]["name"] == "indirect":
+        from .indirect import solve_indirect
+
+        return solve_indirect(cfg, init=init, problem=problem)
+    return DirectSolver(cfg, init, problem, progress, resolvable=False, guess=guess).solve()
 
 
 def _result(cfg, problem, transcription, solution, traj, build_time, solve_time, reference=None) -> Result:
@@ -201,4 +209,6 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
     }
     for name in solution.nlp.constraints:
         arrays[f"multiplier:{name}"] = solution.multiplier(name)
+    for name, block in solution.nlp.variables.items():  # multipliers of the variable bounds
+        arrays[f"bound_multiplier:{name}"] = block.take(solution.lam_x)
     return Result(summary, arrays)

@@ -1,0 +1,253 @@
+"""The indirect method end to end: direct solve (or a saved one) -> warm start -> Newton -> Result."""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+
+import numpy as np
+
+from .. import __version__
+from ..config import resolve
+from ..kicks import build_problem
+from ..problem import OptimalControlProblem
+from ..result import Result
+from .contact import pinned_bounds, with_tangential_arrival, wrong_way
+from .pmp import PMPRefused, PMPSystem, pmp_system
+from .flows import ExtremalFlow
+from .shooting import NewtonReport, ShootingProblem, newton
+from .warmstart import check_interior_activity, costate_estimate
+
+
+def direct_config(cfg: dict) -> dict:
+    """The config of the direct solve that warm-starts the shooting."""
+    out = copy.deepcopy(cfg)
+    out["method"]["name"] = cfg["indirect"]["direct"]
+    return out
+
+
+def warm_start_vector(shooting: ShootingProblem, direct: Result) -> np.ndarray:
+    """``z`` from a direct result: t1, λ(0) and, at interior nodes, the state and costate."""
+    est = costate_estimate(direct)
+    t = np.asarray(direct["t"], float)
+    T = float(direct.final_time)
+    M = shooting.layout.segments
+    nodes = []
+    for k in range(1, M):
+        tk = k * T / M
+        xk = [np.interp(tk, t, c) for c in np.asarray(direct["state"]).T]
+        nodes.append(np.concatenate([xk, est.at(tk).ravel()]))
+    return shooting.layout.pack(est.nodes[0], T, nodes)
+
+
+def shooting_problem(cfg: dict, pmp: PMPSystem, x1_guess) -> ShootingProblem:
+    ind = cfg["indirect"]
+    null_basis = pmp.free_terminal_directions(x1_guess)
+    # ``steps`` covers [0, t1]: each of the M segments gets its share, so the step length (and
+    # the accuracy) does not depend on M.
+    flow = ExtremalFlow(pmp, ind["integrator"], math.ceil(ind["steps"] / ind["nodes"]), ind["integrator_tol"])
+    return ShootingProblem(pmp, pmp.initial_state(), null_basis, ind["nodes"], flow)
+
+
+def solve_indirect(config: dict | None = None, init: Result | None = None,
+                   problem: OptimalControlProblem | None = None) -> Result:
+    """Solve by Pontryagin shooting, warm-started from a direct solve (or from ``init``).
+
+    ``init`` may be a saved direct result (its multipliers give the costates) or a saved
+    indirect result (its t1 and λ(0) are reused). If the direct solution ends on a bound the
+    wrong way (:mod:`.contact`), the direct problem is solved once more with tangential arrival
+    (from the first solution) and that solution warm-starts the shooting. Problems outside the
+    method (constrained arcs, controls not in closed form) raise :class:`PMPRefused`.
+    """
+    from ..solve import solve  # the direct method; imported here to keep the layers one-way
+
+    cfg = resolve(config)
+    t_build = time.perf_counter()
+    problem = problem or build_problem(cfg)
+    pmp_system(problem)  # refuse early (before any solve) what the method cannot handle
+    direct_time, contacts, direct, extra = 0.0, [], None, {}
+    if init is not None and init.summary.get("method") == "indirect":
+        direct_cost = init.summary.get("direct_cost", float("nan"))
+        x1_guess = np.asarray(init["state"], float)[-1]
+        contacts = [c for c in pinned_bounds(problem, x1_guess)
+                    if any(s.startswith(c.name + " ") for s in init.summary.get("terminal_contacts", []))]
+    else:
+        t0 = time.perf_counter()
+        if init is None or init.summary.get("method") not in ("collocation", "ms"):
+            direct = solve(direct_config(cfg), init=init, problem=problem)
+        else:
+            direct = init
+        if not direct.solved:
+            return _failed_direct(cfg, problem, direct)
+        check_interior_activity(problem, direct)
+        x1_guess = np.asarray(direct["state"], float)[-1]
+        contacts = _wrong_way(problem, x1_guess)
+        if contacts:
+            # The plain direct solution hides the crossing between its collocation points; the
+            # direct problem with tangential arrival gives the warm start (and the cost to match).
+            extra = {"direct_cost_without_contact": float(direct.cost)}
+            direct = solve(direct_config(cfg), init=direct, problem=with_tangential_arrival(problem, contacts))
+            if not direct.solved:
+                return _failed_direct(cfg, problem, direct)
+            check_interior_activity(problem, direct)
+            x1_guess = np.asarray(direct["state"], float)[-1]
+        direct_cost = float(direct.cost)
+        direct_time = time.perf_counter() - t0
+    touched = with_tangential_arrival(problem, contacts) if contacts else problem
+    shooting = shooting_problem(cfg, pmp_system(touched), x1_guess)
+    if direct is None:
+        z0 = shooting.layout.pack(init.summary["costate_initial"], init.final_time, _nodes_from_indirect(init, shooting))
+    else:
+        z0 = warm_start_vector(shooting, direct)
+    build_time = time.perf_counter() - t_build - direct_time
+
+    t_solve = time.perf_counter()
+    shooting, report, contacts = shoot(cfg, problem, z0, x1_guess, contacts)
+    solve_time = time.perf_counter() - t_solve
+    result = indirect_result(cfg, problem, shooting, report, contacts, direct, direct_cost, build_time, solve_time, direct_time)
+    result.summary.update(extra)
+    return result
+
+
+def shoot(cfg, problem: OptimalControlProblem, z0, x1_guess, contacts=()):
+    """Newton on the extremal with tangential arrival (:mod:`.contact`) at ``contacts``; if the
+    converged extremal arrives the wrong way at another bound it ends on, once more with that one
+    added. Returns the final shooting problem, the Newton report (iterations of all phases added
+    up) and the contacts imposed."""
+    ind = cfg["indirect"]
+    contacts = list(contacts)
+    history, iterations = [], 0
+    while True:
+        touched = with_tangential_arrival(problem, contacts) if contacts else problem
+        shooting = shooting_problem(cfg, pmp_system(touched), x1_guess)
+        report = newton(shooting, z0, ind["tolerance"], ind["max_newton"])
+        iterations += report.iterations
+        history += report.history
+        report.iterations, report.history = iterations, history
+        if not report.converged:
+            return shooting, report, contacts
+        x1 = shooting.end_state(report.z)[: problem.nx]
+        more = [c for c in _wrong_way(problem, x1) if c not in contacts]
+        if not more:
+            return shooting, report, contacts
+        contacts, z0, x1_guess = contacts + more, report.z, x1
+
+
+def _wrong_way(problem, x1):
+    return [c for c in pinned_bounds(problem, x1) if wrong_way(problem, c, x1)]
+
+
+def _nodes_from_indirect(init: Result, shooting: ShootingProblem):
+    t, M = np.asarray(init["t"], float), shooting.layout.segments
+    y = np.hstack([init["state"], init["costate"]])
+    return [[np.interp(k * t[-1] / M, t, c) for c in y.T] for k in range(1, M)]
+
+
+def _failed_direct(cfg, problem, direct: Result) -> Result:
+    summary = dict(direct.summary)
+    summary.update(status="failed", message=f"the direct warm-start solve failed ({direct.summary['message']})",
+                   method="indirect", method_description=describe(cfg), direct_cost=direct.cost)
+    return Result(summary, dict(direct.arrays))
+
+
+def describe(cfg) -> str:
+    ind, m = cfg["indirect"], cfg["method"]
+    kind = "single shooting" if ind["nodes"] == 1 else f"multiple shooting ({ind['nodes']} segments)"
+    direct = f"{m['scheme']} collocation degree {m['degree']}" if ind["direct"] == "collocation" else "multiple shooting"
+    return f"indirect {kind}, warm start from {direct} N={m['N']}"
+
+
+def bound_violation(problem: OptimalControlProblem, t, x, u) -> tuple[float, str]:
+    """Largest violation inside (0, t1) of the state/control bounds and path constraints."""
+    inside = (t > 1e-9 * t[-1]) & (t < t[-1] * (1 - 1e-9))
+    worst, what = 0.0, ""
+    for values, box, names in ((x, problem.state_bounds, problem.state_names), (u, problem.control_bounds, problem.control_names)):
+        over = np.maximum(values[inside] - box.upper, box.lower - values[inside])
+        for i, name in enumerate(names):
+            if over[:, i].size and over[:, i].max() > worst:
+                worst, what = float(over[:, i].max()), f"the bound on {name}"
+    for pc in problem.path_constraints:
+        c = np.asarray(pc.function.map(len(t))(x.T)).T[inside]
+        over = np.maximum(c - pc.bounds.upper, pc.bounds.lower - c)
+        if over.size and over.max() > worst:
+            worst, what = float(over.max()), f"the path constraint on {'+'.join(pc.names)}"
+    return worst, what
+
+
+def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonReport, contacts, direct, direct_cost,
+                    build_time, solve_time, direct_time) -> Result:
+    pmp = shooting.pmp
+    z = report.z
+    lam0, T, _ = shooting.layout.split(z)
+    per_segment = max(1, math.ceil(cfg["indirect"]["dense_points"] / shooting.layout.segments))
+    try:
+        t, y = shooting.dense(z, per_segment)
+        x, lam = y[:, : pmp.nx], y[:, pmp.nx :]
+        u = np.asarray(pmp.control.map(len(t))(x.T, lam.T)).T
+        H = np.asarray(pmp.hamiltonian.map(len(t))(x.T, lam.T)).ravel()
+        cost = float(shooting.cost(z))
+        ok_integration = True
+    except RuntimeError:
+        t, x, lam, u, H, cost, ok_integration = (np.zeros(0),) * 5 + (float("nan"), False)
+    status, message = ("solved", "converged") if report.converged else ("failed", report.message)
+    violation, what = (0.0, "")
+    if ok_integration:
+        violation, what = bound_violation(problem, t, x, u)
+    if status == "solved" and violation > 1e-8:
+        status, message = "failed", f"the extremal violates {what} by {violation:.2e} inside (0, t1)"
+    nu = pmp.terminal_multipliers(x[-1], lam[-1]) if ok_integration else np.zeros(0)
+    contact_multipliers = nu[len(nu) - len(contacts):] if contacts else np.zeros(0)
+    for c, k in zip(contacts, contact_multipliers):
+        if status == "solved" and c.multiplier_sign * k < -1e-9:  # KKT sign of the terminal inequality
+            status, message = "failed", f"tangential arrival of {c.name}: its multiplier {k:.3g} has the wrong sign"
+    if not ok_integration:
+        status, message = "failed", "the extremal cannot be integrated at the final iterate"
+    # The end point of the shooting integration itself (the dense grid's is a second integration).
+    boundary = (max(problem.initial.violation(x[0]), problem.terminal.violation(shooting.end_state(z)[: pmp.nx]))
+                if ok_integration else float("nan"))
+    summary = {
+        "status": status,
+        "message": message,
+        "cost": cost,
+        "final_time": float(T),
+        "boundary_residual": boundary,
+        "shooting_residual": report.residual,
+        "max_hamiltonian": float(np.max(np.abs(H))) if ok_integration else float("nan"),
+        "costate_initial": np.asarray(lam0, float).tolist(),
+        "terminal_multipliers": nu.tolist(),
+        "terminal_contacts": [f"{c.name} on its {c.side} bound at t1: d/dt {c.name}(t1) = 0" for c in contacts],
+        "terminal_conditions": pmp.problem.terminal.description,
+        "newton_iterations": report.iterations,
+        "newton_history": report.history,
+        "iterations": report.iterations,
+        "direct_cost": direct_cost,
+        "bound_violation": violation,
+        "shooting_segments": shooting.layout.segments,
+        "integrator": f"{shooting.flow.kind} ({shooting.flow.steps} steps per segment)" if shooting.flow.kind == "gbs"
+        else f"cvodes adams tol {shooting.flow.tol:g}",
+        "solve_time_s": solve_time,
+        "build_time_s": build_time,
+        "direct_time_s": direct_time,
+        "problem": problem.name,
+        "method": "indirect",
+        "method_description": describe(cfg),
+        "N": cfg["method"]["N"],
+        "config": cfg,
+        "kickocp_version": __version__,
+    }
+    outputs = {name: np.asarray(fn.map(len(t))(x.T)).T for name, fn in problem.outputs.items()} if ok_integration else {}
+    arrays = {
+        "t": t, "state": x, "costate": lam, "t_control": t, "control": u, "control_hamiltonian": H,
+        "state_names": np.array(problem.state_names), "control_names": np.array(problem.control_names),
+        "costate_names": np.array([f"costate:{n}" for n in problem.state_names]),
+        **outputs,
+    }
+    if direct is not None:
+        est = costate_estimate(direct)
+        arrays.update({"direct:t": np.asarray(direct["t"]), "direct:state": np.asarray(direct["state"]),
+                       "direct:costate_nodes": est.nodes})
+    return Result(summary, arrays)
+
+
+__all__ = ["PMPRefused", "solve_indirect"]

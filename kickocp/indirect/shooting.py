@@ -1,0 +1,214 @@
+"""Single and multiple shooting of the extremal flow, solved by a globalised Newton method.
+
+Time is normalised, ``t = s t1``, so t1 is an ordinary unknown. With M segments (M = 1 is single
+shooting) the unknowns are
+
+    z = (λ(0), t1, (x_k, λ_k) for the M - 1 interior nodes),
+
+and the residual is the continuity of (x, λ) at the interior nodes followed by the n + 1
+terminal conditions of :meth:`PMPSystem.terminal_conditions`: a square system. The flow and its
+variational equations are integrated by :class:`.flows.ExtremalFlow` (order-12 extrapolation by
+default, accurate to ~2e-12; SPEC §6: a loose integrator makes Newton converge on its noise).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .flows import ExtremalFlow
+from .pmp import PMPSystem
+
+
+@dataclass
+class ShootingLayout:
+    """Where each unknown sits in ``z``."""
+
+    nx: int
+    nl: int
+    segments: int
+
+    @property
+    def ny(self) -> int:
+        return self.nx + self.nl
+
+    @property
+    def size(self) -> int:
+        return self.nl + 1 + self.ny * (self.segments - 1)
+
+    def split(self, z):
+        lam0, T = z[: self.nl], z[self.nl]
+        nodes = [z[self.nl + 1 + k * self.ny : self.nl + 1 + (k + 1) * self.ny] for k in range(self.segments - 1)]
+        return lam0, T, nodes
+
+    def pack(self, lam0, T, nodes=()) -> np.ndarray:
+        parts = [np.asarray(lam0, float).ravel(), [float(T)]] + [np.asarray(n, float).ravel() for n in nodes]
+        return np.concatenate(parts)
+
+
+class ShootingProblem:
+    """The residual map ``z -> F(z)`` and its Jacobian for ``segments`` shooting segments."""
+
+    def __init__(self, pmp: PMPSystem, x0, null_basis, segments: int = 1, flow: ExtremalFlow | None = None):
+        if int(segments) != segments or segments < 1:
+            raise ValueError(f"the number of shooting segments must be a positive integer (got {segments})")
+        self.pmp, self.x0 = pmp, np.asarray(x0, float)
+        self.layout = ShootingLayout(pmp.nx, pmp.nl, int(segments))
+        self.flow = flow or ExtremalFlow(pmp)
+        self.null_basis = np.asarray(null_basis, float)
+        tc = pmp.terminal_conditions(self.null_basis)
+        x, lam = ca.SX.sym("x", pmp.nx), ca.SX.sym("lam", pmp.nl)
+        r = tc(x, lam)
+        self._terminal = ca.Function("terminal", [x, lam], [r, ca.jacobian(r, ca.vertcat(x, lam))])
+
+    def segment_starts(self, z) -> list[np.ndarray]:
+        lam0, _, nodes = self.layout.split(np.asarray(z, float))
+        return [np.concatenate([self.x0, lam0])] + [np.asarray(n) for n in nodes]
+
+    def _ends(self, z):
+        P = float(z[self.layout.nl]) / self.layout.segments
+        outs = [self.flow.end(s, P) for s in self.segment_starts(z)]
+        return [y for y, _ in outs], sum(q for _, q in outs)
+
+    def end_state(self, z) -> np.ndarray:
+        """``y(t1)`` integrated from the last segment's start."""
+        return self._ends(np.asarray(z, float))[0][-1]
+
+    def residual(self, z) -> np.ndarray:
+        z = np.asarray(z, float)
+        ends, _ = self._ends(z)
+        starts = self.segment_starts(z)
+        parts = [ends[k] - starts[k + 1] for k in range(self.layout.segments - 1)]
+        x1, lam1 = ends[-1][: self.pmp.nx], ends[-1][self.pmp.nx :]
+        parts.append(np.asarray(self._terminal(x1, lam1)[0]).ravel())
+        return np.concatenate(parts)
+
+    def jacobian(self, z):
+        """``(F(z), ∂F/∂z)`` from the variational equations of every segment."""
+        z = np.asarray(z, float)
+        L, M, ny, nl = self.layout, self.layout.segments, self.layout.ny, self.layout.nl
+        P = float(z[nl]) / M
+        starts = self.segment_starts(z)
+        J = np.zeros((L.size, L.size))
+        F = np.zeros(L.size)
+
+        def columns(k):  # where segment k's start lives in z, and which of its rows are unknowns
+            return (slice(0, nl), slice(ny - nl, ny)) if k == 0 else (slice(nl + 1 + (k - 1) * ny, nl + 1 + k * ny), slice(0, ny))
+
+        for k in range(M):
+            end, Phi, psi = self.flow.variational(starts[k], P)
+            cols, sub = columns(k)
+            if k < M - 1:
+                rows = slice(k * ny, (k + 1) * ny)
+                F[rows] = end - starts[k + 1]
+                J[rows, cols] = Phi[:, sub]
+                J[rows, nl] = psi / M
+                J[rows, columns(k + 1)[0]] = -np.eye(ny)
+            else:
+                rows = slice((M - 1) * ny, L.size)
+                r, dr = self._terminal(end[: self.pmp.nx], end[self.pmp.nx :])
+                dr = np.asarray(dr)
+                F[rows] = np.asarray(r).ravel()
+                J[rows, cols] = dr @ Phi[:, sub]
+                J[rows, nl] = dr @ psi / M
+        return F, J
+
+    def cost(self, z) -> float:
+        ends, running = self._ends(np.asarray(z, float))
+        return running + float(self.pmp.problem.terminal_cost(ends[-1][: self.pmp.nx]))
+
+    def dense(self, z, points_per_segment: int = 400):
+        """Times and ``y = (x, λ)`` on a fine grid, integrated segment by segment."""
+        z = np.asarray(z, float)
+        T = z[self.layout.nl]
+        M = self.layout.segments
+        s = np.linspace(0.0, 1.0, points_per_segment + 1)
+        ts, ys = [], []
+        for k, y0 in enumerate(self.segment_starts(z)):
+            ts.append((k + s) * T / M)
+            ys.append(self.flow.grid(y0, T / M, points_per_segment))
+        return np.concatenate(ts), np.vstack(ys)
+
+
+@dataclass
+class NewtonReport:
+    z: np.ndarray
+    residual: float  # max |F| at z
+    iterations: int
+    converged: bool
+    message: str
+    history: list = field(default_factory=list)  # max |F| before each step
+
+
+def newton(problem: ShootingProblem, z0, tol: float = 1e-11, max_iter: int = 30, min_step: float = 1e-6,
+           globalisation: str = "natural") -> NewtonReport:
+    """Newton's method with a backtracking line search.
+
+    ``globalisation = "natural"`` (default): Deuflhard's natural monotonicity test, affine
+    invariant: accept the step length α when the simplified Newton correction at the trial point,
+    ``|J⁻¹ F(z + α δ)|``, is at most ``(1 - α/4) |δ|`` (J the Jacobian at z, reused).
+    ``"armijo"``: accept when ``|F(z + α δ)| ≤ (1 - 1e-4 α) |F(z)|``. Either way α is halved
+    down to ``min_step``; a failed integration (NaN, CVODES error) rejects the trial point.
+    Converged means ``max|F| ≤ tol``.
+    """
+    if globalisation not in ("natural", "armijo"):
+        raise ValueError(f"globalisation must be 'natural' or 'armijo' (got {globalisation!r})")
+    z = np.asarray(z0, float).copy()
+
+    def evaluate(zz):
+        try:
+            F = problem.residual(zz)
+        except RuntimeError:
+            return None
+        return F if np.all(np.isfinite(F)) else None
+
+    F = evaluate(z)
+    if F is None:
+        return NewtonReport(z, float("nan"), 0, False, "the flow cannot be integrated from the initial guess")
+    history = []
+    for it in range(max_iter + 1):
+        norm = float(np.max(np.abs(F)))
+        history.append(norm)
+        if norm <= tol:
+            return NewtonReport(z, norm, it, True, "converged", history)
+        if it == max_iter:
+            break
+        try:
+            _, J = problem.jacobian(z)
+            lu = _factorised(J)
+            delta = lu(-F)
+        except (RuntimeError, np.linalg.LinAlgError):
+            return NewtonReport(z, norm, it, False, "singular Jacobian or failed sensitivity integration", history)
+        if not np.all(np.isfinite(delta)):
+            return NewtonReport(z, norm, it, False, "singular Jacobian", history)
+        alpha, l2, dl2 = 1.0, np.linalg.norm(F), np.linalg.norm(delta)
+        while alpha >= min_step:
+            trial = z + alpha * delta
+            if trial[problem.layout.nl] > 0:  # t1 must stay positive
+                F_new = evaluate(trial)
+                if F_new is not None:
+                    if globalisation == "armijo":
+                        ok = np.linalg.norm(F_new) <= (1 - 1e-4 * alpha) * l2
+                    else:
+                        ok = np.linalg.norm(lu(-F_new)) <= (1 - alpha / 4) * dl2
+                    # At the integrator's noise floor neither test can be met; a full step that
+                    # does not increase |F| is then the best there is.
+                    if ok or (alpha == 1.0 and np.max(np.abs(F_new)) <= max(norm, 100 * tol) and norm < 1e3 * tol):
+                        break
+            alpha /= 2
+        else:
+            return NewtonReport(z, norm, it, False, "line search failed (no acceptable step)", history)
+        z, F = trial, F_new
+    return NewtonReport(z, float(np.max(np.abs(F))), max_iter, False, f"no convergence in {max_iter} Newton steps", history)
+
+
+def _factorised(J):
+    """A solver for ``J x = b`` factorised once (numpy has no LU; solve is cheap at this size)."""
+    J = np.array(J, float)
+    if not np.all(np.isfinite(J)):
+        raise np.linalg.LinAlgError("non-finite Jacobian")
+    if np.linalg.cond(J) > 1e15:
+        raise np.linalg.LinAlgError("singular Jacobian")
+    return lambda b: np.linalg.solve(J, b)
