@@ -114,24 +114,27 @@ def end_to_end(N: int, repeat: int, out_dir: Path) -> dict:
 
 
 def resolve_case(N: int) -> dict:
-    """A cold solve against a warm re-solve after changing the effort weight a by 10 %."""
+    """A warm re-solve after changing the effort weight a by 10 %, against a cold solve of the
+    same changed problem (``kickocp.solve``: build and solve from the default guess)."""
     import kickocp
 
     cfg = kickocp.load_config(CONFIG)
     cfg["method"].update(N=N)
-    t = time.perf_counter()
     solver = kickocp.DirectSolver(cfg)
     first = solver.solve()
-    cold = time.perf_counter() - t
     t = time.perf_counter()
     again = solver.solve(cost={"a": 1.1 * cfg["cost"]["a"]})
     warm = time.perf_counter() - t
-    fresh = cfg.copy()
-    fresh["cost"] = dict(cfg["cost"], a=1.1 * cfg["cost"]["a"])
-    check = kickocp.solve(fresh)
-    return {"cold_s": cold, "warm_s": warm, "ratio": cold / warm, "cold_iterations": first.summary["iterations"],
+    fresh = dict(cfg, cost=dict(cfg["cost"], a=1.1 * cfg["cost"]["a"]))
+    colds = []
+    for _ in range(3):
+        t = time.perf_counter()
+        check = kickocp.solve(fresh)
+        colds.append(time.perf_counter() - t)
+    cold = float(np.median(colds))
+    return {"cold_s": cold, "warm_s": warm, "ratio": cold / warm, "cold_iterations": check.summary["iterations"],
             "warm_iterations": again.summary["iterations"], "warm_cost": again.cost, "fresh_cost": check.cost,
-            "agree": abs(again.cost - check.cost) < 1e-8 * abs(check.cost)}
+            "first_cost": first.cost, "agree": abs(again.cost - check.cost) < 1e-8 * abs(check.cost)}
 
 
 def fit_exponent(Ns, times) -> float:
@@ -164,7 +167,9 @@ def main(argv=None) -> int:
     resolve = resolve_case(Ns[1])
     exponents = {m: fit_exponent(Ns, [row["kickocp"]["solve_time_s"] for row in rows if row["method"] == m])
                  for m in ("collocation", "ms")}
-    report = {"machine": machine(), "rows": rows, "roundhouse": roundhouse, "end_to_end": e2e, "resolve": resolve, "solve_time_exponent": exponents,
+    per_iteration = {m: fit_exponent(Ns, [row["kickocp"]["solve_time_s"] / row["kickocp"]["iterations"]
+                                          for row in rows if row["method"] == m]) for m in ("collocation", "ms")}
+    report = {"machine": machine(), "rows": rows, "roundhouse": roundhouse, "end_to_end": e2e, "resolve": resolve, "solve_time_exponent": exponents, "per_iteration_exponent": per_iteration,
               "quick": args.quick}
     Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
     Path(args.out).write_text(markdown(report))
@@ -218,11 +223,15 @@ def markdown(rep: dict) -> str:
               "alone take about 0.2 s of kickocp's time.",
               "", "## Scaling in N", "",
               f"Fitted exponent of kickocp's solve time in N: collocation **{ex['collocation']:.2f}**, multiple shooting "
-              f"**{ex['ms']:.2f}** (N = {rep['rows'][0]['N']}..{rep['rows'][len(rep['rows']) // 2 - 1]['N']}).",
+              f"**{ex['ms']:.2f}** (N = {rep['rows'][0]['N']}..{rep['rows'][len(rep['rows']) // 2 - 1]['N']}); "
+              f"per Ipopt iteration {rep['per_iteration_exponent']['collocation']:.2f} and "
+              f"{rep['per_iteration_exponent']['ms']:.2f}: the rest is Ipopt needing a few more iterations on finer meshes.",
               "", "## Warm re-solve", "",
-              f"Changing the effort weight a by 10 %: a cold solve (build + solve) {rs['cold_s']:.3f} s, "
-              f"{rs['cold_iterations']} iterations; the warm re-solve (nothing rebuilt, primal and dual start from the "
-              f"last solution) {rs['warm_s']:.4f} s, {rs['warm_iterations']} iterations: **{rs['ratio']:.1f}x**. "
+              f"Changing the effort weight a by 10 % (collocation, N = {rep['rows'][1]['N']}): a cold solve of the changed "
+              f"problem (`kickocp.solve`: build + solve from the default guess, median of 3) {rs['cold_s']:.3f} s, "
+              f"{rs['cold_iterations']} iterations; the warm re-solve with a `DirectSolver` (nothing rebuilt, primal and "
+              f"dual start from the last solution) {rs['warm_s']:.4f} s, {rs['warm_iterations']} iterations: "
+              f"**{rs['ratio']:.1f}x**. "
               f"Its cost {rs['warm_cost']:.10f} {'agrees with' if rs['agree'] else 'DIFFERS from'} a fresh solve's "
               f"{rs['fresh_cost']:.10f}.", ""]
     return "\n".join(lines)
