@@ -143,6 +143,7 @@ SCHEMA: dict[str, Any] = {
         "tol": Key("float", 1e-10, _positive),
         "print_level": Key("int", 0, lambda v: None if 0 <= v <= 12 else "must be from 0 to 12"),
         "ipopt": Key("table", {}, None, "further Ipopt options, passed through verbatim"),
+        "jit": Key("bool", False, None, "compile the NLP's functions to C (needs a C compiler; slow to build)"),
     },
 }
 

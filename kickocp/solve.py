@@ -30,13 +30,22 @@ def make_transcription(method: dict, problem: OptimalControlProblem | None = Non
     return Collocation(method["N"], method["scheme"], method["degree"], method["controls"])
 
 
+def _jit_options() -> dict:
+    """CasADi's just-in-time C compilation of the NLP functions (measured in docs/direct.md)."""
+    import shutil
+
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        raise ConfigError("solver.jit = true needs a C compiler (cc or gcc) on the PATH")
+    return {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"], "verbose": False}}
+
+
 def ipopt_options(solver_cfg: dict) -> dict:
     ipopt = {"max_iter": solver_cfg["max_iter"], "tol": solver_cfg["tol"], "print_level": solver_cfg["print_level"],
              "sb": "yes", "hessian_approximation": "exact",
              # Ipopt relaxes bounds by 1e-8 internally; return iterates inside the bounds as given.
              "honor_original_bounds": "yes"}
     ipopt.update(solver_cfg["ipopt"])
-    return {"ipopt": ipopt, "print_time": False}
+    return {"ipopt": ipopt, "print_time": False, **(_jit_options() if solver_cfg["jit"] else {})}
 
 
 def guess_from_result(result: Result):

@@ -162,3 +162,13 @@ def test_parameters_are_nlp_parameters_not_constants():
     solver = kickocp.DirectSolver(cfg, resolvable=False)
     assert solver.problem.parameters.names == ("cost.a", "cost.b", "cost.power_weight", "terminal.soft_weight")
     assert solver.nlp.parameters["problem"].size == 4
+
+
+@pytest.mark.slow
+def test_jit_compiled_solve_gives_the_same_optimum():
+    cfg = load_config(CONFIGS[0])
+    cfg["method"]["N"] = 20
+    cfg["solver"]["jit"] = True
+    r = kickocp.solve(cfg)
+    assert r.solved
+    assert abs(r.cost - solved(CONFIGS[0], "collocation", N=20).cost) < 1e-10
