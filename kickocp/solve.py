@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 
-import casadi as ca
 import numpy as np
 
 from . import __version__

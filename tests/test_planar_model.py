@@ -1,6 +1,5 @@
 """The planar model against SPEC §2's formulas, written out independently in numpy."""
 
-import casadi as ca
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp

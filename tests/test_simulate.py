@@ -7,7 +7,6 @@ import math
 import tomllib
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import pytest
 

@@ -57,26 +57,33 @@ def planar_front_kick(cfg: dict) -> OptimalControlProblem:
         rate = ca.Function("hip_rate", [x], [hip_rate], ["x"], ["c"])
         path.append(PathConstraint(rate, Box([rate_lo], [rate_hi]), ("hip_rate",)))
 
-    terminal_inequalities = knee_rate_at_the_end(model, x, cfg)
+    return leg_kick_problem(model, cfg, x, P, running, running_p, phi, np.zeros(model.nx), terminal,
+                            state_bounds, control_bounds, planar_guess(model, cfg["guess"]), path_constraints=path)
+
+
+def leg_kick_problem(model, cfg, x, P, running, running_p, phi, start, terminal, state_bounds, control_bounds,
+                     guess, **extra) -> OptimalControlProblem:
+    """What both kicks' problems share: start at rest, free t1, the parameters, the outputs."""
+    b = cfg["bounds"]
     terminal_cost, terminal_cost_p = P.function("terminal_cost", [x], phi, ["x"], ["phi"])
     return OptimalControlProblem(
         name=model.name,
         dynamics=model.dynamics,
         running_cost=running,
         terminal_cost=terminal_cost,
-        initial=BoundarySet.point(np.zeros(model.nx), model.state_names),
+        initial=BoundarySet.point(start, model.state_names),
         terminal=terminal,
         state_names=model.state_names,
         control_names=model.control_names,
         final_time=Box([b["final_time"][0]], [b["final_time"][1]]),
         state_bounds=state_bounds,
         control_bounds=control_bounds,
-        guess=planar_guess(model, cfg["guess"]),
-        path_constraints=path,
-        terminal_constraints=terminal_inequalities,
+        guess=guess,
+        terminal_constraints=knee_rate_at_the_end(model, x, cfg),
         outputs=model_outputs(model),
         parameters=P,
         parametric={"running_cost": running_p, "terminal_cost": terminal_cost_p},
+        **extra,
     )
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from .. import lie
 from ..models import RoundhouseKick
 from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem
-from .front import cost_parameters, effort_cost, knee_rate_at_the_end, leg_parameters, model_outputs
+from .front import cost_parameters, effort_cost, leg_kick_problem, leg_parameters
 
 
 def build_model(cfg: dict) -> RoundhouseKick:
@@ -62,26 +62,8 @@ def roundhouse_kick(cfg: dict) -> OptimalControlProblem:
         raise ValueError("bounds.hip_angle and path.hip_rate are planar-only; the roundhouse hip is a rotor")
     x0 = np.zeros(model.nx)
     x0[0] = 1.0
-    terminal_cost, terminal_cost_p = P.function("terminal_cost", [x], phi, ["x"], ["phi"])
-    return OptimalControlProblem(
-        name=model.name,
-        dynamics=model.dynamics,
-        running_cost=running,
-        terminal_cost=terminal_cost,
-        initial=BoundarySet.point(x0, model.state_names),
-        terminal=terminal,
-        state_names=model.state_names,
-        control_names=model.control_names,
-        final_time=Box([b["final_time"][0]], [b["final_time"][1]]),
-        state_bounds=state_bounds,
-        control_bounds=control_bounds,
-        guess=lift_guess(model, cfg),
-        outputs=model_outputs(model),
-        rotor_blocks=model.rotor_blocks,
-        terminal_constraints=knee_rate_at_the_end(model, x, cfg),
-        parameters=P,
-        parametric={"running_cost": running_p, "terminal_cost": terminal_cost_p},
-    )
+    return leg_kick_problem(model, cfg, x, P, running, running_p, phi, x0, terminal, state_bounds, control_bounds,
+                            lift_guess(model, cfg), rotor_blocks=model.rotor_blocks)
 
 
 def guess_from_path(model: RoundhouseKick, s, hip_rotors, knee_angles, t1, controls=None) -> InitialGuess:
