@@ -29,7 +29,8 @@ def direct_config(cfg: dict) -> dict:
 
 def warm_start_vector(shooting: ShootingProblem, direct: Result) -> np.ndarray:
     """``z`` from a direct result: t1, λ(0) and, at interior nodes, the state and costate."""
-    est = costate_estimate(direct)
+    space = shooting.pmp.space
+    est = costate_estimate(direct, shooting.pmp.problem.rotor_blocks)
     t = np.asarray(direct["t"], float)
     T = float(direct.final_time)
     M = shooting.layout.segments
@@ -38,11 +39,15 @@ def warm_start_vector(shooting: ShootingProblem, direct: Result) -> np.ndarray:
         tk = k * T / M
         xk = [np.interp(tk, t, c) for c in np.asarray(direct["state"]).T]
         nodes.append(np.concatenate([xk, est.at(tk).ravel()]))
-    return shooting.layout.pack(est.nodes[0], T, nodes)
+    return shooting.layout.pack(space.from_ambient(shooting.x0, est.nodes[0]), T, nodes)
 
 
 def shooting_problem(cfg: dict, pmp: PMPSystem, x1_guess) -> ShootingProblem:
     ind = cfg["indirect"]
+    if pmp.problem.rotor_blocks and ind["nodes"] > 1:
+        # Node unknowns would need a chart on the group (q ⊗ exp(δ)) to keep the system square.
+        raise PMPRefused(f"indirect method: multiple shooting of {pmp.problem.name} (a rotor state) is not "
+                         "implemented; use indirect.nodes = 1")
     null_basis = pmp.free_terminal_directions(x1_guess)
     # ``steps`` covers [0, t1]: each of the M segments gets its share, so the step length (and
     # the accuracy) does not depend on M.
@@ -240,11 +245,11 @@ def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonRepor
     arrays = {
         "t": t, "state": x, "costate": lam, "t_control": t, "control": u, "control_hamiltonian": H,
         "state_names": np.array(problem.state_names), "control_names": np.array(problem.control_names),
-        "costate_names": np.array([f"costate:{n}" for n in problem.state_names]),
+        "costate_names": np.array([f"costate:{n}" for n in pmp.space.costate_names(problem.state_names)]),
         **outputs,
     }
     if direct is not None:
-        est = costate_estimate(direct)
+        est = costate_estimate(direct, problem.rotor_blocks)
         arrays.update({"direct:t": np.asarray(direct["t"]), "direct:state": np.asarray(direct["state"]),
                        "direct:costate_nodes": est.nodes})
     return Result(summary, arrays)

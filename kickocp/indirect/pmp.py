@@ -12,9 +12,9 @@ along the free directions of the terminal set (the null space of ∂h/∂x) are 
 The costate lives in the dual of the state's tangent space. :class:`EuclideanStates` is that
 space for states that are plain coordinates (the planar kick on the torus, where the angles are
 coordinates of an abelian group and the right-trivialized derivative is the partial derivative).
-A state with a unit-quaternion block needs a different space (right-trivialized costates with
-the coadjoint term); docs/indirect.md lists what it must provide. Everything below uses only the
-space's methods, so such a space plugs in without changing the shooting code.
+A state with unit-quaternion blocks (the roundhouse kick) uses :class:`.group.RotorStates`
+(right-trivialized costates with the coadjoint term). Everything below uses only the space's
+methods, so both plug into the same shooting code.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ import casadi as ca
 import numpy as np
 
 from ..problem import OptimalControlProblem
+from .group import RotorStates
 
 
 class PMPRefused(ValueError):
@@ -53,18 +54,29 @@ class EuclideanStates:
         """Rows: gradients (in costate coordinates) of each component of ``expr``."""
         return ca.jacobian(expr, x)
 
-    def costate_rate(self, hamiltonian, x, lam):
+    def costate_rate(self, hamiltonian, x, lam, xdot):
         """λ̇ = -∂𝓗/∂x."""
         return -ca.gradient(hamiltonian, x)
 
+    def costate_names(self, state_names) -> list[str]:
+        return list(state_names)
+
+    def from_ambient(self, x, lam_ambient) -> np.ndarray:
+        """The direct method's (Euclidean) costate estimate is already in these coordinates."""
+        return np.asarray(lam_ambient, float).ravel()
+
+    def unit_norm_error(self, states) -> float:
+        return 0.0
+
 
 def state_space_for(problem: OptimalControlProblem):
-    """The costate space of a problem; refuses state layouts it does not know."""
-    # A unit-quaternion block would show up as state names of a rotor (w, x, y, z components);
-    # the roundhouse kick needs its own space (see docs/indirect.md), not the Euclidean one.
+    """The costate space of a problem: right-trivialized on its rotor blocks (:mod:`.group`)."""
+    if problem.rotor_blocks:
+        return RotorStates(problem.nx, problem.rotor_blocks)
+    # A unit-quaternion block must be declared (``rotor_blocks``); undeclared, it would be
+    # treated as four coordinates and the costate would have the wrong size.
     if any("quaternion" in n or n.endswith(("_qw", "_qx", "_qy", "_qz")) for n in problem.state_names):
-        raise PMPRefused(f"indirect method: {problem.name} has a unit-quaternion state block; "
-                         "its right-trivialized costate space is not implemented yet")
+        raise PMPRefused(f"indirect method: {problem.name} has quaternion-named states but no rotor_blocks")
     return EuclideanStates(problem.nx)
 
 
@@ -77,7 +89,7 @@ class PMPSystem:
     """
 
     problem: OptimalControlProblem
-    space: EuclideanStates
+    space: EuclideanStates | RotorStates
     flow: ca.Function
     control: ca.Function
     hamiltonian: ca.Function
@@ -158,9 +170,9 @@ def initial_point(problem: OptimalControlProblem) -> np.ndarray:
     return x0
 
 
-def pmp_system(problem: OptimalControlProblem) -> PMPSystem:
+def pmp_system(problem: OptimalControlProblem, space=None) -> PMPSystem:
     """Build the extremal flow of ``problem``; refuse if 𝓗 is not quadratic in u (convex)."""
-    space = state_space_for(problem)
+    space = space or state_space_for(problem)
     nx, nu = problem.nx, problem.nu
     x, lam, u = ca.SX.sym("x", nx), ca.SX.sym("lam", space.costate_size), ca.SX.sym("u", nu)
     xdot = problem.dynamics(x, u)
@@ -177,7 +189,7 @@ def pmp_system(problem: OptimalControlProblem) -> PMPSystem:
     zero = ca.DM.zeros(nu)
     u_star = -ca.solve(ca.substitute(Huu, u, zero), ca.substitute(Hu, u, zero))
     # Envelope: ∂𝓗/∂x at fixed u, then u = u*; exact because ∂𝓗/∂u(u*) = 0.
-    lam_dot = space.costate_rate(H, x, lam)
+    lam_dot = space.costate_rate(H, x, lam, xdot)
     y = ca.vertcat(x, lam)
     ydot = ca.substitute(ca.vertcat(xdot, lam_dot), u, u_star)
     H_star = ca.substitute(H, u, u_star)

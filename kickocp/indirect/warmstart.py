@@ -58,8 +58,28 @@ def _require(result: Result, names):
                          "(re-solve it with this version of kickocp)")
 
 
-def costate_estimate(result: Result) -> CostateEstimate:
-    """λ along the direct solution ``result`` (collocation or multiple shooting)."""
+def state_rows(rows: np.ndarray, nx: int, rotor_blocks=()) -> np.ndarray:
+    """Rows of a group-preserving transcription's local variables ``(ξ per rotor block, rest)``
+    (e.g. the bound multipliers of Lie collocation states) placed at their state indices; the
+    rotor rows (exponential coordinates, unbounded) become zero rows of the 4 quaternion rows."""
+    rows = np.asarray(rows, float)
+    if rows.shape[0] == nx or not rotor_blocks:
+        return rows
+    rotor = {i for b in rotor_blocks for i in range(b, b + 4)}
+    other = [i for i in range(nx) if i not in rotor]
+    out = np.zeros((nx, rows.shape[1]))
+    out[other] = rows[3 * len(rotor_blocks) :]
+    return out
+
+
+def costate_estimate(result: Result, rotor_blocks=()) -> CostateEstimate:
+    """λ along the direct solution ``result`` (collocation or multiple shooting).
+
+    The node estimates are in the state's own (ambient) coordinates, 4 per quaternion block;
+    :meth:`RotorStates.from_ambient` maps them to the group costate. With ``rotor_blocks`` (a
+    group-preserving transcription) the collocation-point estimates are in its local
+    coordinates (exponential coordinates about the interval's start node, then the rest).
+    """
     method = result.summary["method"]
     if method not in ("collocation", "ms"):
         raise PMPRefused(f"indirect warm start needs a direct result (collocation or ms), got method {method!r}")
@@ -81,7 +101,7 @@ def costate_estimate(result: Result) -> CostateEstimate:
         # Radau: the last collocation state of interval k *is* X_next, so its bound multiplier
         # enters the continuity row: λ(t_{k+1}) ≈ -σ_k + λ_x(Xc_k,d). It matters at t1, where
         # the knee bound holds with equality (Ipopt's multiplier there is ~1e-3, not physical).
-        lam_xc = np.asarray(a["bound_multiplier:collocation_state"], float)
+        lam_xc = state_rows(a["bound_multiplier:collocation_state"], len(lam0), rotor_blocks)
         nodes[1:] = nodes[1:] + lam_xc.reshape(lam_xc.shape[0], N, d)[:, :, -1].T
     mu = np.asarray(a["multiplier:collocation"], float)  # (nx, N d), interval-major
     points = (mu.reshape(mu.shape[0], N, d) / B[None, None, :]).reshape(mu.shape[0], N * d).T
@@ -124,6 +144,8 @@ def check_interior_activity(problem: OptimalControlProblem, result: Result, mult
     for block, names, box, values, times in checks:
         inside = _interior(times, t1)
         mult = a.get(f"bound_multiplier:{block}")
+        if mult is not None and block != "control":
+            mult = state_rows(mult, problem.nx, problem.rotor_blocks)
         for i, name in enumerate(names):
             where = inside.copy()
             if block != "control":
