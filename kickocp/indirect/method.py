@@ -228,6 +228,8 @@ def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonRepor
         "iterations": report.iterations,
         "direct_cost": direct_cost,
         "bound_violation": violation,
+        **({"max_unit_norm_error": max(pmp.space.unit_norm_error(x), pmp.space.unit_norm_error(shooting.end_state(z)[: pmp.nx]))}
+           if problem.rotor_blocks and ok_integration else {}),
         "shooting_segments": shooting.layout.segments,
         "integrator": f"{shooting.flow.kind} ({shooting.flow.steps} steps per segment)" if shooting.flow.kind == "gbs"
         else f"cvodes adams tol {shooting.flow.tol:g}",
