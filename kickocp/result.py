@@ -94,7 +94,8 @@ class Result:
         if "shooting_residual" in s:  # the indirect method
             lines += [
                 f"  boundary residual {s['boundary_residual']:.2e}   shooting residual {s['shooting_residual']:.2e}"
-                f"   max |H| {s['max_hamiltonian']:.2e}",
+                f"   max |H| {s['max_hamiltonian']:.2e}"
+                + (f"   max unit-norm error {s['max_unit_norm_error']:.2e}" if "max_unit_norm_error" in s else ""),
                 f"  direct cost {s['direct_cost']:.10g}   Newton iterations {s['newton_iterations']}"
                 f"   solve {s['solve_time_s']:.2f} s",
             ]

@@ -3,10 +3,11 @@
 For each config, the warm start (direct solve -> NLP multipliers) is run once, then ``--starts``
 cold starts per shooting variant, drawn with a fixed seed:
 
-* single shooting: λ(0) ~ U[-5, 5]^4 independently, t1 ~ U[1, 4];
+* single shooting: λ(0) ~ U[-5, 5]^n independently (n the costate size: 4 planar, 8 for the
+  roundhouse, right-trivialized on the hip rotor), t1 ~ U[1, 4];
 * multiple shooting (M segments): the same λ(0) and t1 draws, the interior node states from the
   problem's default initial guess (smooth lift, knee flexing) at s = k/M, the node costates
-  ~ U[-5, 5]^4.
+  ~ U[-5, 5]^4 (planar only: multiple shooting on the group is not implemented).
 
 Each start runs the same Newton method (natural monotonicity line search, ``--max-newton``
 steps) with tangential arrival added when the extremal reaches the knee bound the wrong way,
@@ -16,6 +17,7 @@ other extremals (their cost and feasibility are counted). Prints a Markdown tabl
 writes the raw numbers.
 
     PYTHONPATH=$PWD python scripts/indirect_robustness.py --json results/indirect_robustness.json
+    PYTHONPATH=$PWD python scripts/indirect_robustness.py --config configs/roundhouse_kick.toml --nodes 1
 """
 
 from __future__ import annotations
@@ -33,9 +35,10 @@ from kickocp.kicks import build_problem
 
 
 def cold_start(shooting, problem, rng, segments):
-    lam0 = rng.uniform(-5, 5, problem.nx)
+    nl = shooting.pmp.nl  # costate size: nx, or 8 for the roundhouse's 9 state coordinates
+    lam0 = rng.uniform(-5, 5, nl)
     T = rng.uniform(1, 4)
-    nodes = [np.concatenate([problem.guess.state_at(np.array([k / segments]))[0], rng.uniform(-5, 5, problem.nx)])
+    nodes = [np.concatenate([problem.guess.state_at(np.array([k / segments]))[0], rng.uniform(-5, 5, nl)])
              for k in range(1, segments)]
     return shooting.layout.pack(lam0, T, nodes)
 

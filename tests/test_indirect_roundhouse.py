@@ -199,3 +199,24 @@ def test_multiple_shooting_on_the_group_is_refused(problem):
 
     with pytest.raises(PMPRefused, match="nodes = 1"):
         shooting_problem(config(nodes=4), pmp_system(problem), np.r_[1.0, np.zeros(8)])
+
+
+@pytest.mark.slow
+def test_roundhouse_indirect_from_the_command_line(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    run = subprocess.run([sys.executable, "-m", "kickocp", "solve", "--config", CONFIG, "--method", "indirect",
+                          "--out", str(tmp_path)], cwd=root, env=env, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert "SOLVED" in run.stdout and "max unit-norm error" in run.stdout
+    s = json.loads((tmp_path / "summary.json").read_text())
+    for key in ("shooting_residual", "max_hamiltonian", "costate_initial", "newton_iterations", "direct_cost",
+                "max_unit_norm_error"):
+        assert key in s
+    assert s["status"] == "solved" and s["shooting_residual"] < 1e-10
