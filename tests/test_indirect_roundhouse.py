@@ -194,11 +194,16 @@ def test_roundhouse_warm_start_approaches_the_costate_as_n_grows(solved, problem
     assert errors[0] < 1e-3 and errors[1] < errors[0] / 10 and errors[2] < errors[1] / 10, errors
 
 
-def test_multiple_shooting_on_the_group_is_refused(problem):
-    from kickocp.indirect import PMPRefused
-
-    with pytest.raises(PMPRefused, match="nodes = 1"):
-        shooting_problem(config(nodes=4), pmp_system(problem), np.r_[1.0, np.zeros(8)])
+@pytest.mark.slow
+def test_roundhouse_multiple_shooting_on_the_group(solved):
+    """M = 4 segments, node rotors as raw unknowns with continuity vec(q_s⁻¹ ⊗ q_e) and |q_s|² = 1."""
+    r = solve_indirect(config(nodes=4))
+    s = r.summary
+    assert r.status == "solved", s["message"]
+    assert s["shooting_residual"] < 1e-10 and s["boundary_residual"] < 1e-10 and s["max_hamiltonian"] < 1e-8
+    assert s["newton_iterations"] <= 15 and s["max_unit_norm_error"] < 1e-12
+    np.testing.assert_allclose(s["costate_initial"], solved.summary["costate_initial"], atol=1e-8)
+    assert abs(r.cost - solved.cost) < 1e-10 * solved.cost
 
 
 @pytest.mark.slow

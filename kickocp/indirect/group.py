@@ -112,6 +112,23 @@ class RotorStates:
                 k += 1
         return ca.vertcat(*rates)
 
+    def continuity(self, x_end, lam_end, x_start, lam_start):
+        """Node mismatch, ``nx + costate_size`` components (square with the raw node unknowns):
+        per rotor block ``vec(q_s⁻¹ ⊗ q_e)`` (3, the rotation between them) and ``|q_s|² - 1``
+        (the start on the group), the other coordinates and the costates by difference."""
+        parts = [x_end[i] - x_start[i] for i in self.other_index]
+        for b in self.blocks:
+            qs, qe = x_start[b : b + 4], x_end[b : b + 4]
+            parts = [lie.qmul(lie.qconj(qs), qe)[1:4], ca.sumsqr(qs) - 1] + parts
+        return ca.vertcat(*parts, lam_end - lam_start)
+
+    def project(self, x) -> np.ndarray:
+        """``x`` with each rotor block normalised (an interpolated node state onto the group)."""
+        x = np.asarray(x, float).ravel().copy()
+        for b in self.blocks:
+            x[b : b + 4] /= np.linalg.norm(x[b : b + 4])
+        return x
+
     # --- maps between the ambient (Euclidean, 4 per rotor) costate and this one -------------
 
     def tangent_basis(self, x) -> np.ndarray:

@@ -37,17 +37,13 @@ def warm_start_vector(shooting: ShootingProblem, direct: Result) -> np.ndarray:
     nodes = []
     for k in range(1, M):
         tk = k * T / M
-        xk = [np.interp(tk, t, c) for c in np.asarray(direct["state"]).T]
-        nodes.append(np.concatenate([xk, est.at(tk).ravel()]))
+        xk = space.project([np.interp(tk, t, c) for c in np.asarray(direct["state"]).T])
+        nodes.append(np.concatenate([xk, space.from_ambient(xk, est.at(tk).ravel())]))
     return shooting.layout.pack(space.from_ambient(shooting.x0, est.nodes[0]), T, nodes)
 
 
 def shooting_problem(cfg: dict, pmp: PMPSystem, x1_guess) -> ShootingProblem:
     ind = cfg["indirect"]
-    if pmp.problem.rotor_blocks and ind["nodes"] > 1:
-        # Node unknowns would need a chart on the group (q ⊗ exp(δ)) to keep the system square.
-        raise PMPRefused(f"indirect method: multiple shooting of {pmp.problem.name} (a rotor state) is not "
-                         "implemented; use indirect.nodes = 1")
     null_basis = pmp.free_terminal_directions(x1_guess)
     # ``steps`` covers [0, t1]: each of the M segments gets its share, so the step length (and
     # the accuracy) does not depend on M.
@@ -146,7 +142,9 @@ def _wrong_way(problem, x1):
 def _nodes_from_indirect(init: Result, shooting: ShootingProblem):
     t, M = np.asarray(init["t"], float), shooting.layout.segments
     y = np.hstack([init["state"], init["costate"]])
-    return [[np.interp(k * t[-1] / M, t, c) for c in y.T] for k in range(1, M)]
+    nx, space = shooting.pmp.nx, shooting.pmp.space
+    nodes = [np.array([np.interp(k * t[-1] / M, t, c) for c in y.T]) for k in range(1, M)]
+    return [np.concatenate([space.project(n[:nx]), n[nx:]]) for n in nodes]
 
 
 def _failed_direct(cfg, problem, direct: Result) -> Result:

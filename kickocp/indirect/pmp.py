@@ -68,6 +68,13 @@ class EuclideanStates:
     def unit_norm_error(self, states) -> float:
         return 0.0
 
+    def continuity(self, x_end, lam_end, x_start, lam_start):
+        """Mismatch at a multiple-shooting node (as many components as ``y = (x, λ)``)."""
+        return ca.vertcat(x_end - x_start, lam_end - lam_start)
+
+    def project(self, x) -> np.ndarray:
+        return np.asarray(x, float).ravel()
+
 
 def state_space_for(problem: OptimalControlProblem):
     """The costate space of a problem: right-trivialized on its rotor blocks (:mod:`.group`)."""

@@ -5,7 +5,9 @@ shooting) the unknowns are
 
     z = (λ(0), t1, (x_k, λ_k) for the M - 1 interior nodes),
 
-and the residual is the continuity of (x, λ) at the interior nodes followed by the n + 1
+and the residual is the continuity of (x, λ) at the interior nodes (``space.continuity``: on a
+rotor block, vec(q_start⁻¹ ⊗ q_end) and |q_start|² - 1, so the system stays square with the
+node's 4 quaternion components as unknowns) followed by the n + 1
 terminal conditions of :meth:`PMPSystem.terminal_conditions`: a square system. The flow and its
 variational equations are integrated by :class:`.flows.ExtremalFlow` (order-12 extrapolation by
 default, accurate to ~2e-12; SPEC §6: a loose integrator makes Newton converge on its noise).
@@ -62,6 +64,11 @@ class ShootingProblem:
         x, lam = ca.SX.sym("x", pmp.nx), ca.SX.sym("lam", pmp.nl)
         r = tc(x, lam)
         self._terminal = ca.Function("terminal", [x, lam], [r, ca.jacobian(r, ca.vertcat(x, lam))])
+        # Continuity at an interior node, in the costate space's own terms (y_end - y_start for
+        # coordinates; on a rotor block 3 rotation components and the start's unit norm).
+        ye, ys = ca.SX.sym("y_end", pmp.ny), ca.SX.sym("y_start", pmp.ny)
+        c = pmp.space.continuity(ye[: pmp.nx], ye[pmp.nx :], ys[: pmp.nx], ys[pmp.nx :])
+        self._continuity = ca.Function("continuity", [ye, ys], [c, ca.jacobian(c, ye), ca.jacobian(c, ys)])
 
     def segment_starts(self, z) -> list[np.ndarray]:
         lam0, _, nodes = self.layout.split(np.asarray(z, float))
@@ -80,7 +87,7 @@ class ShootingProblem:
         z = np.asarray(z, float)
         ends, _ = self._ends(z)
         starts = self.segment_starts(z)
-        parts = [ends[k] - starts[k + 1] for k in range(self.layout.segments - 1)]
+        parts = [np.asarray(self._continuity(ends[k], starts[k + 1])[0]).ravel() for k in range(self.layout.segments - 1)]
         x1, lam1 = ends[-1][: self.pmp.nx], ends[-1][self.pmp.nx :]
         parts.append(np.asarray(self._terminal(x1, lam1)[0]).ravel())
         return np.concatenate(parts)
@@ -102,10 +109,11 @@ class ShootingProblem:
             cols, sub = columns(k)
             if k < M - 1:
                 rows = slice(k * ny, (k + 1) * ny)
-                F[rows] = end - starts[k + 1]
-                J[rows, cols] = Phi[:, sub]
-                J[rows, nl] = psi / M
-                J[rows, columns(k + 1)[0]] = -np.eye(ny)
+                c, dc_end, dc_start = (np.asarray(v) for v in self._continuity(end, starts[k + 1]))
+                F[rows] = c.ravel()
+                J[rows, cols] = dc_end @ Phi[:, sub]
+                J[rows, nl] = dc_end @ psi / M
+                J[rows, columns(k + 1)[0]] = dc_start
             else:
                 rows = slice((M - 1) * ny, L.size)
                 r, dr = self._terminal(end[: self.pmp.nx], end[self.pmp.nx :])
