@@ -3,11 +3,11 @@
 For each config, the warm start (direct solve -> NLP multipliers) is run once, then ``--starts``
 cold starts per shooting variant, drawn with a fixed seed:
 
-* single shooting: λ(0) ~ U[-5, 5]^n independently (n the costate size: 4 planar, 8 for the
-  roundhouse, right-trivialized on the hip rotor), t1 ~ U[1, 4];
+* single shooting: λ(0) ~ U[-s, s]^n independently (``--scale s``, default 5; n the costate
+  size: 4 planar, 8 roundhouse, right-trivialized on the hip rotor), t1 ~ U[1, 4] (``--t1-range``);
 * multiple shooting (M segments): the same λ(0) and t1 draws, the interior node states from the
   problem's default initial guess (smooth lift, knee flexing) at s = k/M, the node costates
-  ~ U[-5, 5]^4 (planar only: multiple shooting on the group is not implemented).
+  ~ U[-s, s]^n.
 
 Each start runs the same Newton method (natural monotonicity line search, ``--max-newton``
 steps) with tangential arrival added when the extremal reaches the knee bound the wrong way,
@@ -34,11 +34,11 @@ from kickocp.indirect.pmp import pmp_system
 from kickocp.kicks import build_problem
 
 
-def cold_start(shooting, problem, rng, segments):
+def cold_start(shooting, problem, rng, segments, scale=5.0, t1_range=(1.0, 4.0)):
     nl = shooting.pmp.nl  # costate size: nx, or 8 for the roundhouse's 9 state coordinates
-    lam0 = rng.uniform(-5, 5, nl)
-    T = rng.uniform(1, 4)
-    nodes = [np.concatenate([problem.guess.state_at(np.array([k / segments]))[0], rng.uniform(-5, 5, nl)])
+    lam0 = rng.uniform(-scale, scale, nl)
+    T = rng.uniform(*t1_range)
+    nodes = [np.concatenate([problem.guess.state_at(np.array([k / segments]))[0], rng.uniform(-scale, scale, nl)])
              for k in range(1, segments)]
     return shooting.layout.pack(lam0, T, nodes)
 
@@ -56,7 +56,7 @@ def run_start(cfg, problem, z0, x1_guess):
     return out
 
 
-def study(path, starts, seed, segment_options, max_newton):
+def study(path, starts, seed, segment_options, max_newton, scale=5.0, t1_range=(1.0, 4.0)):
     cfg = kickocp.load_config(path)
     cfg["method"]["name"] = "indirect"
     cfg["indirect"]["max_newton"] = max_newton
@@ -73,13 +73,14 @@ def study(path, starts, seed, segment_options, max_newton):
         results = []
         t0 = time.perf_counter()
         for _ in range(starts):
-            results.append(run_start(c, problem, cold_start(template, problem, rng, segments), x1_guess))
+            results.append(run_start(c, problem, cold_start(template, problem, rng, segments, scale, t1_range), x1_guess))
         elapsed = time.perf_counter() - t0
         conv = [r for r in results if r["converged"]]
         same = [r for r in conv if np.max(np.abs(np.array(r["costate_initial"]) - ref_lam)) < 1e-6 and abs(r["final_time"] - ref_T) < 1e-6]
         other = [r for r in conv if r not in same]
         rows.append({
             "config": path, "segments": segments, "starts": starts, "seed": seed,
+            "costate_range": [-scale, scale], "t1_range": list(t1_range),
             "warm_converged": warm_m.solved, "warm_iterations": warm_m.summary["newton_iterations"],
             "warm_cost": warm_m.cost, "cold_converged": len(conv), "cold_reached_optimum": len(same),
             "cold_other_extremals": len(other),
@@ -112,10 +113,13 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--nodes", type=int, nargs="+", default=[1, 4], help="shooting segments to try")
     parser.add_argument("--max-newton", type=int, default=40)
+    parser.add_argument("--scale", type=float, default=5.0, help="cold costates ~ U[-scale, scale]")
+    parser.add_argument("--t1-range", type=float, nargs=2, default=[1.0, 4.0], help="cold t1 ~ U[a, b]")
     parser.add_argument("--json", help="write the raw numbers here")
     args = parser.parse_args(argv)
     configs = args.config or ["configs/planar_front_kick.toml", "configs/planar_front_kick_thesis.toml"]
-    rows = [row for path in configs for row in study(path, args.starts, args.seed, args.nodes, args.max_newton)]
+    rows = [row for path in configs for row in study(path, args.starts, args.seed, args.nodes, args.max_newton, args.scale,
+                                                     tuple(args.t1_range))]
     print(table(rows))
     if args.json:
         from pathlib import Path
