@@ -29,16 +29,17 @@ def direct_config(cfg: dict) -> dict:
 
 def warm_start_vector(shooting: ShootingProblem, direct: Result) -> np.ndarray:
     """``z`` from a direct result: t1, λ(0) and, at interior nodes, the state and costate."""
-    est = costate_estimate(direct)
+    space = shooting.pmp.space
+    est = costate_estimate(direct, shooting.pmp.problem.rotor_blocks)
     t = np.asarray(direct["t"], float)
     T = float(direct.final_time)
     M = shooting.layout.segments
     nodes = []
     for k in range(1, M):
         tk = k * T / M
-        xk = [np.interp(tk, t, c) for c in np.asarray(direct["state"]).T]
-        nodes.append(np.concatenate([xk, est.at(tk).ravel()]))
-    return shooting.layout.pack(est.nodes[0], T, nodes)
+        xk = space.project([np.interp(tk, t, c) for c in np.asarray(direct["state"]).T])
+        nodes.append(np.concatenate([xk, space.from_ambient(xk, est.at(tk).ravel())]))
+    return shooting.layout.pack(space.from_ambient(shooting.x0, est.nodes[0]), T, nodes)
 
 
 def shooting_problem(cfg: dict, pmp: PMPSystem, x1_guess) -> ShootingProblem:
@@ -141,7 +142,9 @@ def _wrong_way(problem, x1):
 def _nodes_from_indirect(init: Result, shooting: ShootingProblem):
     t, M = np.asarray(init["t"], float), shooting.layout.segments
     y = np.hstack([init["state"], init["costate"]])
-    return [[np.interp(k * t[-1] / M, t, c) for c in y.T] for k in range(1, M)]
+    nx, space = shooting.pmp.nx, shooting.pmp.space
+    nodes = [np.array([np.interp(k * t[-1] / M, t, c) for c in y.T]) for k in range(1, M)]
+    return [np.concatenate([space.project(n[:nx]), n[nx:]]) for n in nodes]
 
 
 def _failed_direct(cfg, problem, direct: Result) -> Result:
@@ -223,6 +226,8 @@ def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonRepor
         "iterations": report.iterations,
         "direct_cost": direct_cost,
         "bound_violation": violation,
+        **({"max_unit_norm_error": max(pmp.space.unit_norm_error(x), pmp.space.unit_norm_error(shooting.end_state(z)[: pmp.nx]))}
+           if problem.rotor_blocks and ok_integration else {}),
         "shooting_segments": shooting.layout.segments,
         "integrator": f"{shooting.flow.kind} ({shooting.flow.steps} steps per segment)" if shooting.flow.kind == "gbs"
         else f"cvodes adams tol {shooting.flow.tol:g}",
@@ -240,11 +245,11 @@ def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonRepor
     arrays = {
         "t": t, "state": x, "costate": lam, "t_control": t, "control": u, "control_hamiltonian": H,
         "state_names": np.array(problem.state_names), "control_names": np.array(problem.control_names),
-        "costate_names": np.array([f"costate:{n}" for n in problem.state_names]),
+        "costate_names": np.array([f"costate:{n}" for n in pmp.space.costate_names(problem.state_names)]),
         **outputs,
     }
     if direct is not None:
-        est = costate_estimate(direct)
+        est = costate_estimate(direct, problem.rotor_blocks)
         arrays.update({"direct:t": np.asarray(direct["t"]), "direct:state": np.asarray(direct["state"]),
                        "direct:costate_nodes": est.nodes})
     return Result(summary, arrays)
