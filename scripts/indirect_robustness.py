@@ -13,7 +13,8 @@ Each start runs the same Newton method (natural monotonicity line search, ``--ma
 steps) with tangential arrival added when the extremal reaches the knee bound the wrong way,
 exactly as ``kickocp solve --method indirect`` does. A start "reaches the optimum" when it
 converges to the warm start's extremal (|Δλ(0)|, |Δt1| < 1e-6); converged starts elsewhere are
-other extremals (their cost and feasibility are counted). Prints a Markdown table; ``--json``
+other extremals (their cost and feasibility are counted). ``--perturb σ`` draws the starts about
+the warm start's extremal instead (λ*(0) + σ N(0, I), t1* (1 + σ N(0, 1))). Prints a Markdown table; ``--json``
 writes the raw numbers.
 
     PYTHONPATH=$PWD python scripts/indirect_robustness.py --json results/indirect_robustness.json
@@ -56,7 +57,7 @@ def run_start(cfg, problem, z0, x1_guess):
     return out
 
 
-def study(path, starts, seed, segment_options, max_newton, scale=5.0, t1_range=(1.0, 4.0)):
+def study(path, starts, seed, segment_options, max_newton, scale=5.0, t1_range=(1.0, 4.0), perturb=None):
     cfg = kickocp.load_config(path)
     cfg["method"]["name"] = "indirect"
     cfg["indirect"]["max_newton"] = max_newton
@@ -73,14 +74,21 @@ def study(path, starts, seed, segment_options, max_newton, scale=5.0, t1_range=(
         results = []
         t0 = time.perf_counter()
         for _ in range(starts):
-            results.append(run_start(c, problem, cold_start(template, problem, rng, segments, scale, t1_range), x1_guess))
+            if perturb is None:
+                z0 = cold_start(template, problem, rng, segments, scale, t1_range)
+            else:  # a neighbourhood of the optimum instead: how large is Newton's basin?
+                if segments != 1:
+                    raise SystemExit("--perturb is for single shooting (--nodes 1)")
+                z0 = template.layout.pack(ref_lam + perturb * rng.standard_normal(len(ref_lam)),
+                                          ref_T * (1 + perturb * rng.standard_normal()))
+            results.append(run_start(c, problem, z0, x1_guess))
         elapsed = time.perf_counter() - t0
         conv = [r for r in results if r["converged"]]
         same = [r for r in conv if np.max(np.abs(np.array(r["costate_initial"]) - ref_lam)) < 1e-6 and abs(r["final_time"] - ref_T) < 1e-6]
         other = [r for r in conv if r not in same]
         rows.append({
             "config": path, "segments": segments, "starts": starts, "seed": seed,
-            "costate_range": [-scale, scale], "t1_range": list(t1_range),
+            "costate_range": [-scale, scale], "t1_range": list(t1_range), "perturb": perturb,
             "warm_converged": warm_m.solved, "warm_iterations": warm_m.summary["newton_iterations"],
             "warm_cost": warm_m.cost, "cold_converged": len(conv), "cold_reached_optimum": len(same),
             "cold_other_extremals": len(other),
@@ -115,11 +123,12 @@ def main(argv=None):
     parser.add_argument("--max-newton", type=int, default=40)
     parser.add_argument("--scale", type=float, default=5.0, help="cold costates ~ U[-scale, scale]")
     parser.add_argument("--t1-range", type=float, nargs=2, default=[1.0, 4.0], help="cold t1 ~ U[a, b]")
+    parser.add_argument("--perturb", type=float, help="instead: λ(0) = λ*(0) + σ N(0, I), t1 = t1* (1 + σ N(0, 1)) about the warm start's extremal")
     parser.add_argument("--json", help="write the raw numbers here")
     args = parser.parse_args(argv)
     configs = args.config or ["configs/planar_front_kick.toml", "configs/planar_front_kick_thesis.toml"]
     rows = [row for path in configs for row in study(path, args.starts, args.seed, args.nodes, args.max_newton, args.scale,
-                                                     tuple(args.t1_range))]
+                                                     tuple(args.t1_range), args.perturb)]
     print(table(rows))
     if args.json:
         from pathlib import Path
