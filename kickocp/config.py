@@ -61,10 +61,6 @@ def _positive_lower(v):
     return _ordered(v) or (None if v[0] > 0 else "lower bound must be positive (the horizon must not collapse)")
 
 
-def _ordered_with(check):
-    return lambda v: _ordered(v) or check(v)
-
-
 INF = math.inf
 PI = math.pi
 
@@ -233,6 +229,15 @@ def load_config(path) -> dict:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {path} is not valid TOML: {exc}") from None
     return resolve(data)
+
+
+def with_values(config: dict, changes: dict[str, dict]) -> dict:
+    """``config`` with ``{section: {key: value}}`` merged in, validated like a config file."""
+    merged = copy.deepcopy(config)
+    plain = {section: {key: (value.item() if hasattr(value, "item") else value) for key, value in values.items()}
+             for section, values in changes.items()}  # numpy scalars count as numbers
+    _merge("", SCHEMA, plain, merged)
+    return merged
 
 
 def apply_override(config: dict, assignment: str) -> dict:

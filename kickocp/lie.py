@@ -235,11 +235,11 @@ def body_rate(rotor, rotor_rate):
 
 
 def planar_rotor(angle, axis=E2):
-    """SO(2) specialisation: the rotor of a rotation by ``angle`` about a fixed ``axis``.
+    """A quaternion rotor of a rotation by ``angle`` about a fixed unit ``axis``.
 
-    The planar kick's torus SO(2) x SO(2) is the maximal torus of the roundhouse kick's group
-    (SPEC §3), so it uses the same quaternions, restricted to the plane b2. It is
-    ``exp(angle * axis)`` for a unit axis, written without exp's small-angle branch.
+    The SO(2) factors inside SO(3) x SO(2): the roundhouse knee, and the maximal torus (SPEC §3)
+    in tests and guesses. It is ``exp(angle * axis)``, written without exp's small-angle branch.
+    (The planar kick itself uses :func:`complex_rotor`.)
     """
     axis = _col(axis)
     return ca.vertcat(ca.cos(angle / 2), ca.sin(angle / 2) * axis)

@@ -121,6 +121,3 @@ class NLPSolution:
 
     def multiplier(self, name) -> np.ndarray:
         return self.nlp.constraints[name].take(self.lam_g)
-
-    def constraint_value(self, name, g) -> np.ndarray:
-        return self.nlp.constraints[name].take(g)

@@ -7,7 +7,7 @@ import time
 import numpy as np
 
 from . import __version__
-from .config import ConfigError, apply_override, resolve
+from .config import ConfigError, resolve, with_values
 from .integrators import ReferenceIntegrator
 from .kicks import build_problem
 from .nlp import NLPSolution
@@ -68,7 +68,8 @@ def boundary_residual(problem: OptimalControlProblem, traj: Trajectory) -> float
 
 # Warm re-solves start next to the last solution: a small barrier parameter (kept fixed:
 # monotone) and small bound pushes keep Ipopt from first walking away from it. Measured on the
-# planar kick, a 10 % weight change: 3 iterations instead of 13 from the same start without them.
+# planar kick, a 10 % weight change: 3 iterations, against 13 from the same start without them
+# and 14 for a cold solve.
 WARM_START_OPTIONS = {"warm_start_init_point": "yes", "mu_strategy": "monotone", "mu_init": 1e-7,
                       "warm_start_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
                       "warm_start_slack_bound_push": 1e-8}
@@ -79,8 +80,8 @@ class DirectSolver:
 
     ``solve()`` solves from the initial guess; ``solve(cost={"a": 1.1})`` changes parameters
     (the weights in ``problem.parameters``) and re-solves, warm-started from the last solution,
-    rebuilding nothing. Changing anything structural (N, the method, bounds on t1 are fine
-    since bounds are solver inputs, but not the model) needs a new DirectSolver.
+    rebuilding nothing. Changing anything else (N, the method, the model, bounds) needs a new
+    DirectSolver.
     """
 
     def __init__(self, config: dict | None = None, init: Result | None = None,
@@ -122,17 +123,18 @@ class DirectSolver:
             raise ConfigError(f"Ipopt rejected the solver options: {str(exc).splitlines()[-1]}") from None
 
     def _apply(self, changes: dict[str, dict]):
-        flat = {f"{section}.{key}": value for section, values in changes.items() for key, value in values.items()}
-        if not flat:
+        if not changes:
             return
-        cfg = self.config
-        for key, value in flat.items():
-            cfg = apply_override(cfg, f"{key}={value!r}")  # validated like any config value
+        cfg = with_values(self.config, changes)  # validated like any config value
+        flat = {f"{section}.{key}": cfg[section][key] for section, values in changes.items() for key in values}
+        block = self.nlp.parameters["problem"]
+        current = self._parameters[block.start:block.start + block.size]
+        # Unchanged parameters keep the values of earlier re-solves, not the problem's originals.
+        names = self.problem.parameters.names
         try:
-            values = self.problem.parameters.updated({k: cfg[k.split(".")[0]][k.split(".")[1]] for k in flat})
+            values = self.problem.parameters.updated({**dict(zip(names, current)), **flat})
         except KeyError as exc:
             raise ConfigError(f"{exc.args[0]}: changing it needs a new DirectSolver") from None
-        block = self.nlp.parameters["problem"]
         self._parameters[block.start:block.start + block.size] = values
         self.config = cfg
 
@@ -150,7 +152,7 @@ class DirectSolver:
             self._monitor.finish()
         solution = NLPSolution(self.nlp, np.asarray(out["x"]).ravel(), np.asarray(out["lam_x"]).ravel(),
                                np.asarray(out["lam_g"]).ravel(), float(out["f"]), solver.stats())
-        if solution.stats.get("success"):
+        if converged(solution.stats):
             self._last = solution
         traj = self.transcription.trajectory(solution)
         build_time, self.build_time = self.build_time, 0.0  # a re-solve builds nothing
@@ -178,13 +180,22 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     if cfg["method"]["name"] == "indirect":
         from .indirect import solve_indirect
 
+        if guess is not None:
+            raise ConfigError("an explicit initial guess (--init torus, --starts) does not apply to --method indirect; "
+                              "solve directly from it first and pass that result with --init RESULT_DIR")
         return solve_indirect(cfg, init=init, problem=problem)
     return DirectSolver(cfg, init, problem, progress, resolvable=False, guess=guess).solve()
 
 
+def converged(stats: dict) -> bool:
+    """Ipopt's own full convergence only: "Solved_To_Acceptable_Level" (looser tolerances) is
+    reported as failed, with that message, rather than passed off as a solution."""
+    return bool(stats.get("success")) and stats.get("return_status") == "Solve_Succeeded"
+
+
 def _result(cfg, problem, transcription, solution, traj, build_time, solve_time, reference=None) -> Result:
     stats = solution.stats
-    success = bool(stats.get("success"))
+    success = converged(stats)
     outputs = {name: np.asarray(fn.map(len(traj.t))(traj.state.T)).T for name, fn in problem.outputs.items()}
     summary = {
         "status": "solved" if success else "failed",

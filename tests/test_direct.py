@@ -27,7 +27,7 @@ def solved(config_path, method, N=60, **sections):
 @pytest.mark.parametrize("config", CONFIGS)
 def test_solves_to_the_required_accuracy(config, method):
     r = solved(config, method)
-    assert r.status == "solved", r.summary["message"]
+    assert r.status == "solved" and r.summary["message"] == "Solve_Succeeded"
     assert r.summary["boundary_residual"] < 1e-8
     assert r.summary["max_defect"] < 1e-6
     # The anatomical optimum: the knee only flexes, the thigh overshoots horizontal (SPEC §6).
@@ -155,6 +155,36 @@ def test_warm_resolve_with_a_changed_weight_matches_a_fresh_solve():
         solver.solve(method={"N": 30})
     with pytest.raises(kickocp.ConfigError, match="cost.a = -1.0: must be non-negative"):
         solver.solve(cost={"a": -1.0})
+
+
+def test_successive_resolves_keep_earlier_changes():
+    """Changing a, then b: the second re-solve still uses the new a (and numpy scalars are numbers)."""
+    cfg = load_config(CONFIGS[0])
+    solver = kickocp.DirectSolver(cfg)
+    solver.solve()
+    solver.solve(cost={"a": 2.0})
+    both = solver.solve(cost={"b": np.float64(1.5)})
+    fresh_cfg = load_config(CONFIGS[0])
+    fresh_cfg["cost"].update(a=2.0, b=1.5)
+    fresh = kickocp.solve(fresh_cfg)
+    assert both.config["cost"]["a"] == 2.0 and both.config["cost"]["b"] == 1.5
+    assert abs(both.cost - fresh.cost) < 1e-9 * fresh.cost
+
+
+def test_acceptable_level_is_not_reported_as_solved():
+    cfg = load_config(CONFIGS[0])
+    cfg["solver"]["ipopt"] = {"acceptable_tol": 1e3, "acceptable_iter": 1, "acceptable_constr_viol_tol": 1e3,
+                              "acceptable_dual_inf_tol": 1e10, "acceptable_compl_inf_tol": 1e3}
+    r = kickocp.solve(cfg)
+    assert r.status == "failed"
+    assert r.summary["message"] == "Solved_To_Acceptable_Level"
+
+
+def test_an_explicit_guess_is_refused_by_the_indirect_method():
+    cfg = load_config(CONFIGS[0])
+    cfg["method"]["name"] = "indirect"
+    with pytest.raises(kickocp.ConfigError, match="does not apply to --method indirect"):
+        kickocp.solve(cfg, guess=solved(CONFIGS[0], "collocation") and kickocp.kicks.build_problem(cfg).guess)
 
 
 def test_parameters_are_nlp_parameters_not_constants():

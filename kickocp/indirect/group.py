@@ -70,9 +70,6 @@ class RotorStates:
                 k += 1
         return rotor, other
 
-    def _stack(self, rotor, other):
-        return ca.vertcat(*[rotor[i] if kind == "rotor" else other[i] for kind, i in self.layout])
-
     @staticmethod
     def body_rate(q, qdot):
         """``ω = 2 vec(q̄ ⊗ q̇)``, the body angular velocity of a (unit) rotor."""

@@ -4,7 +4,8 @@ The terminal hip orientation is a rotation, not a quaternion: the residual is
 ``vec(w_target⁻¹ ⊗ w)`` (3 equations), zero exactly at ``w = ±w_target`` for a unit ``w`` and of
 full rank 3 there, so the NLP keeps a full-rank constraint Jacobian and either sign is accepted.
 The knee ends straight (β = 0; with β ∈ [-π, 0] that is ``w_β = ±1``), the thigh at rest (e = 0),
-the knee rate n free.
+the knee rate n free but for the terminal inequality n(t1) >= 0 that the knee bound implies
+(``front.knee_rate_at_the_end``; inactive at the optima found).
 """
 
 from __future__ import annotations

@@ -74,9 +74,6 @@ class HamiltonianModel(ABC):
     def state_names(self) -> tuple[str, ...]:
         return self.configuration_names + self.momentum_names
 
-    def _factor_sizes(self):
-        return [a.shape[1] for a in self.algebra_axes]
-
     def metric_of(self, rotors):
         """G: the Hessian of the kinetic energy in the body velocities (SPEC §3)."""
         v = ca.SX.sym("v", self.nv) if not isinstance(rotors[0], ca.MX) else ca.MX.sym("v", self.nv)
