@@ -16,6 +16,12 @@ SUMMARY = "summary.json"
 TRAJECTORY = "trajectory.npz"
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _atomic_write(path: Path, write):
     """Write through a temporary file in the same folder, then rename over ``path``."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -25,6 +31,7 @@ def _atomic_write(path: Path, write):
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would make results private
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -78,9 +85,12 @@ class Result:
         return self.arrays[name]
 
     def save(self, directory) -> Path:
+        """Write both files, each atomically; the summary goes last and an old one is removed
+        first, so a folder whose summary.json exists always holds its own trajectory."""
         directory = Path(directory)
+        text = json.dumps(_jsonable(self.summary), indent=2) + "\n"  # fails before anything is touched
+        (directory / SUMMARY).unlink(missing_ok=True)
         _atomic_write(directory / TRAJECTORY, lambda fh: np.savez(fh, **self.arrays))
-        text = json.dumps(_jsonable(self.summary), indent=2) + "\n"
         _atomic_write(directory / SUMMARY, lambda fh: fh.write(text.encode()))
         return directory
 
