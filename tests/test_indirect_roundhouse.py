@@ -6,6 +6,7 @@ Euclidean costate in R⁴, mapped by ``p = Eᵀ λ_q``), the planar kick embedde
 torus, and finite differences along ``q ⊗ exp(ε a)``.
 """
 
+from indirect_checks import assert_shooting_converged
 import copy
 
 import casadi as ca
@@ -137,13 +138,8 @@ def solved():
 @pytest.mark.slow
 def test_roundhouse_converges_from_the_warm_start(solved):
     s = solved.summary
-    assert solved.status == "solved", s["message"]
-    assert s["shooting_residual"] < 1e-10
-    assert s["boundary_residual"] < 1e-10
-    assert s["max_hamiltonian"] < 1e-8
-    assert s["newton_iterations"] <= 15
+    assert_shooting_converged(solved)
     assert s["max_unit_norm_error"] < 1e-12
-    assert s["bound_violation"] == 0.0
     assert s["terminal_contacts"] == []  # the knee arrives unfolding: n(t1) > 0 (inactive)
     assert solved["velocities"][-1, 3] > 0.1
     assert len(s["costate_initial"]) == 8

@@ -1,5 +1,6 @@
 """Pontryagin shooting on the planar kick: convergence, accuracy, agreement with the direct method."""
 
+from indirect_checks import assert_shooting_converged
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -31,12 +32,7 @@ def solved(request):
 def test_converges_from_the_warm_start(solved):
     _, r = solved
     s = r.summary
-    assert r.status == "solved", s["message"]
-    assert s["shooting_residual"] < 1e-10
-    assert s["boundary_residual"] < 1e-10
-    assert s["max_hamiltonian"] < 1e-8
-    assert s["newton_iterations"] <= 15
-    assert s["bound_violation"] == 0.0  # beta <= 0 on the whole fine grid
+    assert_shooting_converged(r)  # beta <= 0 on the whole fine grid included
     assert len(s["costate_initial"]) == 4 and np.isfinite(s["direct_cost"])
     # The knee arrives tangentially at its bound (see test_plain_extremal_crosses_the_knee_bound).
     assert [c.split()[0] for c in s["terminal_contacts"]] == ["knee_angle"]

@@ -74,7 +74,7 @@ def guess_from_path(model: RoundhouseKick, s, hip_rotors, knee_angles, t1, contr
     hip_rotors = hip_rotors / np.linalg.norm(hip_rotors, axis=1, keepdims=True)
     t = s * t1
     qdot = np.gradient(hip_rotors, t, axis=0)
-    omega = np.array([2 * np.asarray(lie.qmul(lie.qconj(qk), dk)).ravel()[1:4] for qk, dk in zip(hip_rotors, qdot)])
+    omega = np.array([np.asarray(lie.body_rate(qk, dk)).ravel() for qk, dk in zip(hip_rotors, qdot)])
     n = np.gradient(knee_angles, t)
     q = np.column_stack([hip_rotors, knee_angles])
     momenta = np.array([np.asarray(model.metric(qk)) @ np.r_[wk, nk] for qk, wk, nk in zip(q, omega, n)])
