@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .derivatives import NotStaged, StagedDerivatives, Stages
+
 
 @dataclass
 class _Block:
@@ -45,6 +47,8 @@ class NLP:
         self.parameters: dict[str, _Block] = {}
         self._nx = self._ng = self._np = 0
         self.objective = 0
+        self._stages: list[Stages] = []
+        self._derivatives: StagedDerivatives | None = None
 
     def variable(self, name, rows, cols=1, lower=-np.inf, upper=np.inf, guess=0.0) -> ca.MX:
         sym = ca.MX.sym(name, rows, cols)
@@ -81,9 +85,36 @@ class NLP:
     def minimize(self, expr):
         self.objective = expr
 
+    def stages(self, function: ca.Function, N: int, *args) -> list[ca.MX]:
+        """``function.map(N)(*args)``: the N intervals of a transcription.
+
+        Returns stand-ins for the mapped outputs, to be used in constraints and the objective
+        like the real ones; declared this way, the NLP's derivatives are assembled interval by
+        interval (:mod:`kickocp.derivatives`) instead of differentiating the whole map.
+        """
+        outputs = [ca.MX.sym(f"{function.name()}_{function.name_out(i)}", function.size1_out(i), function.size2_out(i) * N)
+                   for i in range(function.n_out())]
+        self._stages.append(Stages(function, list(args), outputs, N))
+        return outputs
+
     # --- solving ------------------------------------------------------------------------
     def problem_dict(self):
-        return {"x": ca.vertcat(*self._vars), "f": self.objective, "g": ca.vertcat(*self._g), "p": ca.vertcat(*self._params)}
+        f, g = self.objective, ca.vertcat(*self._g)
+        if self._stages:
+            symbols = [y for st in self._stages for y in st.outputs]
+            calls = [y for st in self._stages for y in st.call()]
+            f, g = ca.substitute([ca.MX(f), g], symbols, calls)
+        return {"x": ca.vertcat(*self._vars), "f": f, "g": g, "p": ca.vertcat(*self._params)}
+
+    def derivatives(self) -> StagedDerivatives | None:
+        """Interval-by-interval derivative functions, or None where the NLP lacks that structure."""
+        if self._derivatives is None and self._stages:
+            x, p = ca.vertcat(*self._vars), ca.vertcat(*self._params)
+            try:
+                self._derivatives = StagedDerivatives(x, p, ca.MX(self.objective), ca.vertcat(*self._g), self._stages)
+            except NotStaged:
+                return None
+        return self._derivatives
 
     def bounds(self):
         cat = lambda parts: np.concatenate(parts) if parts else np.zeros(0)  # noqa: E731
@@ -102,6 +133,13 @@ class NLP:
         return np.concatenate(self._param_values) if self._param_values else np.zeros(0)
 
     def solver(self, options: dict) -> ca.Function:
+        """Ipopt on this NLP; with interval-by-interval derivatives unless CasADi is asked to
+        expand or compile the NLP itself (then it derives everything, as usual)."""
+        options = dict(options)
+        if not options.get("expand") and not options.get("jit"):
+            derivatives = self.derivatives()
+            if derivatives is not None:
+                options.update(derivatives.options())
         return ca.nlpsol("kickocp_nlp", "ipopt", self.problem_dict(), options)
 
 

@@ -108,8 +108,9 @@ class DirectSolver:
         self._cold = self._build(options)
         self._warm = None
         if resolvable:
-            # The re-solver is expanded to SX: slower to build once, faster per iteration.
-            warm = dict(options, expand=True, ipopt=dict(options["ipopt"], **WARM_START_OPTIONS))
+            # Ipopt's options are fixed when it is built: the re-solver is a second instance,
+            # sharing the NLP's derivative functions (kickocp.derivatives), so cheap to build.
+            warm = dict(options, ipopt=dict(options["ipopt"], **WARM_START_OPTIONS))
             self._warm = self._build(warm)
         self.build_time = time.perf_counter() - t_build
         self._parameters = self.nlp.parameter_values.copy()

@@ -85,7 +85,7 @@ class Collocation(Transcription):
                          problem.control_bounds.lower, problem.control_bounds.upper, problem.guess.control_at(s_controls).T)
         # One control per interval is the same control at each of its collocation points.
         U_points = U if self.controls == "points" else ca.reshape(ca.repmat(U, self.degree, 1), problem.nu, self.N * self.degree)
-        defects, X_next, cost = self._interval(problem).map(self.N)(X[:, :-1], Xc, U_points, h, P)
+        defects, X_next, cost = nlp.stages(self._interval(problem), self.N, X[:, :-1], Xc, U_points, h, P)
         nlp.constrain("collocation", defects)
         nlp.equal("continuity", X[:, 1:], X_next)  # X[k+1] == Z_k D
         return ca.sum2(cost)

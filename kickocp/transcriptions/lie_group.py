@@ -149,7 +149,7 @@ class LieMultipleShooting(_GroupPreserving, MultipleShooting):
         s_controls = self.control_times()
         U = nlp.variable("control", problem.nu, self.N, problem.control_bounds.lower, problem.control_bounds.upper,
                          problem.guess.control_at(s_controls).T)
-        X_next, cost = self.interval().map(self.N)(X[:, :-1], U, h, P)
+        X_next, cost = nlp.stages(self.interval(), self.N, X[:, :-1], U, h, P)
         nlp.equal("continuity", X[:, 1:], X_next)  # X[k+1] == q_k ⊗ exp(ξ_end), rest by RK4
         return ca.sum2(cost)
 
@@ -188,7 +188,7 @@ class LieCollocation(_GroupPreserving, Collocation):
         Zc = nlp.variable("collocation_state", chart.nz, self.N * d, lower, upper, z_guess.T)
         U = nlp.variable("control", problem.nu, self.N * d, problem.control_bounds.lower, problem.control_bounds.upper,
                          problem.guess.control_at(s_points).T)
-        defects, X_next, cost = self._interval(problem).map(self.N)(X[:, :-1], Zc, U, h, P)
+        defects, X_next, cost = nlp.stages(self._interval(problem), self.N, X[:, :-1], Zc, U, h, P)
         nlp.constrain("collocation", defects)
         nlp.equal("continuity", X[:, 1:], X_next)
         return ca.sum2(cost)

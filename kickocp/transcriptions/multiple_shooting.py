@@ -27,8 +27,8 @@ class MultipleShooting(Transcription):
         s_controls = self.control_times()
         U = nlp.variable("control", problem.nu, self.N, problem.control_bounds.lower, problem.control_bounds.upper,
                          problem.guess.control_at(s_controls).T)
-        F = rk4_step(problem.dynamics, problem.with_parameters("running_cost"), self.substeps).map(self.N)
-        X_next, cost = F(X[:, :-1], U, h, P)
+        F = rk4_step(problem.dynamics, problem.with_parameters("running_cost"), self.substeps)
+        X_next, cost = nlp.stages(F, self.N, X[:, :-1], U, h, P)
         nlp.equal("continuity", X[:, 1:], X_next)  # X[k+1] == F(X[k], U[k])
         return ca.sum2(cost)
 

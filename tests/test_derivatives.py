@@ -1,0 +1,88 @@
+"""The interval-by-interval NLP derivatives against CasADi's own AD of the whole NLP."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import kickocp
+from kickocp.config import resolve
+from kickocp.derivatives import NotStaged, StagedDerivatives, Stages
+from kickocp.kicks import build_problem
+from kickocp.solve import ipopt_options, make_transcription
+
+CASES = [
+    ("planar_front_kick.toml", {"name": "collocation", "controls": "points"}),
+    ("planar_front_kick.toml", {"name": "collocation", "controls": "intervals", "scheme": "legendre", "degree": 2}),
+    ("planar_front_kick.toml", {"name": "ms", "substeps": 2}),
+    ("planar_front_kick_region.toml", {"name": "collocation"}),
+    ("roundhouse_kick.toml", {"name": "ms", "substeps": 1}),
+    ("roundhouse_kick.toml", {"name": "collocation"}),
+]
+
+
+def _nlp(config, method, N=5):
+    cfg = kickocp.load_config(f"configs/{config}")
+    cfg["method"].update(method, N=N)
+    cfg = resolve(cfg)
+    problem = build_problem(cfg)
+    return make_transcription(cfg["method"], problem).transcribe(problem)
+
+
+def _reference(nlp):
+    """CasADi's derivatives of the whole NLP, exactly as Ipopt would get them without ours."""
+    d = nlp.problem_dict()
+    x, p = d["x"], d["p"]
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", d["g"].numel())
+    hess = ca.triu(ca.hessian(lam_f * d["f"] + ca.dot(lam_g, d["g"]), x)[0])
+    return (ca.Function("reference_jac_g", [x, p], [d["g"], ca.jacobian(d["g"], x)]),
+            ca.Function("reference_grad_f", [x, p], [d["f"], ca.gradient(d["f"], x)]),
+            ca.Function("reference_hess_l", [x, p, lam_f, lam_g], [hess]))
+
+
+@pytest.mark.parametrize("config,method", CASES)
+def test_staged_derivatives_equal_casadi_ad(config, method):
+    nlp = _nlp(config, method)
+    ours = nlp.derivatives()
+    assert ours is not None
+    jac, grad, hess = _reference(nlp)
+    rng = np.random.default_rng(0)
+    n, m = len(nlp.guess), jac.size1_out(0)
+    for _ in range(3):
+        x = nlp.guess + 0.3 * rng.standard_normal(n)
+        p = nlp.parameter_values * (1 + 0.2 * rng.standard_normal(nlp.parameter_values.size))
+        lam_f, lam_g = rng.uniform(0.5, 2.0), rng.standard_normal(m)
+        for mine, ref, args in ((ours.jac_g, jac, (x, p)), (ours.grad_f, grad, (x, p)),
+                                (ours.hess_lag, hess, (x, p, lam_f, lam_g))):
+            got, want = mine(*args), ref(*args)
+            got, want = (got if isinstance(got, (list, tuple)) else [got]), (want if isinstance(want, (list, tuple)) else [want])
+            for a, b in zip(got, want):
+                a, b = np.asarray(ca.densify(a)), np.asarray(ca.densify(b))
+                scale = max(1.0, np.max(np.abs(b)))
+                assert np.max(np.abs(a - b)) <= 1e-11 * scale, mine.name()
+
+
+def test_solve_with_staged_derivatives_matches_casadi_ad():
+    """Same iterates: the same number of iterations to the same optimum as with CasADi's AD."""
+    cfg = kickocp.load_config("configs/planar_front_kick.toml")
+    cfg["method"]["N"] = 20
+    solver = kickocp.DirectSolver(cfg, resolvable=False)
+    staged = solver.solve()
+    options = ipopt_options(solver.config["solver"])
+    reference = ca.nlpsol("reference", "ipopt", solver.nlp.problem_dict(), options)  # no derivative options
+    out = reference(x0=solver.nlp.guess, p=solver.nlp.parameter_values, **solver.nlp.bounds())
+    assert staged.solved and reference.stats()["success"]
+    assert abs(float(out["f"]) - staged.cost) <= 1e-10 * staged.cost
+    assert staged.summary["iterations"] == reference.stats()["iter_count"]
+
+
+def test_nlp_without_the_structure_is_refused():
+    x = ca.MX.sym("x", 3)
+    a = ca.SX.sym("a")
+    F = ca.Function("F", [a], [a**2])
+    y = ca.MX.sym("y", 1, 3)
+    # the objective is not affine in the interval outputs
+    with pytest.raises(NotStaged):
+        StagedDerivatives(x, ca.MX.sym("p", 0), ca.sumsqr(y), ca.MX(0, 1), [Stages(F, [x.T], [y], 3)])
+    # an interval argument that is not affine in the variables
+    with pytest.raises(NotStaged):
+        StagedDerivatives(x, ca.MX.sym("p", 0), ca.sum2(y), ca.MX(0, 1), [Stages(F, [ca.sin(x).T], [y], 3)])
