@@ -47,6 +47,14 @@ def test_metric_and_potential_equal_spec(rng, params):
         assert abs(float(model.hamiltonian(x)) - spec_potential(*q, params)) < 1e-13
 
 
+def test_momenta_are_the_spec_metric_times_the_velocities_sample_by_sample(rng):
+    """The Legendre map over many samples at once (columns) against SPEC §2's G, row by row."""
+    model = PlanarFrontKick(ODD)
+    q, v = rng.uniform(-np.pi, np.pi, size=(7, 2)), rng.normal(size=(7, 2))
+    pi = np.asarray(model.momenta(q.T, v.T)).T
+    np.testing.assert_allclose(pi, [spec_metric(qk[1], ODD) @ vk for qk, vk in zip(q, v)], rtol=1e-13, atol=1e-14)
+
+
 @pytest.mark.parametrize("convention", ["joint", "thesis"])
 @pytest.mark.parametrize("params", [PARAMS, ODD])
 def test_vector_field_against_finite_differences(rng, params, convention):

@@ -221,3 +221,12 @@ def test_potential_gradient_against_corrected_thesis_eq_2_12():
         up_in_shank = Rb.T @ up_in_thigh  # the thesis writes w_β⁻¹ e3 w_β, without R_α
         dV_beta = P.g * P.m2 * np.cross(r2 / 2, up_in_shank)[1]
         np.testing.assert_allclose(np.asarray(dV(xs)).ravel(), np.r_[dV_alpha, dV_beta], atol=1e-13)
+
+
+def test_momenta_invert_the_velocities():
+    """``momenta(q, v)`` (G v) and ``velocities(x)`` (G⁻¹ π, a linear solve) are inverse maps."""
+    rh = RoundhouseKick(P)
+    for _ in range(5):
+        x = random_state(RNG)
+        v = np.asarray(rh.velocities(x)).ravel()
+        np.testing.assert_allclose(np.asarray(rh.momenta(x[:5], v)).ravel(), x[5:], rtol=1e-12, atol=1e-13)

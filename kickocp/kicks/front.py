@@ -124,5 +124,5 @@ def planar_guess(model: PlanarFrontKick, g: dict, samples: int = 101) -> Initial
         smooth = s**2 * (3 - 2 * s)
         q = np.column_stack([math.pi / 2 * smooth, -g["knee_flexion"] * np.sin(math.pi * s) ** 2])
         qdot = np.column_stack([math.pi / 2 * 6 * s * (1 - s), -g["knee_flexion"] * math.pi * np.sin(2 * math.pi * s)]) / t1
-    momenta = np.array([np.asarray(model.metric(qk)) @ vk for qk, vk in zip(q, qdot)])
+    momenta = np.asarray(model.momenta(q.T, qdot.T)).T
     return InitialGuess(s, np.hstack([q, momenta]), s, np.zeros((samples, model.nu)), t1)

@@ -77,7 +77,7 @@ def guess_from_path(model: RoundhouseKick, s, hip_rotors, knee_angles, t1, contr
     omega = np.array([np.asarray(lie.body_rate(qk, dk)).ravel() for qk, dk in zip(hip_rotors, qdot)])
     n = np.gradient(knee_angles, t)
     q = np.column_stack([hip_rotors, knee_angles])
-    momenta = np.array([np.asarray(model.metric(qk)) @ np.r_[wk, nk] for qk, wk, nk in zip(q, omega, n)])
+    momenta = np.asarray(model.momenta(q.T, np.column_stack([omega, n]).T)).T
     controls = np.zeros((len(s), model.nu)) if controls is None else np.asarray(controls, float)
     return InitialGuess(s, np.hstack([q, momenta]), s, controls, t1)
 
@@ -118,7 +118,7 @@ def torus_map(model: RoundhouseKick, cfg: dict, t, planar_state, planar_velocity
     rotors = np.array([np.asarray(lie.exp(axis * scale * a)).ravel() for a in planar_state[:, 0]])
     q = np.column_stack([rotors, planar_state[:, 1]])
     v = np.column_stack([np.outer(planar_velocity[:, 0] * scale, axis), planar_velocity[:, 1]])
-    momenta = np.array([np.asarray(model.metric(qk)) @ vk for qk, vk in zip(q, v)])
+    momenta = np.asarray(model.momenta(q.T, v.T)).T
     pu = np.asarray(planar_control, float)
     controls = np.column_stack([np.outer(pu[:, 0] * scale, axis), pu[:, 1]])
     return InitialGuess(t / t1, np.hstack([q, momenta]), np.asarray(t_control, float) / t1, controls, t1)

@@ -142,6 +142,14 @@ class HamiltonianModel(ABC):
         return ca.Function("metric", [q], [self.metric_of(self.rotors(q))], ["q"], ["G"])
 
     @cached_property
+    def momenta(self) -> ca.Function:
+        """The Legendre map ``π = G(q) v``, body velocities to momenta: the inverse of
+        :attr:`velocities`. Called with samples as columns (``q`` nq x n, ``v`` nv x n), it
+        maps over them."""
+        q, v = ca.SX.sym("q", self.nq), ca.SX.sym("v", self.nv)
+        return ca.Function("momenta", [q, v], [ca.mtimes(self.metric_of(self.rotors(q)), v)], ["q", "v"], ["pi"])
+
+    @cached_property
     def power(self) -> ca.Function:
         """Power of the torques, ``⟨v, force⟩``: dH/dt along a controlled flow."""
         x, u = self._symbols()
