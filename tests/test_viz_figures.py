@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from kickocp.viz import figures as F
-from kickocp.viz.kinematics import planar_angles, torus_map, torus_rotors
+from kickocp.viz.kinematics import planar_angles, torus_map
 from kickocp.viz.torus import torus_point
 
 
@@ -112,12 +112,25 @@ def test_kick_diagram_spatial_has_three_views(roundhouse_result):
 
 def test_eq_3_1_rotors():
     """Eq. 3.1 at the end of a planar kick is the roundhouse terminal rotor (SPEC §3)."""
+    from kickocp.config import resolve
+    from kickocp.kicks.roundhouse import build_model, torus_configuration
+
+    cfg = resolve({"problem": "roundhouse_kick"})
+    model = build_model(cfg)
+
+    def torus_rotors(a, b):
+        q = torus_configuration(cfg, a, b)[0]
+        return [np.asarray(w).ravel() for w in model.rotors(q)]
+
     hip, knee = torus_rotors(math.pi / 2, 0.0)
     np.testing.assert_allclose(hip, [0, 0, 1 / math.sqrt(2), 1 / math.sqrt(2)], atol=1e-15)
     np.testing.assert_allclose(knee, [1, 0, 0, 0], atol=1e-15)
     for a, b in [(0.3, -0.7), (2.0, -2.5)]:
         hip, knee = torus_rotors(a, b)
         assert np.linalg.norm(hip) == pytest.approx(1) and np.linalg.norm(knee) == pytest.approx(1)
+        # Eq. 3.1 as printed: w_α = cos α - sin α (b3 + b2)/√2, i.e. (cos α, 0, sin α/√2, sin α/√2).
+        np.testing.assert_allclose(hip, [math.cos(a), 0, math.sin(a) / math.sqrt(2), math.sin(a) / math.sqrt(2)],
+                                   atol=1e-15)
         # w_β is the planar knee rotor exp(-β/2 b2): a rotation by β about e2.
         np.testing.assert_allclose(knee, [math.cos(b / 2), 0, math.sin(b / 2), 0], atol=1e-15)
 

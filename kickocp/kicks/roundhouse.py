@@ -101,22 +101,34 @@ def lift_guess(model: RoundhouseKick, cfg: dict, samples: int = 101, twist: floa
     return guess_from_path(model, s, rotors, flexion, g["final_time"])
 
 
-def torus_map(model: RoundhouseKick, cfg: dict, t, planar_state, planar_velocity, t_control, planar_control) -> InitialGuess:
-    """Thesis Eq. 3.1 (SPEC §3): a planar (α, β) trajectory mapped onto SO(3) x SO(2).
+def torus_configuration(cfg: dict, hip_angles, knee_angles) -> np.ndarray:
+    """Thesis Eq. 3.1 (SPEC §3): planar angles (α, β) as roundhouse configurations, one row each.
 
-    The hip angle α ∈ [0, π/2] becomes a rotation about the target axis â by ``α θ/(π/2)``
-    (θ the target angle), so α = π/2 lands on the target; for the default target (θ = π,
-    â = (0,1,1)/√2) that is ``w_α = cos α - sin α (b3 + b2)/√2`` as printed. The knee is
-    unchanged, ``w_β = cos(β/2) - sin(β/2) b2``. Rotation about a fixed axis has body velocity
-    ``α̇ θ/(π/2) â``; momenta are ``G v``; the hip torque is carried along â likewise.
+    The hip angle α becomes a rotation about the target axis â by ``α θ/(π/2)`` (θ the target
+    angle), so α = π/2 lands on the target; for the default target (θ = π, â = (0,1,1)/√2) that
+    is ``w_α = cos α - sin α (b3 + b2)/√2`` as printed. The knee angle is kept: the model's knee
+    rotor is ``w_β = cos(β/2) - sin(β/2) b2``. Rows are ``(w_α as (w, x, y, z), β)``.
     """
+    axis, scale = _torus_axis_and_scale(cfg)
+    rotors = np.array([np.asarray(lie.exp(axis * scale * a)).ravel() for a in np.atleast_1d(hip_angles)])
+    return np.column_stack([rotors, np.atleast_1d(knee_angles)])
+
+
+def _torus_axis_and_scale(cfg: dict):
     axis = np.asarray(cfg["target"]["hip_axis"], float)
-    axis = axis / np.linalg.norm(axis)
-    scale = cfg["target"]["hip_angle"] / (math.pi / 2)
+    return axis / np.linalg.norm(axis), cfg["target"]["hip_angle"] / (math.pi / 2)
+
+
+def torus_map(model: RoundhouseKick, cfg: dict, t, planar_state, planar_velocity, t_control, planar_control) -> InitialGuess:
+    """A planar trajectory mapped onto SO(3) x SO(2) by Eq. 3.1 (:func:`torus_configuration`).
+
+    Rotation about a fixed axis has body velocity ``α̇ θ/(π/2) â``; momenta are ``G v``; the
+    hip torque is carried along â likewise.
+    """
+    axis, scale = _torus_axis_and_scale(cfg)
     t, planar_state, planar_velocity = np.asarray(t, float), np.asarray(planar_state, float), np.asarray(planar_velocity, float)
     t1 = float(t[-1])
-    rotors = np.array([np.asarray(lie.exp(axis * scale * a)).ravel() for a in planar_state[:, 0]])
-    q = np.column_stack([rotors, planar_state[:, 1]])
+    q = torus_configuration(cfg, planar_state[:, 0], planar_state[:, 1])
     v = np.column_stack([np.outer(planar_velocity[:, 0] * scale, axis), planar_velocity[:, 1]])
     momenta = np.asarray(model.momenta(q.T, v.T)).T
     pu = np.asarray(planar_control, float)

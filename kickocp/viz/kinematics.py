@@ -7,7 +7,6 @@ model-specific piece is :func:`torus_map`, which lifts a planar result onto SO(3
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -106,34 +105,22 @@ def limb_orientations(proximal: np.ndarray, distal: np.ndarray) -> np.ndarray:
     return out
 
 
-def torus_rotors(alpha: float, beta: float) -> tuple[np.ndarray, np.ndarray]:
-    """Thesis Eq. 3.1 (SPEC §3): the planar angles as rotors on SO(3) x SO(2).
-
-    ``w_α = cos α - sin α (b3 + b2)/√2`` and ``w_β = cos(β/2) - sin(β/2) b2``, turned into
-    quaternions by the dictionary of :mod:`kickocp.lie` (i = -b1, j = -b2, k = -b3).
-    """
-    from .. import lie
-
-    hip = math.cos(alpha) * lie.IDENTITY + lie.bivector_to_quaternion(
-        -math.sin(alpha) * np.array([0.0, 1.0, 1.0]) / math.sqrt(2))
-    knee = math.cos(beta / 2) * lie.IDENTITY + lie.bivector_to_quaternion(
-        -math.sin(beta / 2) * np.array([0.0, 1.0, 0.0]))
-    return np.asarray(hip).ravel(), np.asarray(knee).ravel()
-
-
 def torus_map(result) -> LegTrack:
-    """A planar result lifted by Eq. 3.1 and drawn with the shared leg model."""
-    from ..models.leg import Leg, LegParameters
+    """A planar result lifted by Eq. 3.1 (:func:`kickocp.kicks.roundhouse.torus_configuration`,
+    toward the config's roundhouse target; the thesis's by default) and drawn with the roundhouse model."""
+    import casadi as ca
 
-    m = result.config["model"]
-    leg = Leg(LegParameters(l1=m["l1"], l2=m["l2"], m1=m["m1"], m2=m["m2"], g=m["g"],
-                            radius=m.get("radius", LegParameters.radius)))
+    from ..config import resolve
+    from ..kicks.roundhouse import build_model, torus_configuration
+
+    # Only the leg and the target matter; older results may lack keys added since (defaults then).
+    cfg = resolve({"problem": "roundhouse_kick", "model": result.config["model"],
+                   "target": result.config.get("target", {})})
+    model = build_model(cfg)
     alpha, beta = planar_angles(result)
-    knee, foot = [], []
-    for a, b in zip(alpha, beta):
-        hip_rotor, knee_rotor = torus_rotors(a, b)
-        knee.append(np.asarray(leg.knee(hip_rotor)).ravel())
-        foot.append(np.asarray(leg.foot(hip_rotor, knee_rotor)).ravel())
-    knee, foot = np.array(knee), np.array(foot)
+    q = torus_configuration(cfg, alpha, beta)
+    qs = ca.SX.sym("q", model.nq)
+    points = ca.Function("world_points", [qs], list(model.world_points(qs))).map(len(q))
+    knee, foot = (np.asarray(p).T for p in points(q.T))
     t = np.asarray(result["t"], dtype=float)
     return LegTrack(t, np.zeros_like(knee), knee, foot, "planar kick mapped by Eq. 3.1")
