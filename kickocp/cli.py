@@ -1,7 +1,9 @@
 """The ``kickocp`` command: a thin layer over the Python API.
 
 Exit codes: 0 solved (or simulated), 1 the solver (or a simulation step) failed (its partial result is still written, labelled
-"failed"), 2 bad input (config, flags, files), reported in one line without a traceback.
+"failed"), 2 bad input (config, flags, files), reported in one line without a traceback. Bad input is
+a ConfigError (raised by the config, the kicks, the indirect method's refusals) or a check here; any
+other exception is a bug in kickocp and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -89,7 +91,10 @@ def _load_result(path, flag):
 
 def _save(result, args, summary: str) -> Path:
     out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
-    result.save(out)
+    try:
+        result.save(out)
+    except OSError as exc:
+        raise _BadInput(f"cannot write the result to {out}: {exc}") from None
     if not args.quiet:
         print(summary)
         print(f"  written to {out}/")
@@ -101,6 +106,10 @@ def _solve(args) -> int:
 
     cfg = _resolve_config(args)
     init = _load_result(args.init, "--init") if args.init and args.init != "torus" else None
+    if init is not None and init.summary.get("problem") != cfg["problem"]:
+        hint = " (from the planar optimum: --init torus)" if cfg["problem"] == "roundhouse_kick" else ""
+        raise _BadInput(f"cannot use --init {args.init}: it is a {init.summary.get('problem')} result, the config "
+                        f"solves {cfg['problem']}{hint}")
     special = args.starts is not None or args.init == "torus"
     progress = not args.quiet and sys.stderr.isatty()
     result = _solve_roundhouse_starts(args, cfg) if special else solve(cfg, init=init, progress=progress)
@@ -225,7 +234,7 @@ def main(argv=None) -> int:
 
     try:
         return {"solve": _solve, "simulate": _simulate, "animate": _animate, "plot": _plot}[args.command](args)
-    except (ConfigError, _BadInput, ValueError) as exc:
+    except (ConfigError, _BadInput) as exc:  # bad input only: any other error is a bug and shows its traceback
         print(f"kickocp: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

@@ -245,7 +245,13 @@ def run(config: dict, controls: Result | None = None, controls_source: str = "a 
         model_cfg = resolve(controls.config)
         model = build_model(model_cfg)
         x0 = np.asarray(controls["state"][0], float)
-        torque = ReplayedTorque.from_result(controls, controls_source)
+        try:
+            torque = ReplayedTorque.from_result(controls, controls_source)
+        except ValueError as exc:  # the result's arrays do not fit its own method
+            raise ConfigError(f"cannot replay {controls_source}: {exc}") from None
+        if len(x0) != model.nx or torque.coefficients.shape[1] != model.nu:
+            raise ConfigError(f"cannot replay {controls_source}: its states ({len(x0)}) and torques "
+                              f"({torque.coefficients.shape[1]}) do not fit {model.name} ({model.nx}, {model.nu})")
         t_end = float(controls.final_time)
     else:
         model_cfg = cfg

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from . import lie
-from .config import resolve
+from .config import ConfigError, resolve
 from .kicks import build_problem
 from .kicks.roundhouse import build_model, lift_guess, torus_map
 from .problem import InitialGuess
@@ -88,7 +88,7 @@ def multistart(cfg: dict, K: int, seed: int = 0, log=None) -> Result:
     """Solve from K deterministic starts; return the cheapest solved result (or the first one
     if none solved) with ``starts`` and ``local_optima`` added to its summary."""
     if int(K) != K or K < 1:
-        raise ValueError(f"--starts must be a positive integer (got {K})")
+        raise ConfigError(f"--starts must be a positive integer (got {K})")
     cfg = resolve(cfg)
     results, entries = [], []
     for name, guess in start_guesses(cfg, int(K), seed):

@@ -24,12 +24,16 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..config import ConfigError
 from ..problem import OptimalControlProblem
 from .group import RotorStates
 
 
-class PMPRefused(ValueError):
-    """The problem is outside what the indirect method handles; the message is one line."""
+class PMPRefused(ConfigError):
+    """The problem is outside what the indirect method handles; the message is one line.
+
+    A :class:`ConfigError` (so a ``ValueError``): the config asks for a method that does not
+    apply to its problem, which the CLI reports as bad input (exit 2)."""
 
 
 class EuclideanStates:

@@ -8,6 +8,7 @@ function ``resolved config -> HamiltonianModel`` registered in :data:`MODELS` un
 
 from __future__ import annotations
 
+from ..config import ConfigError
 from ..models import HamiltonianModel
 from ..problem import OptimalControlProblem
 from .front import build_model as build_planar_model
@@ -23,7 +24,7 @@ def _registered(registry: dict, cfg: dict, what: str):
     try:
         return registry[cfg["problem"]]
     except KeyError:
-        raise ValueError(f"no {what} registered for problem {cfg['problem']!r} (known: {', '.join(registry)})") from None
+        raise ConfigError(f"no {what} registered for problem {cfg['problem']!r} (known: {', '.join(registry)})") from None
 
 
 def build_problem(cfg: dict) -> OptimalControlProblem:

@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from .. import lie
+from ..config import ConfigError
 from ..models import RoundhouseKick
 from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem
 from .front import cost_parameters, effort_cost, leg_kick_problem, leg_parameters
@@ -60,7 +61,7 @@ def roundhouse_kick(cfg: dict) -> OptimalControlProblem:
     state_bounds = Box(inf3 + [b["knee_angle"][0]] + [-np.inf] * 4, [np.inf] * 4 + [b["knee_angle"][1]] + [np.inf] * 4)
     control_bounds = Box([b["hip_torque"][0]] * 3 + [b["knee_torque"][0]], [b["hip_torque"][1]] * 3 + [b["knee_torque"][1]])
     if any(math.isfinite(v) for v in b["hip_angle"] + cfg["path"]["hip_rate"]):
-        raise ValueError("bounds.hip_angle and path.hip_rate are planar-only; the roundhouse hip is a rotor")
+        raise ConfigError("bounds.hip_angle and path.hip_rate are planar-only; the roundhouse hip is a rotor")
     x0 = np.zeros(model.nx)
     x0[0] = 1.0
     return leg_kick_problem(model, cfg, x, P, running, running_p, phi, x0, terminal, state_bounds, control_bounds,
