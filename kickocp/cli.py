@@ -1,7 +1,7 @@
 """The ``kickocp`` command: a thin layer over the Python API.
 
 Exit codes: 0 solved (or simulated), 1 the solver (or a simulation step) failed (its partial result is still written, labelled
-"failed"), 2 bad input (config, flags, files), reported in one line without a traceback. Bad input is
+"failed"; a failed planar solve behind ``--init torus`` leaves nothing to write and is one line), 2 bad input (config, flags, files), reported in one line without a traceback. Bad input is
 a ConfigError (raised by the config, the kicks, the indirect method's refusals) or a check here; any
 other exception is a bug in kickocp and keeps its traceback.
 """
@@ -201,23 +201,30 @@ def _plot(args) -> int:
 
 def _solve_roundhouse_starts(args, cfg):
     """``--init torus`` and ``--starts K``: guesses that only the roundhouse kick has."""
-    from .starts import multistart, torus_guess
+    from .starts import GuessFailed, multistart, torus_guess
     from .solve import solve
 
     if cfg["problem"] != "roundhouse_kick":
         raise _BadInput("--init torus and --starts apply to the roundhouse kick only")
     if args.starts is not None and args.init is not None:
         raise _BadInput("--starts chooses its own initial guesses; drop --init")
-    if args.starts is not None:
-        if args.starts < 1:
-            raise _BadInput(f"--starts must be at least 1 (got {args.starts})")
-        return multistart(cfg, args.starts, log=None if args.quiet else print)
-    guess, _ = torus_guess(cfg)
+    if args.starts is not None and args.starts < 1:
+        raise _BadInput(f"--starts must be at least 1 (got {args.starts})")
+    try:
+        if args.starts is not None:
+            return multistart(cfg, args.starts, log=None if args.quiet else print)
+        guess, _ = torus_guess(cfg)
+    except GuessFailed as exc:
+        raise _SolverFailed(f"{exc}; nothing written (solve it alone: --set problem=planar_front_kick)") from None
     return solve(cfg, guess=guess)
 
 
 class _BadInput(Exception):
-    pass
+    """Bad input found by the CLI itself: one line, exit 2."""
+
+
+class _SolverFailed(Exception):
+    """A solve failed before there was a result to write: one line, exit 1."""
 
 
 def main(argv=None) -> int:
@@ -237,6 +244,9 @@ def main(argv=None) -> int:
     except (ConfigError, _BadInput) as exc:  # bad input only: any other error is a bug and shows its traceback
         print(f"kickocp: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except _SolverFailed as exc:
+        print(f"kickocp: failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print("kickocp: interrupted", file=sys.stderr)
         return 130

@@ -30,12 +30,21 @@ def planar_config(cfg: dict) -> dict:
     return planar
 
 
+class GuessFailed(RuntimeError):
+    """The solve an initial guess needs did not converge; ``result`` is that failed solve."""
+
+    def __init__(self, message: str, result: Result):
+        super().__init__(message)
+        self.result = result
+
+
 def torus_guess(cfg: dict, planar: Result | None = None) -> tuple[InitialGuess, Result]:
-    """The Eq. 3.1 map of the planar optimum (solved here unless given)."""
+    """The Eq. 3.1 map of the planar optimum (solved here unless given); :class:`GuessFailed`
+    if that planar solve failed (a failed iterate is no optimum to map)."""
     cfg = resolve(cfg)
     planar = planar if planar is not None else solve(planar_config(cfg))
     if not planar.solved:
-        raise RuntimeError(f"the planar kick behind the torus guess did not solve ({planar.summary['message']})")
+        raise GuessFailed(f"the planar kick behind the torus guess did not solve ({planar.summary['message']})", planar)
     a = planar.arrays
     guess = torus_map(build_model(cfg), cfg, a["t"], a["state"], a["velocities"], a["t_control"], a["control"])
     return guess, planar

@@ -81,3 +81,22 @@ def test_indirect_refusal_is_a_config_error():
     from kickocp.indirect import PMPRefused
 
     assert issubclass(PMPRefused, ConfigError) and issubclass(PMPRefused, ValueError)
+
+
+@pytest.mark.parametrize("guess", [["--init", "torus"], ["--starts", "2"]])
+def test_failed_planar_solve_behind_the_torus_guess_is_one_line_exit_1(capsys, tmp_path, guess):
+    out = tmp_path / "r"
+    code = main(["solve", "--config", ROUNDHOUSE, *guess, "--set", "solver.max_iter=1", "--out", str(out), "-q"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert err.count("\n") == 1 and err.startswith("kickocp: failed: the planar kick behind the torus guess did not solve"), err
+    assert "Maximum_Iterations_Exceeded" in err and not out.exists()
+
+
+def test_torus_guess_failure_carries_the_failed_planar_solve():
+    from kickocp.config import resolve
+    from kickocp.starts import GuessFailed, torus_guess
+
+    with pytest.raises(GuessFailed) as failure:
+        torus_guess(resolve({"problem": "roundhouse_kick", "solver": {"max_iter": 1}}))
+    assert failure.value.result.status == "failed" and failure.value.result.summary["problem"] == "planar_front_kick"
