@@ -73,6 +73,26 @@ def test_planar_restriction_in_the_nlp_and_the_cheaper_out_of_plane_kick():
     assert np.max(np.abs(off["state"][:, [1, 3]])) > 0.5  # far out of the plane
 
 
+def test_planar_restriction_in_the_multiple_shooting_nlp():
+    """The same embedding check for multiple shooting on the group (RKMK4 on SO(3) x SO(2)):
+    restricted to the plane it is the planar RK4 multiple shooting, terminal knee-rate
+    inequality included. Measured: the costs agree to 7e-16 relative, t1 to 6e-9, and the
+    embedded solve stays exactly in the plane (about 13 s)."""
+    cfg = resolve({"problem": "roundhouse_kick", "target": PLANAR_TARGET, "method": {"name": "ms"}})
+    guess, planar = torus_guess(cfg)
+    assert planar.solved and planar.summary["method"] == "ms"
+    embedded = solve(cfg, problem=build_problem(cfg), guess=guess)
+    assert "RKMK4" in embedded.summary["method_description"]  # the group-preserving transcription
+    # As for collocation: a critical point that is not a minimum, reached to Ipopt's acceptable level.
+    assert embedded.summary["message"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert embedded.summary["boundary_residual"] < 1e-8 and embedded.summary["max_defect"] < 1e-6
+    assert abs(embedded.cost - planar.cost) <= 1e-9 * planar.cost
+    assert abs(embedded.final_time - planar.final_time) <= 1e-6
+    assert np.max(np.abs(embedded["state"][:, [1, 3, 5, 7]])) < 1e-8  # it stayed in the plane
+    # The terminal knee-rate inequality n(t1) >= 0 acts alike in both (active: n(t1) ~ 0).
+    assert abs(embedded["velocities"][-1, -1] - planar["velocities"][-1, -1]) < 1e-7
+
+
 @pytest.mark.slow
 def test_multistart_lists_distinct_optima():
     cfg = resolve({"problem": "roundhouse_kick", "method": {"N": 30}})
