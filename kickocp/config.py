@@ -107,6 +107,8 @@ SCHEMA: dict[str, Any] = {
         "substeps": Key("int", 4, _positive),
         "controls": Key("str", "points", _one_of("points", "intervals"),
                         "collocation controls at the collocation points, or one per interval"),
+        "refine_from": Key("int", 30, _non_negative,
+                           "when N is at least 4x this, solve at this N first and start from that solution (0: never)"),
     },
     "indirect": {  # Pontryagin shooting (docs/indirect.md); used when method.name = "indirect"
         "direct": Key("str", "collocation", _one_of("collocation", "ms"), "transcription of the warm-start solve"),

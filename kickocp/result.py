@@ -115,6 +115,9 @@ class Result:
                 + (f"   max unit-norm error {s['max_unit_norm_error']:.2e}" if "max_unit_norm_error" in s else ""),
                 f"  iterations {s['iterations']}   build {s['build_time_s']:.2f} s   solve {s['solve_time_s']:.2f} s",
             ]
+            if "coarse_start" in s:
+                c = s["coarse_start"]
+                lines.append(f"  started from its N = {c['N']} solution ({c['iterations']} iterations; included in the times)")
         if "local_optima" in s:
             lines.append(f"  {len(s['starts'])} starts, best {s['best_start']!r}; distinct optima (cost, t1, final knee rate):")
             lines += [f"    {o['cost']:.10g}  {o['final_time']:.6g}  {o['final_knee_rate']:.6g}  from {', '.join(o['starts'])}"

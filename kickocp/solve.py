@@ -75,6 +75,13 @@ WARM_START_OPTIONS = {"warm_start_init_point": "yes", "mu_strategy": "monotone",
                       "warm_start_slack_bound_push": 1e-8}
 
 
+# A start from the solution of the same problem on a coarser mesh is already next to the
+# optimum: a small initial barrier parameter keeps Ipopt there instead of first pushing the
+# iterate into the interior (measured, planar Radau-3, N = 480: 10 iterations instead of 22).
+NEAR_START_OPTIONS = {"mu_init": 1e-5}
+REFINE_RATIO = 4  # a coarse start pays from about 4x the coarse N (docs/direct.md)
+
+
 class DirectSolver:
     """The direct method for one problem structure: built once, solved as often as needed.
 
@@ -86,7 +93,7 @@ class DirectSolver:
 
     def __init__(self, config: dict | None = None, init: Result | None = None,
                  problem: OptimalControlProblem | None = None, progress: bool = False, resolvable: bool = True,
-                 guess: InitialGuess | None = None):
+                 guess: InitialGuess | None = None, near_start: bool = False):
         self.config = resolve(config)  # idempotent: a resolved config resolves to itself
         t_build = time.perf_counter()
         self.problem = problem or build_problem(self.config)
@@ -97,6 +104,8 @@ class DirectSolver:
         self.transcription = make_transcription(self.config["method"], self.problem)
         self.nlp = self.transcription.transcribe(self.problem)
         options = ipopt_options(self.config["solver"])
+        if near_start:  # ``init`` solved this problem on a coarser mesh; the user's options win
+            options["ipopt"] = {**NEAR_START_OPTIONS, **options["ipopt"]}
         self._monitor = None
         if progress:
             from .progress import IpoptProgress
@@ -185,7 +194,25 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
             raise ConfigError("an explicit initial guess (--init torus, --starts) does not apply to --method indirect; "
                               "solve directly from it first and pass that result with --init RESULT_DIR")
         return solve_indirect(cfg, init=init, problem=problem)
+    method = cfg["method"]
+    coarse_N = method["refine_from"]
+    if init is None and guess is None and coarse_N and method["N"] >= REFINE_RATIO * coarse_N:
+        coarse_cfg = with_values(cfg, {"method": {"N": coarse_N}})
+        coarse = DirectSolver(coarse_cfg, None, problem, progress, resolvable=False).solve()
+        if coarse.solved:  # otherwise the fine mesh starts from the guess, as without refinement
+            result = DirectSolver(cfg, coarse, problem, progress, resolvable=False, near_start=True).solve()
+            return _with_coarse_start(result, coarse)
     return DirectSolver(cfg, init, problem, progress, resolvable=False, guess=guess).solve()
+
+
+def _with_coarse_start(result: Result, coarse: Result) -> Result:
+    """The fine solve's result, its timings including the coarse solve it started from."""
+    s, c = result.summary, coarse.summary
+    s["build_time_s"] += c["build_time_s"]
+    s["solve_time_s"] += c["solve_time_s"]
+    s["coarse_start"] = {"N": c["N"], "iterations": c["iterations"], "cost": c["cost"],
+                         "build_time_s": c["build_time_s"], "solve_time_s": c["solve_time_s"]}
+    return result
 
 
 def converged(stats: dict) -> bool:

@@ -52,15 +52,20 @@ def have_rockit() -> bool:
     return True
 
 
-def kickocp_case(method: str, N: int) -> dict:
+def kickocp_case(method: str, N: int, refine: bool) -> dict:
+    """``refine=False``: the same algorithm as rockit (one NLP from the guess); ``True``:
+    kickocp's default, which starts large meshes from the solution on a coarse one."""
     import kickocp
 
     cfg = kickocp.load_config(CONFIG)
     cfg["method"].update(name=method, N=N, controls="intervals")
+    if not refine:
+        cfg["method"]["refine_from"] = 0
     r = kickocp.solve(cfg)
     s = r.summary
     return {"cost": s["cost"], "iterations": s["iterations"], "build_time_s": s["build_time_s"],
-            "solve_time_s": s["solve_time_s"], "solved": r.solved}
+            "solve_time_s": s["solve_time_s"], "solved": r.solved,
+            "coarse_iterations": s.get("coarse_start", {}).get("iterations", 0)}
 
 
 def rockit_case(method: str, N: int) -> dict:
@@ -113,28 +118,33 @@ def end_to_end(N: int, repeat: int, out_dir: Path) -> dict:
     return {"kickocp_s": k, "rockit_s": r, "ratio": r / k}
 
 
-def resolve_case(N: int) -> dict:
-    """A warm re-solve after changing the effort weight a by 10 %, against a cold solve of the
-    same changed problem (``kickocp.solve``: build and solve from the default guess)."""
+def resolve_case(N: int, repeat: int = 5) -> dict:
+    """Warm re-solves, each after changing the effort weight a by 10 % (a = 1.1^k a0), against
+    cold solves of the same changed problems (``kickocp.solve``: build and solve from the
+    default guess, in the same process). Medians over ``repeat`` changes."""
     import kickocp
 
     cfg = kickocp.load_config(CONFIG)
     cfg["method"].update(N=N)
     solver = kickocp.DirectSolver(cfg)
     first = solver.solve()
-    t = time.perf_counter()
-    again = solver.solve(cost={"a": 1.1 * cfg["cost"]["a"]})
-    warm = time.perf_counter() - t
-    fresh = dict(cfg, cost=dict(cfg["cost"], a=1.1 * cfg["cost"]["a"]))
-    colds = []
-    for _ in range(3):
+    warms, colds, rows = [], [], []
+    for k in range(1, repeat + 1):
+        a = cfg["cost"]["a"] * 1.1**k
+        t = time.perf_counter()
+        again = solver.solve(cost={"a": a})
+        warms.append(time.perf_counter() - t)
+        fresh = dict(cfg, cost=dict(cfg["cost"], a=a))
         t = time.perf_counter()
         check = kickocp.solve(fresh)
         colds.append(time.perf_counter() - t)
-    cold = float(np.median(colds))
+        rows.append((again, check))
+    again, check = rows[0]
+    cold, warm = float(np.median(colds)), float(np.median(warms))
+    agree = all(w.solved and abs(w.cost - c.cost) < 1e-8 * abs(c.cost) for w, c in rows)
     return {"cold_s": cold, "warm_s": warm, "ratio": cold / warm, "cold_iterations": check.summary["iterations"],
-            "warm_iterations": again.summary["iterations"], "warm_cost": again.cost, "fresh_cost": check.cost,
-            "first_cost": first.cost, "agree": abs(again.cost - check.cost) < 1e-8 * abs(check.cost)}
+            "warm_iterations": [w.summary["iterations"] for w, _ in rows], "warm_cost": again.cost,
+            "fresh_cost": check.cost, "first_cost": first.cost, "agree": agree}
 
 
 def fit_exponent(Ns, times) -> float:
@@ -159,18 +169,23 @@ def main(argv=None) -> int:
     for method in ("collocation", "ms"):
         for N in Ns:
             print(f"  {method} N={N} ...", file=sys.stderr, flush=True)
-            k = kickocp_case(method, N)
+            k = kickocp_case(method, N, refine=False)
+            # kickocp's default differs only where it starts from a coarse mesh (N >= 4 x 30)
+            default = kickocp_case(method, N, refine=True) if N >= 120 else k
             r = rockit_case(method, N) if rockit else {}
-            rows.append({"method": method, "N": N, "kickocp": k, "rockit": r})
+            rows.append({"method": method, "N": N, "kickocp": k, "kickocp_default": default, "rockit": r})
     print(f"  roundhouse ms N={Ns[1]} ...", file=sys.stderr, flush=True)
     roundhouse = roundhouse_case(Ns[1])
     e2e = end_to_end(Ns[1], repeat, Path(args.json).with_suffix(".e2e"))
     resolve = resolve_case(Ns[1])
     exponents = {m: fit_exponent(Ns, [row["kickocp"]["solve_time_s"] for row in rows if row["method"] == m])
                  for m in ("collocation", "ms")}
+    default_exponents = {m: fit_exponent(Ns, [row["kickocp_default"]["solve_time_s"] for row in rows if row["method"] == m])
+                         for m in ("collocation", "ms")}
     per_iteration = {m: fit_exponent(Ns, [row["kickocp"]["solve_time_s"] / row["kickocp"]["iterations"]
                                           for row in rows if row["method"] == m]) for m in ("collocation", "ms")}
     report = {"machine": machine(), "rows": rows, "roundhouse": roundhouse, "end_to_end": e2e, "resolve": resolve, "solve_time_exponent": exponents, "per_iteration_exponent": per_iteration,
+              "default_solve_time_exponent": default_exponents,
               "quick": args.quick, "note": args.note}
     Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
     Path(args.out).write_text(markdown(report))
@@ -186,20 +201,25 @@ def markdown(rep: dict) -> str:
              "", "Planar front kick, Radau-3 collocation with one control per interval (rockit's DirectCollocation)"
              " and multiple shooting (RK4 x4), same model equations, N, Ipopt options (tol 1e-10, exact Hessian).",
              "rockit builds its NLP inside `solve()`, so its build and solve are one column.", "",
-             "| method | N | kickocp build | kickocp solve | kickocp iter | rockit build+solve | rockit iter | ratio (build+solve) | kickocp cost | rockit cost | costs |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "The kickocp columns run the same algorithm as rockit (one NLP from the guess, `method.refine_from = 0`); "
+             "the last column is kickocp's default, which for N >= 120 first solves at N = 30 and starts from that "
+             "solution (its times include the coarse build and solve).", "",
+             "| method | N | kickocp build | kickocp solve | kickocp iter | rockit build+solve | rockit iter | ratio (build+solve) | kickocp cost | rockit cost | costs | kickocp default build+solve (iter) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for row in rep["rows"]:
-        k, r = row["kickocp"], row["rockit"]
+        k, r, d = row["kickocp"], row["rockit"], row["kickocp_default"]
         total = k["build_time_s"] + k["solve_time_s"]
+        dflt = (f"{d['build_time_s'] + d['solve_time_s']:.3f} ({d['iterations']} + {d['coarse_iterations']} at N = 30)"
+                if d.get("coarse_iterations") else "same")
         if r:
             agree = abs(k["cost"] - r["cost"]) <= 1e-7 * abs(k["cost"])
             note = "agree" if agree else f"differ by {abs(k['cost'] - r['cost']):.1e} (different local optimum or iterate)"
             lines.append(f"| {row['method']} | {row['N']} | {k['build_time_s']:.3f} | {k['solve_time_s']:.3f} | {k['iterations']} "
                          f"| {r['build_and_solve_time_s']:.3f} | {r['iterations']} | {r['build_and_solve_time_s'] / total:.1f}x "
-                         f"| {k['cost']:.10f} | {r['cost']:.10f} | {note} |")
+                         f"| {k['cost']:.10f} | {r['cost']:.10f} | {note} | {dflt} |")
         else:
             lines.append(f"| {row['method']} | {row['N']} | {k['build_time_s']:.3f} | {k['solve_time_s']:.3f} | {k['iterations']} "
-                         f"| – | – | – | {k['cost']:.10f} | – | rockit not installed |")
+                         f"| – | – | – | {k['cost']:.10f} | – | rockit not installed | {dflt} |")
     rh = rep["roundhouse"]
     k, r = rh["kickocp"], rh["rockit"]
     total = k["build_time_s"] + k["solve_time_s"]
@@ -218,24 +238,28 @@ def markdown(rep: dict) -> str:
         lines += [f"kickocp: build {k['build_time_s']:.2f} s, solve {k['solve_time_s']:.2f} s, cost {k['cost']:.10f} (rockit not installed)"]
     e = rep["end_to_end"]
     ex = rep["solve_time_exponent"]
+    dx = rep["default_solve_time_exponent"]
     rs = rep["resolve"]
     lines += ["", "## End to end (whole process, best of runs)", "",
               f"`kickocp solve` {e['kickocp_s']:.2f} s against the rockit script {e['rockit_s']:.2f} s: "
               f"**{e['ratio']:.1f}x** (collocation, N = {rep['rows'][1]['N']}). Python start-up and `import casadi` "
               "alone take about 0.2 s of kickocp's time.",
               "", "## Scaling in N", "",
-              f"Fitted exponent of kickocp's solve time in N: collocation **{ex['collocation']:.2f}**, multiple shooting "
-              f"**{ex['ms']:.2f}** (N = {rep['rows'][0]['N']}..{rep['rows'][len(rep['rows']) // 2 - 1]['N']}); "
-              f"per Ipopt iteration {rep['per_iteration_exponent']['collocation']:.2f} and "
-              f"{rep['per_iteration_exponent']['ms']:.2f}: the rest is Ipopt needing a few more iterations on finer meshes.",
+              f"Fitted exponent of kickocp's solve time in N (N = {rep['rows'][0]['N']}..{rep['rows'][len(rep['rows']) // 2 - 1]['N']}), "
+              f"kickocp's default (coarse start for N >= 120): collocation **{dx['collocation']:.2f}**, multiple shooting "
+              f"**{dx['ms']:.2f}**. One NLP from the guess (rockit's algorithm): collocation {ex['collocation']:.2f}, "
+              f"multiple shooting {ex['ms']:.2f}; per Ipopt iteration {rep['per_iteration_exponent']['collocation']:.2f} and "
+              f"{rep['per_iteration_exponent']['ms']:.2f}: the rest is Ipopt needing more iterations on finer meshes "
+              "from the same guess, which the coarse start removes.",
               "", "## Warm re-solve", "",
-              f"Changing the effort weight a by 10 % (collocation, N = {rep['rows'][1]['N']}): a cold solve of the changed "
-              f"problem (`kickocp.solve`: build + solve from the default guess, median of 3) {rs['cold_s']:.3f} s, "
-              f"{rs['cold_iterations']} iterations; the warm re-solve with a `DirectSolver` (nothing rebuilt, primal and "
-              f"dual start from the last solution) {rs['warm_s']:.4f} s, {rs['warm_iterations']} iterations: "
-              f"**{rs['ratio']:.1f}x**. "
-              f"Its cost {rs['warm_cost']:.10f} {'agrees with' if rs['agree'] else 'DIFFERS from'} a fresh solve's "
-              f"{rs['fresh_cost']:.10f}.", ""]
+              f"Changing the effort weight a by 10 % (a = 1.1^k a0, k = 1..{len(rs['warm_iterations'])}; collocation, "
+              f"N = {rep['rows'][1]['N']}): a cold solve of each changed problem in the same process (`kickocp.solve`: "
+              f"build + solve from the default guess) takes {rs['cold_s']:.3f} s (median), {rs['cold_iterations']} "
+              f"iterations; the warm re-solve with one `DirectSolver` (nothing rebuilt, primal and dual start from the "
+              f"last solution) {rs['warm_s']:.4f} s (median), {', '.join(map(str, rs['warm_iterations']))} iterations: "
+              f"**{rs['ratio']:.1f}x** (against a whole `kickocp solve` process: {e['kickocp_s'] / rs['warm_s']:.0f}x). "
+              f"Costs {'agree with' if rs['agree'] else 'DIFFER from'} the fresh solves' to 1e-8 "
+              f"(first: {rs['warm_cost']:.10f} against {rs['fresh_cost']:.10f}).", ""]
     return "\n".join(lines)
 
 

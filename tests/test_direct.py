@@ -202,3 +202,25 @@ def test_jit_compiled_solve_gives_the_same_optimum():
     r = kickocp.solve(cfg)
     assert r.solved
     assert abs(r.cost - solved(CONFIGS[0], "collocation", N=20).cost) < 1e-10
+
+
+def test_coarse_start_reaches_the_same_optimum_in_fewer_iterations():
+    cfg = kickocp.load_config("configs/planar_front_kick.toml")
+    cfg["method"].update(N=80, refine_from=20)
+    refined = kickocp.solve(cfg)
+    cfg["method"]["refine_from"] = 0
+    plain = kickocp.solve(cfg)
+    assert refined.solved and plain.solved
+    start = refined.summary["coarse_start"]
+    assert start["N"] == 20 and start["iterations"] > 0
+    assert refined.summary["solve_time_s"] >= start["solve_time_s"]  # the times include the coarse solve
+    assert abs(refined.cost - plain.cost) <= 1e-9 * plain.cost
+    assert abs(refined.final_time - plain.final_time) <= 1e-7
+    assert refined.summary["iterations"] < plain.summary["iterations"]
+    assert "coarse_start" not in plain.summary
+
+
+def test_no_coarse_start_below_four_times_the_coarse_mesh():
+    cfg = kickocp.load_config("configs/planar_front_kick.toml")
+    cfg["method"].update(N=79, refine_from=20)
+    assert "coarse_start" not in kickocp.solve(cfg).summary
