@@ -112,7 +112,7 @@ class DirectSolver:
 
             b = self.nlp.bounds()
             self._monitor = IpoptProgress(len(self.nlp.guess), len(b["lbg"]), len(self.nlp.parameter_values),
-                                          b["lbg"], b["ubg"], self.problem.name)
+                                          b["lbg"], b["ubg"], f"{self.problem.name} N={self.transcription.N}")
             options["iteration_callback"] = self._monitor
         self._cold = self._build(options)
         self._warm = None
