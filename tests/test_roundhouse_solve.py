@@ -99,7 +99,10 @@ def test_multistart_lists_distinct_optima():
     result = multistart(cfg, 2)
     assert [s["start"] for s in result.summary["starts"]] == ["torus", "lift"]
     optima = result.summary["local_optima"]
-    assert optima and result.cost == min(o["cost"] for o in optima)
+    cheapest = min(o["cost"] for o in optima)
+    # multistart keeps the first start (in start order) within 1e-9 of the cheapest: equal
+    # optima reached from two starts differ in the last bits
+    assert optima and abs(result.cost - cheapest) <= 1e-9 * cheapest
     assert {"cost", "final_time", "final_knee_rate", "starts"} <= set(optima[0])
 
 
