@@ -16,6 +16,7 @@ from typing import Any, Callable
 
 PROBLEMS = ("planar_front_kick", "roundhouse_kick")
 METHODS = ("collocation", "ms", "indirect")
+SOLVERS = ("ipopt", "fatrop")
 INTEGRATORS = ("rk4", "midpoint", "gauss4", "gauss6", "cvodes")  # kickocp.stepping.STEPPERS
 
 
@@ -107,6 +108,8 @@ SCHEMA: dict[str, Any] = {
         "substeps": Key("int", 4, _positive),
         "controls": Key("str", "points", _one_of("points", "intervals"),
                         "collocation controls at the collocation points, or one per interval"),
+        "layout": Key("str", "auto", _one_of("auto", "blocks", "stagewise"),
+                      "ms only: NLP ordered block by block, or stage by stage (fatrop's layout; auto: stagewise for fatrop)"),
     },
     "indirect": {  # Pontryagin shooting (docs/indirect.md); used when method.name = "indirect"
         "direct": Key("str", "collocation", _one_of("collocation", "ms"), "transcription of the warm-start solve"),
@@ -135,10 +138,12 @@ SCHEMA: dict[str, Any] = {
         "constant_torque": Key("vector", [], None, "a constant torque for the whole run (empty: zero torque)"),
     },
     "solver": {
+        "name": Key("str", "ipopt", _one_of(*SOLVERS), "NLP solver: ipopt, or fatrop (multiple shooting only)"),
         "max_iter": Key("int", 1000, _positive),
         "tol": Key("float", 1e-10, _positive),
         "print_level": Key("int", 0, lambda v: None if 0 <= v <= 12 else "must be from 0 to 12"),
         "ipopt": Key("table", {}, None, "further Ipopt options, passed through verbatim"),
+        "fatrop": Key("table", {}, None, "further fatrop options, passed through verbatim"),
         "jit": Key("bool", False, None, "compile the NLP's functions to C (needs a C compiler; slow to build)"),
     },
 }

@@ -4,6 +4,16 @@ Transcriptions declare blocks by name; after the solve, the primal values and th
 each block come back under the same names (the multipliers are what the indirect method's warm
 start needs). Ipopt's Lagrangian is ``f + λᵀ g`` with ``g`` as written here, so a constraint
 written ``lhs - rhs`` has multiplier ``λ`` with that sign.
+
+Two layouts of the decision and constraint vectors:
+
+* blocks (the default): each block is one contiguous slice, in declaration order;
+* stage-wise (``NLP(stagewise=True)``): every block says at which stage each of its columns
+  lives (``stages=``), and both vectors are ordered stage by stage (stage 0's columns, then
+  stage 1's, ...), within a stage in declaration order. This is the layout fatrop's structure
+  detection needs (x0, u0, x1, u1, ..., xN; each stage's gap-closing rows, then its other
+  constraints). A block is then a set of positions, not a slice; ``value``, ``multiplier`` and
+  the bounds address it by name exactly as in the block layout.
 """
 
 from __future__ import annotations
@@ -18,14 +28,18 @@ import numpy as np
 class _Block:
     name: str
     shape: tuple[int, int]
-    start: int
+    index: np.ndarray  # positions in the assembled vector, in column-major order of ``shape``
 
     @property
     def size(self) -> int:
         return self.shape[0] * self.shape[1]
 
+    @property
+    def start(self) -> int:
+        return int(self.index[0]) if self.size else 0
+
     def take(self, vector) -> np.ndarray:
-        flat = np.asarray(vector, float).ravel()[self.start : self.start + self.size]
+        flat = np.asarray(vector, float).ravel()[self.index]
         return flat.reshape(self.shape, order="F")  # CasADi is column-major
 
 
@@ -33,27 +47,80 @@ def _broadcast(value, shape):
     return np.broadcast_to(np.asarray(value, float).reshape(-1, 1) if np.ndim(value) == 1 else np.asarray(value, float), shape)
 
 
-class NLP:
-    """Collects variables, constraints and an objective; builds an Ipopt solver."""
+def _flat(value, shape) -> np.ndarray:
+    return np.array(_broadcast(value, shape)).ravel(order="F")
 
-    def __init__(self):
-        self._vars, self._lbx, self._ubx, self._x0 = [], [], [], []
-        self._g, self._lbg, self._ubg = [], [], []
+
+@dataclass
+class _Declared:
+    """A block as declared: its data in declaration order, and the stage of each column."""
+
+    name: str
+    shape: tuple[int, int]
+    stages: tuple[int, ...] | None
+    lower: np.ndarray
+    upper: np.ndarray
+    guess: np.ndarray | None = None
+
+
+def _layout(declared: list[_Declared], stagewise: bool) -> dict[str, _Block]:
+    """Positions of every block: declaration order, or stage by stage (stable within a stage)."""
+    if not stagewise:
+        blocks, start = {}, 0
+        for d in declared:
+            size = d.shape[0] * d.shape[1]
+            blocks[d.name] = _Block(d.name, d.shape, np.arange(start, start + size))
+            start += size
+        return blocks
+    columns = [(stage, order, j, d) for order, d in enumerate(declared) for j, stage in enumerate(d.stages)]
+    columns.sort(key=lambda c: (c[0], c[1]))  # Python's sort is stable: ties keep column order
+    index = {d.name: np.zeros(d.shape, int) for d in declared}
+    start = 0
+    for _, _, j, d in columns:
+        rows = d.shape[0]
+        index[d.name][:, j] = np.arange(start, start + rows)
+        start += rows
+    return {d.name: _Block(d.name, d.shape, index[d.name].ravel(order="F")) for d in declared}
+
+
+class NLP:
+    """Collects variables, constraints and an objective; builds an Ipopt (or fatrop) solver."""
+
+    def __init__(self, stagewise: bool = False):
+        self.stagewise = stagewise
+        self._var_syms: list[tuple[list[ca.MX], tuple | None]] = []  # per block: column symbols
+        self._var_decl: list[_Declared] = []
+        self._g: list[ca.MX] = []
+        self._con_decl: list[_Declared] = []
         self._params, self._param_values = [], []
-        self.variables: dict[str, _Block] = {}
-        self.constraints: dict[str, _Block] = {}
         self.parameters: dict[str, _Block] = {}
-        self._nx = self._ng = self._np = 0
+        self._np = 0
+        self._variables: dict[str, _Block] | None = None
+        self._constraints: dict[str, _Block] | None = None
         self.objective = 0
 
-    def variable(self, name, rows, cols=1, lower=-np.inf, upper=np.inf, guess=0.0) -> ca.MX:
-        sym = ca.MX.sym(name, rows, cols)
+    def _stages(self, name, cols, stages):
+        if not self.stagewise:
+            if stages is not None:
+                raise ValueError(f"block {name!r}: stages only apply to a stage-wise NLP")
+            return None
+        if stages is None or len(stages) != cols:
+            raise ValueError(f"block {name!r}: a stage-wise NLP needs one stage per column ({cols})")
+        return tuple(int(s) for s in stages)
+
+    def variable(self, name, rows, cols=1, lower=-np.inf, upper=np.inf, guess=0.0, stages=None) -> ca.MX:
+        """A ``rows x cols`` matrix of unknowns; ``stages[j]``: the stage of column j (stage-wise only)."""
+        stages = self._stages(name, cols, stages)
         shape = (rows, cols)
-        self._vars.append(ca.vec(sym))
-        for store, value in ((self._lbx, lower), (self._ubx, upper), (self._x0, guess)):
-            store.append(np.asarray(_broadcast(value, shape)).ravel(order="F"))
-        self.variables[name] = _Block(name, shape, self._nx)
-        self._nx += rows * cols
+        if stages is None:
+            sym = ca.MX.sym(name, rows, cols)
+            self._var_syms.append([ca.vec(sym)])
+        else:  # one symbol per column, so that the columns can be placed apart in x
+            parts = [ca.MX.sym(f"{name}_{j}", rows) for j in range(cols)]
+            sym = ca.horzcat(*parts)
+            self._var_syms.append(parts)
+        self._var_decl.append(_Declared(name, shape, stages, _flat(lower, shape), _flat(upper, shape), _flat(guess, shape)))
+        self._variables = None
         return sym
 
     def parameter(self, name, value) -> ca.MX:
@@ -61,48 +128,92 @@ class NLP:
         sym = ca.MX.sym(name, value.size)
         self._params.append(sym)
         self._param_values.append(value)
-        self.parameters[name] = _Block(name, (value.size, 1), self._np)
+        self.parameters[name] = _Block(name, (value.size, 1), np.arange(self._np, self._np + value.size))
         self._np += value.size
         return sym
 
-    def constrain(self, name, expr, lower=0.0, upper=0.0):
-        """``lower ≤ expr ≤ upper``; the default is the equality ``expr == 0``."""
-        shape = expr.shape
-        self._g.append(ca.vec(expr))
-        self._lbg.append(np.asarray(_broadcast(lower, shape)).ravel(order="F"))
-        self._ubg.append(np.asarray(_broadcast(upper, shape)).ravel(order="F"))
-        self.constraints[name] = _Block(name, shape, self._ng)
-        self._ng += shape[0] * shape[1]
+    def constrain(self, name, expr, lower=0.0, upper=0.0, stages=None):
+        """``lower ≤ expr ≤ upper``; the default is the equality ``expr == 0``.
 
-    def equal(self, name, lhs, rhs):
+        In a stage-wise NLP, ``stages[j]`` is the stage of column j of ``expr``.
+        """
+        shape = expr.shape
+        stages = self._stages(name, shape[1], stages)
+        self._g.append(ca.vec(expr))
+        self._con_decl.append(_Declared(name, shape, stages, _flat(lower, shape), _flat(upper, shape)))
+        self._constraints = None
+
+    def equal(self, name, lhs, rhs, stages=None):
         """``lhs == rhs``, stored as ``lhs - rhs = 0`` (this fixes the multiplier's sign)."""
-        self.constrain(name, lhs - rhs)
+        self.constrain(name, lhs - rhs, stages=stages)
 
     def minimize(self, expr):
         self.objective = expr
 
+    # --- layout -------------------------------------------------------------------------
+    @property
+    def variables(self) -> dict[str, _Block]:
+        if self._variables is None:
+            self._variables = _layout(self._var_decl, self.stagewise)
+        return self._variables
+
+    @property
+    def constraints(self) -> dict[str, _Block]:
+        if self._constraints is None:
+            self._constraints = _layout(self._con_decl, self.stagewise)
+        return self._constraints
+
+    def _assemble(self, blocks: dict[str, _Block], declared: list[_Declared], field: str) -> np.ndarray:
+        out = np.zeros(sum(b.size for b in blocks.values()))
+        for d in declared:
+            out[blocks[d.name].index] = getattr(d, field)
+        return out
+
+    def _x(self) -> ca.MX:
+        if not self.stagewise:
+            return ca.vertcat(*[parts[0] for parts in self._var_syms])
+        placed = [(self.variables[d.name].index[j * d.shape[0]], part)
+                  for d, parts in zip(self._var_decl, self._var_syms) for j, part in enumerate(parts)]
+        return ca.vertcat(*[part for _, part in sorted(placed, key=lambda p: p[0])])
+
+    def _gvec(self) -> ca.MX:
+        g = ca.vertcat(*self._g)
+        if not self.stagewise or g.numel() == 0:
+            return g
+        order = np.concatenate([self.constraints[d.name].index for d in self._con_decl])  # final position of each row
+        permutation = np.argsort(order)  # row of the declared vector at each final position
+        return g[[int(i) for i in permutation]]
+
     # --- solving ------------------------------------------------------------------------
     def problem_dict(self):
-        return {"x": ca.vertcat(*self._vars), "f": self.objective, "g": ca.vertcat(*self._g), "p": ca.vertcat(*self._params)}
+        return {"x": self._x(), "f": self.objective, "g": self._gvec(), "p": ca.vertcat(*self._params)}
 
     def bounds(self):
-        cat = lambda parts: np.concatenate(parts) if parts else np.zeros(0)  # noqa: E731
-        return {"lbx": cat(self._lbx), "ubx": cat(self._ubx), "lbg": cat(self._lbg), "ubg": cat(self._ubg)}
+        return {"lbx": self._assemble(self.variables, self._var_decl, "lower"),
+                "ubx": self._assemble(self.variables, self._var_decl, "upper"),
+                "lbg": self._assemble(self.constraints, self._con_decl, "lower"),
+                "ubg": self._assemble(self.constraints, self._con_decl, "upper")}
+
+    @property
+    def equality(self) -> list[bool]:
+        """Per constraint row: is it an equality (lower == upper)? fatrop's ``equality`` option."""
+        b = self.bounds()
+        return [bool(lo == up) for lo, up in zip(b["lbg"], b["ubg"])]
 
     @property
     def guess(self) -> np.ndarray:
-        return np.concatenate(self._x0)
+        return self._assemble(self.variables, self._var_decl, "guess")
 
     def set_guess(self, name, value):
-        block = self.variables[name]
-        self._x0[list(self.variables).index(name)] = np.asarray(_broadcast(value, block.shape)).ravel(order="F")
+        d = next(d for d in self._var_decl if d.name == name)
+        d.guess = _flat(value, d.shape)
 
     @property
     def parameter_values(self) -> np.ndarray:
         return np.concatenate(self._param_values) if self._param_values else np.zeros(0)
 
-    def solver(self, options: dict) -> ca.Function:
-        return ca.nlpsol("kickocp_nlp", "ipopt", self.problem_dict(), options)
+    def solver(self, options: dict, plugin: str = "ipopt") -> ca.Function:
+        return ca.nlpsol("kickocp_nlp", plugin, self.problem_dict(), options)
 
 
 @dataclass

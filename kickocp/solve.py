@@ -13,14 +13,32 @@ from .kicks import build_problem
 from .nlp import NLPSolution
 from .problem import InitialGuess, OptimalControlProblem
 from .result import Result
-from .transcriptions import (Collocation, LieCollocation, LieMultipleShooting, MultipleShooting, Transcription,
-                             Trajectory, guess_from_trajectory)
+from .transcriptions import (Collocation, LieCollocation, LieMultipleShooting, MultipleShooting,
+                             StagewiseLieMultipleShooting, StagewiseMultipleShooting, Transcription, Trajectory,
+                             guess_from_trajectory)
 
 
-def make_transcription(method: dict, problem: OptimalControlProblem | None = None) -> Transcription:
-    """The configured transcription; its group-preserving variant when the state holds rotors."""
+def make_transcription(method: dict, problem: OptimalControlProblem | None = None,
+                       solver: dict | None = None) -> Transcription:
+    """The configured transcription; its group-preserving variant when the state holds rotors.
+
+    Multiple shooting is laid out stage by stage for fatrop (``method.layout = "auto"``), or
+    when ``method.layout = "stagewise"`` asks for it with Ipopt.
+    """
     on_group = problem is not None and bool(problem.rotor_blocks)
+    fatrop = solver is not None and solver["name"] == "fatrop"
+    layout = method.get("layout", "auto")
+    if method["name"] != "ms":
+        if fatrop:
+            raise ConfigError(f"solver.name = 'fatrop' needs multiple shooting (method.name = 'ms', or indirect.direct = 'ms'"
+                              f" for the indirect method), not {method['name']!r}")
+        if layout == "stagewise":
+            raise ConfigError(f"method.layout = 'stagewise' applies to multiple shooting only, not {method['name']!r}")
+    elif fatrop and layout == "blocks":
+        raise ConfigError("solver.name = 'fatrop' needs method.layout = 'stagewise' (or 'auto')")
     if method["name"] == "ms":
+        if layout == "stagewise" or (layout == "auto" and fatrop):
+            return (StagewiseLieMultipleShooting if on_group else StagewiseMultipleShooting)(method["N"], method["substeps"])
         return (LieMultipleShooting if on_group else MultipleShooting)(method["N"], method["substeps"])
     if on_group:
         if method["controls"] != "points":
@@ -45,6 +63,20 @@ def ipopt_options(solver_cfg: dict) -> dict:
              "honor_original_bounds": "yes"}
     ipopt.update(solver_cfg["ipopt"])
     return {"ipopt": ipopt, "print_time": False, **(_jit_options() if solver_cfg["jit"] else {})}
+
+
+def fatrop_options(solver_cfg: dict, equality: list[bool]) -> dict:
+    """fatrop through CasADi: the structure (N, nx, nu, ng per stage) detected from the stage-wise
+    NLP's Jacobian, which needs each constraint row flagged equality or not (``equality``).
+
+    fatrop has no ``acceptable`` level and no warm-start options (CasADi 3.8.2 refuses
+    ``acceptable_tol``, ``warm_start_init_point``, ``mu_strategy``); its options go in
+    ``solver.fatrop``. print_level 0 is silent, higher levels print fatrop's iterations.
+    """
+    fatrop = {"tol": solver_cfg["tol"], "max_iter": solver_cfg["max_iter"], "print_level": solver_cfg["print_level"]}
+    fatrop.update(solver_cfg["fatrop"])
+    return {"fatrop": fatrop, "structure_detection": "auto", "equality": list(equality), "print_time": False,
+            **(_jit_options() if solver_cfg["jit"] else {})}
 
 
 def guess_from_result(result: Result):
@@ -94,8 +126,22 @@ class DirectSolver:
             self.problem.guess = guess_from_result(init)
         if guess is not None:
             self.problem.guess = guess
-        self.transcription = make_transcription(self.config["method"], self.problem)
+        self.transcription = make_transcription(self.config["method"], self.problem, self.config["solver"])
         self.nlp = self.transcription.transcribe(self.problem)
+        self.solver_name = self.config["solver"]["name"]
+        if self.solver_name == "fatrop":
+            self._cold = self._build(fatrop_options(self.config["solver"], self.nlp.equality))
+            # fatrop has no warm-start mode: a re-solve runs the same solver from the last solution.
+            self._warm = self._cold if resolvable else None
+            self._monitor = None
+        else:
+            self._build_ipopt(progress, resolvable)
+        self.build_time = time.perf_counter() - t_build
+        self._parameters = self.nlp.parameter_values.copy()
+        self._last: NLPSolution | None = None
+        self._reference: ReferenceIntegrator | None = None
+
+    def _build_ipopt(self, progress, resolvable):
         options = ipopt_options(self.config["solver"])
         self._monitor = None
         if progress:
@@ -111,16 +157,22 @@ class DirectSolver:
             # The re-solver is expanded to SX: slower to build once, faster per iteration.
             warm = dict(options, expand=True, ipopt=dict(options["ipopt"], **WARM_START_OPTIONS))
             self._warm = self._build(warm)
-        self.build_time = time.perf_counter() - t_build
-        self._parameters = self.nlp.parameter_values.copy()
-        self._last: NLPSolution | None = None
-        self._reference: ReferenceIntegrator | None = None
 
     def _build(self, options):
+        label = {"ipopt": "Ipopt"}.get(self.solver_name, self.solver_name)
         try:
-            return self.nlp.solver(options)
+            return self.nlp.solver(options, self.solver_name)
         except RuntimeError as exc:
-            raise ConfigError(f"Ipopt rejected the solver options: {str(exc).splitlines()[-1]}") from None
+            # Ipopt checks its options here; fatrop's structure detection runs here too.
+            raise ConfigError(f"{label} rejected the problem or its options: {_last_line(exc)}") from None
+
+    def _run(self, solver, **arguments):
+        try:
+            return solver(**arguments)
+        except RuntimeError as exc:
+            if "option not supported" in str(exc):  # fatrop reads its options only when it solves
+                raise ConfigError(f"fatrop rejected the solver options: {_last_line(exc)}") from None
+            raise
 
     def _apply(self, changes: dict[str, dict]):
         if not changes:
@@ -146,7 +198,7 @@ class DirectSolver:
         else:
             solver, start = self._cold, {"x0": self.nlp.guess}
         t_solve = time.perf_counter()
-        out = solver(p=self._parameters, **start, **self.nlp.bounds())
+        out = self._run(solver, p=self._parameters, **start, **self.nlp.bounds())
         solve_time = time.perf_counter() - t_solve
         if self._monitor is not None:
             self._monitor.finish()
@@ -187,10 +239,26 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     return DirectSolver(cfg, init, problem, progress, resolvable=False, guess=guess).solve()
 
 
+def _last_line(exc: Exception) -> str:
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    return lines[-1] if lines else type(exc).__name__
+
+
 def converged(stats: dict) -> bool:
-    """Ipopt's own full convergence only: "Solved_To_Acceptable_Level" (looser tolerances) is
-    reported as failed, with that message, rather than passed off as a solution."""
+    """The solver's own full convergence only. Ipopt: "Solved_To_Acceptable_Level" (looser
+    tolerances) is reported as failed, with that message, rather than passed off as a solution.
+    fatrop: its success flag with return flag 0 (it has no acceptable level)."""
+    if "fatrop" in stats:
+        return bool(stats.get("success")) and stats["fatrop"].get("return_flag") == 0
     return bool(stats.get("success")) and stats.get("return_status") == "Solve_Succeeded"
+
+
+def status_message(stats: dict) -> str:
+    """Ipopt's return status; for fatrop, which returns a number, that number spelled out."""
+    if "fatrop" in stats:
+        flag = stats["fatrop"].get("return_flag")
+        return f"fatrop: {'converged' if converged(stats) else 'not converged'} (return flag {flag})"
+    return stats.get("return_status", "unknown")
 
 
 def _result(cfg, problem, transcription, solution, traj, build_time, solve_time, reference=None) -> Result:
@@ -199,7 +267,7 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
     outputs = {name: np.asarray(fn.map(len(traj.t))(traj.state.T)).T for name, fn in problem.outputs.items()}
     summary = {
         "status": "solved" if success else "failed",
-        "message": stats.get("return_status", "unknown"),
+        "message": status_message(stats),
         "cost": solution.objective,
         "final_time": traj.final_time,
         "boundary_residual": boundary_residual(problem, traj),
@@ -211,6 +279,7 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
         "problem": problem.name,
         "method": transcription.name,
         "method_description": transcription.describe(),
+        "solver": cfg["solver"]["name"],
         "N": transcription.N,
         "order": transcription.order,
         "config": cfg,

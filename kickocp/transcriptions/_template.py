@@ -51,16 +51,26 @@ class Transcription(ABC):
         # Weights and targets enter as NLP parameters: changing them rebuilds nothing.
         P = nlp.parameter("problem", problem.parameters.values)
         running_cost = self.add_dynamics(nlp, problem, X, h, P)
-        nlp.constrain("initial", problem.initial.residual(X[:, 0]))
-        if problem.terminal.size:
-            nlp.constrain("terminal", problem.terminal.residual(X[:, -1]))
-        for pc in problem.path_constraints:
-            values = pc.function.map(self.N + 1)(X)
-            nlp.constrain(f"path:{'+'.join(pc.names)}", values, pc.bounds.lower, pc.bounds.upper)
-        for tc in problem.terminal_constraints:
-            nlp.constrain(f"terminal:{'+'.join(tc.names)}", tc.function(X[:, -1]), tc.bounds.lower, tc.bounds.upper)
+        self.add_node_constraints(nlp, problem, X)
         nlp.minimize(running_cost + problem.with_parameters("terminal_cost")(X[:, -1], P))
         return nlp
+
+    def add_node_constraints(self, nlp: NLP, problem: OptimalControlProblem, X):
+        """Boundary sets, path constraints at the nodes, terminal constraints.
+
+        In a stage-wise NLP each sits at the stage of its node (node k is stage k).
+        """
+        N = self.N
+        at = (lambda stages: stages) if nlp.stagewise else (lambda stages: None)
+        nlp.constrain("initial", problem.initial.residual(X[:, 0]), stages=at([0]))
+        if problem.terminal.size:
+            nlp.constrain("terminal", problem.terminal.residual(X[:, -1]), stages=at([N]))
+        for pc in problem.path_constraints:
+            values = pc.function.map(N + 1)(X)
+            nlp.constrain(f"path:{'+'.join(pc.names)}", values, pc.bounds.lower, pc.bounds.upper, stages=at(range(N + 1)))
+        for tc in problem.terminal_constraints:
+            nlp.constrain(f"terminal:{'+'.join(tc.names)}", tc.function(X[:, -1]), tc.bounds.lower, tc.bounds.upper,
+                          stages=at([N]))
 
     @abstractmethod
     def add_dynamics(self, nlp: NLP, problem: OptimalControlProblem, X, h, P):

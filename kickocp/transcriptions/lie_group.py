@@ -145,13 +145,9 @@ class LieMultipleShooting(_GroupPreserving, MultipleShooting):
         return ca.Function("rkmk4_interval", [x0, u, hs, p], [chart.state_of(base, z_end), cost],
                            ["x", "u", "h", "p"], ["xf", "q"])
 
-    def add_dynamics(self, nlp, problem, X, h, P):
-        s_controls = self.control_times()
-        U = nlp.variable("control", problem.nu, self.N, problem.control_bounds.lower, problem.control_bounds.upper,
-                         problem.guess.control_at(s_controls).T)
-        X_next, cost = self.interval().map(self.N)(X[:, :-1], U, h, P)
-        nlp.equal("continuity", X[:, 1:], X_next)  # X[k+1] == q_k ⊗ exp(ξ_end), rest by RK4
-        return ca.sum2(cost)
+    def interval_map(self, problem) -> ca.Function:
+        # X[k+1] == q_k ⊗ exp(ξ_end), the rest by RK4: MultipleShooting.add_dynamics does the rest.
+        return self.interval()
 
     def describe(self):
         return f"multiple shooting, RKMK4 (exp chart) x{self.substeps}, N={self.N}"

@@ -23,12 +23,15 @@ class MultipleShooting(Transcription):
             raise ValueError(f"substeps must be a positive integer (got {substeps})")
         self.substeps = int(substeps)
 
+    def interval_map(self, problem) -> ca.Function:
+        """``(x_k, u_k, h, p) -> (x_{k+1}, cost)`` over one interval."""
+        return rk4_step(problem.dynamics, problem.with_parameters("running_cost"), self.substeps)
+
     def add_dynamics(self, nlp, problem, X, h, P):
         s_controls = self.control_times()
         U = nlp.variable("control", problem.nu, self.N, problem.control_bounds.lower, problem.control_bounds.upper,
                          problem.guess.control_at(s_controls).T)
-        F = rk4_step(problem.dynamics, problem.with_parameters("running_cost"), self.substeps).map(self.N)
-        X_next, cost = F(X[:, :-1], U, h, P)
+        X_next, cost = self.interval_map(problem).map(self.N)(X[:, :-1], U, h, P)
         nlp.equal("continuity", X[:, 1:], X_next)  # X[k+1] == F(X[k], U[k])
         return ca.sum2(cost)
 
