@@ -239,6 +239,10 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     return DirectSolver(cfg, init, problem, progress, resolvable=False, guess=guess).solve()
 
 
+def _plain(value):
+    return [int(v) for v in value] if isinstance(value, (list, tuple)) else int(value)
+
+
 def _last_line(exc: Exception) -> str:
     lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
     return lines[-1] if lines else type(exc).__name__
@@ -280,6 +284,8 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
         "method": transcription.name,
         "method_description": transcription.describe(),
         "solver": cfg["solver"]["name"],
+        # The stages fatrop detected (N, and per stage: states, controls, other constraints).
+        **({"fatrop_structure": {key: _plain(stats[key]) for key in ("N", "nx", "nu", "ng")}} if "fatrop" in stats else {}),
         "N": transcription.N,
         "order": transcription.order,
         "config": cfg,
