@@ -2,6 +2,7 @@
 
     python scripts/bench.py            # the full table (a few minutes), writes BENCHMARKS.md + bench.json
     python scripts/bench.py --quick    # tiny N, for the test suite: checks the script, not the speed
+    python scripts/bench.py --fatrop   # also multiple shooting solved by fatrop (stage-wise layout)
 
 Both tools get the same model equations (kickocp's CasADi functions), the same transcription
 (Radau-3 collocation with one control per interval, rockit's DirectCollocation; or multiple
@@ -137,6 +138,48 @@ def resolve_case(N: int) -> dict:
             "first_cost": first.cost, "agree": abs(again.cost - check.cost) < 1e-8 * abs(check.cost)}
 
 
+def fatrop_rows(Ns) -> list[dict]:
+    """Planar multiple shooting (RK4 x4) in the stage-wise layout, solved by Ipopt and by fatrop.
+
+    Both solvers get the same NLP (StagewiseMultipleShooting: t1 a state at every node), the same
+    tolerance 1e-10 and the same default guess; one run each (timings of a shared machine are
+    noisy: compare within a row, not across runs).
+    """
+    import kickocp
+
+    rows = []
+    for N in Ns:
+        row = {"N": N}
+        for solver in ("ipopt", "fatrop"):
+            cfg = kickocp.load_config(CONFIG)
+            cfg["method"].update(name="ms", N=N, layout="stagewise")
+            cfg["solver"]["name"] = solver
+            r = kickocp.solve(cfg)
+            s = r.summary
+            row[solver] = {"cost": s["cost"], "final_time": s["final_time"], "iterations": s["iterations"],
+                           "build_time_s": s["build_time_s"], "solve_time_s": s["solve_time_s"], "solved": r.solved}
+        rows.append(row)
+    return rows
+
+
+def fatrop_markdown(rows: list[dict]) -> list[str]:
+    lines = ["", "## Multiple shooting with fatrop", "",
+             "Planar front kick, multiple shooting (RK4 x4) in the stage-wise layout fatrop needs (t1 carried as a "
+             "state; `solver.name = \"fatrop\"`), the same NLP solved by Ipopt and by fatrop (tol 1e-10, exact "
+             "Hessian, default guess). One run each. Ratio: Ipopt / fatrop solve time (above 1: fatrop is faster).", "",
+             "| N | Ipopt build | Ipopt solve | Ipopt iter | fatrop build | fatrop solve | fatrop iter | solve ratio | Ipopt cost | fatrop cost | costs |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for row in rows:
+        i, f = row["ipopt"], row["fatrop"]
+        agree = i["solved"] and f["solved"] and abs(i["cost"] - f["cost"]) <= 1e-8 * abs(i["cost"])
+        note = "agree" if agree else ("a solve failed" if not (i["solved"] and f["solved"])
+                                      else f"differ by {abs(i['cost'] - f['cost']):.1e}")
+        lines.append(f"| {row['N']} | {i['build_time_s']:.3f} | {i['solve_time_s']:.3f} | {i['iterations']} "
+                     f"| {f['build_time_s']:.3f} | {f['solve_time_s']:.3f} | {f['iterations']} "
+                     f"| {i['solve_time_s'] / f['solve_time_s']:.2f}x | {i['cost']:.10f} | {f['cost']:.10f} | {note} |")
+    return lines
+
+
 def fit_exponent(Ns, times) -> float:
     return float(np.polyfit(np.log(Ns), np.log(times), 1)[0])
 
@@ -148,6 +191,7 @@ def main(argv=None) -> int:
     parser.add_argument("--json", default=str(ROOT / "bench.json"))
     parser.add_argument("--repeat", type=int, default=3, help="end-to-end runs per tool (best is kept)")
     parser.add_argument("--note", default="", help="a sentence on the conditions of the run, printed under the title")
+    parser.add_argument("--fatrop", action="store_true", help="add the multiple-shooting rows solved by fatrop")
     args = parser.parse_args(argv)
     Ns = [6, 12] if args.quick else [30, 60, 120, 240, 480]
     repeat = 1 if args.quick else args.repeat
@@ -172,6 +216,9 @@ def main(argv=None) -> int:
                                           for row in rows if row["method"] == m]) for m in ("collocation", "ms")}
     report = {"machine": machine(), "rows": rows, "roundhouse": roundhouse, "end_to_end": e2e, "resolve": resolve, "solve_time_exponent": exponents, "per_iteration_exponent": per_iteration,
               "quick": args.quick, "note": args.note}
+    if args.fatrop:
+        print("  ms with fatrop ...", file=sys.stderr, flush=True)
+        report["fatrop"] = fatrop_rows(Ns)
     Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
     Path(args.out).write_text(markdown(report))
     print(markdown(report))
@@ -236,6 +283,8 @@ def markdown(rep: dict) -> str:
               f"**{rs['ratio']:.1f}x**. "
               f"Its cost {rs['warm_cost']:.10f} {'agrees with' if rs['agree'] else 'DIFFERS from'} a fresh solve's "
               f"{rs['fresh_cost']:.10f}.", ""]
+    if rep.get("fatrop"):
+        lines += fatrop_markdown(rep["fatrop"]) + [""]
     return "\n".join(lines)
 
 

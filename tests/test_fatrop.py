@@ -185,3 +185,27 @@ def test_nlp_stage_arguments_are_checked():
     assert list(nlp.guess) == [1.0, 10.0, 2.0, 20.0, 3.0]  # x0, u0, x1, u1, x2
     assert list(nlp.constraints["gap"].index) == [0, 2] and list(nlp.constraints["start"].index) == [1]
     assert nlp.equality == [True, True, True]
+
+
+def test_the_indirect_warm_start_takes_fatrops_multipliers():
+    """The costate estimate reads the continuity multipliers: fatrop's serve as well as Ipopt's."""
+    results = {}
+    for solver in ("ipopt", "fatrop"):
+        cfg = planar_config(N=60, solver=solver)
+        cfg["method"]["name"] = "indirect"
+        cfg["indirect"]["direct"] = "ms"
+        results[solver] = kickocp.solve(cfg)
+    assert results["fatrop"].solved and results["ipopt"].solved
+    assert abs(results["fatrop"].cost - results["ipopt"].cost) < 1e-10
+
+
+def test_the_bench_fatrop_rows_run_on_tiny_N():
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("bench", Path(__file__).parent.parent / "scripts" / "bench.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    rows = bench.fatrop_rows([6])
+    assert rows[0]["fatrop"]["solved"] and rows[0]["ipopt"]["solved"]
+    assert "| 6 |" in "\n".join(bench.fatrop_markdown(rows)) and "agree" in bench.fatrop_markdown(rows)[-1]
