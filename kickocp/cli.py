@@ -1,7 +1,9 @@
 """The ``kickocp`` command: a thin layer over the Python API.
 
 Exit codes: 0 solved (or simulated), 1 the solver (or a simulation step) failed (its partial result is still written, labelled
-"failed"), 2 bad input (config, flags, files), reported in one line without a traceback.
+"failed"; a failed planar solve behind ``--init torus`` leaves nothing to write and is one line), 2 bad input (config, flags, files), reported in one line without a traceback. Bad input is
+a ConfigError (raised by the config, the kicks, the indirect method's refusals) or a check here; any
+other exception is a bug in kickocp and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -89,7 +91,10 @@ def _load_result(path, flag):
 
 def _save(result, args, summary: str) -> Path:
     out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
-    result.save(out)
+    try:
+        result.save(out)
+    except OSError as exc:
+        raise _BadInput(f"cannot write the result to {out}: {exc}") from None
     if not args.quiet:
         print(summary)
         print(f"  written to {out}/")
@@ -101,6 +106,10 @@ def _solve(args) -> int:
 
     cfg = _resolve_config(args)
     init = _load_result(args.init, "--init") if args.init and args.init != "torus" else None
+    if init is not None and init.summary.get("problem") != cfg["problem"]:
+        hint = " (from the planar optimum: --init torus)" if cfg["problem"] == "roundhouse_kick" else ""
+        raise _BadInput(f"cannot use --init {args.init}: it is a {init.summary.get('problem')} result, the config "
+                        f"solves {cfg['problem']}{hint}")
     special = args.starts is not None or args.init == "torus"
     progress = not args.quiet and sys.stderr.isatty()
     result = _solve_roundhouse_starts(args, cfg) if special else solve(cfg, init=init, progress=progress)
@@ -192,23 +201,30 @@ def _plot(args) -> int:
 
 def _solve_roundhouse_starts(args, cfg):
     """``--init torus`` and ``--starts K``: guesses that only the roundhouse kick has."""
-    from .starts import multistart, torus_guess
+    from .starts import GuessFailed, multistart, torus_guess
     from .solve import solve
 
     if cfg["problem"] != "roundhouse_kick":
         raise _BadInput("--init torus and --starts apply to the roundhouse kick only")
     if args.starts is not None and args.init is not None:
         raise _BadInput("--starts chooses its own initial guesses; drop --init")
-    if args.starts is not None:
-        if args.starts < 1:
-            raise _BadInput(f"--starts must be at least 1 (got {args.starts})")
-        return multistart(cfg, args.starts, log=None if args.quiet else print)
-    guess, _ = torus_guess(cfg)
+    if args.starts is not None and args.starts < 1:
+        raise _BadInput(f"--starts must be at least 1 (got {args.starts})")
+    try:
+        if args.starts is not None:
+            return multistart(cfg, args.starts, log=None if args.quiet else print)
+        guess, _ = torus_guess(cfg)
+    except GuessFailed as exc:
+        raise _SolverFailed(f"{exc}; nothing written (solve it alone: --set problem=planar_front_kick)") from None
     return solve(cfg, guess=guess)
 
 
 class _BadInput(Exception):
-    pass
+    """Bad input found by the CLI itself: one line, exit 2."""
+
+
+class _SolverFailed(Exception):
+    """A solve failed before there was a result to write: one line, exit 1."""
 
 
 def main(argv=None) -> int:
@@ -225,9 +241,12 @@ def main(argv=None) -> int:
 
     try:
         return {"solve": _solve, "simulate": _simulate, "animate": _animate, "plot": _plot}[args.command](args)
-    except (ConfigError, _BadInput, ValueError) as exc:
+    except (ConfigError, _BadInput) as exc:  # bad input only: any other error is a bug and shows its traceback
         print(f"kickocp: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except _SolverFailed as exc:
+        print(f"kickocp: failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print("kickocp: interrupted", file=sys.stderr)
         return 130

@@ -110,6 +110,8 @@ SCHEMA: dict[str, Any] = {
                         "collocation controls at the collocation points, or one per interval"),
         "layout": Key("str", "auto", _one_of("auto", "blocks", "stagewise"),
                       "ms only: NLP ordered block by block, or stage by stage (fatrop's layout; auto: stagewise for fatrop)"),
+        "refine_from": Key("int", 30, _non_negative,
+                           "when N is at least 4x this, solve at this N first and start from that solution (0: never)"),
     },
     "indirect": {  # Pontryagin shooting (docs/indirect.md); used when method.name = "indirect"
         "direct": Key("str", "collocation", _one_of("collocation", "ms"), "transcription of the warm-start solve"),

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .derivatives import NotStaged, StagedDerivatives, Stages
+
 
 @dataclass
 class _Block:
@@ -88,7 +90,7 @@ class NLP:
 
     def __init__(self, stagewise: bool = False):
         self.stagewise = stagewise
-        self._var_syms: list[tuple[list[ca.MX], tuple | None]] = []  # per block: column symbols
+        self._var_syms: list[list[ca.MX]] = []  # per block: its symbol, or one per column (stage-wise)
         self._var_decl: list[_Declared] = []
         self._g: list[ca.MX] = []
         self._con_decl: list[_Declared] = []
@@ -98,8 +100,10 @@ class NLP:
         self._variables: dict[str, _Block] | None = None
         self._constraints: dict[str, _Block] | None = None
         self.objective = 0
+        self._stages: list[Stages] = []  # interval maps (``stages``), not the layout's stages
+        self._derivatives: StagedDerivatives | None = None
 
-    def _stages(self, name, cols, stages):
+    def _column_stages(self, name, cols, stages):
         if not self.stagewise:
             if stages is not None:
                 raise ValueError(f"block {name!r}: stages only apply to a stage-wise NLP")
@@ -110,7 +114,7 @@ class NLP:
 
     def variable(self, name, rows, cols=1, lower=-np.inf, upper=np.inf, guess=0.0, stages=None) -> ca.MX:
         """A ``rows x cols`` matrix of unknowns; ``stages[j]``: the stage of column j (stage-wise only)."""
-        stages = self._stages(name, cols, stages)
+        stages = self._column_stages(name, cols, stages)
         shape = (rows, cols)
         if stages is None:
             sym = ca.MX.sym(name, rows, cols)
@@ -138,7 +142,7 @@ class NLP:
         In a stage-wise NLP, ``stages[j]`` is the stage of column j of ``expr``.
         """
         shape = expr.shape
-        stages = self._stages(name, shape[1], stages)
+        stages = self._column_stages(name, shape[1], stages)
         self._g.append(ca.vec(expr))
         self._con_decl.append(_Declared(name, shape, stages, _flat(lower, shape), _flat(upper, shape)))
         self._constraints = None
@@ -149,6 +153,18 @@ class NLP:
 
     def minimize(self, expr):
         self.objective = expr
+
+    def stages(self, function: ca.Function, N: int, *args) -> list[ca.MX]:
+        """``function.map(N)(*args)``: the N intervals of a transcription.
+
+        Returns stand-ins for the mapped outputs, to be used in constraints and the objective
+        like the real ones; declared this way, the NLP's derivatives are assembled interval by
+        interval (:mod:`kickocp.derivatives`) instead of differentiating the whole map.
+        """
+        outputs = [ca.MX.sym(f"{function.name()}_{function.name_out(i)}", function.size1_out(i), function.size2_out(i) * N)
+                   for i in range(function.n_out())]
+        self._stages.append(Stages(function, list(args), outputs, N))
+        return outputs
 
     # --- layout -------------------------------------------------------------------------
     @property
@@ -186,7 +202,22 @@ class NLP:
 
     # --- solving ------------------------------------------------------------------------
     def problem_dict(self):
-        return {"x": self._x(), "f": self.objective, "g": self._gvec(), "p": ca.vertcat(*self._params)}
+        f, g = self.objective, self._gvec()
+        if self._stages:
+            symbols = [y for st in self._stages for y in st.outputs]
+            calls = [y for st in self._stages for y in st.call()]
+            f, g = ca.substitute([ca.MX(f), g], symbols, calls)
+        return {"x": self._x(), "f": f, "g": g, "p": ca.vertcat(*self._params)}
+
+    def derivatives(self) -> StagedDerivatives | None:
+        """Interval-by-interval derivative functions, or None where the NLP lacks that structure."""
+        if self._derivatives is None and self._stages:
+            try:
+                self._derivatives = StagedDerivatives(self._x(), ca.vertcat(*self._params), ca.MX(self.objective),
+                                                      self._gvec(), self._stages)
+            except NotStaged:
+                return None
+        return self._derivatives
 
     def bounds(self):
         return {"lbx": self._assemble(self.variables, self._var_decl, "lower"),
@@ -213,6 +244,15 @@ class NLP:
         return np.concatenate(self._param_values) if self._param_values else np.zeros(0)
 
     def solver(self, options: dict, plugin: str = "ipopt") -> ca.Function:
+        """Ipopt (or fatrop) on this NLP. Ipopt gets interval-by-interval derivatives unless CasADi
+        is asked to expand or compile the NLP itself (then it derives everything, as usual).
+        fatrop always gets CasADi's own: its CasADi interface has no options to take derivative
+        functions (``jac_g``, ``grad_f``, ``hess_lag`` are Ipopt's; fatrop refuses them)."""
+        options = dict(options)
+        if plugin == "ipopt" and not options.get("expand") and not options.get("jit"):
+            derivatives = self.derivatives()
+            if derivatives is not None:
+                options.update(derivatives.options())
         return ca.nlpsol("kickocp_nlp", plugin, self.problem_dict(), options)
 
 

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from . import lie
-from .config import resolve
+from .config import ConfigError, resolve
 from .kicks import build_problem
 from .kicks.roundhouse import build_model, lift_guess, torus_map
 from .problem import InitialGuess
@@ -30,12 +30,21 @@ def planar_config(cfg: dict) -> dict:
     return planar
 
 
+class GuessFailed(RuntimeError):
+    """The solve an initial guess needs did not converge; ``result`` is that failed solve."""
+
+    def __init__(self, message: str, result: Result):
+        super().__init__(message)
+        self.result = result
+
+
 def torus_guess(cfg: dict, planar: Result | None = None) -> tuple[InitialGuess, Result]:
-    """The Eq. 3.1 map of the planar optimum (solved here unless given)."""
+    """The Eq. 3.1 map of the planar optimum (solved here unless given); :class:`GuessFailed`
+    if that planar solve failed (a failed iterate is no optimum to map)."""
     cfg = resolve(cfg)
     planar = planar if planar is not None else solve(planar_config(cfg))
     if not planar.solved:
-        raise RuntimeError(f"the planar kick behind the torus guess did not solve ({planar.summary['message']})")
+        raise GuessFailed(f"the planar kick behind the torus guess did not solve ({planar.summary['message']})", planar)
     a = planar.arrays
     guess = torus_map(build_model(cfg), cfg, a["t"], a["state"], a["velocities"], a["t_control"], a["control"])
     return guess, planar
@@ -88,7 +97,7 @@ def multistart(cfg: dict, K: int, seed: int = 0, log=None) -> Result:
     """Solve from K deterministic starts; return the cheapest solved result (or the first one
     if none solved) with ``starts`` and ``local_optima`` added to its summary."""
     if int(K) != K or K < 1:
-        raise ValueError(f"--starts must be a positive integer (got {K})")
+        raise ConfigError(f"--starts must be a positive integer (got {K})")
     cfg = resolve(cfg)
     results, entries = [], []
     for name, guess in start_guesses(cfg, int(K), seed):

@@ -31,7 +31,7 @@ class MultipleShooting(Transcription):
         s_controls = self.control_times()
         U = nlp.variable("control", problem.nu, self.N, problem.control_bounds.lower, problem.control_bounds.upper,
                          problem.guess.control_at(s_controls).T)
-        X_next, cost = self.interval_map(problem).map(self.N)(X[:, :-1], U, h, P)
+        X_next, cost = nlp.stages(self.interval_map(problem), self.N, X[:, :-1], U, h, P)
         nlp.equal("continuity", X[:, 1:], X_next)  # X[k+1] == F(X[k], U[k])
         return ca.sum2(cost)
 

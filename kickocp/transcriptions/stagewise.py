@@ -49,7 +49,7 @@ class StagewiseMultipleShooting(MultipleShooting):
         U = nlp.variable("control", problem.nu, N, problem.control_bounds.lower, problem.control_bounds.upper,
                          guess.control_at(self.control_times()).T, stages=intervals)
         P = nlp.parameter("problem", problem.parameters.values)
-        X_next, cost = self.interval_map(problem).map(N)(X[:, :-1], U, T[:, :-1] / N, P)
+        X_next, cost = nlp.stages(self.interval_map(problem), N, X[:, :-1], U, T[:, :-1] / N, P)
         # Gap-closing rows of stage k, in the order of the stage's state (x, then t1): +1 on x_{k+1}.
         nlp.equal("continuity", X[:, 1:], X_next, stages=intervals)
         nlp.equal("final_time_continuity", T[:, 1:], T[:, :-1], stages=intervals)
