@@ -17,6 +17,8 @@ CASES = [
     ("planar_front_kick_region.toml", {"name": "collocation"}),
     ("roundhouse_kick.toml", {"name": "ms", "substeps": 1}),
     ("roundhouse_kick.toml", {"name": "collocation"}),
+    ("planar_front_kick.toml", {"name": "ms", "layout": "stagewise"}),  # fatrop's layout, t1 a state per node
+    ("roundhouse_kick.toml", {"name": "ms", "substeps": 1, "layout": "stagewise"}),
 ]
 
 
