@@ -111,12 +111,21 @@ def wall(cmd: list[str], repeat: int) -> float:
     return best
 
 
+def compile_bytecode() -> None:
+    """Byte-compile kickocp, as ``pip install`` does: this machine sets PYTHONDONTWRITEBYTECODE,
+    which would otherwise make every process compile kickocp's sources again (about 25 ms;
+    rockit and the other installed packages are compiled already)."""
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(ROOT / "kickocp")], check=True, env=ENV)
+
+
 def end_to_end(N: int, repeat: int, out_dir: Path) -> dict:
+    compile_bytecode()
     kick = [sys.executable, "-m", "kickocp", "solve", "--config", str(CONFIG), "--N", str(N), "--set",
             "method.controls=intervals", "--out", str(out_dir), "-q"]
     peer = [sys.executable, str(PEER), "collocation", str(N)]
     k, r = wall(kick, repeat), (wall(peer, repeat) if have_rockit() else np.nan)
-    return {"kickocp_s": k, "rockit_s": r, "ratio": r / k}
+    floor = wall([sys.executable, "-c", "import casadi"], repeat)
+    return {"kickocp_s": k, "rockit_s": r, "ratio": r / k, "import_casadi_s": floor, "repeat": repeat}
 
 
 def resolve_case(N: int, repeat: int = 5) -> dict:
@@ -199,7 +208,7 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="tiny N and one repeat (checks the script only)")
     parser.add_argument("--out", default=str(ROOT / "BENCHMARKS.md"))
     parser.add_argument("--json", default=str(ROOT / "bench.json"))
-    parser.add_argument("--repeat", type=int, default=3, help="end-to-end runs per tool (best is kept)")
+    parser.add_argument("--repeat", type=int, default=5, help="end-to-end runs per tool (best is kept)")
     parser.add_argument("--note", default="", help="a sentence on the conditions of the run, printed under the title")
     parser.add_argument("--fatrop", action="store_true", help="add the multiple-shooting rows solved by fatrop")
     args = parser.parse_args(argv)
@@ -289,8 +298,10 @@ def markdown(rep: dict) -> str:
     rs = rep["resolve"]
     lines += ["", "## End to end (whole process, best of runs)", "",
               f"`kickocp solve` {e['kickocp_s']:.2f} s against the rockit script {e['rockit_s']:.2f} s: "
-              f"**{e['ratio']:.1f}x** (collocation, N = {rep['rows'][1]['N']}). Python start-up and `import casadi` "
-              "alone take about 0.2 s of kickocp's time.",
+              f"**{e['ratio']:.1f}x** (collocation, N = {rep['rows'][1]['N']}, one control per interval, {e.get('repeat', 3)} "
+              f"runs each). Python start-up and `import casadi` alone take {e['import_casadi_s']:.2f} s of that. kickocp's "
+              "bytecode is compiled first, as `pip install` does (this machine sets PYTHONDONTWRITEBYTECODE, which would "
+              "otherwise make every process compile kickocp's sources, about 25 ms).",
               "", "## Scaling in N", "",
               f"Fitted exponent of kickocp's solve time in N (N = {rep['rows'][0]['N']}..{rep['rows'][len(rep['rows']) // 2 - 1]['N']}), "
               f"kickocp's default (coarse start for N >= 120): collocation **{dx['collocation']:.2f}**, multiple shooting "

@@ -76,11 +76,18 @@ class HamiltonianModel(ABC):
 
     def metric_of(self, rotors):
         """G: the Hessian of the kinetic energy in the body velocities (SPEC §3)."""
-        v = ca.SX.sym("v", self.nv) if not isinstance(rotors[0], ca.MX) else ca.MX.sym("v", self.nv)
-        T = self.kinetic_energy(rotors, v)
-        G = ca.hessian(T, v)[0]
+        return self._rotor_metric(*rotors)
+
+    @cached_property
+    def _rotor_metric(self) -> ca.Function:
+        """G as a function of the rotors, derived once per model and inlined wherever G is
+        needed (dynamics, H, velocities, momenta) instead of re-deriving T's Hessian each time."""
+        shapes = [r.shape for r in self.rotors(ca.SX.sym("q", self.nq))]
+        rotors = [ca.SX.sym(f"w{i}", *shape) for i, shape in enumerate(shapes)]
+        v = ca.SX.sym("v", self.nv)
+        G = ca.hessian(self.kinetic_energy(rotors, v), v)[0]
         # T is exactly quadratic in v, so its Hessian has no v left in it.
-        return ca.substitute(G, v, ca.DM.zeros(self.nv))
+        return ca.Function("rotor_metric", rotors, [ca.substitute(G, v, ca.DM.zeros(self.nv))])
 
     def hamiltonian_of(self, rotors, momentum):
         G = self.metric_of(rotors)
