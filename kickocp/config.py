@@ -147,6 +147,7 @@ SCHEMA: dict[str, Any] = {
         "ipopt": Key("table", {}, None, "further Ipopt options, passed through verbatim"),
         "fatrop": Key("table", {}, None, "further fatrop options, passed through verbatim"),
         "jit": Key("bool", False, None, "compile the NLP's functions to C (needs a C compiler; slow to build)"),
+        "threads": Key("int", 1, _positive, "threads for the interval-by-interval derivatives (same results; pays for multiple shooting)"),
     },
 }
 

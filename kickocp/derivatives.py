@@ -116,7 +116,7 @@ class _Layout:
 class StagedDerivatives:
     """``jac_g``, ``grad_f`` and ``hess_lag`` functions for Ipopt, assembled interval by interval."""
 
-    def __init__(self, x, p, f, g, stages: list[Stages]):
+    def __init__(self, x, p, f, g, stages: list[Stages], threads: int = 1):
         if not stages:
             raise NotStaged("no interval maps")
         placeholders = [ca.vec(y) for st in stages for y in st.outputs]
@@ -137,11 +137,13 @@ class StagedDerivatives:
         for layout in layouts:
             jac_fun, jac_sp, hess_fun, hess_sp = layout.local_functions()
             N = layout.stages.N
-            values = ca.vec(jac_fun.map(N)(*layout.stages.args))  # nnz(J) per interval, interval after interval
+            # Intervals are independent: on several threads the result is the same, bit for bit.
+            mapped = (lambda fun: fun.map(N, "thread", threads)) if threads > 1 else (lambda fun: fun.map(N))
+            values = ca.vec(mapped(jac_fun)(*layout.stages.args))  # nnz(J) per interval, interval after interval
             jac_g = jac_g + self._outer_jacobian(layout, jac_sp, values, C)
             grad_f = grad_f + self._outer_jacobian(layout, jac_sp, values, c).T
             w = ca.reshape(weights[ca.DM(layout.output_index.ravel(order="F").tolist())], layout.n_out, N)
-            h_values = ca.vec(hess_fun.map(N)(*layout.stages.args, w))
+            h_values = ca.vec(mapped(hess_fun)(*layout.stages.args, w))
             hess = hess + self._hessian(layout, hess_sp, h_values)
         g_full, f_full = ca.substitute([g, f], symbols, [y for st in stages for y in _outputs(st)])
         self.jac_g = ca.Function("nlp_jac_g", [x, p], [g_full, jac_g], ["x", "p"], ["g", "jac_g_x"])

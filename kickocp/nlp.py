@@ -101,7 +101,7 @@ class NLP:
         self._constraints: dict[str, _Block] | None = None
         self.objective = 0
         self._stages: list[Stages] = []  # interval maps (``stages``), not the layout's stages
-        self._derivatives: StagedDerivatives | None = None
+        self._derivatives: dict[int, StagedDerivatives | None] = {}
 
     def _column_stages(self, name, cols, stages):
         if not self.stagewise:
@@ -209,15 +209,16 @@ class NLP:
             f, g = ca.substitute([ca.MX(f), g], symbols, calls)
         return {"x": self._x(), "f": f, "g": g, "p": ca.vertcat(*self._params)}
 
-    def derivatives(self) -> StagedDerivatives | None:
-        """Interval-by-interval derivative functions, or None where the NLP lacks that structure."""
-        if self._derivatives is None and self._stages:
+    def derivatives(self, threads: int = 1) -> StagedDerivatives | None:
+        """Interval-by-interval derivative functions (their interval maps on ``threads``
+        threads), or None where the NLP lacks that structure."""
+        if threads not in self._derivatives:
             try:
-                self._derivatives = StagedDerivatives(self._x(), ca.vertcat(*self._params), ca.MX(self.objective),
-                                                      self._gvec(), self._stages)
+                self._derivatives[threads] = StagedDerivatives(self._x(), ca.vertcat(*self._params), ca.MX(self.objective),
+                                                               self._gvec(), self._stages, threads) if self._stages else None
             except NotStaged:
-                return None
-        return self._derivatives
+                self._derivatives[threads] = None
+        return self._derivatives[threads]
 
     def bounds(self):
         return {"lbx": self._assemble(self.variables, self._var_decl, "lower"),
@@ -243,14 +244,14 @@ class NLP:
     def parameter_values(self) -> np.ndarray:
         return np.concatenate(self._param_values) if self._param_values else np.zeros(0)
 
-    def solver(self, options: dict, plugin: str = "ipopt") -> ca.Function:
+    def solver(self, options: dict, plugin: str = "ipopt", threads: int = 1) -> ca.Function:
         """Ipopt (or fatrop) on this NLP. Ipopt gets interval-by-interval derivatives unless CasADi
         is asked to expand or compile the NLP itself (then it derives everything, as usual).
         fatrop always gets CasADi's own: its CasADi interface has no options to take derivative
         functions (``jac_g``, ``grad_f``, ``hess_lag`` are Ipopt's; fatrop refuses them)."""
         options = dict(options)
         if plugin == "ipopt" and not options.get("expand") and not options.get("jit"):
-            derivatives = self.derivatives()
+            derivatives = self.derivatives(threads)
             if derivatives is not None:
                 options.update(derivatives.options())
         return ca.nlpsol("kickocp_nlp", plugin, self.problem_dict(), options)

@@ -174,7 +174,7 @@ class DirectSolver:
     def _build(self, options):
         label = {"ipopt": "Ipopt"}.get(self.solver_name, self.solver_name)
         try:
-            return self.nlp.solver(options, self.solver_name)
+            return self.nlp.solver(options, self.solver_name, self.config["solver"]["threads"])
         except RuntimeError as exc:
             # Ipopt checks its options here; fatrop's structure detection runs here too.
             raise ConfigError(f"{label} rejected the problem or its options: {_last_line(exc)}") from None

@@ -94,6 +94,10 @@ def roundhouse_case(N: int) -> dict:
     s = r.summary
     k = {"cost": s["cost"], "iterations": s["iterations"], "build_time_s": s["build_time_s"] + planar_time,
          "solve_time_s": s["solve_time_s"], "solved": r.solved, "unit_norm_error": s["max_unit_norm_error"]}
+    cfg["solver"]["threads"] = 2  # the interval derivatives on both cores (same iterates)
+    threaded = kickocp.solve(cfg, guess=guess)
+    k["threads2_solve_time_s"] = threaded.summary["solve_time_s"]
+    k["threads2_same_cost"] = threaded.cost == r.cost
     peer = {}
     if have_rockit():
         out = subprocess.run([sys.executable, str(ROUNDHOUSE_PEER), str(N)], capture_output=True, text=True,
@@ -287,7 +291,9 @@ def markdown(rep: dict) -> str:
         lines += ["| tool | build | solve | iterations | cost | max abs(abs(q) - 1) |", "| --- | --- | --- | --- | --- | --- |",
                   f"| kickocp | {k['build_time_s']:.2f} | {k['solve_time_s']:.2f} | {k['iterations']} | {k['cost']:.10f} | {k['unit_norm_error']:.1e} |",
                   f"| rockit | {r['build_and_solve_time_s']:.2f} (build+solve) | | {r['iterations']} | {r['cost']:.10f} | {r['unit_norm_error']:.1e} |",
-                  "", f"Ratio (build+solve): **{r['build_and_solve_time_s'] / total:.1f}x**. Costs "
+                  "", f"Ratio (build+solve): **{r['build_and_solve_time_s'] / total:.1f}x**. With `solver.threads = 2` (the "
+                  f"interval derivatives on both cores; rockit has no counterpart) kickocp's solve takes "
+                  f"{k['threads2_solve_time_s']:.2f} s, {'the same cost to the last bit' if k['threads2_same_cost'] else 'A DIFFERENT COST'}. Costs "
                   + ("agree to 1e-6 (the integrators differ: RKMK4 on the group, RK4 off it)." if agree else
                      f"differ by {abs(k['cost'] - r['cost']):.1e}: different local optima of this multi-modal problem.")]
     else:

@@ -88,3 +88,19 @@ def test_nlp_without_the_structure_is_refused():
     # an interval argument that is not affine in the variables
     with pytest.raises(NotStaged):
         StagedDerivatives(x, ca.MX.sym("p", 0), ca.sum2(y), ca.MX(0, 1), [Stages(F, [ca.sin(x).T], [y], 3)])
+
+
+def test_threads_give_the_same_derivatives_and_solution():
+    nlp = _nlp("planar_front_kick.toml", {"name": "ms", "substeps": 2}, N=7)
+    one, two = nlp.derivatives(1), nlp.derivatives(2)
+    rng = np.random.default_rng(1)
+    x, p = nlp.guess + 0.1 * rng.standard_normal(len(nlp.guess)), nlp.parameter_values
+    lam_g = rng.standard_normal(one.jac_g.size1_out(0))
+    for a, b in ((one.jac_g(x, p)[1], two.jac_g(x, p)[1]), (one.hess_lag(x, p, 1.3, lam_g), two.hess_lag(x, p, 1.3, lam_g))):
+        assert np.array_equal(np.asarray(ca.densify(a)), np.asarray(ca.densify(b)))
+    cfg = kickocp.load_config("configs/planar_front_kick.toml")
+    cfg["method"].update(name="ms", N=15)
+    serial = kickocp.solve(cfg)
+    cfg["solver"]["threads"] = 2
+    threaded = kickocp.solve(cfg)
+    assert threaded.cost == serial.cost and threaded.summary["iterations"] == serial.summary["iterations"]

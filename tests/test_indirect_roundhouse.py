@@ -78,8 +78,10 @@ def test_group_costate_flow_equals_the_ambient_quaternion_flow(problem):
         np.testing.assert_allclose(yg[:9], ya[:9], atol=1e-11, rtol=0)
         np.testing.assert_allclose(yg[9:], mapped, atol=1e-11, rtol=0)
         assert np.max(np.abs(yw[9:] - mapped)) > 1e-3
-        # Same Hamiltonian: H(x, Eᵀλ_q) = H_ambient(x, λ_q).
-        assert abs(float(group.hamiltonian(yg[:9], yg[9:])) - float(ambient.hamiltonian(ya[:9], ya[9:]))) < 1e-11
+        # Same Hamiltonian: H(x, Eᵀλ_q) = H_ambient(x, λ_q), to the flows' relative accuracy
+        # (two different ODEs integrated separately; |H| reaches about 12 here).
+        H_group, H_ambient = float(group.hamiltonian(yg[:9], yg[9:])), float(ambient.hamiltonian(ya[:9], ya[9:]))
+        assert abs(H_group - H_ambient) < 1e-12 * max(1.0, abs(H_ambient))
 
 
 def test_tangent_basis_is_the_derivative_of_the_exponential(problem):
