@@ -34,8 +34,10 @@ class Stages:
     outputs: list
     N: int
 
-    def call(self):
-        return self.function.map(self.N)(*self.args)
+    def call(self) -> list:
+        """The real mapped outputs, for the stand-ins."""
+        out = self.function.map(self.N)(*self.args)
+        return list(out) if isinstance(out, (list, tuple)) else [out]
 
 
 class NotStaged(Exception):
@@ -145,7 +147,7 @@ class StagedDerivatives:
             w = ca.reshape(weights[ca.DM(layout.output_index.ravel(order="F").tolist())], layout.n_out, N)
             h_values = ca.vec(mapped(hess_fun)(*layout.stages.args, w))
             hess = hess + self._hessian(layout, hess_sp, h_values)
-        g_full, f_full = ca.substitute([g, f], symbols, [y for st in stages for y in _outputs(st)])
+        g_full, f_full = ca.substitute([g, f], symbols, [y for st in stages for y in st.call()])
         self.jac_g = ca.Function("nlp_jac_g", [x, p], [g_full, jac_g], ["x", "p"], ["g", "jac_g_x"])
         self.grad_f = ca.Function("nlp_grad_f", [x, p], [f_full, grad_f], ["x", "p"], ["f", "grad_f_x"])
         self.hess_lag = ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess], ["x", "p", "lam_f", "lam_g"],
@@ -197,11 +199,6 @@ def _join(items: dict, keys, table_keys, table: dict, table_coefs) -> dict:
         repeated[name] = np.asarray(column)[picked]
     repeated["coef"] = repeated["coef"] * np.asarray(table_coefs)[picked]
     return repeated
-
-
-def _outputs(stages: Stages) -> list:
-    out = stages.call()
-    return list(out) if isinstance(out, (list, tuple)) else [out]
 
 
 def _assemble(values, rows, cols, coef, src, shape):
