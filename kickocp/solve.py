@@ -114,13 +114,18 @@ NEAR_START_OPTIONS = {"mu_init": 1e-5}
 REFINE_RATIO = 4  # a coarse start pays from about 4x the coarse N (docs/direct.md)
 
 
+# Config sections whose changes a re-solve takes as new NLP bounds (not parameters).
+BOUND_SECTIONS = ("bounds", "path")
+
+
 class DirectSolver:
     """The direct method for one problem structure: built once, solved as often as needed.
 
     ``solve()`` solves from the initial guess; ``solve(cost={"a": 1.1})`` changes parameters
     (the weights in ``problem.parameters``) and re-solves, warm-started from the last solution,
-    rebuilding nothing. Changing anything else (N, the method, the model, bounds) needs a new
-    DirectSolver.
+    rebuilding nothing; ``solve(bounds={"final_time": [0.1, 2.3]})`` (sections ``bounds`` and
+    ``path``) changes the NLP's bounds, which are solver inputs, likewise. Changing anything else
+    (N, the method, the model, targets) needs a new DirectSolver.
     """
 
     def __init__(self, config: dict | None = None, init: Result | None = None,
@@ -148,6 +153,8 @@ class DirectSolver:
             self._build_ipopt(progress, resolvable, near_start)
         self.build_time = time.perf_counter() - t_build
         self._parameters = self.nlp.parameter_values.copy()
+        self._bounds = self.nlp.bounds()
+        self._given_problem = problem is not None
         self._last: NLPSolution | None = None
         self._reference: ReferenceIntegrator | None = None
 
@@ -191,17 +198,38 @@ class DirectSolver:
         if not changes:
             return
         cfg = with_values(self.config, changes)  # validated like any config value
-        flat = {f"{section}.{key}": cfg[section][key] for section, values in changes.items() for key in values}
-        block = self.nlp.parameters["problem"]
-        current = self._parameters[block.start:block.start + block.size]
-        # Unchanged parameters keep the values of earlier re-solves, not the problem's originals.
-        names = self.problem.parameters.names
-        try:
-            values = self.problem.parameters.updated({**dict(zip(names, current)), **flat})
-        except KeyError as exc:
-            raise ConfigError(f"{exc.args[0]}: changing it needs a new DirectSolver") from None
-        self._parameters[block.start:block.start + block.size] = values
+        bounds = {section: values for section, values in changes.items() if section in BOUND_SECTIONS}
+        flat = {f"{section}.{key}": cfg[section][key] for section, values in changes.items() for key in values
+                if section not in BOUND_SECTIONS}
+        if flat:
+            block = self.nlp.parameters["problem"]
+            current = self._parameters[block.start:block.start + block.size]
+            # Unchanged parameters keep the values of earlier re-solves, not the problem's originals.
+            names = self.problem.parameters.names
+            try:
+                values = self.problem.parameters.updated({**dict(zip(names, current)), **flat})
+            except KeyError as exc:
+                raise ConfigError(f"{exc.args[0]}: changing it needs a new DirectSolver") from None
+            self._parameters[block.start:block.start + block.size] = values
+        if bounds:
+            if self._given_problem:
+                raise ConfigError("bound changes re-derive the problem from the config: not with a problem passed in")
+            self._bounds = self._rebound(cfg)
         self.config = cfg
+
+    def _rebound(self, cfg) -> dict:
+        """The NLP's bounds under ``cfg``'s; bounds are solver inputs, so nothing of the solver is
+        rebuilt. The problem is rebuilt to place them (bounds live in its boxes) and must give an
+        NLP of the same structure: a bound that adds a constraint (an infinite path bound made
+        finite) needs a new DirectSolver."""
+        problem = build_problem(cfg)
+        nlp = make_transcription(cfg["method"], problem).transcribe(problem)
+        layout = lambda n: ({k: b.shape for k, b in n.variables.items()}, {k: b.shape for k, b in n.constraints.items()})  # noqa: E731
+        if layout(nlp) != layout(self.nlp):
+            raise ConfigError("this bound change adds or removes constraints: it needs a new DirectSolver")
+        for name in ("final_time", "state_bounds", "control_bounds", "path_constraints", "terminal_constraints"):
+            setattr(self.problem, name, getattr(problem, name))
+        return nlp.bounds()
 
     def solve(self, warm: bool = True, **changes) -> Result:
         """Solve; keyword sections (``cost={"a": 1.1}``) change parameters first."""
@@ -211,7 +239,7 @@ class DirectSolver:
         else:
             solver, start = self._cold, {"x0": self.nlp.guess}
         t_solve = time.perf_counter()
-        out = self._run(solver, p=self._parameters, **start, **self.nlp.bounds())
+        out = self._run(solver, p=self._parameters, **start, **self._bounds)
         solve_time = time.perf_counter() - t_solve
         if self._monitor is not None:
             self._monitor.finish()

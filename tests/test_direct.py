@@ -224,3 +224,21 @@ def test_no_coarse_start_below_four_times_the_coarse_mesh():
     cfg = kickocp.load_config("configs/planar_front_kick.toml")
     cfg["method"].update(N=79, refine_from=20)
     assert "coarse_start" not in kickocp.solve(cfg).summary
+
+
+def test_resolve_with_a_changed_bound_rebuilds_no_solver_and_matches_a_fresh_solve():
+    cfg = kickocp.load_config("configs/planar_front_kick.toml")
+    cfg["method"]["N"] = 30
+    solver = kickocp.DirectSolver(cfg)
+    first = solver.solve()
+    cold, warm = solver._cold, solver._warm
+    tight = solver.solve(bounds={"final_time": [0.1, 2.3]})  # the free optimum is t1 = 2.42
+    assert solver._cold is cold and solver._warm is warm
+    fresh = kickocp.solve(dict(cfg, bounds=dict(cfg["bounds"], final_time=[0.1, 2.3])))
+    assert tight.solved and fresh.solved and first.final_time > 2.4
+    assert abs(tight.final_time - 2.3) < 1e-8 and abs(tight.cost - fresh.cost) <= 1e-8 * fresh.cost
+    assert tight.config["bounds"]["final_time"] == [0.1, 2.3]
+    with pytest.raises(kickocp.ConfigError, match="new DirectSolver"):
+        solver.solve(path={"hip_rate": [-5.0, 5.0]})  # adds a path constraint
+    with pytest.raises(kickocp.ConfigError):
+        solver.solve(bounds={"final_time": [3.0, 1.0]})  # inconsistent: refused like any config
