@@ -10,10 +10,10 @@ interval are built in SX (small and quick), mapped over the N intervals, and sca
 NLP's sparse matrices by constant index maps; CasADi differentiates only the small pieces.
 
 This needs two things of the NLP, checked when it is built (otherwise CasADi's own derivatives
-are used): every argument of an interval map is an affine function of the NLP variables with a
-constant Jacobian (a slice of the state, the free final time over N...), or does not depend on
-them at all (the parameters); and constraints and objective are affine in the interval outputs,
-with constant coefficients (``X[k+1] - x_end``, a sum of cost quadratures).
+are used): every argument of an interval map either is an affine function of the NLP variables
+alone, with a constant Jacobian (a slice of the state, the free final time over N...), or does
+not depend on them at all (the parameters); and constraints and objective are affine in the
+interval outputs, with constant coefficients (``X[k+1] - x_end``, a sum of cost quadratures).
 """
 
 from __future__ import annotations

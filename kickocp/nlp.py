@@ -125,6 +125,7 @@ class NLP:
             self._var_syms.append(parts)
         self._var_decl.append(_Declared(name, shape, stages, _flat(lower, shape), _flat(upper, shape), _flat(guess, shape)))
         self._variables = None
+        self._derivatives.clear()  # built for the NLP as it was
         return sym
 
     def parameter(self, name, value) -> ca.MX:
@@ -132,6 +133,7 @@ class NLP:
         sym = ca.MX.sym(name, value.size)
         self._params.append(sym)
         self._param_values.append(value)
+        self._derivatives.clear()
         self.parameters[name] = _Block(name, (value.size, 1), np.arange(self._np, self._np + value.size))
         self._np += value.size
         return sym
@@ -146,6 +148,7 @@ class NLP:
         self._g.append(ca.vec(expr))
         self._con_decl.append(_Declared(name, shape, stages, _flat(lower, shape), _flat(upper, shape)))
         self._constraints = None
+        self._derivatives.clear()
 
     def equal(self, name, lhs, rhs, stages=None):
         """``lhs == rhs``, stored as ``lhs - rhs = 0`` (this fixes the multiplier's sign)."""
@@ -153,6 +156,7 @@ class NLP:
 
     def minimize(self, expr):
         self.objective = expr
+        self._derivatives.clear()
 
     def stages(self, function: ca.Function, N: int, *args) -> list[ca.MX]:
         """``function.map(N)(*args)``: the N intervals of a transcription.
@@ -164,6 +168,7 @@ class NLP:
         outputs = [ca.MX.sym(f"{function.name()}_{function.name_out(i)}", function.size1_out(i), function.size2_out(i) * N)
                    for i in range(function.n_out())]
         self._stages.append(Stages(function, list(args), outputs, N))
+        self._derivatives.clear()
         return outputs
 
     # --- layout -------------------------------------------------------------------------
@@ -216,7 +221,9 @@ class NLP:
             try:
                 self._derivatives[threads] = StagedDerivatives(self._x(), ca.vertcat(*self._params), ca.MX(self.objective),
                                                                self._gvec(), self._stages, threads) if self._stages else None
-            except NotStaged:
+            except (NotStaged, RuntimeError):
+                # Not this structure (NotStaged), or CasADi cannot take these derivatives (e.g.
+                # an interval function with sparse inputs): CasADi's own AD of the whole NLP.
                 self._derivatives[threads] = None
         return self._derivatives[threads]
 

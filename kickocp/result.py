@@ -117,7 +117,9 @@ class Result:
             ]
             if "coarse_start" in s:
                 c = s["coarse_start"]
-                lines.append(f"  started from its N = {c['N']} solution ({c['iterations']} iterations; included in the times)")
+                lines.append(f"  started from its N = {c['N']} solution ({c['iterations']} iterations; included in the times)"
+                             if c.get("status", "solved") == "solved" else
+                             f"  its N = {c['N']} coarse start failed ({c['iterations']} iterations, included in the times): solved from the guess")
         if "local_optima" in s:
             lines.append(f"  {len(s['starts'])} starts, best {s['best_start']!r}; distinct optima (cost, t1, final knee rate):")
             lines += [f"    {o['cost']:.10g}  {o['final_time']:.6g}  {o['final_knee_rate']:.6g}  from {', '.join(o['starts'])}"

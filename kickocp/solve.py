@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -134,10 +135,8 @@ class DirectSolver:
         self.config = resolve(config)  # idempotent: a resolved config resolves to itself
         t_build = time.perf_counter()
         self.problem = problem or build_problem(self.config)
-        if init is not None:
-            self.problem.guess = guess_from_result(init)
-        if guess is not None:
-            self.problem.guess = guess
+        if init is not None or guess is not None:  # on a copy: a problem passed in stays as it was
+            self.problem = dataclasses.replace(self.problem, guess=guess if guess is not None else guess_from_result(init))
         self.transcription = make_transcription(self.config["method"], self.problem, self.config["solver"])
         self.nlp = self.transcription.transcribe(self.problem)
         self.solver_name = self.config["solver"]["name"]
@@ -173,8 +172,9 @@ class DirectSolver:
         self._cold = self._build(options)
         self._warm = None
         if resolvable:
-            # Ipopt's options are fixed when it is built: the re-solver is a second instance,
-            # sharing the NLP's derivative functions (kickocp.derivatives), so cheap to build.
+            # Ipopt's options are fixed when it is built: the re-solver is a second instance. It
+            # shares the NLP's interval-by-interval derivatives (kickocp.derivatives), so it is
+            # cheap to build, except with jit (compiled again) or where those do not apply.
             warm = dict(options, ipopt=dict(options["ipopt"], **WARM_START_OPTIONS))
             self._warm = self._build(warm)
 
@@ -195,37 +195,40 @@ class DirectSolver:
             raise
 
     def _apply(self, changes: dict[str, dict]):
+        """Take parameter and bound changes; a change that is refused changes nothing."""
         if not changes:
             return
         cfg = with_values(self.config, changes)  # validated like any config value
-        bounds = {section: values for section, values in changes.items() if section in BOUND_SECTIONS}
         flat = {f"{section}.{key}": cfg[section][key] for section, values in changes.items() for key in values
                 if section not in BOUND_SECTIONS}
+        parameters = self._parameters.copy()
         if flat:
             block = self.nlp.parameters["problem"]
-            current = self._parameters[block.start:block.start + block.size]
+            current = parameters[block.start:block.start + block.size]
             # Unchanged parameters keep the values of earlier re-solves, not the problem's originals.
             names = self.problem.parameters.names
             try:
                 values = self.problem.parameters.updated({**dict(zip(names, current)), **flat})
             except KeyError as exc:
                 raise ConfigError(f"{exc.args[0]}: changing it needs a new DirectSolver") from None
-            self._parameters[block.start:block.start + block.size] = values
-        if bounds:
+            parameters[block.start:block.start + block.size] = values
+        bounds = self._bounds
+        if any(section in BOUND_SECTIONS for section in changes):
             if self._given_problem:
                 raise ConfigError("bound changes re-derive the problem from the config: not with a problem passed in")
-            self._bounds = self._rebound(cfg)
-        self.config = cfg
+            bounds = self._rebound(cfg)
+        self._parameters, self._bounds, self.config = parameters, bounds, cfg
 
     def _rebound(self, cfg) -> dict:
         """The NLP's bounds under ``cfg``'s; bounds are solver inputs, so nothing of the solver is
         rebuilt. The problem is rebuilt to place them (bounds live in its boxes) and must give an
         NLP of the same structure: a bound that adds a constraint (an infinite path bound made
-        finite) needs a new DirectSolver."""
+        finite) needs a new DirectSolver, and so, with fatrop, does one that makes a row an
+        equality or undoes one (fatrop is built with the equality flags)."""
         problem = build_problem(cfg)
-        nlp = make_transcription(cfg["method"], problem).transcribe(problem)
+        nlp = make_transcription(cfg["method"], problem, cfg["solver"]).transcribe(problem)
         layout = lambda n: ({k: b.shape for k, b in n.variables.items()}, {k: b.shape for k, b in n.constraints.items()})  # noqa: E731
-        if layout(nlp) != layout(self.nlp):
+        if layout(nlp) != layout(self.nlp) or (self.solver_name == "fatrop" and nlp.equality != self.nlp.equality):
             raise ConfigError("this bound change adds or removes constraints: it needs a new DirectSolver")
         for name in ("final_time", "state_bounds", "control_bounds", "path_constraints", "terminal_constraints"):
             setattr(self.problem, name, getattr(problem, name))
@@ -279,21 +282,26 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
         return solve_indirect(cfg, init=init, problem=problem)
     method = cfg["method"]
     coarse_N = method["refine_from"]
-    if init is None and guess is None and coarse_N and method["N"] >= REFINE_RATIO * coarse_N:
+    # (Not with jit: the coarse NLP would be compiled too, for seconds, to save milliseconds.)
+    if (init is None and guess is None and coarse_N and method["N"] >= REFINE_RATIO * coarse_N
+            and not cfg["solver"]["jit"]):
         coarse_cfg = with_values(cfg, {"method": {"N": coarse_N}})
         coarse = DirectSolver(coarse_cfg, None, problem, progress, resolvable=False).solve()
-        if coarse.solved:  # otherwise the fine mesh starts from the guess, as without refinement
+        if coarse.solved:
             result = DirectSolver(cfg, coarse, problem, progress, resolvable=False, near_start=True).solve()
-            return _with_coarse_start(result, coarse)
+        else:  # the fine mesh starts from the guess, as without the coarse start
+            result = DirectSolver(cfg, None, problem, progress, resolvable=False).solve()
+        return _with_coarse_start(result, coarse)
     return DirectSolver(cfg, init, problem, progress, resolvable=False, guess=guess).solve()
 
 
 def _with_coarse_start(result: Result, coarse: Result) -> Result:
-    """The fine solve's result, its timings including the coarse solve it started from."""
+    """The fine solve's result, its timings including the coarse solve (which it started from,
+    when that solved)."""
     s, c = result.summary, coarse.summary
     s["build_time_s"] += c["build_time_s"]
     s["solve_time_s"] += c["solve_time_s"]
-    s["coarse_start"] = {"N": c["N"], "iterations": c["iterations"], "cost": c["cost"],
+    s["coarse_start"] = {"N": c["N"], "status": c["status"], "iterations": c["iterations"], "cost": c["cost"],
                          "build_time_s": c["build_time_s"], "solve_time_s": c["solve_time_s"]}
     return result
 

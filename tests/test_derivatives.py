@@ -104,3 +104,20 @@ def test_threads_give_the_same_derivatives_and_solution():
     cfg["solver"]["threads"] = 2
     threaded = kickocp.solve(cfg)
     assert threaded.cost == serial.cost and threaded.summary["iterations"] == serial.summary["iterations"]
+
+
+def test_derivatives_follow_changes_to_the_nlp():
+    """A derivative cache built before a change to the NLP must not survive it."""
+    from kickocp.nlp import NLP
+
+    nlp = NLP()
+    x = nlp.variable("x", 2, 3)
+    a = ca.SX.sym("a", 2)
+    F = ca.Function("F", [a], [a[0] ** 2 + a[1] ** 2])
+    (y,) = nlp.stages(F, 3, x)
+    nlp.minimize(ca.sum2(y))
+    assert nlp.derivatives() is not None
+    nlp.minimize(ca.sum2(y) - 4 * ca.sum1(ca.vec(x)))  # a new objective: new derivatives
+    solver = nlp.solver({"ipopt": {"print_level": 0, "sb": "yes"}, "print_time": False})
+    out = solver(x0=nlp.guess, **nlp.bounds())
+    assert np.allclose(np.asarray(out["x"]).ravel(), 2.0) and abs(float(out["f"]) + 24.0) < 1e-9

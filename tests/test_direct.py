@@ -242,3 +242,25 @@ def test_resolve_with_a_changed_bound_rebuilds_no_solver_and_matches_a_fresh_sol
         solver.solve(path={"hip_rate": [-5.0, 5.0]})  # adds a path constraint
     with pytest.raises(kickocp.ConfigError):
         solver.solve(bounds={"final_time": [3.0, 1.0]})  # inconsistent: refused like any config
+
+
+def test_a_refused_resolve_change_changes_nothing():
+    cfg = kickocp.load_config("configs/planar_front_kick.toml")
+    cfg["method"]["N"] = 20
+    solver = kickocp.DirectSolver(cfg)
+    before = solver._parameters.copy()
+    with pytest.raises(kickocp.ConfigError):
+        solver.solve(cost={"a": 2.0}, path={"hip_rate": [-5.0, 5.0]})
+    assert np.array_equal(solver._parameters, before) and solver.config["cost"]["a"] == cfg["cost"]["a"]
+
+
+def test_solve_leaves_a_problem_passed_in_unchanged():
+    from kickocp.config import resolve
+    from kickocp.kicks import build_problem
+
+    cfg = resolve(kickocp.load_config("configs/planar_front_kick.toml"))
+    cfg["method"].update(N=12, refine_from=3)
+    problem = build_problem(cfg)
+    guess = problem.guess
+    result = kickocp.solve(cfg, problem=problem)
+    assert result.solved and "coarse_start" in result.summary and problem.guess is guess

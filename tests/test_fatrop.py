@@ -209,3 +209,13 @@ def test_the_bench_fatrop_rows_run_on_tiny_N():
     rows = bench.fatrop_rows([6])
     assert rows[0]["fatrop"]["solved"] and rows[0]["ipopt"]["solved"]
     assert "| 6 |" in "\n".join(bench.fatrop_markdown(rows)) and "agree" in bench.fatrop_markdown(rows)[-1]
+
+
+def test_fatrop_resolve_takes_a_bound_change():
+    cfg = kickocp.load_config("configs/planar_front_kick.toml")
+    cfg["method"].update(name="ms", N=20)
+    cfg["solver"]["name"] = "fatrop"
+    solver = kickocp.DirectSolver(cfg)
+    solver.solve()
+    tight = solver.solve(bounds={"final_time": [0.1, 2.3]})
+    assert tight.solved and abs(tight.final_time - 2.3) < 1e-7
