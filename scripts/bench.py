@@ -203,6 +203,15 @@ def fatrop_markdown(rows: list[dict]) -> list[str]:
     return lines
 
 
+def coarse_start() -> tuple[int, int]:
+    """kickocp's default coarse mesh, and the smallest N whose solve starts from it."""
+    from kickocp.config import resolve
+    from kickocp.solve import REFINE_RATIO
+
+    coarse = resolve({})["method"]["refine_from"]
+    return coarse, REFINE_RATIO * coarse
+
+
 def fit_exponent(Ns, times) -> float:
     return float(np.polyfit(np.log(Ns), np.log(times), 1)[0])
 
@@ -227,8 +236,8 @@ def main(argv=None) -> int:
         for N in Ns:
             print(f"  {method} N={N} ...", file=sys.stderr, flush=True)
             k = kickocp_case(method, N, refine=False)
-            # kickocp's default differs only where it starts from a coarse mesh (N >= 4 x 30)
-            default = kickocp_case(method, N, refine=True) if N >= 120 else k
+            # kickocp's default differs only where it starts from a coarse mesh
+            default = kickocp_case(method, N, refine=True) if N >= coarse_start()[1] else k
             r = rockit_case(method, N) if rockit else {}
             rows.append({"method": method, "N": N, "kickocp": k, "kickocp_default": default, "rockit": r})
     print(f"  roundhouse ms N={Ns[1]} ...", file=sys.stderr, flush=True)
@@ -242,7 +251,7 @@ def main(argv=None) -> int:
     per_iteration = {m: fit_exponent(Ns, [row["kickocp"]["solve_time_s"] / row["kickocp"]["iterations"]
                                           for row in rows if row["method"] == m]) for m in ("collocation", "ms")}
     report = {"machine": machine(), "rows": rows, "roundhouse": roundhouse, "end_to_end": e2e, "resolve": resolve, "solve_time_exponent": exponents, "per_iteration_exponent": per_iteration,
-              "default_solve_time_exponent": default_exponents,
+              "default_solve_time_exponent": default_exponents, "coarse_start": coarse_start(),
               "quick": args.quick, "note": args.note}
     if args.fatrop:
         print("  ms with fatrop ...", file=sys.stderr, flush=True)
@@ -262,14 +271,15 @@ def markdown(rep: dict) -> str:
              " and multiple shooting (RK4 x4), same model equations, N, Ipopt options (tol 1e-10, exact Hessian).",
              "rockit builds its NLP inside `solve()`, so its build and solve are one column.", "",
              "The kickocp columns run the same algorithm as rockit (one NLP from the guess, `method.refine_from = 0`); "
-             "the last column is kickocp's default, which for N >= 120 first solves at N = 30 and starts from that "
+             f"the last column is kickocp's default, which for N >= {rep['coarse_start'][1]} first solves at N = "
+             f"{rep['coarse_start'][0]} and starts from that "
              "solution (its times include the coarse build and solve).", "",
              "| method | N | kickocp build | kickocp solve | kickocp iter | rockit build+solve | rockit iter | ratio (build+solve) | kickocp cost | rockit cost | costs | kickocp default build+solve (iter) |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for row in rep["rows"]:
         k, r, d = row["kickocp"], row["rockit"], row["kickocp_default"]
         total = k["build_time_s"] + k["solve_time_s"]
-        dflt = (f"{d['build_time_s'] + d['solve_time_s']:.3f} ({d['iterations']} + {d['coarse_iterations']} at N = 30)"
+        dflt = (f"{d['build_time_s'] + d['solve_time_s']:.3f} ({d['iterations']} + {d['coarse_iterations']} at N = {rep['coarse_start'][0]})"
                 if d.get("coarse_iterations") else "same")
         if r:
             agree = abs(k["cost"] - r["cost"]) <= 1e-7 * abs(k["cost"])
@@ -310,7 +320,7 @@ def markdown(rep: dict) -> str:
               "otherwise make every process compile kickocp's sources, about 25 ms).",
               "", "## Scaling in N", "",
               f"Fitted exponent of kickocp's solve time in N (N = {rep['rows'][0]['N']}..{rep['rows'][len(rep['rows']) // 2 - 1]['N']}), "
-              f"kickocp's default (coarse start for N >= 120): collocation **{dx['collocation']:.2f}**, multiple shooting "
+              f"kickocp's default (coarse start for N >= {rep['coarse_start'][1]}): collocation **{dx['collocation']:.2f}**, multiple shooting "
               f"**{dx['ms']:.2f}**. One NLP from the guess (rockit's algorithm): collocation {ex['collocation']:.2f}, "
               f"multiple shooting {ex['ms']:.2f}; per Ipopt iteration {rep['per_iteration_exponent']['collocation']:.2f} and "
               f"{rep['per_iteration_exponent']['ms']:.2f}: the rest is Ipopt needing more iterations on finer meshes "
