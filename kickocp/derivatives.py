@@ -102,17 +102,19 @@ class _Layout:
         self.output_size = base - output_offset
 
     def local_functions(self):
-        """Sparse Jacobian and full Hessian (of w · outputs) of one interval, as SX functions."""
+        """Sparse Jacobian, gradient and full Hessian (the latter two of w · outputs) of one
+        interval, as SX functions."""
         f = self.stages.function
         inputs = [ca.SX.sym(f.name_in(j), f.sparsity_in(j)) for j in range(f.n_in())]
         outputs = ca.vertcat(*[ca.vec(o) for o in f.call(inputs)])
         z = ca.vertcat(*[ca.vec(inputs[j]) for j in self.differentiated])
         w = ca.SX.sym("w", self.n_out)
         J = ca.jacobian(outputs, z)
-        H, _ = ca.hessian(ca.dot(w, outputs), z)
+        H, gradient = ca.hessian(ca.dot(w, outputs), z)
         jac = ca.Function(f"{f.name()}_jac", inputs, [J.nz[:]])
+        grad = ca.Function(f"{f.name()}_grad", inputs + [w], [ca.densify(gradient)])
         hess = ca.Function(f"{f.name()}_hess", inputs + [w], [H.nz[:]])
-        return jac, J.sparsity(), hess, H.sparsity()
+        return jac, J.sparsity(), grad, hess, H.sparsity()
 
 
 class StagedDerivatives:
@@ -135,15 +137,18 @@ class StagedDerivatives:
             offset += layouts[-1].output_size
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.ng)
         weights = ca.mtimes(C.T, lam_g) + lam_f * c.T  # d(lam_f f + lam_g g)/dY: one weight per output
+        cost_weights = np.asarray(ca.densify(c)).ravel()  # df/dY, constant
         jac_g, grad_f, hess = ca.jacobian(g0, x), ca.gradient(f0, x), ca.triu(ca.hessian(lam_f * f0 + ca.dot(lam_g, g0), x)[0])
         for layout in layouts:
-            jac_fun, jac_sp, hess_fun, hess_sp = layout.local_functions()
+            jac_fun, jac_sp, grad_fun, hess_fun, hess_sp = layout.local_functions()
             N = layout.stages.N
             # Intervals are independent: on several threads the result is the same, bit for bit.
             mapped = (lambda fun: fun.map(N, "thread", threads)) if threads > 1 else (lambda fun: fun.map(N))
             values = ca.vec(mapped(jac_fun)(*layout.stages.args))  # nnz(J) per interval, interval after interval
             jac_g = jac_g + self._outer_jacobian(layout, jac_sp, values, C)
-            grad_f = grad_f + self._outer_jacobian(layout, jac_sp, values, c).T
+            # The objective needs only c·dY/dx: each interval's gradient of its cost-weighted outputs.
+            w_f = ca.DM(cost_weights[layout.output_index].reshape(layout.n_out, N))
+            grad_f = grad_f + self._scatter_gradient(layout, ca.vec(mapped(grad_fun)(*layout.stages.args, w_f)))
             w = ca.reshape(weights[ca.DM(layout.output_index.ravel(order="F").tolist())], layout.n_out, N)
             h_values = ca.vec(mapped(hess_fun)(*layout.stages.args, w))
             hess = hess + self._hessian(layout, hess_sp, h_values)
@@ -168,6 +173,13 @@ class StagedDerivatives:
         items = _join(items, layout.output_index[e_out[e], k], cc, {"row": cr}, cv)
         items = _join(items, items["input"], layout.input_keys, {"col": layout.input_globals}, layout.input_coefs)
         return _assemble(values, items["row"], items["col"], items["coef"], items["src"], (C.size1(), self.nx))
+
+    def _scatter_gradient(self, layout: _Layout, values):
+        """``Σ_k S_kᵀ g_k``: the local gradients (nz per interval) onto the variables."""
+        N = layout.stages.N
+        items = {"src": np.arange(N * layout.nz), "coef": np.ones(N * layout.nz)}
+        items = _join(items, items["src"], layout.input_keys, {"row": layout.input_globals}, layout.input_coefs)
+        return _assemble(values, items["row"], np.zeros(len(items["row"]), int), items["coef"], items["src"], (self.nx, 1))
 
     def _hessian(self, layout: _Layout, hess_sp: ca.Sparsity, values):
         """``Σ_k S_kᵀ H_k S_k``, upper triangle, from the full local Hessians."""
