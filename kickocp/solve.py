@@ -106,6 +106,14 @@ def boundary_residual(problem: OptimalControlProblem, traj: Trajectory) -> float
 WARM_START_OPTIONS = {"warm_start_init_point": "yes", "mu_strategy": "monotone", "mu_init": 1e-7,
                       "warm_start_bound_push": 1e-8, "warm_start_mult_bound_push": 1e-8,
                       "warm_start_slack_bound_push": 1e-8}
+# In 3 iterations Ipopt's fixed costs weigh: MUMPS analyses the KKT matrix on every call (CasADi
+# starts Ipopt afresh each time), and the QAMD ordering without MUMPS's scaling passes does that
+# about 2.5 ms faster; no NLP scaling saves the scaling evaluations at the start (the planar and
+# roundhouse kicks' gradient-based factors are 1 anyway, and without scaling Ipopt's tolerance
+# applies to the unscaled NLP: never looser). Same iterates to 1e-14, re-solves 15 % faster
+# (planar N = 60: 15.7 -> 12.5 ms in Ipopt). Options in ``solver.ipopt`` override these.
+WARM_RESOLVE_DEFAULTS = {"mumps_pivot_order": 6, "mumps_scaling": 0, "mumps_permuting_scaling": 0,
+                         "nlp_scaling_method": "none"}
 
 
 # A start from the solution of the same problem on a coarser mesh is already next to the
@@ -113,6 +121,12 @@ WARM_START_OPTIONS = {"warm_start_init_point": "yes", "mu_strategy": "monotone",
 # iterate into the interior (measured, planar Radau-3, N = 480: 10 iterations instead of 22).
 NEAR_START_OPTIONS = {"mu_init": 1e-5}
 REFINE_RATIO = 4  # a coarse start pays from about 4x the coarse N (docs/direct.md)
+
+
+def warm_options(options: dict) -> dict:
+    """The re-solver's options: the cold solver's, with the warm start on top. The user's
+    ``solver.ipopt`` overrides the re-solve defaults, not the warm start itself."""
+    return dict(options, ipopt={**WARM_RESOLVE_DEFAULTS, **options["ipopt"], **WARM_START_OPTIONS})
 
 
 # Config sections whose changes a re-solve takes as new NLP bounds (not parameters).
@@ -175,8 +189,7 @@ class DirectSolver:
             # Ipopt's options are fixed when it is built: the re-solver is a second instance. It
             # shares the NLP's interval-by-interval derivatives (kickocp.derivatives), so it is
             # cheap to build, except with jit (compiled again) or where those do not apply.
-            warm = dict(options, ipopt=dict(options["ipopt"], **WARM_START_OPTIONS))
-            self._warm = self._build(warm)
+            self._warm = self._build(warm_options(options))
 
     def _build(self, options):
         label = {"ipopt": "Ipopt"}.get(self.solver_name, self.solver_name)

@@ -132,33 +132,43 @@ def end_to_end(N: int, repeat: int, out_dir: Path) -> dict:
     return {"kickocp_s": k, "rockit_s": r, "ratio": r / k, "import_casadi_s": floor, "repeat": repeat}
 
 
-def resolve_case(N: int, repeat: int = 5) -> dict:
-    """Warm re-solves, each after changing the effort weight a by 10 % (a = 1.1^k a0), against
-    cold solves of the same changed problems (``kickocp.solve``: build and solve from the
-    default guess, in the same process). Medians over ``repeat`` changes."""
+def resolve_case(N: int, repeat: int, out_dir: Path) -> dict:
+    """Warm re-solves, each after changing the effort weight a by 10 % (a = 1.1^k a0,
+    k = 1..repeat, one after the other as a user's loop runs them), against cold solves of the
+    same changed problems: in the same process (``kickocp.solve``: build and solve from the
+    default guess) and as a user without a live solver runs one (a whole ``kickocp solve``
+    process with ``--set cost.a=...``). Medians over the ``repeat`` changes."""
     import kickocp
 
     cfg = kickocp.load_config(CONFIG)
     cfg["method"].update(N=N)
+    a = [cfg["cost"]["a"] * 1.1**k for k in range(1, repeat + 1)]
     solver = kickocp.DirectSolver(cfg)
     first = solver.solve()
-    warms, colds, rows = [], [], []
-    for k in range(1, repeat + 1):
-        a = cfg["cost"]["a"] * 1.1**k
+    warms, again = [], []
+    for value in a:
         t = time.perf_counter()
-        again = solver.solve(cost={"a": a})
+        again.append(solver.solve(cost={"a": value}))
         warms.append(time.perf_counter() - t)
-        fresh = dict(cfg, cost=dict(cfg["cost"], a=a))
+    colds, fresh = [], []
+    for value in a:
+        changed = dict(cfg, cost=dict(cfg["cost"], a=value))
         t = time.perf_counter()
-        check = kickocp.solve(fresh)
+        fresh.append(kickocp.solve(changed))
         colds.append(time.perf_counter() - t)
-        rows.append((again, check))
-    again, check = rows[0]
-    cold, warm = float(np.median(colds)), float(np.median(warms))
-    agree = all(w.solved and abs(w.cost - c.cost) < 1e-8 * abs(c.cost) for w, c in rows)
-    return {"cold_s": cold, "warm_s": warm, "ratio": cold / warm, "cold_iterations": check.summary["iterations"],
-            "warm_iterations": [w.summary["iterations"] for w, _ in rows], "warm_cost": again.cost,
-            "fresh_cost": check.cost, "first_cost": first.cost, "agree": agree}
+    compile_bytecode()
+    processes = []
+    for value in a:
+        cmd = [sys.executable, "-m", "kickocp", "solve", "--config", str(CONFIG), "--N", str(N), "--set",
+               f"cost.a={value!r}", "--out", str(out_dir), "-q"]
+        processes.append(wall(cmd, 1))
+    cold, warm, process = (float(np.median(x)) for x in (colds, warms, processes))
+    agree = all(w.solved and abs(w.cost - c.cost) < 1e-8 * abs(c.cost) for w, c in zip(again, fresh))
+    return {"cold_s": cold, "warm_s": warm, "process_s": process, "ratio": cold / warm, "process_ratio": process / warm,
+            "cold_iterations": fresh[0].summary["iterations"], "cold_build_s": float(np.median([c.summary["build_time_s"] for c in fresh])),
+            "warm_iterations": [w.summary["iterations"] for w in again],
+            "warm_ipopt_s": float(np.median([w.summary["solve_time_s"] for w in again])), "warm_cost": again[0].cost,
+            "fresh_cost": fresh[0].cost, "first_cost": first.cost, "agree": agree}
 
 
 def fatrop_rows(Ns) -> list[dict]:
@@ -243,7 +253,8 @@ def main(argv=None) -> int:
     print(f"  roundhouse ms N={Ns[1]} ...", file=sys.stderr, flush=True)
     roundhouse = roundhouse_case(Ns[1])
     e2e = end_to_end(Ns[1], repeat, Path(args.json).with_suffix(".e2e"))
-    resolve = resolve_case(Ns[1])
+    print(f"  re-solves N={Ns[1]} ...", file=sys.stderr, flush=True)
+    resolve = resolve_case(Ns[1], 5 if not args.quick else 2, Path(args.json).with_suffix(".resolve"))
     exponents = {m: fit_exponent(Ns, [row["kickocp"]["solve_time_s"] for row in rows if row["method"] == m])
                  for m in ("collocation", "ms")}
     default_exponents = {m: fit_exponent(Ns, [row["kickocp_default"]["solve_time_s"] for row in rows if row["method"] == m])
@@ -326,13 +337,17 @@ def markdown(rep: dict) -> str:
               f"{rep['per_iteration_exponent']['ms']:.2f}: the rest is Ipopt needing more iterations on finer meshes "
               "from the same guess, which the coarse start removes.",
               "", "## Warm re-solve", "",
-              f"Changing the effort weight a by 10 % (a = 1.1^k a0, k = 1..{len(rs['warm_iterations'])}; collocation, "
-              f"N = {rep['rows'][1]['N']}): a cold solve of each changed problem in the same process (`kickocp.solve`: "
-              f"build + solve from the default guess) takes {rs['cold_s']:.3f} s (median), {rs['cold_iterations']} "
-              f"iterations; the warm re-solve with one `DirectSolver` (nothing rebuilt, primal and dual start from the "
-              f"last solution) {rs['warm_s']:.4f} s (median), {', '.join(map(str, rs['warm_iterations']))} iterations: "
-              f"**{rs['ratio']:.1f}x** (against a whole `kickocp solve` process: {e['kickocp_s'] / rs['warm_s']:.0f}x). "
-              f"Costs {'agree with' if rs['agree'] else 'DIFFER from'} the fresh solves' to 1e-8 "
+              f"Changing the effort weight a by 10 % (a = 1.1^k a0, k = 1..{len(rs['warm_iterations'])}, one change after "
+              f"the other; collocation, N = {rep['rows'][1]['N']}). Warm: one `DirectSolver` re-solves each changed "
+              f"problem (nothing rebuilt, primal and dual start from the last solution): {rs['warm_s']:.4f} s (median; "
+              f"{rs['warm_ipopt_s']:.4f} s of it in Ipopt), {', '.join(map(str, rs['warm_iterations']))} iterations. "
+              "Cold, the same changed problems:", "",
+              "| cold solve | median | warm re-solve faster by |", "| --- | --- | --- |",
+              f"| a whole `kickocp solve --set cost.a=...` process (as in the end-to-end row) | {rs['process_s']:.3f} s | "
+              f"**{rs['process_ratio']:.1f}x** |",
+              f"| `kickocp.solve` in the same process (build {rs['cold_build_s']:.3f} s, then {rs['cold_iterations']} "
+              f"iterations from the default guess) | {rs['cold_s']:.3f} s | **{rs['ratio']:.1f}x** |", "",
+              f"Costs {'agree with' if rs['agree'] else 'DIFFER from'} the cold solves' to 1e-8 "
               f"(first: {rs['warm_cost']:.10f} against {rs['fresh_cost']:.10f}).", ""]
     if rep.get("fatrop"):
         lines += fatrop_markdown(rep["fatrop"]) + [""]

@@ -157,6 +157,18 @@ def test_warm_resolve_with_a_changed_weight_matches_a_fresh_solve():
         solver.solve(cost={"a": -1.0})
 
 
+def test_the_users_ipopt_options_override_the_resolve_defaults_but_not_the_warm_start():
+    from kickocp.solve import WARM_RESOLVE_DEFAULTS, WARM_START_OPTIONS, ipopt_options, warm_options
+
+    solver_cfg = kickocp.config.resolve({})["solver"]
+    solver_cfg["ipopt"] = {"nlp_scaling_method": "gradient-based", "mu_init": 0.1}
+    warm = warm_options(ipopt_options(solver_cfg))["ipopt"]
+    assert warm["nlp_scaling_method"] == "gradient-based"  # the user's, over WARM_RESOLVE_DEFAULTS
+    assert warm["mu_init"] == WARM_START_OPTIONS["mu_init"]  # the warm start is not negotiable
+    assert warm["mumps_pivot_order"] == WARM_RESOLVE_DEFAULTS["mumps_pivot_order"]
+    assert warm["tol"] == solver_cfg["tol"]
+
+
 def test_successive_resolves_keep_earlier_changes():
     """Changing a, then b: the second re-solve still uses the new a (and numpy scalars are numbers)."""
     cfg = load_config(CONFIGS[0])
