@@ -9,6 +9,7 @@ other exception is a bug in kickocp and keeps its traceback.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -141,6 +142,11 @@ def _load_view(directory):
     missing = [name for name in _VIEW_ARRAYS if name not in result.arrays]
     if missing:
         raise _BadInput(f"result {directory} lacks {', '.join(missing)} (written by an older kickocp?)")
+    import numpy as np
+
+    spoiled = [name for name in _VIEW_ARRAYS if result[name].dtype.kind == "f" and not np.all(np.isfinite(result[name]))]
+    if spoiled:  # a diverged iterate: nothing to draw (matplotlib cannot scale axes to NaN)
+        raise _BadInput(f"result {directory} has non-finite values in {', '.join(spoiled)}: nothing to show")
     return result
 
 
@@ -154,8 +160,8 @@ def _serve(result, speed):
 
 
 def _animate(args) -> int:
-    if not args.speed > 0:
-        raise _BadInput(f"--speed must be positive (got {args.speed})")
+    if not 0 < args.speed < math.inf:
+        raise _BadInput(f"--speed must be positive and finite (got {args.speed})")
     result = _load_view(args.result)
     if args.html:
         from .viz.animation import export_html
@@ -180,6 +186,9 @@ def _write_figures(results, names, out, formats, overlay, quiet=False, dpi=None)
     return written
 
 
+MAX_DPI = 1200  # print resolution; far above it a figure outgrows memory (Agg allocates width x height)
+
+
 def _plot(args) -> int:
     from .viz.figures import FORMATS
 
@@ -190,8 +199,8 @@ def _plot(args) -> int:
     results = [_load_view(d) for d in args.results]
     names = [Path(d).resolve().name for d in args.results]
     out = Path(args.out) if args.out else Path(args.results[0]) / "figures"
-    if args.dpi is not None and not args.dpi > 0:
-        raise _BadInput(f"--dpi must be positive (got {args.dpi})")
+    if args.dpi is not None and not 0 < args.dpi <= MAX_DPI:
+        raise _BadInput(f"--dpi must be positive and at most {MAX_DPI} (got {args.dpi})")
     try:
         _write_figures(results, names, out, formats, args.overlay, dpi=args.dpi)
     except OSError as exc:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,11 +51,11 @@ def _nonzero_vector(v):
     return None if math.fsum(c * c for c in v) > 1e-24 else "must be a non-zero vector"
 
 
-def _finite(v):
-    return None if math.isfinite(v) else "must be finite"
-
-
 def _ordered(v):
+    if v[0] == INF:
+        return "the lower bound cannot be +inf"
+    if v[1] == -INF:
+        return "the upper bound cannot be -inf"
     return None if v[0] <= v[1] else f"lower bound {v[0]} is above upper bound {v[1]}"
 
 
@@ -88,7 +89,7 @@ SCHEMA: dict[str, Any] = {
     "target": {  # roundhouse kick only: the terminal hip rotation w_α(t1) = ±exp(angle/2 · axis)
         "hip_axis": Key("vector", [0.0, 1 / math.sqrt(2), 1 / math.sqrt(2)], _nonzero_vector,
                         "axis of the terminal hip rotation (normalised; SPEC §3 default (0,1,1)/sqrt 2)"),
-        "hip_angle": Key("float", math.pi, _finite, "angle of the terminal hip rotation (rad)"),
+        "hip_angle": Key("float", math.pi, None, "angle of the terminal hip rotation (rad)"),
     },
     "bounds": {
         "final_time": Key("range", [0.1, 20.0], _positive_lower),
@@ -127,7 +128,7 @@ SCHEMA: dict[str, Any] = {
         "kind": Key("str", "smooth", _one_of("smooth", "linear", "rest")),
         "final_time": Key("float", 2.0, _positive),
         "knee_flexion": Key("float", 1.0, None, "peak knee flexion of the smooth guess (rad)"),
-        "thigh_twist": Key("float", 0.0, _finite, "roundhouse only: peak twist of the thigh about its axis (rad)"),
+        "thigh_twist": Key("float", 0.0, None, "roundhouse only: peak twist of the thigh about its axis (rad)"),
     },
     "simulate": {
         "t_end": Key("float", 10.0, _positive, "length of the simulated horizon [0, t_end]"),
@@ -156,17 +157,25 @@ def _type_error(path, kind, value):
     return ConfigError(f"config key {path}: expected {kind}, got {type(value).__name__} {value!r}")
 
 
+def _is_number(value) -> bool:
+    # numbers.Real takes numpy's scalars too (np.bool_ is not one); bool is an int but not a number here
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
 def _coerce(path: str, key: Key, value):
     kind = key.kind
     if kind == "float":
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if not _is_number(value):
             raise _type_error(path, "a number", value)
         value = float(value)
         if math.isnan(value):
             raise ConfigError(f"config key {path}: NaN is not allowed")
+        if math.isinf(value):  # no scalar setting means anything at infinity (bounds are ranges)
+            raise ConfigError(f"config key {path} = {value!r}: must be finite")
     elif kind == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
             raise _type_error(path, "an integer", value)
+        value = int(value)
     elif kind == "str":
         if not isinstance(value, str):
             raise _type_error(path, "a string", value)
@@ -175,14 +184,14 @@ def _coerce(path: str, key: Key, value):
             raise _type_error(path, "true or false", value)
     elif kind == "range":
         if not (isinstance(value, list) and len(value) == 2
-                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+                and all(_is_number(v) for v in value)):
             raise _type_error(path, "a [lower, upper] pair of numbers", value)
         value = [float(v) for v in value]
         if any(math.isnan(v) for v in value):
             raise ConfigError(f"config key {path}: NaN is not allowed")
     elif kind == "vector":
         if not (isinstance(value, list)
-                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+                and all(_is_number(v) for v in value)):
             raise _type_error(path, "a list of numbers", value)
         value = [float(v) for v in value]
         if not all(math.isfinite(v) for v in value):
@@ -202,6 +211,9 @@ def _defaults(schema) -> dict:
 
 
 def _merge(path: str, schema: dict, given: dict, out: dict):
+    if not isinstance(given, dict):
+        raise ConfigError(f"a config is a dict of sections (kickocp.load_config(path) reads a TOML file), "
+                          f"got {type(given).__name__} {given!r}"[:200])
     for name, value in given.items():
         full = f"{path}{name}"
         if name not in schema:
@@ -232,6 +244,8 @@ def load_config(path) -> dict:
         raise ConfigError(f"config file not found: {path}") from None
     except OSError as exc:
         raise ConfigError(f"cannot read config file {path}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"config file {path} is not UTF-8 text (byte {exc.start}): TOML files are") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -242,7 +256,8 @@ def load_config(path) -> dict:
 def with_values(config: dict, changes: dict[str, dict]) -> dict:
     """``config`` with ``{section: {key: value}}`` merged in, validated like a config file."""
     merged = copy.deepcopy(config)
-    plain = {section: {key: (value.item() if hasattr(value, "item") else value) for key, value in values.items()}
+    plain = {section: ({key: (value.item() if hasattr(value, "item") else value) for key, value in values.items()}
+                       if isinstance(values, dict) else values)  # not a table: _merge says so
              for section, values in changes.items()}  # numpy scalars count as numbers
     _merge("", SCHEMA, plain, merged)
     return merged
@@ -250,7 +265,7 @@ def with_values(config: dict, changes: dict[str, dict]) -> dict:
 
 def apply_override(config: dict, assignment: str) -> dict:
     """Apply one ``section.key=VALUE`` (VALUE in TOML syntax) and re-validate."""
-    if "=" not in assignment:
+    if not isinstance(assignment, str) or "=" not in assignment:
         raise ConfigError(f"--set expects section.key=VALUE, got {assignment!r}")
     dotted, raw = (part.strip() for part in assignment.split("=", 1))
     try:

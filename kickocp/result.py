@@ -6,6 +6,8 @@ import json
 import math
 import os
 import tempfile
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -137,13 +139,38 @@ def _unjson(value):
     return value
 
 
+class ResultFileError(ValueError):
+    """A result folder whose files are damaged or do not belong together (truncated, edited)."""
+
+
+# What every result's summary has, and the arrays sampled on each time grid (same number of rows).
+SUMMARY_KEYS = ("status", "problem", "final_time")
+SAMPLED_ON = {"t": ("state", "hamiltonian", "velocities", "knee_position", "foot_position"), "t_control": ("control",)}
+
+
 def load(directory) -> Result:
-    """Load a result written by :meth:`Result.save`."""
+    """Load a result written by :meth:`Result.save`; a damaged folder raises :class:`ResultFileError`."""
     directory = Path(directory)
     summary_path = directory / SUMMARY
     if not summary_path.is_file():
         raise FileNotFoundError(f"no {SUMMARY} in {directory}: not a kickocp result folder")
-    summary = _unjson(json.loads(summary_path.read_text()))
-    with np.load(directory / TRAJECTORY, allow_pickle=False) as data:
-        arrays = {k: data[k] for k in data.files}
-    return Result(summary, arrays)
+    try:
+        summary = json.loads(summary_path.read_bytes())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ResultFileError(f"{summary_path} is not valid JSON ({exc})") from None
+    if not isinstance(summary, dict):
+        raise ResultFileError(f"{summary_path} is not a JSON object")
+    missing = [key for key in SUMMARY_KEYS if key not in summary]
+    if missing:
+        raise ResultFileError(f"{summary_path} lacks {', '.join(missing)}")
+    try:
+        with np.load(directory / TRAJECTORY, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError) as exc:  # not FileNotFoundError: says itself
+        raise ResultFileError(f"{directory / TRAJECTORY} is not a readable .npz ({exc})") from None
+    for grid, names in SAMPLED_ON.items():
+        for name in names:
+            if grid in arrays and name in arrays and len(arrays[name]) != len(arrays[grid]):
+                raise ResultFileError(f"{directory / TRAJECTORY}: {name} has {len(arrays[name])} rows, "
+                                      f"{grid} has {len(arrays[grid])}")
+    return Result(_unjson(summary), arrays)

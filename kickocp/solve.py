@@ -80,8 +80,21 @@ def fatrop_options(solver_cfg: dict, equality: list[bool]) -> dict:
             **(_jit_options() if solver_cfg["jit"] else {})}
 
 
+def checked_init(init):
+    """``init`` if it can start a solve: a Result (not a folder name) without NaN or inf in its
+    trajectory (a failed solve's iterate may have them; Ipopt cannot start from it)."""
+    if init is None:
+        return None
+    if not isinstance(init, Result):
+        raise ConfigError(f"init must be a kickocp.Result (kickocp.load(folder) reads one), got {type(init).__name__}")
+    for name in ("t", "state", "t_control", "control"):
+        if name in init.arrays and not np.all(np.isfinite(init.arrays[name])):
+            raise ConfigError(f"the initial result has non-finite values in its {name}: no start to solve from")
+    return init
+
+
 def guess_from_result(result: Result):
-    a = result.arrays
+    a = checked_init(result).arrays
     traj = Trajectory(a["t"], a["state"], a["t_control"], a["control"], None, float(result.final_time))
     return guess_from_trajectory(traj)
 
@@ -286,6 +299,7 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     weights, keep a :class:`DirectSolver`.
     """
     cfg = resolve(config)  # idempotent: a resolved config resolves to itself
+    init = checked_init(init)
     if cfg["method"]["name"] == "indirect":
         from .indirect import solve_indirect
 

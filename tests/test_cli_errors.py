@@ -100,3 +100,141 @@ def test_torus_guess_failure_carries_the_failed_planar_solve():
     with pytest.raises(GuessFailed) as failure:
         torus_guess(resolve({"problem": "roundhouse_kick", "solver": {"max_iter": 1}}))
     assert failure.value.result.status == "failed" and failure.value.result.summary["problem"] == "planar_front_kick"
+
+
+# --- Found by probing the CLI and the API as a first-time user (each failed before its fix). ---
+
+@pytest.mark.parametrize("overrides, message", [
+    # An infinite physical parameter or tolerance is not a number to solve with: CVODES crashed
+    # on m1 = inf, and tol = inf "solved" at Ipopt's looser secondary tolerances.
+    (["model.m1=inf"], "model.m1 = inf: must be finite"),
+    (["model.g=inf"], "model.g = inf: must be finite"),
+    (["cost.a=inf"], "cost.a = inf: must be finite"),
+    (["solver.tol=inf"], "solver.tol = inf: must be finite"),
+    # A bound pair can be infinite on its own side only (CasADi asserted on [inf, inf]).
+    (["bounds.knee_angle=[inf, inf]"], "bounds.knee_angle = [inf, inf]: the lower bound cannot be +inf"),
+    (["bounds.knee_torque=[-inf, -inf]"], "bounds.knee_torque = [-inf, -inf]: the upper bound cannot be -inf"),
+    # Bounds that exclude the rest start or the hard end: infeasible whatever the solver does.
+    (["bounds.knee_angle=[0.5, 1.0]"], "bounds.knee_angle = [0.5, 1] excludes the start knee_angle = 0"),
+    (["bounds.hip_angle=[0.5, 2.0]"], "bounds.hip_angle = [0.5, 2] excludes the start hip_angle = 0"),
+    (["bounds.hip_angle=[-1.0, 1.0]"], "bounds.hip_angle = [-1, 1] excludes the end hip_angle = 1.5708"),
+    (["terminal.mode=soft", "bounds.knee_angle=[-3.0, -0.5]"], "excludes the start knee_angle = 0"),
+])
+def test_values_that_cannot_be_solved_are_refused(capsys, tmp_path, overrides, message):
+    sets = [arg for o in overrides for arg in ("--set", o)]
+    one_line_exit_2(["solve", "--config", PLANAR, "--N", "8", *sets, "--out", str(tmp_path / "r"), "-q"], capsys, message)
+    assert not (tmp_path / "r").exists()
+
+
+def test_roundhouse_knee_bounds_must_hold_the_straight_knee(capsys, tmp_path):
+    one_line_exit_2(["solve", "--config", ROUNDHOUSE, "--N", "6", "--set", "bounds.knee_angle=[-3.0, -0.5]",
+                     "--out", str(tmp_path / "r"), "-q"], capsys, "excludes the start knee_angle = 0")
+
+
+def test_a_soft_end_may_lie_outside_the_bounds():
+    """Only a hard end is a point the trajectory must reach; a soft end cost may pull anywhere."""
+    from kickocp.config import resolve
+    from kickocp.kicks import build_problem
+
+    build_problem(resolve({"terminal": {"mode": "soft"}, "bounds": {"hip_angle": [-1.0, 1.0]}}))
+
+
+def test_config_file_that_is_not_text(capsys, tmp_path):
+    path = tmp_path / "binary.toml"
+    path.write_bytes(b"\xff\xfe\x00garbage")
+    one_line_exit_2(["solve", "--config", str(path), "-q"], capsys, "is not UTF-8 text")
+
+
+def _corrupt(tmp_path, planar_dir, name, summary=None, arrays=None, npz_bytes=None):
+    """A copy of the planar result with one part spoiled."""
+    import json
+    import shutil
+
+    import numpy as np
+
+    out = tmp_path / name
+    shutil.copytree(planar_dir, out)
+    if summary is not None:
+        (out / "summary.json").write_text(summary(json.loads((out / "summary.json").read_text())))
+    if arrays is not None:
+        with np.load(out / "trajectory.npz") as data:
+            a = {k: data[k] for k in data.files}
+        np.savez(out / "trajectory.npz", **arrays(a))
+    if npz_bytes is not None:
+        (out / "trajectory.npz").write_bytes(npz_bytes((out / "trajectory.npz").read_bytes()))
+    return out
+
+
+def _nan_state(a):
+    a["state"] = a["state"].copy()
+    a["state"][2, 1] = float("nan")
+    return a
+
+
+CORRUPT = {  # name -> (how it is spoiled, what the one line says)
+    "truncated trajectory": (dict(npz_bytes=lambda b: b[:500]), "trajectory.npz is not a readable .npz"),
+    "summary not an object": (dict(summary=lambda s: "[1, 2]\n"), "summary.json is not a JSON object"),
+    "summary without problem": (dict(summary=lambda s: __import__("json").dumps({k: v for k, v in s.items() if k != "problem"})),
+                                "summary.json lacks problem"),
+    "state shorter than t": (dict(arrays=lambda a: dict(a, state=a["state"][:3])), "state has 3 rows, t has 31"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CORRUPT))
+def test_corrupt_result_folders(capsys, tmp_path, planar_dir, case):
+    spoil, message = CORRUPT[case]
+    bad = str(_corrupt(tmp_path, planar_dir, "bad", **spoil))
+    one_line_exit_2(["solve", "--config", PLANAR, "--N", "8", "--init", bad, "--out", str(tmp_path / "o"), "-q"], capsys, message)
+    one_line_exit_2(["plot", bad, "--out", str(tmp_path / "f")], capsys, message)
+    one_line_exit_2(["animate", bad, "--html", str(tmp_path / "a.html")], capsys, message)
+    one_line_exit_2(["simulate", "--config", "configs/uncontrolled_planar.toml", "--controls", bad,
+                     "--out", str(tmp_path / "s"), "-q"], capsys, message)
+
+
+def test_result_with_non_finite_values(capsys, tmp_path, planar_dir):
+    bad = str(_corrupt(tmp_path, planar_dir, "nan", arrays=_nan_state))
+    one_line_exit_2(["solve", "--config", PLANAR, "--N", "8", "--init", bad, "--out", str(tmp_path / "o"), "-q"], capsys,
+                    "non-finite values in its state")
+    one_line_exit_2(["plot", bad, "--out", str(tmp_path / "f")], capsys, "non-finite values in state")
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--dpi", "inf"], "--dpi must be positive and at most 1200 (got inf)"),
+    (["--dpi", "1e6"], "--dpi must be positive and at most 1200 (got 1000000.0)"),
+])
+def test_plot_resolution_out_of_range(capsys, tmp_path, planar_dir, argv, message):
+    one_line_exit_2(["plot", str(planar_dir), *argv, "--out", str(tmp_path / "f")], capsys, message)
+    assert not (tmp_path / "f").exists()
+
+
+def test_infinite_playback_speed(capsys, tmp_path, planar_dir):
+    one_line_exit_2(["animate", str(planar_dir), "--speed", "inf", "--html", str(tmp_path / "k.html")], capsys,
+                    "--speed must be positive and finite (got inf)")
+
+
+def test_python_api_bad_arguments_are_config_errors(planar_result):
+    import numpy as np
+
+    import kickocp
+
+    cases = [
+        (lambda: kickocp.solve("configs/planar_front_kick.toml"), "a config is a dict of sections"),
+        (lambda: kickocp.resolve([1, 2]), "a config is a dict of sections"),
+        (lambda: kickocp.apply_override(kickocp.resolve({}), 5), "--set expects section.key=VALUE"),
+        (lambda: kickocp.solve({"method": {"N": 8}}, init="results/front"), "init must be a kickocp.Result"),
+        (lambda: kickocp.DirectSolver({"method": {"N": 8}}, init={"t": []}), "init must be a kickocp.Result"),
+    ]
+    for call, message in cases:
+        with pytest.raises(kickocp.ConfigError, match=message) as error:
+            call()
+        assert "\n" not in str(error.value)
+    # numpy integers are integers (a config built with numpy is valid)
+    assert kickocp.resolve({"method": {"N": np.int64(8)}})["method"]["N"] == 8
+
+
+def test_re_solve_with_a_section_that_is_not_a_table():
+    import kickocp
+
+    solver = kickocp.DirectSolver({"method": {"N": 6}}, resolvable=False)
+    with pytest.raises(kickocp.ConfigError, match="config key cost: expected a table, got float 2.0"):
+        solver.solve(cost=2.0)

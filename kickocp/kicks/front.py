@@ -7,6 +7,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from ..config import ConfigError
 from ..models import LegParameters, PlanarFrontKick
 from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem, Parameters, PathConstraint
 
@@ -58,13 +59,17 @@ def planar_front_kick(cfg: dict) -> OptimalControlProblem:
         path.append(PathConstraint(rate, Box([rate_lo], [rate_hi]), ("hip_rate",)))
 
     return leg_kick_problem(model, cfg, x, P, running, running_p, phi, np.zeros(model.nx), terminal,
-                            state_bounds, control_bounds, planar_guess(model, cfg["guess"]), path_constraints=path)
+                            state_bounds, control_bounds, planar_guess(model, cfg["guess"]), path_constraints=path,
+                            fixed_end={"hip_angle": math.pi / 2, "knee_angle": 0.0} if hard else {})
 
 
 def leg_kick_problem(model, cfg, x, P, running, running_p, phi, start, terminal, state_bounds, control_bounds,
-                     guess, **extra) -> OptimalControlProblem:
-    """What both kicks' problems share: start at rest, free t1, the parameters, the outputs."""
+                     guess, fixed_end, **extra) -> OptimalControlProblem:
+    """What both kicks' problems share: start at rest, free t1, the parameters, the outputs.
+    ``fixed_end``: the joint angles a hard end fixes (none for a soft end)."""
     b = cfg["bounds"]
+    within_bounds(b, "start", {n: v for n, v in zip(model.state_names, start) if n in b})
+    within_bounds(b, "end", fixed_end)
     terminal_cost, terminal_cost_p = P.function("terminal_cost", [x], phi, ["x"], ["phi"])
     return OptimalControlProblem(
         name=model.name,
@@ -85,6 +90,15 @@ def leg_kick_problem(model, cfg, x, P, running, running_p, phi, start, terminal,
         parametric={"running_cost": running_p, "terminal_cost": terminal_cost_p},
         **extra,
     )
+
+
+def within_bounds(bounds: dict, where: str, fixed: dict[str, float]):
+    """Bounds that exclude a point the kick must pass through (the rest start, a hard end) make
+    it infeasible whatever the solver does: refused in one line, before anything is built."""
+    for name, value in fixed.items():
+        lo, hi = bounds[name]
+        if not lo <= value <= hi:
+            raise ConfigError(f"bounds.{name} = [{lo:g}, {hi:g}] excludes the {where} {name} = {value:g}")
 
 
 def knee_rate_at_the_end(model, x, cfg) -> list[PathConstraint]:

@@ -65,7 +65,8 @@ def roundhouse_kick(cfg: dict) -> OptimalControlProblem:
     x0 = np.zeros(model.nx)
     x0[0] = 1.0
     return leg_kick_problem(model, cfg, x, P, running, running_p, phi, x0, terminal, state_bounds, control_bounds,
-                            lift_guess(model, cfg), rotor_blocks=model.rotor_blocks)
+                            lift_guess(model, cfg), fixed_end={"knee_angle": 0.0} if cfg["terminal"]["mode"] == "hard" else {},
+                            rotor_blocks=model.rotor_blocks)
 
 
 def guess_from_path(model: RoundhouseKick, s, hip_rotors, knee_angles, t1, controls=None) -> InitialGuess:
