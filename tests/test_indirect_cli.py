@@ -75,3 +75,20 @@ def test_a_shooting_that_does_not_converge_is_kept_and_labelled_failed(direct_di
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["status"] == "failed" and "no convergence in 1 Newton steps" in s["message"]
     assert s["newton_iterations"] == 1 and np.isfinite(s["shooting_residual"])
+
+
+@pytest.mark.parametrize("failed_method", ["collocation", "indirect"])
+def test_indirect_from_a_failed_result_solves_directly_from_it_first(tmp_path, failed_method):
+    """A failed direct iterate, or an indirect result that failed in its direct stage, is a start
+    for the direct solve, not a warm start for the shooting: the config's own direct solve runs
+    (it was reported as "the direct warm-start solve failed" without one, or crashed on the
+    missing costate_initial)."""
+    failed = tmp_path / "failed"
+    run = kickocp("solve", "--config", "configs/planar_front_kick.toml", "--method", failed_method, "--N", "20",
+                  "--set", "solver.max_iter=2", "--out", str(failed), "-q")
+    assert run.returncode == 1 and json.loads((failed / "summary.json").read_text())["status"] == "failed", run.stderr
+    run = kickocp("solve", "--config", "configs/planar_front_kick.toml", "--method", "indirect", "--N", "20",
+                  "--init", str(failed), "--out", str(tmp_path / "r"), "-q")
+    assert run.returncode == 0, run.stderr
+    s = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert s["status"] == "solved" and s["shooting_residual"] < 1e-10

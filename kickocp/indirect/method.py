@@ -56,7 +56,8 @@ def solve_indirect(config: dict | None = None, init: Result | None = None,
     """Solve by Pontryagin shooting, warm-started from a direct solve (or from ``init``).
 
     ``init`` may be a saved direct result (its multipliers give the costates) or a saved
-    indirect result (its t1 and λ(0) are reused). If the direct solution ends on a bound the
+    indirect result (its t1 and λ(0) are reused); a failed direct result only starts the direct
+    solve. If the direct solution ends on a bound the
     wrong way (:mod:`.contact`), the direct problem is solved once more with tangential arrival
     (from the first solution) and that solution warm-starts the shooting. Problems outside the
     method (constrained arcs, controls not in closed form) raise :class:`PMPRefused`.
@@ -68,14 +69,17 @@ def solve_indirect(config: dict | None = None, init: Result | None = None,
     problem = problem or build_problem(cfg)
     pmp_system(problem)  # refuse early (before any solve) what the method cannot handle
     direct_time, contacts, direct, extra = 0.0, [], None, {}
-    if init is not None and init.summary.get("method") == "indirect":
+    # An indirect result seeds the shooting itself when it has costates: not one that failed in its
+    # direct stage. A direct result is the warm start as it is when it solved; a failed iterate
+    # (or any other result) is only a start for this config's own direct solve.
+    if init is not None and init.summary.get("method") == "indirect" and "costate_initial" in init.summary:
         direct_cost = init.summary.get("direct_cost", float("nan"))
         x1_guess = np.asarray(init["state"], float)[-1]
         contacts = [c for c in pinned_bounds(problem, x1_guess)
                     if any(s.startswith(c.name + " ") for s in init.summary.get("terminal_contacts", []))]
     else:
         t0 = time.perf_counter()
-        if init is None or init.summary.get("method") not in ("collocation", "ms"):
+        if init is None or init.summary.get("method") not in ("collocation", "ms") or not init.solved:
             direct = solve(direct_config(cfg), init=init, problem=problem)
         else:
             direct = init
