@@ -359,6 +359,17 @@ def status_message(stats: dict) -> str:
     return stats.get("return_status", "unknown")
 
 
+def _defect_of(problem, transcription, traj, reference, success: bool) -> float:
+    """max_defect, or NaN for a failed iterate CVODES cannot integrate (one that diverged towards
+    overflow): the failed result is still kept. A solution it cannot integrate is a bug: raised."""
+    try:
+        return max_defect(problem, transcription, traj, reference)
+    except RuntimeError:
+        if success:
+            raise
+        return float("nan")
+
+
 def _result(cfg, problem, transcription, solution, traj, build_time, solve_time, reference=None) -> Result:
     stats = solution.stats
     success = converged(stats)
@@ -369,7 +380,7 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
         "cost": solution.objective,
         "final_time": traj.final_time,
         "boundary_residual": boundary_residual(problem, traj),
-        "max_defect": max_defect(problem, transcription, traj, reference),
+        "max_defect": _defect_of(problem, transcription, traj, reference, success),
         **({"max_unit_norm_error": transcription.unit_norm_error(solution)} if problem.rotor_blocks else {}),
         "iterations": int(stats.get("iter_count", -1)),
         "solve_time_s": solve_time,

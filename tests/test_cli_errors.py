@@ -238,3 +238,22 @@ def test_re_solve_with_a_section_that_is_not_a_table():
     solver = kickocp.DirectSolver({"method": {"N": 6}}, resolvable=False)
     with pytest.raises(kickocp.ConfigError, match="config key cost: expected a table, got float 2.0"):
         solver.solve(cost=2.0)
+
+
+def test_a_diverged_solve_is_kept_and_labelled_failed(capsys, tmp_path):
+    """An absurd guess drives Ipopt to Invalid_Number_Detected at momenta near 1e300; the CVODES
+    defect check of that iterate failed too, and its traceback lost the failed result."""
+    import json
+    import math
+
+    out = tmp_path / "r"
+    assert main(["solve", "--config", PLANAR, "--N", "8", "--set", "guess.knee_flexion=1e300", "--out", str(out), "-q"]) == 1
+    assert "kickocp: error" not in capsys.readouterr().err  # (CasADi's own NaN warnings are there)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "failed" and s["message"] == "Invalid_Number_Detected" and s["max_defect"] == "nan"
+    assert (out / "trajectory.npz").is_file()
+
+    import kickocp
+
+    result = kickocp.solve({"method": {"N": 8}, "guess": {"knee_flexion": 1e300}})
+    assert result.status == "failed" and math.isnan(result.summary["max_defect"])
