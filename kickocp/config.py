@@ -37,6 +37,11 @@ def _positive(v):
     return None if v > 0 else "must be positive"
 
 
+def _leg_scale(v):
+    # Far outside, the inertias (m l^2, m r^2) under- or overflow: no leg to solve for.
+    return _positive(v) or (None if 1e-6 <= v <= 1e6 else "must be from 1e-06 to 1e+06 (a leg in consistent units)")
+
+
 def _non_negative(v):
     return None if v >= 0 else "must be non-negative"
 
@@ -69,12 +74,12 @@ PI = math.pi
 SCHEMA: dict[str, Any] = {
     "problem": Key("str", "planar_front_kick", _one_of(*PROBLEMS), "which kick"),
     "model": {
-        "l1": Key("float", 1.0, _positive, "thigh length"),
-        "l2": Key("float", 0.5, _positive, "knee to shank centre of mass (half the shank)"),
-        "m1": Key("float", 1.0, _positive, "thigh mass"),
-        "m2": Key("float", 1.0, _positive, "shank mass"),
+        "l1": Key("float", 1.0, _leg_scale, "thigh length"),
+        "l2": Key("float", 0.5, _leg_scale, "knee to shank centre of mass (half the shank)"),
+        "m1": Key("float", 1.0, _leg_scale, "thigh mass"),
+        "m2": Key("float", 1.0, _leg_scale, "shank mass"),
         "g": Key("float", 0.98, _non_negative, "gravity"),
-        "radius": Key("float", 0.2, _positive, "limb radius for the axial inertias (SPEC §3)"),
+        "radius": Key("float", 0.2, _leg_scale, "limb radius for the axial inertias (SPEC §3)"),
         "torque_convention": Key("str", "joint", _one_of("joint", "thesis")),
     },
     "cost": {

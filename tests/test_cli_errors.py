@@ -110,6 +110,10 @@ def test_torus_guess_failure_carries_the_failed_planar_solve():
     (["model.m1=inf"], "model.m1 = inf: must be finite"),
     (["model.g=inf"], "model.g = inf: must be finite"),
     (["cost.a=inf"], "cost.a = inf: must be finite"),
+    # A leg so large or light that its inertias overflow (an OverflowError traceback) or vanish.
+    (["model.l1=1e200"], "model.l1 = 1e+200: must be from 1e-06 to 1e+06"),
+    (["model.radius=1e300"], "model.radius = 1e+300: must be from 1e-06 to 1e+06"),
+    (["model.m1=1e-300", "model.m2=1e-300"], "model.m1 = 1e-300: must be from 1e-06 to 1e+06"),
     (["solver.tol=inf"], "solver.tol = inf: must be finite"),
     # A bound pair can be infinite on its own side only (CasADi asserted on [inf, inf]).
     (["bounds.knee_angle=[inf, inf]"], "bounds.knee_angle = [inf, inf]: the lower bound cannot be +inf"),
