@@ -232,6 +232,11 @@ def initial_state(model: HamiltonianModel, sim_cfg: dict) -> np.ndarray:
     return np.concatenate([q, pi])
 
 
+# Steps one run may take: about 2 GB of saved trajectory and hours of stepping (the thesis's
+# 100 s at step 0.005 is 2e4).
+MAX_STEPS = 10**7
+
+
 def run(config: dict, controls: Result | None = None, controls_source: str = "a result") -> Result:
     """Simulate as ``config["simulate"]`` says; with ``controls``, replay that result's torques.
 
@@ -262,6 +267,9 @@ def run(config: dict, controls: Result | None = None, controls_source: str = "a 
             raise ConfigError(f"config key simulate.constant_torque: expected {model.nu} numbers "
                               f"({', '.join(model.control_names)}), got {len(value)}")
         torque, t_end = ConstantTorque(value), sim_cfg["t_end"]
+    if t_end / sim_cfg["step"] > MAX_STEPS:  # a typo in t_end or step would run for days
+        raise ConfigError(f"simulate: t_end / step = {t_end:g} / {sim_cfg['step']:g} = {t_end / sim_cfg['step']:.3g} steps, "
+                          f"more than {MAX_STEPS:.0e} (take a larger simulate.step or a shorter horizon)")
     sim = simulate(model, x0, torque, t_end, sim_cfg["step"], sim_cfg["integrator"], sim_cfg["tolerance"])
     problem = build_problem(model_cfg)
     return _result(cfg, model_cfg, model, problem, torque, sim, controls)

@@ -261,3 +261,10 @@ def test_a_diverged_solve_is_kept_and_labelled_failed(capsys, tmp_path):
 
     result = kickocp.solve({"method": {"N": 8}, "guess": {"knee_flexion": 1e300}})
     assert result.status == "failed" and math.isnan(result.summary["max_defect"])
+
+
+@pytest.mark.parametrize("override", ["simulate.t_end=1e9", "simulate.step=1e-300"])
+def test_a_simulation_that_would_never_end(capsys, tmp_path, override):
+    """Both ran for more than 5 minutes before (1e11 and 1e300 steps)."""
+    one_line_exit_2(["simulate", "--config", "configs/uncontrolled_planar.toml", "--set", override,
+                     "--out", str(tmp_path / "s"), "-q"], capsys, "steps, more than 1e+07")
