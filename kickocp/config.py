@@ -42,6 +42,12 @@ def _leg_scale(v):
     return _positive(v) or (None if 1e-6 <= v <= 1e6 else "must be from 1e-06 to 1e+06 (a leg in consistent units)")
 
 
+def _mesh_size(v):
+    # Measured, planar Radau-3: about 65 kB and 10 ms of building and solving per interval
+    # (N = 8000: 0.5 GB, 77 s); N = 1e7 ended in std::bad_alloc after gigabytes.
+    return _positive(v) or (None if v <= 100_000 else "must be at most 100000 (about 6 GB to solve at that N)")
+
+
 def _non_negative(v):
     return None if v >= 0 else "must be non-negative"
 
@@ -108,7 +114,7 @@ SCHEMA: dict[str, Any] = {
     },
     "method": {
         "name": Key("str", "collocation", _one_of(*METHODS)),
-        "N": Key("int", 60, _positive),
+        "N": Key("int", 60, _mesh_size),
         "scheme": Key("str", "radau", _one_of("radau", "legendre")),
         "degree": Key("int", 3, lambda v: None if 1 <= v <= 5 else "must be from 1 to 5"),
         "substeps": Key("int", 4, _positive),

@@ -26,6 +26,7 @@ def one_line_exit_2(argv, capsys, message):
 @pytest.mark.parametrize("override, message", [
     # The transcriptions check these in their constructors too; the schema refuses them first.
     ("method.N=0", "method.N = 0: must be positive"),
+    ("method.N=10000000", "method.N = 10000000: must be at most 100000"),  # was std::bad_alloc
     ("method.degree=7", "method.degree = 7: must be from 1 to 5"),
     ("method.substeps=0", "method.substeps = 0: must be positive"),
     ("method.scheme=gauss", "method.scheme = 'gauss': must be one of"),
