@@ -3,6 +3,8 @@
 Run from the repository root: ``PYTHONPATH=$PWD python scripts/roundhouse_torus_benchmark.py``.
 Prints a markdown table (iterations, Ipopt time, status, cost, t1 per config and guess); the
 numbers in docs/roundhouse.md come from this script. Times are wall-clock on a shared machine.
+Both guesses start the N = 60 NLP directly (``method.refine_from = 0``: the config's coarse start
+would replace the lift guess by the N = 15 solution).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ def merged(cfg, change):
 
 def main():
     base = load_config("configs/roundhouse_kick.toml")
+    base["method"]["refine_from"] = 0
     print("| config | guess | status | iterations | solve time (s) | cost | t1 |")
     print("|---|---|---|---|---|---|---|")
     for name, change in VARIANTS.items():
