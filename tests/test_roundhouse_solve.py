@@ -47,7 +47,11 @@ def test_roundhouse_config_solves_on_the_group(tmp_path, method):
     out = tmp_path / method
     code = main(["solve", "--config", "configs/roundhouse_kick.toml", "--method", method, "--out", str(out), "-q"])
     assert code == 0
-    _check_saved(out)
+    summary = _check_saved(out)
+    # The config's coarse start (N = 15) leads both transcriptions to the cheaper optimum
+    # (3.4276 collocation, 3.4290 ms; from the lift guess directly, ms reaches 4.1246).
+    assert summary["coarse_start"]["N"] == 15 and summary["coarse_start"]["status"] == "solved"
+    assert summary["cost"] < 3.43
 
 
 @pytest.mark.slow
