@@ -19,27 +19,49 @@ class Parameters:
     """Named numbers that a problem's costs or targets depend on, kept symbolic.
 
     A transcription makes them NLP parameters, so a solver can change them (a weight, a target)
-    and re-solve without rebuilding anything. Names are config keys (``"cost.a"``).
+    and re-solve without rebuilding anything. Names are config keys (``"cost.a"``); a value is a
+    number or a vector (``"target.hip_axis"``), and ``self[name]`` is its symbol, of that shape.
     """
 
-    def __init__(self, values: dict[str, float] | None = None):
+    def __init__(self, values: dict[str, float | list[float]] | None = None):
         values = values or {}
         self.names = tuple(values)
-        self.values = np.array([float(v) for v in values.values()])
-        self.symbol = ca.SX.sym("p", len(self.names))
+        self._slices, flat, start = {}, [], 0
+        for name, value in values.items():
+            entries = np.atleast_1d(np.asarray(value, float)).ravel()
+            self._slices[name] = (slice(start, start + entries.size), np.ndim(value) > 0)
+            flat.append(entries)
+            start += entries.size
+        self.values = np.concatenate(flat) if flat else np.zeros(0)
+        self.symbol = ca.SX.sym("p", start)
 
     @property
     def size(self) -> int:
-        return len(self.names)
+        return self.values.size
 
     def __getitem__(self, name):
-        return self.symbol[self.names.index(name)]
+        where, vector = self._slices[name]
+        return self.symbol[where] if vector else self.symbol[where.start]
 
-    def updated(self, changes: dict[str, float]) -> np.ndarray:
+    def as_dict(self, flat) -> dict[str, float | list[float]]:
+        """The named values of the flat vector ``flat`` (as ``updated`` takes them)."""
+        flat = np.asarray(flat, float)
+        return {name: (flat[where].tolist() if vector else float(flat[where.start]))
+                for name, (where, vector) in self._slices.items()}
+
+    def updated(self, changes: dict[str, float | list[float]]) -> np.ndarray:
+        """The flat values with ``changes`` applied (unnamed entries keep their values)."""
         unknown = [k for k in changes if k not in self.names]
         if unknown:
             raise KeyError(f"not a parameter of this problem: {', '.join(unknown)} (parameters: {', '.join(self.names)})")
-        return np.array([float(changes.get(n, v)) for n, v in zip(self.names, self.values)])
+        out = self.values.copy()
+        for name, value in changes.items():
+            where, _ = self._slices[name]
+            entries = np.atleast_1d(np.asarray(value, float)).ravel()
+            if entries.size != where.stop - where.start:
+                raise ValueError(f"{name} has {where.stop - where.start} entries, not {entries.size}")
+            out[where] = entries
+        return out
 
     def function(self, name, inputs, expr, in_names, out_names) -> tuple[ca.Function, ca.Function]:
         """``(fixed, parametric)``: the function at the current values, and with ``p`` last."""

@@ -95,8 +95,12 @@ def max_defect(problem: OptimalControlProblem, transcription: Transcription, tra
     return float(np.max(np.abs(ends - traj.state[1:])))
 
 
-def boundary_residual(problem: OptimalControlProblem, traj: Trajectory) -> float:
-    return max(problem.initial.violation(traj.state[0]), problem.terminal.violation(traj.state[-1]))
+def boundary_residual(problem: OptimalControlProblem, traj: Trajectory, parameters=None) -> float:
+    """Largest violation of the boundary sets, the terminal one at the ``parameters`` the NLP
+    was solved with (default: the problem's own; a re-solve may have moved a target)."""
+    p = problem.parameters.values if parameters is None else parameters
+    end = problem.with_parameters("terminal_residual")(traj.state[-1], p) if problem.terminal.size else 0.0
+    return max(problem.initial.violation(traj.state[0]), float(np.max(np.abs(np.asarray(end)))))
 
 
 # Warm re-solves start next to the last solution: a small barrier parameter (kept fixed:
@@ -137,10 +141,11 @@ class DirectSolver:
     """The direct method for one problem structure: built once, solved as often as needed.
 
     ``solve()`` solves from the initial guess; ``solve(cost={"a": 1.1})`` changes parameters
-    (the weights in ``problem.parameters``) and re-solves, warm-started from the last solution,
-    rebuilding nothing; ``solve(bounds={"final_time": [0.1, 2.3]})`` (sections ``bounds`` and
-    ``path``) changes the NLP's bounds, which are solver inputs, likewise. Changing anything else
-    (N, the method, the model, targets) needs a new DirectSolver.
+    (``problem.parameters``: the weights, and the roundhouse kick's ``target``) and re-solves,
+    warm-started from the last solution, rebuilding nothing; ``solve(bounds={"final_time": [0.1,
+    2.3]})`` (sections ``bounds`` and ``path``) changes the NLP's bounds, which are solver inputs,
+    likewise. Changing anything else (N, the method, the model) needs a new DirectSolver.
+    ``solve(warm=False)`` starts from the guess the solver was built with, whatever changed since.
     """
 
     def __init__(self, config: dict | None = None, init: Result | None = None,
@@ -217,14 +222,13 @@ class DirectSolver:
         parameters = self._parameters.copy()
         if flat:
             block = self.nlp.parameters["problem"]
-            current = parameters[block.start:block.start + block.size]
             # Unchanged parameters keep the values of earlier re-solves, not the problem's originals.
-            names = self.problem.parameters.names
+            known = self.problem.parameters
             try:
-                values = self.problem.parameters.updated({**dict(zip(names, current)), **flat})
+                values = known.updated({**known.as_dict(parameters[block.index]), **flat})
             except KeyError as exc:
                 raise ConfigError(f"{exc.args[0]}: changing it needs a new DirectSolver") from None
-            parameters[block.start:block.start + block.size] = values
+            parameters[block.index] = values
         bounds = self._bounds
         if any(section in BOUND_SECTIONS for section in changes):
             if self._given_problem:
@@ -267,8 +271,9 @@ class DirectSolver:
         build_time, self.build_time = self.build_time, 0.0  # a re-solve builds nothing
         if self._reference is None:
             self._reference = ReferenceIntegrator(self.problem.dynamics, self.transcription.control_basis())
+        block = self.nlp.parameters["problem"]
         return _result(self.config, self.problem, self.transcription, solution, traj, build_time, solve_time,
-                       self._reference)
+                       self._reference, self._parameters[block.index])
 
 
 def solve(config: dict | None = None, init: Result | None = None, problem: OptimalControlProblem | None = None,
@@ -345,7 +350,7 @@ def status_message(stats: dict) -> str:
     return stats.get("return_status", "unknown")
 
 
-def _result(cfg, problem, transcription, solution, traj, build_time, solve_time, reference=None) -> Result:
+def _result(cfg, problem, transcription, solution, traj, build_time, solve_time, reference=None, parameters=None) -> Result:
     stats = solution.stats
     success = converged(stats)
     outputs = {name: np.asarray(fn.map(len(traj.t))(traj.state.T)).T for name, fn in problem.outputs.items()}
@@ -354,7 +359,7 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
         "message": status_message(stats),
         "cost": solution.objective,
         "final_time": traj.final_time,
-        "boundary_residual": boundary_residual(problem, traj),
+        "boundary_residual": boundary_residual(problem, traj, parameters),
         "max_defect": max_defect(problem, transcription, traj, reference),
         **({"max_unit_norm_error": transcription.unit_norm_error(solution)} if problem.rotor_blocks else {}),
         "iterations": int(stats.get("iter_count", -1)),

@@ -169,6 +169,22 @@ def test_the_users_ipopt_options_override_the_resolve_defaults_but_not_the_warm_
     assert warm["tol"] == solver_cfg["tol"]
 
 
+def test_parameters_hold_numbers_and_vectors():
+    from kickocp.problem import Parameters
+
+    P = Parameters({"cost.a": 1.0, "target.axis": [0.0, 1.0, 2.0], "cost.b": 0.5})
+    assert P.size == 5 and P.names == ("cost.a", "target.axis", "cost.b")
+    assert P["cost.a"].shape == (1, 1) and P["target.axis"].shape == (3, 1)
+    flat = P.updated({"target.axis": [3.0, 4.0, 5.0], "cost.b": 2.0})
+    np.testing.assert_array_equal(flat, [1.0, 3.0, 4.0, 5.0, 2.0])
+    assert P.as_dict(flat) == {"cost.a": 1.0, "target.axis": [3.0, 4.0, 5.0], "cost.b": 2.0}
+    np.testing.assert_array_equal(P.updated(P.as_dict(flat)), flat)
+    with pytest.raises(ValueError, match="target.axis has 3 entries, not 2"):
+        P.updated({"target.axis": [1.0, 2.0]})
+    with pytest.raises(KeyError, match="not a parameter of this problem: cost.c"):
+        P.updated({"cost.c": 1.0})
+
+
 def test_successive_resolves_keep_earlier_changes():
     """Changing a, then b: the second re-solve still uses the new a (and numpy scalars are numbers)."""
     cfg = load_config(CONFIGS[0])

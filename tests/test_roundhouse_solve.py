@@ -54,6 +54,28 @@ def test_roundhouse_config_solves_on_the_group(tmp_path, method):
     assert summary["cost"] < 3.43
 
 
+def test_a_changed_target_is_re_solved_without_a_rebuild_and_matches_a_fresh_solve():
+    """The target (axis and angle) is an NLP parameter: the re-solve ends at the new target
+    (checked on the end rotor against target_rotor of the changed config, not the solver's own
+    residual) at the fresh solve's optimum."""
+    from kickocp import DirectSolver
+    from kickocp.kicks.roundhouse import target_rotor
+
+    cfg = resolve({"problem": "roundhouse_kick", "method": {"N": 20}})
+    solver = DirectSolver(cfg)
+    assert solver.solve().solved
+    for change in ({"hip_angle": 3.0}, {"hip_axis": [0.0, 1.0, 2.0]}):
+        again = solver.solve(target=change)
+        changed = resolve({**cfg, "target": {**again.config["target"]}})
+        fresh = solve(changed)
+        assert again.solved and fresh.solved and again.summary["build_time_s"] == 0.0
+        assert abs(again.cost - fresh.cost) <= 1e-9 * fresh.cost
+        end, goal = again["state"][-1, :4], target_rotor(changed)
+        assert min(np.max(np.abs(end - goal)), np.max(np.abs(end + goal))) < 1e-8
+        assert again.summary["boundary_residual"] < 1e-12
+    assert again.config["target"]["hip_angle"] == 3.0  # the earlier change is kept
+
+
 @pytest.mark.slow
 def test_planar_restriction_in_the_nlp_and_the_cheaper_out_of_plane_kick():
     """Target a rotation by π/2 about e2 (the planar end pose): the embedded planar optimum is

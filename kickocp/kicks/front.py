@@ -20,10 +20,11 @@ def build_model(cfg: dict) -> PlanarFrontKick:
     return PlanarFrontKick(leg_parameters(cfg), cfg["model"]["torque_convention"])
 
 
-def cost_parameters(cfg) -> Parameters:
-    """The weights a re-solve may change without rebuilding (config keys)."""
+def cost_parameters(cfg, targets: dict | None = None) -> Parameters:
+    """The weights (and a kick's ``targets``) a re-solve may change without rebuilding (config keys)."""
     return Parameters({"cost.a": cfg["cost"]["a"], "cost.b": cfg["cost"]["b"],
-                       "cost.power_weight": cfg["cost"]["power_weight"], "terminal.soft_weight": cfg["terminal"]["soft_weight"]})
+                       "cost.power_weight": cfg["cost"]["power_weight"], "terminal.soft_weight": cfg["terminal"]["soft_weight"],
+                       **(targets or {})})
 
 
 def effort_cost(P: Parameters, hip_torque, knee_torque):
@@ -62,10 +63,16 @@ def planar_front_kick(cfg: dict) -> OptimalControlProblem:
 
 
 def leg_kick_problem(model, cfg, x, P, running, running_p, phi, start, terminal, state_bounds, control_bounds,
-                     guess, **extra) -> OptimalControlProblem:
-    """What both kicks' problems share: start at rest, free t1, the parameters, the outputs."""
+                     guess, terminal_p=None, **extra) -> OptimalControlProblem:
+    """What both kicks' problems share: start at rest, free t1, the parameters, the outputs.
+
+    ``terminal_p``: the terminal set's residual with the parameters as last input, where the
+    set depends on them (a target)."""
     b = cfg["bounds"]
     terminal_cost, terminal_cost_p = P.function("terminal_cost", [x], phi, ["x"], ["phi"])
+    parametric = {"running_cost": running_p, "terminal_cost": terminal_cost_p}
+    if terminal_p is not None:
+        parametric["terminal_residual"] = terminal_p
     return OptimalControlProblem(
         name=model.name,
         dynamics=model.dynamics,
@@ -82,7 +89,7 @@ def leg_kick_problem(model, cfg, x, P, running, running_p, phi, start, terminal,
         terminal_constraints=knee_rate_at_the_end(model, x, cfg),
         outputs=model_outputs(model),
         parameters=P,
-        parametric={"running_cost": running_p, "terminal_cost": terminal_cost_p},
+        parametric=parametric,
         **extra,
     )
 

@@ -18,7 +18,7 @@ import numpy as np
 from .. import lie
 from ..config import ConfigError
 from ..models import RoundhouseKick
-from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem
+from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem, Parameters
 from .front import cost_parameters, effort_cost, leg_kick_problem, leg_parameters
 
 
@@ -32,9 +32,21 @@ def target_rotor(cfg: dict) -> np.ndarray:
     return np.asarray(lie.exp(axis / np.linalg.norm(axis) * cfg["target"]["hip_angle"])).ravel()
 
 
+def target_parameters(cfg: dict) -> dict:
+    """The target as re-solvable parameters: a changed target rebuilds nothing."""
+    return {"target.hip_axis": list(cfg["target"]["hip_axis"]), "target.hip_angle": cfg["target"]["hip_angle"]}
+
+
+def symbolic_target_rotor(P: Parameters):
+    """:func:`target_rotor` of the parameters ``P`` (symbols)."""
+    axis = P["target.hip_axis"]
+    return lie.exp(axis / ca.norm_2(axis) * P["target.hip_angle"])
+
+
 def orientation_error(target, q):
     """``vec(w_target⁻¹ ⊗ w)``: the sine-of-half-angle vector of the remaining rotation."""
-    return lie.qmul(lie.qconj(ca.DM(target)), q)[1:4]
+    target = target if isinstance(target, (ca.SX, ca.MX)) else ca.DM(target)
+    return lie.qmul(lie.qconj(target), q)[1:4]
 
 
 def roundhouse_kick(cfg: dict) -> OptimalControlProblem:
@@ -42,14 +54,14 @@ def roundhouse_kick(cfg: dict) -> OptimalControlProblem:
     x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
     q, knee_angle, knee_momentum = x[0:4], x[4], x[8]
     hip_rate = model.velocities(x)[0:3]
-    target = target_rotor(cfg)
-
-    P = cost_parameters(cfg)
+    P = cost_parameters(cfg, target_parameters(cfg))
+    target = symbolic_target_rotor(P)
     running, running_p = P.function("running_cost", [x, u], effort_cost(P, u[0:3], u[3]), ["x", "u"], ["l"])
     phi = -P["cost.power_weight"] / 2 * knee_momentum**2
+    end_p = None
     if cfg["terminal"]["mode"] == "hard":
-        end = ca.Function("terminal_set", [x], [ca.vertcat(orientation_error(target, q), knee_angle, hip_rate)],
-                          ["x"], ["residual"])
+        end, end_p = P.function("terminal_set", [x], ca.vertcat(orientation_error(target, q), knee_angle, hip_rate),
+                                ["x"], ["residual"])
         terminal = BoundarySet(end, "hip rotor = ±target, knee_angle = 0, hip_rate = 0", free=("knee_rate",))
     else:
         # The soft end of SPEC §2 carried over: |vec(w_t⁻¹ w)|² = sin²(angle to target / 2).
@@ -65,7 +77,7 @@ def roundhouse_kick(cfg: dict) -> OptimalControlProblem:
     x0 = np.zeros(model.nx)
     x0[0] = 1.0
     return leg_kick_problem(model, cfg, x, P, running, running_p, phi, x0, terminal, state_bounds, control_bounds,
-                            lift_guess(model, cfg), rotor_blocks=model.rotor_blocks)
+                            lift_guess(model, cfg), terminal_p=end_p, rotor_blocks=model.rotor_blocks)
 
 
 def guess_from_path(model: RoundhouseKick, s, hip_rotors, knee_angles, t1, controls=None) -> InitialGuess:

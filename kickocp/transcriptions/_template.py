@@ -51,12 +51,13 @@ class Transcription(ABC):
         # Weights and targets enter as NLP parameters: changing them rebuilds nothing.
         P = nlp.parameter("problem", problem.parameters.values)
         running_cost = self.add_dynamics(nlp, problem, X, h, P)
-        self.add_node_constraints(nlp, problem, X)
+        self.add_node_constraints(nlp, problem, X, P)
         nlp.minimize(running_cost + problem.with_parameters("terminal_cost")(X[:, -1], P))
         return nlp
 
-    def add_node_constraints(self, nlp: NLP, problem: OptimalControlProblem, X):
-        """Boundary sets, path constraints at the nodes, terminal constraints.
+    def add_node_constraints(self, nlp: NLP, problem: OptimalControlProblem, X, P):
+        """Boundary sets, path constraints at the nodes, terminal constraints; ``P`` is the NLP
+        parameter vector (a terminal set may depend on it: a target).
 
         In a stage-wise NLP each sits at the stage of its node (node k is stage k).
         """
@@ -64,7 +65,7 @@ class Transcription(ABC):
         at = (lambda stages: stages) if nlp.stagewise else (lambda stages: None)
         nlp.constrain("initial", problem.initial.residual(X[:, 0]), stages=at([0]))
         if problem.terminal.size:
-            nlp.constrain("terminal", problem.terminal.residual(X[:, -1]), stages=at([N]))
+            nlp.constrain("terminal", problem.with_parameters("terminal_residual")(X[:, -1], P), stages=at([N]))
         for pc in problem.path_constraints:
             values = pc.function.map(N + 1)(X)
             nlp.constrain(f"path:{'+'.join(pc.names)}", values, pc.bounds.lower, pc.bounds.upper, stages=at(range(N + 1)))

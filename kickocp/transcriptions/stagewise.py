@@ -53,7 +53,7 @@ class StagewiseMultipleShooting(MultipleShooting):
         # Gap-closing rows of stage k, in the order of the stage's state (x, then t1): +1 on x_{k+1}.
         nlp.equal("continuity", X[:, 1:], X_next, stages=intervals)
         nlp.equal("final_time_continuity", T[:, 1:], T[:, :-1], stages=intervals)
-        self.add_node_constraints(nlp, problem, X)
+        self.add_node_constraints(nlp, problem, X, P)
         nlp.minimize(ca.sum2(cost) + problem.with_parameters("terminal_cost")(X[:, -1], P))
         return nlp
 
