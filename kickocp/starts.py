@@ -27,6 +27,7 @@ def planar_config(cfg: dict) -> dict:
     """The planar front kick with the roundhouse config's parameters, cost, bounds and method."""
     planar = copy.deepcopy(resolve(cfg))
     planar["problem"] = "planar_front_kick"
+    planar["target"] = resolve({})["target"]  # the planar kick has its own end pose; Eq. 3.1 maps it onto the target
     return planar
 
 

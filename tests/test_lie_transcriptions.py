@@ -115,6 +115,10 @@ def test_roundhouse_config_errors_are_one_line():
     assert main(["solve", "--config", rh, "--starts", "0", "-q"]) == 2
     assert main(["solve", "--config", rh, "--starts", "2", "--init", "torus", "-q"]) == 2
     assert main(["solve", "--config", rh, "--set", "bounds.hip_angle=[0, 1]", "-q"]) == 2
+    # ... and the planar kick refuses a roundhouse target rather than ignoring it
+    assert main(["solve", "--config", "configs/planar_front_kick.toml", "--set", "target.hip_angle=1.0", "-q"]) == 2
+    with pytest.raises(ConfigError, match=r"\[target\] applies to the roundhouse kick only"):
+        build_problem(resolve({"target": {"hip_axis": [1.0, 0.0, 0.0]}}))
 
 
 def test_torus_map_is_thesis_eq_3_1_and_the_plain_embedding_for_a_planar_target():

@@ -7,6 +7,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from ..config import SCHEMA, ConfigError
 from ..models import LegParameters, PlanarFrontKick
 from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem, Parameters, PathConstraint
 
@@ -33,6 +34,9 @@ def effort_cost(P: Parameters, hip_torque, knee_torque):
 
 
 def planar_front_kick(cfg: dict) -> OptimalControlProblem:
+    if cfg["target"] != {key: spec.default for key, spec in SCHEMA["target"].items()}:
+        # Not silently ignored: the planar end pose is SPEC §2's, thigh horizontal.
+        raise ConfigError("[target] applies to the roundhouse kick only; the planar front kick ends at hip_angle = pi/2")
     model = build_model(cfg)
     x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
     hip_angle, knee_angle, knee_momentum = x[0], x[1], x[3]
