@@ -215,7 +215,8 @@ def _solve_roundhouse_starts(args, cfg):
             return multistart(cfg, args.starts, log=None if args.quiet else print)
         guess, _ = torus_guess(cfg)
     except GuessFailed as exc:
-        raise _SolverFailed(f"{exc}; nothing written (solve it alone: --set problem=planar_front_kick)") from None
+        raise _SolverFailed(f"{exc}; nothing written (solve it alone: kickocp solve --config "
+                            "configs/planar_front_kick.toml with this config's model, cost and method)") from None
     return solve(cfg, guess=guess)
 
 

@@ -242,8 +242,8 @@ def load_config(path) -> dict:
 def with_values(config: dict, changes: dict[str, dict]) -> dict:
     """``config`` with ``{section: {key: value}}`` merged in, validated like a config file."""
     merged = copy.deepcopy(config)
-    plain = {section: {key: (value.item() if hasattr(value, "item") else value) for key, value in values.items()}
-             for section, values in changes.items()}  # numpy scalars count as numbers
+    plain = {section: {key: (value.tolist() if hasattr(value, "tolist") else value) for key, value in values.items()}
+             for section, values in changes.items()}  # numpy scalars and arrays count as numbers and lists
     _merge("", SCHEMA, plain, merged)
     return merged
 

@@ -80,11 +80,23 @@ def with_parameter_input(fn: ca.Function, n_params: int) -> ca.Function:
 
 @dataclass(frozen=True)
 class BoundarySet:
-    """The set ``{x : residual(x) = 0}``; ``free`` names what the set leaves unconstrained."""
+    """The set ``{x : residual(x) = 0}``; ``free`` names what the set leaves unconstrained.
+
+    ``parametric``: the residual with the problem's parameters as last input, ``(x, p)``, where
+    the set depends on them (a target); ``residual`` is it at the build-time values. Kept on the
+    set, so that a changed set (``dataclasses.replace(problem, terminal=...)``) cannot leave a
+    stale parametric version behind.
+    """
 
     residual: ca.Function
     description: str
     free: tuple[str, ...] = ()
+    parametric: ca.Function | None = None
+
+    def __post_init__(self):
+        if self.parametric is not None and self.parametric.size_out(0) != self.residual.size_out(0):
+            raise ValueError(f"boundary set {self.description!r}: parametric residual of size "
+                             f"{self.parametric.size_out(0)}, residual of size {self.residual.size_out(0)}")
 
     @classmethod
     def point(cls, value, names) -> "BoundarySet":
@@ -181,11 +193,15 @@ class OptimalControlProblem:
             raise ValueError(f"rotor blocks {self.rotor_blocks} overlap")
 
     def with_parameters(self, name: str) -> ca.Function:
-        """The function ``name`` (e.g. ``"running_cost"``) with the parameter vector as last input."""
+        """The function ``name`` (``"running_cost"``, ``"terminal_cost"``, ``"terminal_residual"``)
+        with the parameter vector as last input."""
+        if name == "terminal_residual":
+            if self.terminal.parametric is not None:
+                return self.terminal.parametric
+            return with_parameter_input(self.terminal.residual, self.parameters.size)
         if name in self.parametric:
             return self.parametric[name]
-        plain = self.terminal.residual if name == "terminal_residual" else getattr(self, name)
-        return with_parameter_input(plain, self.parameters.size)
+        return with_parameter_input(getattr(self, name), self.parameters.size)
 
     @property
     def nx(self) -> int:

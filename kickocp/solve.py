@@ -227,6 +227,8 @@ class DirectSolver:
             try:
                 values = known.updated({**known.as_dict(parameters[block.index]), **flat})
             except KeyError as exc:
+                if not self._given_problem:
+                    build_problem(cfg)  # a change no problem takes (a planar target) fails here, with its reason
                 raise ConfigError(f"{exc.args[0]}: changing it needs a new DirectSolver") from None
             parameters[block.index] = values
         bounds = self._bounds

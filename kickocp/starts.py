@@ -27,7 +27,10 @@ def planar_config(cfg: dict) -> dict:
     """The planar front kick with the roundhouse config's parameters, cost, bounds and method."""
     planar = copy.deepcopy(resolve(cfg))
     planar["problem"] = "planar_front_kick"
-    planar["target"] = resolve({})["target"]  # the planar kick has its own end pose; Eq. 3.1 maps it onto the target
+    defaults = resolve({})
+    planar["target"] = defaults["target"]  # the planar kick has its own end pose; Eq. 3.1 maps it onto the target
+    # The coarse start is tuned per kick (the roundhouse config's 15 costs the planar kick time).
+    planar["method"]["refine_from"] = defaults["method"]["refine_from"]
     return planar
 
 

@@ -80,7 +80,8 @@ def roundhouse_case(N: int) -> dict:
 
     kickocp starts from the maximal-torus guess, which lands in the same basin as rockit's
     plain geodesic lift with zero momenta (kickocp's own lift guess, with momenta, reaches the
-    dearer optimum 4.1246 with ms: docs/roundhouse.md).
+    dearer optimum 4.1246 with ms unless the config's coarse start is used: docs/roundhouse.md).
+    A solve from a given guess has no coarse start, so both tools solve one NLP at N.
     """
     import kickocp
     from kickocp.starts import torus_guess
@@ -343,7 +344,8 @@ def markdown(rep: dict) -> str:
               f"{rs['warm_ipopt_s']:.4f} s of it in Ipopt), {', '.join(map(str, rs['warm_iterations']))} iterations. "
               "Cold, the same changed problems:", "",
               "| cold solve | median | warm re-solve faster by |", "| --- | --- | --- |",
-              f"| a whole `kickocp solve --set cost.a=...` process (as in the end-to-end row) | {rs['process_s']:.3f} s | "
+              f"| a whole `kickocp solve --set cost.a=...` process (the end-to-end row's measure, this config's "
+              f"controls) | {rs['process_s']:.3f} s | "
               f"**{rs['process_ratio']:.1f}x** |",
               f"| `kickocp.solve` in the same process (build {rs['cold_build_s']:.3f} s, then {rs['cold_iterations']} "
               f"iterations from the default guess) | {rs['cold_s']:.3f} s | **{rs['ratio']:.1f}x** |", "",

@@ -59,3 +59,22 @@ def test_contact_in_the_last_interval_is_allowed_but_not_inside():
     moved.arrays["bound_multiplier:collocation_state"] = bm
     with pytest.raises(PMPRefused, match="knee_angle is active inside"):
         check_interior_activity(problem, moved)
+
+
+def test_tangential_arrival_reaches_the_nlp_of_a_kick_with_a_parametric_target():
+    """The roundhouse terminal set depends on its target (an NLP parameter): the appended
+    ``d/dt knee_angle(t1) = 0`` must reach the NLP too, and be met by its solution."""
+    from kickocp.indirect.contact import EndContact
+    from kickocp.indirect.method import direct_config
+
+    cfg = kickocp.resolve({"problem": "roundhouse_kick", "method": {"N": 12, "refine_from": 0}})
+    problem = build_problem(cfg)
+    first = solve(direct_config(cfg), problem=problem)
+    assert first.solved and first["velocities"][-1, -1] > 0.5  # the free end: the knee still turning
+    knee = problem.state_names.index("knee_angle")
+    touched = with_tangential_arrival(problem, [EndContact(knee, "knee_angle", "upper")])
+    second = solve(direct_config(cfg), init=first, problem=touched)
+    assert second.solved and second["multiplier:terminal"].size == touched.terminal.size
+    assert abs(second["velocities"][-1, -1]) < 1e-9
+    assert touched.terminal.violation(second["state"][-1]) < 1e-9
+    assert second.summary["boundary_residual"] < 1e-9

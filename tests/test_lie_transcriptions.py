@@ -6,6 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
+import kickocp
+
 from kickocp import ConfigError, resolve
 from kickocp.cli import main
 from kickocp.integrators import ReferenceIntegrator, lagrange_basis, rk4_step
@@ -104,7 +106,7 @@ def test_lie_collocation_solves_a_coarse_roundhouse_kick_on_the_group():
     assert result.summary["boundary_residual"] < 1e-8
 
 
-def test_roundhouse_config_errors_are_one_line():
+def test_roundhouse_config_errors_are_one_line(tmp_path):
     with pytest.raises(ConfigError, match="target.hip_axis"):
         resolve({"problem": "roundhouse_kick", "target": {"hip_axis": [0, 0, 0]}})
     with pytest.raises(ConfigError, match="target.hip_axis"):
@@ -119,6 +121,13 @@ def test_roundhouse_config_errors_are_one_line():
     assert main(["solve", "--config", "configs/planar_front_kick.toml", "--set", "target.hip_angle=1.0", "-q"]) == 2
     with pytest.raises(ConfigError, match=r"\[target\] applies to the roundhouse kick only"):
         build_problem(resolve({"target": {"hip_axis": [1.0, 0.0, 0.0]}}))
+    # ... by rotation, not by its digits: the shipped roundhouse config writes sqrt(2)/2, the
+    # schema 1/sqrt(2), one bit apart; so the roundhouse config still solves as the planar kick
+    assert main(["solve", "--config", rh, "--set", "problem=planar_front_kick", "--N", "6", "-q",
+                 "--out", str(tmp_path / "planar")]) == 0
+    solver = kickocp.DirectSolver(resolve({"method": {"N": 6}}))
+    with pytest.raises(ConfigError, match=r"\[target\] applies to the roundhouse kick only"):
+        solver.solve(target={"hip_angle": 1.0})  # the builder's reason, not "needs a new DirectSolver"
 
 
 def test_torus_map_is_thesis_eq_3_1_and_the_plain_embedding_for_a_planar_target():

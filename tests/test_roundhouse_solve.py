@@ -64,7 +64,7 @@ def test_a_changed_target_is_re_solved_without_a_rebuild_and_matches_a_fresh_sol
     cfg = resolve({"problem": "roundhouse_kick", "method": {"N": 20}})
     solver = DirectSolver(cfg)
     assert solver.solve().solved
-    for change in ({"hip_angle": 3.0}, {"hip_axis": [0.0, 1.0, 2.0]}):
+    for change in ({"hip_angle": 3.0}, {"hip_axis": np.array([0.0, 1.0, 2.0])}):  # numpy arrays are vectors too
         again = solver.solve(target=change)
         changed = resolve({**cfg, "target": {**again.config["target"]}})
         fresh = solve(changed)

@@ -72,11 +72,14 @@ def wrong_way(problem: OptimalControlProblem, contact: EndContact, x1, tol: floa
 
 def with_tangential_arrival(problem: OptimalControlProblem, contacts: list[EndContact]) -> OptimalControlProblem:
     """The problem with ``ẋ_i(t1) = 0`` appended to the terminal set for each contact."""
-    x = ca.SX.sym("x", problem.nx)
+    x, p = ca.SX.sym("x", problem.nx), ca.SX.sym("p", problem.parameters.size)
     rates = [state_rate(problem, c.index)(x) for c in contacts]
     residual = ca.Function("terminal_set", [x], [ca.vertcat(problem.terminal.residual(x), *rates)], ["x"], ["residual"])
+    # The parametric version too (a target the solver may change): the set is replaced whole.
+    parametric = ca.Function("terminal_set", [x, p], [ca.vertcat(problem.with_parameters("terminal_residual")(x, p), *rates)],
+                             ["x", "p"], ["residual"])
     names = ", ".join(f"d/dt {c.name} = 0" for c in contacts)
     # The rate of the pinned coordinate was what the free directions left open; nothing is free now
     # on the planar kick (4 conditions on 4 states), in general one direction less per contact.
-    terminal = BoundarySet(residual, f"{problem.terminal.description}, {names} (tangential arrival)")
+    terminal = BoundarySet(residual, f"{problem.terminal.description}, {names} (tangential arrival)", parametric=parametric)
     return dataclasses.replace(problem, terminal=terminal)

@@ -33,8 +33,16 @@ def effort_cost(P: Parameters, hip_torque, knee_torque):
     return 1 + P["cost.a"] / 2 * ca.sumsqr(hip_torque) + P["cost.b"] / 2 * knee_torque**2
 
 
+def _is_default_target(target: dict) -> bool:
+    """The schema's roundhouse target, as a rotation (the axis normalised; to rounding)."""
+    axis, angle = np.asarray(target["hip_axis"], float), target["hip_angle"]
+    default_axis, default_angle = np.asarray(SCHEMA["target"]["hip_axis"].default), SCHEMA["target"]["hip_angle"].default
+    return (np.allclose(axis / np.linalg.norm(axis), default_axis / np.linalg.norm(default_axis), rtol=0, atol=1e-12)
+            and abs(angle - default_angle) <= 1e-12)
+
+
 def planar_front_kick(cfg: dict) -> OptimalControlProblem:
-    if cfg["target"] != {key: spec.default for key, spec in SCHEMA["target"].items()}:
+    if not _is_default_target(cfg["target"]):
         # Not silently ignored: the planar end pose is SPEC §2's, thigh horizontal.
         raise ConfigError("[target] applies to the roundhouse kick only; the planar front kick ends at hip_angle = pi/2")
     model = build_model(cfg)
@@ -67,16 +75,10 @@ def planar_front_kick(cfg: dict) -> OptimalControlProblem:
 
 
 def leg_kick_problem(model, cfg, x, P, running, running_p, phi, start, terminal, state_bounds, control_bounds,
-                     guess, terminal_p=None, **extra) -> OptimalControlProblem:
-    """What both kicks' problems share: start at rest, free t1, the parameters, the outputs.
-
-    ``terminal_p``: the terminal set's residual with the parameters as last input, where the
-    set depends on them (a target)."""
+                     guess, **extra) -> OptimalControlProblem:
+    """What both kicks' problems share: start at rest, free t1, the parameters, the outputs."""
     b = cfg["bounds"]
     terminal_cost, terminal_cost_p = P.function("terminal_cost", [x], phi, ["x"], ["phi"])
-    parametric = {"running_cost": running_p, "terminal_cost": terminal_cost_p}
-    if terminal_p is not None:
-        parametric["terminal_residual"] = terminal_p
     return OptimalControlProblem(
         name=model.name,
         dynamics=model.dynamics,
@@ -93,7 +95,7 @@ def leg_kick_problem(model, cfg, x, P, running, running_p, phi, start, terminal,
         terminal_constraints=knee_rate_at_the_end(model, x, cfg),
         outputs=model_outputs(model),
         parameters=P,
-        parametric=parametric,
+        parametric={"running_cost": running_p, "terminal_cost": terminal_cost_p},
         **extra,
     )
 

@@ -58,11 +58,10 @@ def roundhouse_kick(cfg: dict) -> OptimalControlProblem:
     target = symbolic_target_rotor(P)
     running, running_p = P.function("running_cost", [x, u], effort_cost(P, u[0:3], u[3]), ["x", "u"], ["l"])
     phi = -P["cost.power_weight"] / 2 * knee_momentum**2
-    end_p = None
     if cfg["terminal"]["mode"] == "hard":
         end, end_p = P.function("terminal_set", [x], ca.vertcat(orientation_error(target, q), knee_angle, hip_rate),
                                 ["x"], ["residual"])
-        terminal = BoundarySet(end, "hip rotor = ±target, knee_angle = 0, hip_rate = 0", free=("knee_rate",))
+        terminal = BoundarySet(end, "hip rotor = ±target, knee_angle = 0, hip_rate = 0", free=("knee_rate",), parametric=end_p)
     else:
         # The soft end of SPEC §2 carried over: |vec(w_t⁻¹ w)|² = sin²(angle to target / 2).
         phi += P["terminal.soft_weight"] / 2 * (ca.sumsqr(orientation_error(target, q)) + ca.sin(knee_angle) ** 2 + ca.sumsqr(hip_rate))
@@ -77,7 +76,7 @@ def roundhouse_kick(cfg: dict) -> OptimalControlProblem:
     x0 = np.zeros(model.nx)
     x0[0] = 1.0
     return leg_kick_problem(model, cfg, x, P, running, running_p, phi, x0, terminal, state_bounds, control_bounds,
-                            lift_guess(model, cfg), terminal_p=end_p, rotor_blocks=model.rotor_blocks)
+                            lift_guess(model, cfg), rotor_blocks=model.rotor_blocks)
 
 
 def guess_from_path(model: RoundhouseKick, s, hip_rotors, knee_angles, t1, controls=None) -> InitialGuess:
