@@ -7,7 +7,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from ..config import ConfigError
+from ..config import SCHEMA, ConfigError
 from ..models import LegParameters, PlanarFrontKick
 from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem, Parameters, PathConstraint
 
@@ -21,10 +21,11 @@ def build_model(cfg: dict) -> PlanarFrontKick:
     return PlanarFrontKick(leg_parameters(cfg), cfg["model"]["torque_convention"])
 
 
-def cost_parameters(cfg) -> Parameters:
-    """The weights a re-solve may change without rebuilding (config keys)."""
+def cost_parameters(cfg, targets: dict | None = None) -> Parameters:
+    """The weights (and a kick's ``targets``) a re-solve may change without rebuilding (config keys)."""
     return Parameters({"cost.a": cfg["cost"]["a"], "cost.b": cfg["cost"]["b"],
-                       "cost.power_weight": cfg["cost"]["power_weight"], "terminal.soft_weight": cfg["terminal"]["soft_weight"]})
+                       "cost.power_weight": cfg["cost"]["power_weight"], "terminal.soft_weight": cfg["terminal"]["soft_weight"],
+                       **(targets or {})})
 
 
 def effort_cost(P: Parameters, hip_torque, knee_torque):
@@ -32,7 +33,18 @@ def effort_cost(P: Parameters, hip_torque, knee_torque):
     return 1 + P["cost.a"] / 2 * ca.sumsqr(hip_torque) + P["cost.b"] / 2 * knee_torque**2
 
 
+def _is_default_target(target: dict) -> bool:
+    """The schema's roundhouse target, as a rotation (the axis normalised; to rounding)."""
+    axis, angle = np.asarray(target["hip_axis"], float), target["hip_angle"]
+    default_axis, default_angle = np.asarray(SCHEMA["target"]["hip_axis"].default), SCHEMA["target"]["hip_angle"].default
+    return (np.allclose(axis / np.linalg.norm(axis), default_axis / np.linalg.norm(default_axis), rtol=0, atol=1e-12)
+            and abs(angle - default_angle) <= 1e-12)
+
+
 def planar_front_kick(cfg: dict) -> OptimalControlProblem:
+    if not _is_default_target(cfg["target"]):
+        # Not silently ignored: the planar end pose is SPEC §2's, thigh horizontal.
+        raise ConfigError("[target] applies to the roundhouse kick only; the planar front kick ends at hip_angle = pi/2")
     model = build_model(cfg)
     x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
     hip_angle, knee_angle, knee_momentum = x[0], x[1], x[3]
