@@ -143,9 +143,12 @@ class ResultFileError(ValueError):
     """A result folder whose files are damaged or do not belong together (truncated, edited)."""
 
 
-# What every result's summary has, and the arrays sampled on each time grid (same number of rows).
-SUMMARY_KEYS = ("status", "problem", "final_time")
+# What every result's summary has, the arrays sampled on each time grid (same number of rows),
+# and the dimensions of the arrays that solves, replays and figures read.
+SUMMARY_KEYS = {"status": str, "problem": str, "final_time": (int, float), "config": dict}
 SAMPLED_ON = {"t": ("state", "hamiltonian", "velocities", "knee_position", "foot_position"), "t_control": ("control",)}
+NDIM = {"t": 1, "t_control": 1, "state": 2, "control": 2, "hamiltonian": 2, "velocities": 2, "knee_position": 2,
+        "foot_position": 2}
 
 
 def load(directory) -> Result:
@@ -163,11 +166,18 @@ def load(directory) -> Result:
     missing = [key for key in SUMMARY_KEYS if key not in summary]
     if missing:
         raise ResultFileError(f"{summary_path} lacks {', '.join(missing)}")
+    for key, kind in SUMMARY_KEYS.items():
+        if not isinstance(summary[key], kind) or isinstance(summary[key], bool):
+            raise ResultFileError(f"{summary_path}: {key} is {type(summary[key]).__name__} {summary[key]!r}"[:200])
     try:
         with np.load(directory / TRAJECTORY, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
     except (zipfile.BadZipFile, zlib.error, EOFError, ValueError) as exc:  # not FileNotFoundError: says itself
         raise ResultFileError(f"{directory / TRAJECTORY} is not a readable .npz ({exc})") from None
+    for name, ndim in NDIM.items():
+        if name in arrays and (arrays[name].dtype.kind not in "fiu" or arrays[name].ndim != ndim):
+            raise ResultFileError(f"{directory / TRAJECTORY}: {name} is {arrays[name].dtype} of shape "
+                                  f"{arrays[name].shape}, not {ndim}-dimensional numbers")
     for grid, names in SAMPLED_ON.items():
         for name in names:
             if grid in arrays and name in arrays and len(arrays[name]) != len(arrays[grid]):

@@ -182,6 +182,12 @@ CORRUPT = {  # name -> (how it is spoiled, what the one line says)
     "summary without problem": (dict(summary=lambda s: __import__("json").dumps({k: v for k, v in s.items() if k != "problem"})),
                                 "summary.json lacks problem"),
     "state shorter than t": (dict(arrays=lambda a: dict(a, state=a["state"][:3])), "state has 3 rows, t has 31"),
+    "summary without config": (dict(summary=lambda s: __import__("json").dumps({k: v for k, v in s.items() if k != "config"})),
+                               "summary.json lacks config"),
+    "final time not a number": (dict(summary=lambda s: __import__("json").dumps(dict(s, final_time="long"))),
+                                "final_time is str 'long'"),
+    "state of strings": (dict(arrays=lambda a: dict(a, state=a["state"].astype(str))), "state is <U"),
+    "state of one column": (dict(arrays=lambda a: dict(a, state=a["state"][:, 0])), "not 2-dimensional numbers"),
 }
 
 
