@@ -246,6 +246,8 @@ def run(config: dict, controls: Result | None = None, controls_source: str = "a 
     """
     cfg = resolve(config)
     sim_cfg = cfg["simulate"]
+    if controls is not None and not isinstance(controls, Result):
+        raise ConfigError(f"controls must be a kickocp.Result (kickocp.load(folder) reads one), got {type(controls).__name__}")
     if controls is not None:
         model_cfg = resolve(controls.config)
         model = build_model(model_cfg)

@@ -227,6 +227,7 @@ def test_python_api_bad_arguments_are_config_errors(planar_result):
     import numpy as np
 
     import kickocp
+    from kickocp.simulate import run
 
     cases = [
         (lambda: kickocp.solve("configs/planar_front_kick.toml"), "a config is a dict of sections"),
@@ -234,6 +235,7 @@ def test_python_api_bad_arguments_are_config_errors(planar_result):
         (lambda: kickocp.apply_override(kickocp.resolve({}), 5), "--set expects section.key=VALUE"),
         (lambda: kickocp.solve({"method": {"N": 8}}, init="results/front"), "init must be a kickocp.Result"),
         (lambda: kickocp.DirectSolver({"method": {"N": 8}}, init={"t": []}), "init must be a kickocp.Result"),
+        (lambda: run({}, controls="results/front"), "controls must be a kickocp.Result"),
     ]
     for call, message in cases:
         with pytest.raises(kickocp.ConfigError, match=message) as error:
