@@ -80,8 +80,21 @@ def fatrop_options(solver_cfg: dict, equality: list[bool]) -> dict:
             **(_jit_options() if solver_cfg["jit"] else {})}
 
 
+def checked_init(init):
+    """``init`` if it can start a solve: a Result (not a folder name) without NaN or inf in its
+    trajectory (a failed solve's iterate may have them; Ipopt cannot start from it)."""
+    if init is None:
+        return None
+    if not isinstance(init, Result):
+        raise ConfigError(f"init must be a kickocp.Result (kickocp.load(folder) reads one), got {type(init).__name__}")
+    for name in ("t", "state", "t_control", "control"):
+        if name in init.arrays and not np.all(np.isfinite(init.arrays[name])):
+            raise ConfigError(f"the initial result has non-finite values in its {name}: no start to solve from")
+    return init
+
+
 def guess_from_result(result: Result):
-    a = result.arrays
+    a = checked_init(result).arrays
     traj = Trajectory(a["t"], a["state"], a["t_control"], a["control"], None, float(result.final_time))
     return guess_from_trajectory(traj)
 
@@ -293,6 +306,7 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     weights, keep a :class:`DirectSolver`.
     """
     cfg = resolve(config)  # idempotent: a resolved config resolves to itself
+    init = checked_init(init)
     if cfg["method"]["name"] == "indirect":
         from .indirect import solve_indirect
 
@@ -352,6 +366,17 @@ def status_message(stats: dict) -> str:
     return stats.get("return_status", "unknown")
 
 
+def _defect_of(problem, transcription, traj, reference, success: bool) -> float:
+    """max_defect, or NaN for a failed iterate CVODES cannot integrate (one that diverged towards
+    overflow): the failed result is still kept. A solution it cannot integrate is a bug: raised."""
+    try:
+        return max_defect(problem, transcription, traj, reference)
+    except RuntimeError:
+        if success:
+            raise
+        return float("nan")
+
+
 def _result(cfg, problem, transcription, solution, traj, build_time, solve_time, reference=None, parameters=None) -> Result:
     stats = solution.stats
     success = converged(stats)
@@ -362,7 +387,7 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
         "cost": solution.objective,
         "final_time": traj.final_time,
         "boundary_residual": boundary_residual(problem, traj, parameters),
-        "max_defect": max_defect(problem, transcription, traj, reference),
+        "max_defect": _defect_of(problem, transcription, traj, reference, success),
         **({"max_unit_norm_error": transcription.unit_norm_error(solution)} if problem.rotor_blocks else {}),
         "iterations": int(stats.get("iter_count", -1)),
         "solve_time_s": solve_time,
