@@ -121,3 +121,23 @@ def test_refuses_active_state_constraints_in_the_interior():
     cfg = config("configs/planar_front_kick_region.toml")
     with pytest.raises(PMPRefused, match="active inside"):
         solve_indirect(cfg)
+
+
+def test_the_newton_factorisation_solves_accurately_and_refuses_singular_jacobians():
+    from kickocp.indirect.shooting import _factorised
+
+    rng = np.random.default_rng(3)
+    J = rng.standard_normal((40, 40)) + 10 * np.eye(40)
+    b = rng.standard_normal(40)
+    x = _factorised(J)(b)
+    np.testing.assert_allclose(J @ x, b, rtol=0, atol=1e-13)
+    singular = J.copy()
+    singular[:, 5] = singular[:, 7]  # two equal columns
+    with pytest.raises(np.linalg.LinAlgError):
+        _factorised(singular)
+    nearly = J.copy()
+    nearly[:, 5] = J[:, 7] * (1 + 1e-17) + 1e-16 * rng.standard_normal(40)  # condition far above 1e15
+    with pytest.raises(np.linalg.LinAlgError):
+        _factorised(nearly)
+    with pytest.raises(np.linalg.LinAlgError, match="non-finite"):
+        _factorised(np.full((3, 3), np.nan))

@@ -213,10 +213,23 @@ def newton(problem: ShootingProblem, z0, tol: float = 1e-11, max_iter: int = 30,
 
 
 def _factorised(J):
-    """A solver for ``J x = b`` factorised once (numpy has no LU; solve is cheap at this size)."""
+    """A solver for ``J x = b``, factorised once for the Newton step and its line search.
+
+    numpy has no LU object, so the inverse is the factorisation: computing it costs a third of
+    an SVD, it gives the 1-norm condition number exactly, and each solve is then a product (with
+    one step of iterative refinement, which restores the accuracy of a direct solve). With an SVD
+    for the condition number and a fresh solve per trial point, 300 shooting segments (2400
+    unknowns) spent 7 of 9.5 s there.
+    """
     J = np.array(J, float)
     if not np.all(np.isfinite(J)):
         raise np.linalg.LinAlgError("non-finite Jacobian")
-    if np.linalg.cond(J) > 1e15:
+    inverse = np.linalg.inv(J)  # LinAlgError if exactly singular
+    if not np.all(np.isfinite(inverse)) or np.linalg.norm(J, 1) * np.linalg.norm(inverse, 1) > 1e15:
         raise np.linalg.LinAlgError("singular Jacobian")
-    return lambda b: np.linalg.solve(J, b)
+
+    def solve(b):
+        x = inverse @ b
+        return x + inverse @ (b - J @ x)
+
+    return solve
