@@ -26,6 +26,7 @@ import numpy as np
 
 from . import __version__
 from .config import ConfigError, resolve
+from .integrators import lagrange_basis
 from .kicks import build_model, build_problem
 from .models import HamiltonianModel
 from .result import Result
@@ -137,9 +138,23 @@ class ReplayedTorque(TorqueInput):
     def from_result(cls, result: Result, source: str = "a result") -> "ReplayedTorque":
         from .solve import make_transcription  # the result's own transcription gives the basis
 
+        if "interval_controls" not in result.arrays:
+            return cls.from_samples(result["t_control"], result["control"], source)
         basis = make_transcription(result.config["method"]).control_basis()
         return cls(result["t"], result["interval_controls"], basis,
                    f"torques of {source} ({result.summary.get('method_description', 'unknown method')})")
+
+    @classmethod
+    def from_samples(cls, times, controls, source: str = "a result") -> "ReplayedTorque":
+        """Torques sampled in time (an indirect result: the extremal's closed-form control on a
+        dense grid), replayed piecewise linearly between the samples; repeated times (segment
+        boundaries) are dropped."""
+        times, controls = np.asarray(times, float), np.asarray(controls, float)
+        keep = np.concatenate([[True], np.diff(times) > 0])
+        times, controls = times[keep], controls[keep]
+        coefficients = np.stack([controls[:-1], controls[1:]], axis=2)  # (N, nu, 2): u at both ends
+        return cls(times, coefficients, lagrange_basis([0.0, 1.0]),
+                   f"torques of {source} (piecewise linear between its {len(times)} samples)")
 
     def function(self):
         _, nu, d = self.coefficients.shape
@@ -327,8 +342,10 @@ def replay_summary(problem, sim: Simulation, replayed: Result, model_cfg) -> dic
         "replayed_max_defect": replayed.summary.get("max_defect"),
         "replayed_boundary_residual": replayed.summary.get("boundary_residual"),
     }
-    if not sim.failure:
-        nodes = np.asarray(replayed["state"], float)
+    nodes = np.asarray(replayed["state"], float)
+    at = sim.t[sim.node_indices]  # the replayed torque's segment boundaries
+    # Compared where the replayed result has states (its nodes; an indirect result's samples).
+    if not sim.failure and len(at) == len(nodes) and np.allclose(at, replayed["t"], rtol=0, atol=1e-9):
         out["node_deviation_max"] = float(np.max(np.abs(sim.state[sim.node_indices] - nodes)))
     return out
 

@@ -159,6 +159,25 @@ def test_replay_miss_shrinks_at_the_collocation_order(planar_solutions):
     assert misses[1] < misses[0] / 2**4  # Radau degree 3: order 5 in the cost, at least 4 here
 
 
+def test_replay_of_an_indirect_result_is_piecewise_linear_between_its_samples():
+    """An indirect result has no transcription: its torques are samples of the extremal's
+    closed-form control, replayed linearly in between. The miss is then second order in the
+    sample spacing: halving the samples multiplies it by about 4 (measured 2.8e-6 with all 2001)."""
+    cfg = kickocp.load_config("configs/planar_front_kick.toml")
+    cfg["method"]["name"] = "indirect"
+    extremal = kickocp.solve(cfg)
+    assert extremal.solved and "interval_controls" not in extremal.arrays
+    step = f"simulate.step={extremal.final_time / 2000!r}"
+    misses = []
+    for every in (1, 2):
+        arrays = dict(extremal.arrays, t_control=extremal["t_control"][::every], control=extremal["control"][::every])
+        replay = run(kickocp.apply_override(extremal.config, step), kickocp.Result(extremal.summary, arrays)).summary
+        assert replay["energy_error_max"] < 1e-10 and "piecewise linear" in replay["torque_input"]
+        misses.append(replay["terminal_miss"])
+    assert misses[0] < 1e-5
+    assert 3 < misses[1] / misses[0] < 5
+
+
 # --- the CLI --------------------------------------------------------------------------------------------
 def write_config(tmp_path, text):
     path = tmp_path / "sim.toml"
