@@ -169,6 +169,19 @@ def test_the_users_ipopt_options_override_the_resolve_defaults_but_not_the_warm_
     assert warm["tol"] == solver_cfg["tol"]
 
 
+def test_warm_resolve_of_a_soft_end_matches_a_fresh_solve():
+    """The re-solver runs without NLP scaling (WARM_RESOLVE_DEFAULTS); a stiff soft end, whose
+    terminal gradients are large, still re-solves to the fresh optimum."""
+    cfg = kickocp.config.resolve({"terminal": {"mode": "soft", "soft_weight": 1e4}, "method": {"N": 30}})
+    solver = kickocp.DirectSolver(cfg)
+    assert solver.solve().solved
+    again = solver.solve(cost={"a": 1.1})
+    fresh = kickocp.solve(kickocp.config.resolve({**cfg, "cost": {**cfg["cost"], "a": 1.1}}))
+    assert again.solved and fresh.solved
+    assert abs(again.cost - fresh.cost) < 1e-9 * fresh.cost
+    assert again.summary["iterations"] < fresh.summary["iterations"]
+
+
 def test_parameters_hold_numbers_and_vectors():
     from kickocp.problem import Parameters
 
