@@ -109,8 +109,12 @@ class BoundarySet:
     def size(self) -> int:
         return self.residual.size1_out(0)
 
-    def violation(self, x) -> float:
-        return float(np.max(np.abs(np.asarray(self.residual(x)))) if self.size else 0.0)
+    def violation(self, x, parameters=None) -> float:
+        """Largest residual at ``x``; with ``parameters``, of the set they define (a moved target)."""
+        if not self.size:
+            return 0.0
+        value = self.parametric(x, parameters) if parameters is not None and self.parametric is not None else self.residual(x)
+        return float(np.max(np.abs(np.asarray(value))))
 
 
 @dataclass(frozen=True)

@@ -111,9 +111,7 @@ def max_defect(problem: OptimalControlProblem, transcription: Transcription, tra
 def boundary_residual(problem: OptimalControlProblem, traj: Trajectory, parameters=None) -> float:
     """Largest violation of the boundary sets, the terminal one at the ``parameters`` the NLP
     was solved with (default: the problem's own; a re-solve may have moved a target)."""
-    p = problem.parameters.values if parameters is None else parameters
-    end = problem.with_parameters("terminal_residual")(traj.state[-1], p) if problem.terminal.size else 0.0
-    return max(problem.initial.violation(traj.state[0]), float(np.max(np.abs(np.asarray(end)))))
+    return max(problem.initial.violation(traj.state[0]), problem.terminal.violation(traj.state[-1], parameters))
 
 
 # Warm re-solves start next to the last solution: a small barrier parameter (kept fixed:
