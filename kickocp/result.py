@@ -122,6 +122,10 @@ class Result:
                 lines.append(f"  started from its N = {c['N']} solution ({c['iterations']} iterations; included in the times)"
                              if c.get("status", "solved") == "solved" else
                              f"  its N = {c['N']} coarse start failed ({c['iterations']} iterations, included in the times): solved from the guess")
+        if "second_order" in s and "verdict" in s["second_order"]:
+            from .verify import second_order_line
+
+            lines.append(second_order_line(s))
         if "local_optima" in s:
             lines.append(f"  {len(s['starts'])} starts, best {s['best_start']!r}; distinct optima (cost, t1, final knee rate):")
             lines += [f"    {o['cost']:.10g}  {o['final_time']:.6g}  {o['final_knee_rate']:.6g}  from {', '.join(o['starts'])}"

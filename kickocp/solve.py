@@ -186,6 +186,8 @@ class DirectSolver:
         self._given_problem = problem is not None
         self._last: NLPSolution | None = None
         self._reference: ReferenceIntegrator | None = None
+        self._certifier = None  # kickocp.verify.Certifier, built on the first solve
+        self.certificate = None  # the last solve's second-order certificate
 
     def _build_ipopt(self, progress, resolvable, near_start):
         options = ipopt_options(self.config["solver"])
@@ -264,10 +266,13 @@ class DirectSolver:
             setattr(self.problem, name, getattr(problem, name))
         return nlp.bounds()
 
-    def solve(self, warm: bool = True, **changes) -> Result:
-        """Solve; keyword sections (``cost={"a": 1.1}``) change parameters first."""
+    def solve(self, warm: bool = True, start: np.ndarray | None = None, **changes) -> Result:
+        """Solve; keyword sections (``cost={"a": 1.1}``) change parameters first. ``start``: a
+        cold solve from these NLP variables (the saddle escape, :mod:`kickocp.escape`)."""
         self._apply(changes)
-        if warm and self._last is not None and self._warm is not None:
+        if start is not None:
+            solver, start = self._cold, {"x0": start}
+        elif warm and self._last is not None and self._warm is not None:
             solver, start = self._warm, {"x0": self._last.x, "lam_x0": self._last.lam_x, "lam_g0": self._last.lam_g}
         else:
             solver, start = self._cold, {"x0": self.nlp.guess}
@@ -278,6 +283,7 @@ class DirectSolver:
             self._monitor.finish()
         solution = NLPSolution(self.nlp, np.asarray(out["x"]).ravel(), np.asarray(out["lam_x"]).ravel(),
                                np.asarray(out["lam_g"]).ravel(), float(out["f"]), solver.stats())
+        self.solution = solution  # the last solve's, converged or not (the second-order check reads it)
         if converged(solution.stats):
             self._last = solution
         traj = self.transcription.trajectory(solution)
@@ -285,8 +291,15 @@ class DirectSolver:
         if self._reference is None:
             self._reference = ReferenceIntegrator(self.problem.dynamics, self.transcription.control_basis())
         block = self.nlp.parameters["problem"]
-        return _result(self.config, self.problem, self.transcription, solution, traj, build_time, solve_time,
-                       self._reference, self._parameters[block.index])
+        result = _result(self.config, self.problem, self.transcription, solution, traj, build_time, solve_time,
+                         self._reference, self._parameters[block.index])
+        if self._certifier is None:
+            from .verify import Certifier
+
+            self._certifier = Certifier(self.problem, self.transcription, self.nlp)
+        result, self.certificate = self._certifier.apply(result, solution, traj, self._parameters, self._bounds,
+                                                         self.config["verify"])
+        return result
 
 
 def solve(config: dict | None = None, init: Result | None = None, problem: OptimalControlProblem | None = None,
@@ -317,14 +330,24 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     # (Not with jit: the coarse NLP would be compiled too, for seconds, to save milliseconds.)
     if (init is None and guess is None and coarse_N and method["N"] >= REFINE_RATIO * coarse_N
             and not cfg["solver"]["jit"]):
-        coarse_cfg = with_values(cfg, {"method": {"N": coarse_N}})
+        # The coarse solve is only a start: verified like any result, its mesh's defect against
+        # verify.start_max_defect.
+        coarse_cfg = with_values(cfg, {"method": {"N": coarse_N}, "verify": {"max_defect": cfg["verify"]["start_max_defect"]}})
         coarse = DirectSolver(coarse_cfg, None, problem, progress, resolvable=False).solve()
         if coarse.solved:
-            result = DirectSolver(cfg, coarse, problem, progress, resolvable=False, near_start=True).solve()
+            fine = DirectSolver(cfg, coarse, problem, progress, resolvable=False, near_start=True)
         else:  # the fine mesh starts from the guess, as without the coarse start
-            result = DirectSolver(cfg, None, problem, progress, resolvable=False).solve()
-        return _with_coarse_start(result, coarse)
-    return DirectSolver(cfg, init, problem, progress, resolvable=False, guess=guess).solve()
+            fine = DirectSolver(cfg, None, problem, progress, resolvable=False)
+        return _with_coarse_start(_escaped(fine, fine.solve()), coarse)
+    solver = DirectSolver(cfg, init, problem, progress, resolvable=False, guess=guess)
+    return _escaped(solver, solver.solve())
+
+
+def _escaped(solver: "DirectSolver", result: Result) -> Result:
+    """``result``, or where it is a saddle the minimum reached from it (kickocp.escape)."""
+    from .escape import escapable, escape_saddles
+
+    return escape_saddles(solver, result) if escapable(result) else result
 
 
 def _with_coarse_start(result: Result, coarse: Result) -> Result:

@@ -1,0 +1,248 @@
+"""Second-order certificate of an NLP solution: the reduced Hessian on the active constraints.
+
+At a KKT point ``x*`` with multipliers ``λ`` (Ipopt's: Lagrangian ``L = f + λᵀ g``, bound
+multipliers ``λ_x``), the second-order sufficient condition with strict complementarity is that
+``∇²L`` is positive definite on the tangent space of the active constraints,
+``T = {d : A d = 0}``, A the rows of ``∂g/∂x`` of the equalities and of the strongly active
+inequalities, and the unit rows of the strongly active variable bounds. With ``Z`` an
+orthonormal basis of T, the verdict reads the eigenvalues of ``Zᵀ ∇²L Z``:
+
+* all above ``+tol`` -> "strict local minimum" (SOSC holds: an isolated local minimiser);
+* one below ``-tol`` -> "saddle" (the second-order *necessary* condition fails: moving along
+  that eigenvector, corrected back onto the constraints, lowers the cost);
+* otherwise "degenerate" (zero curvature to ``tol``: second order decides nothing).
+
+``tol`` is relative to the largest |eigenvalue| of the reduced Hessian. A constraint is
+strongly active when its multiplier exceeds ``active_tol`` (relative to the largest
+multiplier, at least 1) and its value is within ``active_tol`` (relative to max(1, |bound|))
+of the bound; an inequality at its bound with a smaller multiplier is *weakly* active, counted
+(``weakly_active``) but not imposed: positive curvature on the larger space is still
+sufficient, so the minimum verdict stays a sufficient condition.
+
+Method: a null-space basis from a dense QR factorisation of Aᵀ (numpy only), after the active
+bound rows are eliminated by dropping their variables (a bound's tangent space fixes that
+variable). The KKT-inertia alternative (an LDLᵀ of the sparse KKT matrix, Sylvester's law)
+would be cheaper at large N, but needs a sparse symmetric-indefinite factorisation with inertia,
+which numpy lacks (scipy is a test dependency only); at the shipped N the dense QR costs about a
+second (docs/direct.md), and it also gives the negative-curvature direction the saddle escape
+needs. LICQ is checked on the way: a rank-deficient A (|R_ii| below 1e-10 of the largest) is
+reported (``licq: false``) and the basis then comes from an SVD, whose null space is exact.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+VERDICTS = ("strict local minimum", "saddle", "degenerate")
+
+
+@dataclass
+class Certificate:
+    verdict: str
+    min_eigenvalue: float
+    negative_directions: int
+    tangent_dimension: int
+    active_constraints: int
+    active_bounds: int
+    weakly_active: int
+    licq: bool
+    redundant_rows: int
+    tolerance: float
+    time_s: float
+    direction: np.ndarray | None = None  # unit direction of most negative curvature, in x (saddles)
+
+    def summary(self) -> dict:
+        return {"verdict": self.verdict, "min_eigenvalue": self.min_eigenvalue,
+                "negative_directions": self.negative_directions, "tangent_dimension": self.tangent_dimension,
+                "active_constraints": self.active_constraints, "active_bounds": self.active_bounds,
+                "weakly_active": self.weakly_active, "licq": self.licq,
+                "redundant_rows": self.redundant_rows, "tolerance": self.tolerance,
+                "time_s": self.time_s}
+
+
+class LagrangianDerivatives:
+    """The NLP's constraint Jacobian and Lagrangian Hessian as numpy-evaluable functions: the
+    interval-by-interval ones the solver uses (kickocp.derivatives) where the NLP has them,
+    CasADi's AD of the whole NLP otherwise."""
+
+    def __init__(self, nlp):
+        staged = nlp.derivatives()
+        if staged is not None:
+            self._jac, self._hess = staged.jac_g, staged.hess_lag
+        else:
+            d = nlp.problem_dict()
+            x, p = d["x"], d["p"]
+            lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", d["g"].numel())
+            self._jac = ca.Function("jac_g", [x, p], [d["g"], ca.jacobian(d["g"], x)], ["x", "p"], ["g", "jac_g_x"])
+            H = ca.triu(ca.hessian(lam_f * d["f"] + ca.dot(lam_g, d["g"]), x)[0])
+            self._hess = ca.Function("hess_l", [x, p, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"],
+                                     ["triu_hess_gamma_x_x"])
+
+    def jacobian(self, x, p) -> np.ndarray:
+        return np.asarray(ca.densify(self._jac(x, p)[1]))
+
+    def hessian(self, x, p, lam_g) -> np.ndarray:
+        upper = np.asarray(ca.densify(self._hess(x, p, 1.0, lam_g)))
+        return upper + np.triu(upper, 1).T
+
+
+def _active(values, lower, upper, multipliers, active_tol):
+    """Rows at a bound: (strongly active, weakly active) masks; equalities are always active."""
+    scale_m = max(1.0, float(np.max(np.abs(multipliers), initial=0.0)))
+    near_lo = values - lower <= active_tol * np.maximum(1.0, np.abs(lower))
+    near_hi = upper - values <= active_tol * np.maximum(1.0, np.abs(upper))
+    at_bound = (near_lo & np.isfinite(lower)) | (near_hi & np.isfinite(upper))
+    equal = lower == upper
+    strong = np.abs(multipliers) > active_tol * scale_m
+    return equal | (at_bound & strong), at_bound & ~strong & ~equal
+
+
+def null_space(A: np.ndarray, n: int, rank_tol: float = 1e-10) -> tuple[np.ndarray, bool]:
+    """Orthonormal basis of {d in R^n : A d = 0} and whether A has full row rank."""
+    m = A.shape[0]
+    if m == 0:
+        return np.eye(n), True
+    if m < n:
+        Q, R = np.linalg.qr(A.T, mode="complete")
+        diag = np.abs(np.diag(R))
+        if diag.min() > rank_tol * max(diag.max(), 1e-300):
+            return Q[:, m:], True
+    _, s, Vt = np.linalg.svd(A, full_matrices=True)
+    rank = int(np.sum(s > rank_tol * max(s[0], 1e-300))) if s.size else 0
+    return Vt[rank:].T, rank == m
+
+
+def _triplets(matrix: ca.DM):
+    rows, cols = matrix.sparsity().get_triplet()
+    return np.asarray(rows, int), np.asarray(cols, int), np.asarray(matrix.nonzeros(), float)
+
+
+def _dense(matrix: ca.DM) -> np.ndarray:
+    """A sparse DM as a numpy array, through its nonzeros (CasADi's own conversion goes through
+    a Python list of every element: seconds at these sizes)."""
+    out = np.zeros(matrix.shape)
+    rows, cols, values = _triplets(matrix)
+    out[rows, cols] = values
+    return out
+
+
+def _sparse_times(triplets, n_rows: int, dense: np.ndarray, chunk: int = 4096) -> np.ndarray:
+    """(rows, cols, values) sparse matrix times ``dense``: 2 nnz k flops, in chunks of nonzeros."""
+    rows, cols, values = triplets
+    out = np.zeros((n_rows, dense.shape[1]))
+    order = np.argsort(rows, kind="stable")
+    rows, cols, values = rows[order], cols[order], values[order]
+    for start in range(0, len(rows), chunk):
+        r, c, v = rows[start:start + chunk], cols[start:start + chunk], values[start:start + chunk]
+        heads = np.flatnonzero(np.r_[True, r[1:] != r[:-1]])
+        out[r[heads]] += np.add.reduceat(dense[c] * v[:, None], heads, axis=0)
+    return out
+
+
+def tangent_basis(J: ca.DM, active_rows, fixed, dependent=None, determining=None):
+    """A basis Z (not orthonormal) of {d : J[active_rows] d = 0, d[fixed] = 0}; whether the
+    active rows are independent (LICQ); how many rows were redundant.
+
+    With ``dependent`` (variables) and ``determining`` (active equality rows of as many), those
+    rows are first solved for the dependent variables by a sparse LU (CasADi's csparse): the
+    discrete dynamics give the states from the controls and t1, so ``Z1 = [-E_D⁻¹ E_I; I]``;
+    the remaining rows (boundary, active inequalities and bounds) are then few, and their null
+    space within Z1 is a small dense problem. Without that split: one dense QR of the rows.
+    """
+    n = J.size2()
+    bound_rows = np.flatnonzero(fixed)
+    if dependent is not None:
+        D, E = np.flatnonzero(dependent), np.flatnonzero(determining)
+        I = np.flatnonzero(~np.asarray(dependent))
+        others = np.setdiff1d(np.flatnonzero(active_rows), E)
+        JE = J[E.tolist(), :]
+        # A dense LU (LAPACK) of E_D: faster here than CasADi's sparse one, whose dense result
+        # crosses into numpy element by element.
+        try:
+            solved = np.linalg.solve(_dense(JE[:, D.tolist()]), _dense(JE[:, I.tolist()])) if len(D) == len(E) else None
+        except np.linalg.LinAlgError:
+            solved = None
+        if solved is not None and np.all(np.isfinite(solved)):
+            Z1 = np.zeros((n, len(I)))
+            Z1[I, np.arange(len(I))] = 1.0
+            Z1[D] = -solved
+            JB = J[others.tolist(), :]
+            B = np.vstack([_dense(JB) @ Z1, Z1[bound_rows]])
+            keep = np.max(np.abs(B), axis=1, initial=0.0) > 1e-14 * max(1.0, float(np.max(np.abs(B), initial=0.0)))
+            Z2, licq = null_space(B[keep], len(I))
+            return Z1 @ Z2, licq, int((~keep).sum())
+    A = _dense(J[np.flatnonzero(active_rows).tolist(), :])
+    A = np.vstack([A, np.eye(n)[bound_rows]])
+    keep = np.any(A != 0.0, axis=1)
+    Z, licq = null_space(A[keep], n)
+    return Z, licq, int((~keep).sum())
+
+
+def certificate(derivatives: LagrangianDerivatives, x, p, lam_g, lam_x, bounds: dict, active_tol: float = 1e-6,
+                curvature_tol: float = 1e-8, dependent=None, determining=None) -> Certificate:
+    """The verdict at ``(x, λ)`` for the NLP with ``bounds`` (lbx, ubx, lbg, ubg); ``dependent``
+    and ``determining`` (masks of variables and constraint rows) as :func:`tangent_basis`."""
+    t0 = time.perf_counter()
+    x, lam_g, lam_x = (np.asarray(v, float).ravel() for v in (x, lam_g, lam_x))
+    g, J = derivatives._jac(x, p)
+    g = np.asarray(g).ravel()
+    rows, weak_g = _active(g, bounds["lbg"], bounds["ubg"], lam_g, active_tol)
+    fixed, weak_x = _active(x, bounds["lbx"], bounds["ubx"], lam_x, active_tol)
+    if determining is not None and not np.all(rows[np.asarray(determining)]):
+        dependent = determining = None  # the split needs its rows active (equalities)
+    Z, licq, redundant = tangent_basis(J, rows, fixed, dependent, determining)
+    if Z.shape[1]:
+        r, c, v = _triplets(ca.DM(derivatives._hess(x, p, 1.0, lam_g)))
+        off = r != c  # the full Hessian from its upper triangle
+        S = Z.T @ _sparse_times((np.r_[r, c[off]], np.r_[c, r[off]], np.r_[v, v[off]]), x.size, Z)
+        S = (S + S.T) / 2
+        # Z is not orthonormal: the eigenvalues of the reduced Hessian in an orthonormal basis
+        # of the same space are those of L⁻¹ S L⁻ᵀ, L L ᵀ = Zᵀ Z.
+        L = np.linalg.cholesky(Z.T @ Z)
+        W = np.linalg.solve(L, np.linalg.solve(L, S).T).T
+        W = (W + W.T) / 2
+        eigenvalues = np.linalg.eigvalsh(W)  # the vectors only for a saddle (below): 3x cheaper
+        scale = max(float(np.max(np.abs(eigenvalues))), 1e-300)
+    else:
+        eigenvalues, scale = np.zeros(0), 1.0
+    tol = curvature_tol * scale
+    negative = int(np.sum(eigenvalues < -tol))
+    smallest = float(eigenvalues[0]) if eigenvalues.size else float("inf")
+    if negative:
+        verdict = "saddle"
+    elif eigenvalues.size == 0 or smallest > tol:
+        verdict = "strict local minimum"  # an empty tangent space: an isolated feasible point
+    else:
+        verdict = "degenerate"
+    direction = None
+    if negative:
+        direction = Z @ np.linalg.solve(L.T, np.linalg.eigh(W)[1][:, 0])
+        direction /= np.linalg.norm(direction)
+    return Certificate(verdict, smallest, negative, int(Z.shape[1]), int(rows.sum()), int(fixed.sum()),
+                       int(weak_g.sum() + weak_x.sum()), bool(licq), redundant, tol, time.perf_counter() - t0, direction)
+
+
+# The transcription template's names (kickocp.transcriptions._template): node and collocation
+# states, and the rows that determine them from the controls and t1 (start, discrete dynamics).
+DEPENDENT_BLOCKS = ("state", "collocation_state")
+DETERMINING_ROWS = ("initial", "collocation", "continuity")
+
+
+def dynamics_split(nlp):
+    """(dependent, determining) masks for :func:`tangent_basis`, or (None, None) when the NLP
+    lacks those blocks or they do not pair up."""
+    dependent = np.zeros(len(nlp.guess), bool)
+    determining = np.zeros(len(nlp.bounds()["lbg"]), bool)
+    for name in DEPENDENT_BLOCKS:
+        if name in nlp.variables:
+            dependent[nlp.variables[name].index] = True
+    for name in DETERMINING_ROWS:
+        if name in nlp.constraints:
+            determining[nlp.constraints[name].index] = True
+    if not dependent.any() or dependent.sum() != determining.sum():
+        return None, None
+    return dependent, determining

@@ -1,0 +1,213 @@
+"""Verification: "solved" is a claim about the returned trajectory, checked on it.
+
+The solver's own convergence test reads its internal iterate (bounds relaxed by Ipopt's
+``bound_relax_factor``, constraint values of its scaled NLP). A result is "solved" only when the
+solver converged *and* the variables it returned pass checks made on them here, each against a
+``[verify]`` threshold (docs/direct.md, "What solved guarantees"):
+
+* ``max_defect``: the largest gap between a node and a tight CVODES integration of its interval
+  from the previous node under the returned controls (:func:`kickocp.solve.max_defect`): the
+  trajectory follows the dynamics, independent of the transcription's own scheme;
+* ``boundary_residual``: the start and end sets (:func:`kickocp.solve.boundary_residual`);
+* ``bounds``: every variable (t1, node and collocation states, controls) within its bounds;
+* ``constraints``: every inequality of the NLP (path constraints at the nodes, terminal
+  constraints such as the knee rate n(t1) >= 0) evaluated on the returned variables;
+* ``path_between_nodes``: the path constraints and state bounds at ``SAMPLES`` points inside
+  every interval of the motion the returned controls produce from each node (RK4, below);
+* ``second_order``: not a saddle point (:mod:`kickocp.second_order`; a degenerate verdict passes,
+  labelled: second order then certifies nothing either way).
+
+Bound and constraint violations are relative to max(1, |bound|), as Ipopt relaxes them.
+The cost reported is the objective re-evaluated on the returned variables (Ipopt's own value, at
+its relaxed iterate, is kept as ``ipopt_objective``).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .integrators import rk4_step
+
+# Between-node sampling: the motion inside each interval from its start node under the returned
+# control polynomial, by RK4 with RK4_STEPS steps between samples. Integrating, not
+# interpolating the transcription's own polynomial, makes the check the same for collocation,
+# multiple shooting and the group-preserving variants (whose polynomials live in a chart), and
+# it samples the motion the controls actually produce; the defect check bounds how far that
+# motion is from the nodes. 8 samples x 4 steps: RK4 at h/32, errors ~1e-10 at the shipped N.
+SAMPLES = 8
+RK4_STEPS = 4
+
+
+def _violation(values, lower, upper) -> float:
+    """Largest violation of ``lower <= values <= upper``, relative to max(1, |bound|)."""
+    values = np.asarray(values, float)
+    if not values.size:
+        return 0.0
+    with np.errstate(invalid="ignore"):
+        below = np.where(np.isfinite(lower), (lower - values) / np.maximum(1.0, np.abs(lower)), 0.0)
+        above = np.where(np.isfinite(upper), (values - upper) / np.maximum(1.0, np.abs(upper)), 0.0)
+    worst = np.fmax(below, above)
+    if np.any(np.isnan(values)):
+        return float("nan")
+    return float(max(0.0, np.max(worst)))
+
+
+class Verifier:
+    """The checks for one NLP (its functions built once, reused by re-solves)."""
+
+    def __init__(self, problem, transcription, nlp):
+        d = nlp.problem_dict()
+        self._fg = ca.Function("objective_and_constraints", [d["x"], d["p"]], [d["f"], d["g"]], ["x", "p"], ["f", "g"])
+        self.nlp, self.problem, self.N = nlp, problem, transcription.N
+        self._sampler = self._build_sampler(problem, transcription.control_basis())
+        rows = [(pc.function, pc.bounds) for pc in problem.path_constraints]
+        sb = problem.state_bounds
+        finite = np.flatnonzero(np.isfinite(sb.lower) | np.isfinite(sb.upper))
+        self._state_rows = finite
+        self._path = rows
+
+    def _build_sampler(self, problem, basis) -> ca.Function:
+        nx, nu, d = problem.nx, problem.nu, basis.size1_out(0)
+        x0, U, h = ca.SX.sym("x0", nx), ca.SX.sym("U", nu, d), ca.SX.sym("h")
+        # The control depends on time: s is carried as a state so the RK4 step sees u(s).
+        z, v = ca.SX.sym("z", nx + 1), ca.SX.sym("v", 0)
+        rate = ca.vertcat(h * problem.dynamics(z[:nx], ca.mtimes(U, basis(z[nx]))), 1)
+        ode = ca.Function("sampled_rate", [z, ca.vertcat(ca.vec(U), h)], [rate])
+        step = rk4_step(ode, None, RK4_STEPS)
+        zk, out = ca.vertcat(x0, 0), []
+        for _ in range(SAMPLES):
+            zk = step(zk, ca.vertcat(ca.vec(U), h), 1.0 / SAMPLES, v)[0]
+            out.append(zk[:nx])
+        return ca.Function("between_nodes", [x0, U, h], [ca.horzcat(*out[:-1])]).map(self.N)
+
+    def cost(self, x, p) -> float:
+        return float(self._fg(x, p)[0])
+
+    def constraint_violation(self, x, p) -> float:
+        """The NLP's inequality rows (equalities are the defect and boundary checks' business)."""
+        b = self.nlp.bounds()
+        g = np.asarray(self._fg(x, p)[1]).ravel()
+        inequality = b["lbg"] < b["ubg"]
+        return _violation(g[inequality], b["lbg"][inequality], b["ubg"][inequality])
+
+    def between_nodes(self, traj) -> float:
+        """Path constraints and state bounds on the sampled motion inside every interval."""
+        if not self._path and not self._state_rows.size:
+            return 0.0
+        coeffs = np.asarray(traj.interval_controls, float)  # (N, nu, d)
+        U = np.hstack([c for c in coeffs])
+        h = traj.final_time / self.N
+        states = np.asarray(self._sampler(traj.state[:-1].T, U, h))  # nx x (N (SAMPLES - 1))
+        worst = 0.0
+        sb = self.problem.state_bounds
+        if self._state_rows.size:
+            i = self._state_rows
+            worst = max(worst, _violation(states[i], sb.lower[i][:, None], sb.upper[i][:, None]))
+        for fn, box in self._path:
+            values = np.asarray(fn.map(states.shape[1])(states))
+            worst = max(worst, _violation(values, box.lower[:, None], box.upper[:, None]))
+        return worst
+
+
+def check(value, threshold, name) -> dict:
+    ok = bool(np.isfinite(value) and value <= threshold)
+    return {"value": value, "threshold": threshold, "pass": ok}
+
+
+REASONS = {"max_defect": "max defect", "boundary_residual": "boundary residual", "bounds": "bound violation",
+           "constraints": "constraint violation", "path_between_nodes": "path violation between nodes"}
+
+
+def verification(verifier: Verifier, settings: dict, solution, traj, parameters, summary: dict,
+                 certificate=None) -> dict:
+    """Every check's value, threshold and pass, and the verdict ``passed``/``reason``."""
+    from .solve import converged, status_message
+
+    b = verifier.nlp.bounds()
+    checks = {
+        "solver": {"value": status_message(solution.stats), "pass": converged(solution.stats)},
+        "max_defect": check(summary["max_defect"], settings["max_defect"], "max_defect"),
+        "boundary_residual": check(summary["boundary_residual"], settings["boundary_residual"], "boundary_residual"),
+        "bounds": check(_violation(solution.x, b["lbx"], b["ubx"]), settings["constraint_tol"], "bounds"),
+        "constraints": check(verifier.constraint_violation(solution.x, parameters), settings["constraint_tol"], "constraints"),
+        "path_between_nodes": check(_safe(verifier.between_nodes, traj), settings["path_tol"], "path_between_nodes"),
+    }
+    if certificate is not None:
+        checks["second_order"] = {"value": certificate.verdict, "pass": certificate.verdict != "saddle"}
+    reasons = []
+    for name, c in checks.items():
+        if c["pass"] or name == "solver":
+            continue
+        if name == "second_order":
+            reasons.append(f"a saddle point ({certificate.negative_directions} negative curvature direction"
+                           f"{'s' if certificate.negative_directions > 1 else ''}, min eigenvalue "
+                           f"{certificate.min_eigenvalue:.2e})")
+        else:
+            reasons.append(f"{REASONS[name]} {c['value']:.2g} > {c['threshold']:g}")
+    return {"passed": all(c["pass"] for c in checks.values()), "reason": "; ".join(reasons), "checks": checks}
+
+
+def _safe(fn, *args) -> float:
+    """NaN for an iterate the sampler cannot integrate (a diverged failed solve)."""
+    try:
+        return fn(*args)
+    except RuntimeError:
+        return float("nan")
+
+
+class Certifier:
+    """Cost re-evaluation, second-order certificate and verification of one NLP's solutions:
+    decides a result's status (the hook of :class:`kickocp.solve.DirectSolver`)."""
+
+    def __init__(self, problem, transcription, nlp):
+        self.verifier = Verifier(problem, transcription, nlp)
+        self.nlp = nlp
+        self._derivatives = None
+
+    def certificate(self, solution, parameters, bounds, settings):
+        from .second_order import LagrangianDerivatives, certificate, dynamics_split
+
+        if self._derivatives is None:
+            self._derivatives = LagrangianDerivatives(self.nlp), dynamics_split(self.nlp)
+        derivatives, (dependent, determining) = self._derivatives
+        return certificate(derivatives, solution.x, parameters, solution.lam_g, solution.lam_x, bounds,
+                           settings["active_tol"], settings["curvature_tol"], dependent, determining)
+
+    def apply(self, result, solution, traj, parameters, bounds, settings):
+        """``result`` with its cost re-evaluated, ``second_order`` and ``verification`` added and
+        its status decided; returns (result, certificate or None)."""
+        from .solve import converged
+
+        s = result.summary
+        s["ipopt_objective"] = solution.objective
+        finite = bool(np.all(np.isfinite(solution.x)))
+        s["cost"] = self.verifier.cost(solution.x, parameters) if finite else float("nan")
+        cert = None
+        if settings["second_order"]:
+            if finite:
+                try:
+                    cert = self.certificate(solution, parameters, bounds, settings)
+                except np.linalg.LinAlgError:
+                    if converged(solution.stats):
+                        raise
+            s["second_order"] = cert.summary() if cert is not None else {"verdict": "not computed"}
+        v = verification(self.verifier, settings, solution, traj, parameters, s, cert)
+        s["verification"] = v
+        if s["status"] == "solved" and not v["passed"]:
+            s["status"], s["message"] = "failed", f"verification failed: {v['reason']}"
+        return result, cert
+
+
+def second_order_line(summary: dict) -> str:
+    """The printed summary's lines about the certificate and the saddles escaped."""
+    so = summary["second_order"]
+    if "min_eigenvalue" not in so:
+        line = f"  second order: {so['verdict']}"
+    else:
+        line = (f"  second order: {so['verdict']} (min reduced-Hessian eigenvalue {so['min_eigenvalue']:.3g},"
+                f" {so['negative_directions']} negative directions, {so['time_s']:.2f} s)")
+    for e in summary.get("escaped_saddles", []):
+        line += (f"\n  escaped a saddle at cost {e['cost']:.10g} (t1 = {e['final_time']:.6g},"
+                 f" eigenvalue {e['min_eigenvalue']:.3g}): step {e['step']:g} x {e['sign']:+d}, re-solved to cost {e['reached_cost']:.10g}")
+    return line
