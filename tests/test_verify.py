@@ -1,0 +1,213 @@
+"""A result called "solved" is a verified local minimum (issue 12, the direct method).
+
+Checks made on the returned trajectory decide the status; the cost is that of the returned
+variables; every result carries a second-order certificate; saddles are escaped.
+"""
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import kickocp
+from kickocp.config import load_config, with_values
+from kickocp.nlp import NLP
+from kickocp.second_order import LagrangianDerivatives, certificate, dynamics_split, null_space
+from kickocp.solve import DirectSolver
+
+PLANAR, ROUNDHOUSE = "configs/planar_front_kick.toml", "configs/roundhouse_kick.toml"
+IN_PLANE = {"target": {"hip_axis": [0.0, 1.0, 0.0], "hip_angle": math.pi / 2}}
+EMBEDDED_PLANAR_COST = 4.0232  # the planar optimum, a saddle of the roundhouse NLP for this target
+_cache = {}
+
+
+def solved(path, **sections):
+    key = (path, repr(sorted(sections.items())))
+    if key not in _cache:
+        _cache[key] = kickocp.solve(with_values(load_config(path), sections))
+    return _cache[key]
+
+
+# --- item 1: verification decides the status -------------------------------------------------
+def test_a_trajectory_that_does_not_follow_the_dynamics_is_failed():
+    r = solved(PLANAR, bounds={"hip_torque": [-1.0, 1.0], "final_time": [0.1, 0.5]})
+    assert r.status == "failed"
+    assert r.summary["message"].startswith("verification failed: max defect")
+    checks = r.summary["verification"]["checks"]
+    assert not checks["max_defect"]["pass"] and checks["max_defect"]["value"] > 1.0
+    assert checks["max_defect"]["threshold"] == 1e-4
+    assert "\n" not in r.summary["message"]
+
+
+def test_a_too_coarse_mesh_for_thin_limbs_is_failed():
+    r = solved(ROUNDHOUSE, model={"radius": 0.05})
+    assert r.status == "failed"
+    v = r.summary["verification"]["checks"]["max_defect"]
+    assert v["value"] > v["threshold"] and not v["pass"]
+    assert "max defect" in r.summary["message"]
+
+
+def test_the_thresholds_are_config_keys():
+    loose = solved(ROUNDHOUSE, model={"radius": 0.05}, verify={"max_defect": 1e-1})
+    assert loose.summary["verification"]["checks"]["max_defect"]["pass"]
+    tight = solved(PLANAR, verify={"max_defect": 1e-9})
+    assert tight.status == "failed" and "max defect" in tight.summary["message"]
+
+
+def test_verification_is_reported_for_a_solved_result():
+    r = solved(PLANAR)
+    v = r.summary["verification"]
+    assert r.solved and v["passed"] and v["reason"] == ""
+    for name in ("solver", "max_defect", "boundary_residual", "bounds", "constraints", "path_between_nodes", "second_order"):
+        assert v["checks"][name]["pass"], name
+    # the values are those of the returned arrays
+    assert v["checks"]["max_defect"]["value"] == r.summary["max_defect"]
+    assert np.max(r["state"][:, 1]) <= 0.0  # knee bound, honoured exactly by the returned nodes
+
+
+def test_a_path_violated_between_the_nodes_is_caught():
+    """hip_rate >= 0 holds at the nodes; between them the motion of a coarse mesh dips below."""
+    r = solved("configs/planar_front_kick_region.toml", method={"N": 15})
+    between = r.summary["verification"]["checks"]["path_between_nodes"]
+    assert between["value"] > 1e-3  # the nodes satisfy it to Ipopt's tolerance, the motion does not
+    assert r.summary["verification"]["checks"]["constraints"]["value"] < 1e-7
+    tight = solved("configs/planar_front_kick_region.toml", method={"N": 15}, verify={"path_tol": 1e-4})
+    assert tight.status == "failed" and "path violation between nodes" in tight.summary["message"]
+
+
+def test_cli_exit_code_1_with_the_reason(tmp_path, capsys):
+    from kickocp.cli import main
+
+    code = main(["solve", "--config", PLANAR, "--set", "verify.max_defect=1e-12", "--out", str(tmp_path / "r"), "-q"])
+    assert code == 1
+    saved = kickocp.load(tmp_path / "r")
+    assert saved.status == "failed" and saved.summary["verification"]["checks"]["max_defect"]["pass"] is False
+
+
+# --- item 2: the cost of what is returned -----------------------------------------------------
+@pytest.mark.parametrize("path, sections", [
+    (ROUNDHOUSE, {"target": {"hip_angle": 0.0}}),
+    (PLANAR, {"bounds": {"final_time": [0.05, 0.1]}}),
+])
+def test_the_cost_is_at_least_t1(path, sections):
+    r = solved(path, **sections)
+    assert r.cost >= r.final_time  # the integrand 1 + a/2 |gamma|^2 + b/2 mu^2 is at least 1
+    lo, hi = r.config["bounds"]["final_time"]
+    assert lo <= r.final_time <= hi
+    assert "ipopt_objective" in r.summary
+
+
+def test_the_cost_is_re_evaluated_from_the_returned_variables():
+    """The reported cost against an independent quadrature of the returned trajectory: the
+    Radau weights on each interval's collocation points (B of the collocation scheme)."""
+    r = solved(PLANAR, bounds={"final_time": [0.05, 0.1]})
+    c = r.config["cost"]
+    tau = np.array(ca.collocation_points(3, "radau"))
+    weights = [np.polyint(np.poly1d(np.poly(np.delete(tau, j))) / np.prod(tau[j] - np.delete(tau, j)))(1.0) for j in range(3)]
+    u = r["control"].reshape(60, 3, 2)
+    integrand = 1 + c["a"] / 2 * u[..., 0] ** 2 + c["b"] / 2 * u[..., 1] ** 2
+    h = r.final_time / 60
+    assert r.cost == pytest.approx(float(np.sum(integrand @ np.array(weights)) * h), rel=1e-12)
+
+
+# --- item 3: the second-order certificate -----------------------------------------------------
+def _small_nlp():
+    """min f = x z - y^2 + y^4/2 - w^2  s.t.  x - z = 0,  w <= 1.
+
+    Stationary points with w = 1 (the bound active, multiplier 2 = -df/dw) and x = z = 0:
+    y = 0 and y = ±1 (df/dy = -2y + 2y^3). The tangent space of x - z = 0 and w = 1 is spanned by
+    (1, 0, 1, 0)/sqrt 2 and (0, 1, 0, 0); the Hessian there has x z -> 1 on the first direction
+    and -2 + 6 y^2 on the second. So y = 0 is a saddle (eigenvalues -2 and 1, one negative
+    direction) and y = ±1 a strict local minimum (eigenvalues 1 and 4, the smallest 1). The
+    full Hessian is indefinite at both (x z has eigenvalues ±1, -w^2 gives -2): only the
+    reduction to the tangent space tells them apart. With y^4 alone (f = x z + y^4 - w^2) the
+    point y = 0 is degenerate: eigenvalue 0 along y.
+    """
+    nlp = NLP()
+    v = nlp.variable("v", 4, 1, lower=[-np.inf, -np.inf, -np.inf, -np.inf], upper=[np.inf, np.inf, np.inf, 1.0])
+    x, y, z, w = v[0], v[1], v[2], v[3]
+    nlp.parameter("problem", [0.0])
+    nlp.constrain("link", x - z)
+    return nlp, (x, y, z, w)
+
+
+@pytest.mark.parametrize("y, quartic, verdict, smallest, negative", [
+    (0.0, 0.5, "saddle", -2.0, 1), (1.0, 0.5, "strict local minimum", 1.0, 0), (-1.0, 0.5, "strict local minimum", 1.0, 0),
+    (0.0, 1.0, "degenerate", 0.0, 0),
+])
+def test_a_small_nlp_with_known_answers(y, quartic, verdict, smallest, negative):
+    nlp, (xs, ys, zs, ws) = _small_nlp()
+    nlp.minimize(xs * zs - (ys**2 if quartic == 0.5 else 0) + quartic * ys**4 - ws**2)
+    point = np.array([0.0, y, 0.0, 1.0])
+    cert = certificate(LagrangianDerivatives(nlp), point, [0.0], np.zeros(1), np.array([0, 0, 0, 2.0]), nlp.bounds())
+    assert cert.verdict == verdict
+    assert cert.min_eigenvalue == pytest.approx(smallest, abs=1e-12)
+    assert cert.negative_directions == negative
+    assert cert.active_bounds == 1 and cert.tangent_dimension == 2
+    if verdict == "saddle":  # the escape direction: along y, within the tangent space
+        assert abs(abs(cert.direction[1]) - 1) < 1e-12
+
+
+def test_the_planar_optimum_is_a_strict_local_minimum():
+    so = solved(PLANAR).summary["second_order"]
+    assert so["verdict"] == "strict local minimum" and so["negative_directions"] == 0
+    assert so["min_eigenvalue"] > 1e3 * so["tolerance"]
+
+
+@pytest.mark.parametrize("method", ["collocation", "ms"])
+def test_the_reduced_hessian_agrees_with_scipy(method):
+    """The eliminated (LU) basis against scipy's SVD null space of the whole active Jacobian."""
+    from scipy.linalg import eigh, null_space as scipy_null_space
+
+    cfg = with_values(load_config(PLANAR), {"method": {"name": method, "N": 20}})
+    s = DirectSolver(cfg, resolvable=False)
+    s.solve()
+    sol, b = s.solution, s._bounds
+    d = LagrangianDerivatives(s.nlp)
+    dep, det = dynamics_split(s.nlp)
+    cert = certificate(d, sol.x, s._parameters, sol.lam_g, sol.lam_x, b, dependent=dep, determining=det)
+    dense = certificate(d, sol.x, s._parameters, sol.lam_g, sol.lam_x, b)
+    g, J = d._jac(sol.x, s._parameters)
+    g, J = np.asarray(g).ravel(), np.asarray(ca.densify(J))
+    H = d.hessian(sol.x, s._parameters, sol.lam_g)
+    active = (b["lbg"] == b["ubg"]) | ((np.minimum(g - b["lbg"], b["ubg"] - g) < 1e-6) & (np.abs(sol.lam_g) > 1e-6))
+    at_bound = np.minimum(sol.x - b["lbx"], b["ubx"] - sol.x) < 1e-6
+    A = np.vstack([J[active], np.eye(len(sol.x))[at_bound & (np.abs(sol.lam_x) > 1e-6)]])
+    Z = scipy_null_space(A)
+    reference = eigh(Z.T @ H @ Z, eigvals_only=True)
+    assert cert.tangent_dimension == dense.tangent_dimension == Z.shape[1]
+    assert cert.min_eigenvalue == pytest.approx(reference[0], rel=1e-7)
+    assert dense.min_eigenvalue == pytest.approx(reference[0], rel=1e-7)
+
+
+def test_null_space_of_a_rank_deficient_matrix():
+    A = np.array([[1.0, 0, 0], [2.0, 0, 0]])
+    Z, licq = null_space(A, 3)
+    assert not licq and Z.shape == (3, 2) and np.allclose(A @ Z, 0) and np.allclose(Z.T @ Z, np.eye(2))
+
+
+# --- item 4: the embedded planar kick is a saddle, and escaped -----------------------------
+@pytest.mark.slow
+def test_the_embedded_planar_kick_is_a_saddle():
+    r = solved(ROUNDHOUSE, **IN_PLANE, verify={"max_escapes": 0})
+    so = r.summary["second_order"]
+    assert r.cost == pytest.approx(EMBEDDED_PLANAR_COST, abs=1e-4)
+    assert so["verdict"] == "saddle" and so["negative_directions"] >= 1 and so["min_eigenvalue"] < 0
+    assert r.status == "failed"
+    assert "escaped_saddles" not in r.summary
+
+
+@pytest.mark.slow
+def test_the_saddle_escape_reaches_the_3d_kick():
+    r = solved(ROUNDHOUSE, **IN_PLANE)
+    assert r.solved
+    assert r.cost < EMBEDDED_PLANAR_COST - 0.1  # a 3-D kick, about 3.80
+    assert r.summary["second_order"]["verdict"] == "strict local minimum"
+    (saddle,) = r.summary["escaped_saddles"]
+    assert saddle["cost"] == pytest.approx(EMBEDDED_PLANAR_COST, abs=1e-4)
+    assert saddle["min_eigenvalue"] < 0 and saddle["reached_cost"] == r.cost
+    assert "escaped a saddle at cost 4.02322" in r.short_summary()
+    # off the plane: the hip rotor leaves the (w, y) plane of rotations about the hinge axis e2
+    q = r["state"][:, :4]
+    assert np.max(np.abs(q[:, [1, 3]])) > 0.05
