@@ -144,7 +144,7 @@ def verification(verifier: Verifier, settings: dict, solution, traj, parameters,
                            f"{'s' if certificate.negative_directions > 1 else ''}, min eigenvalue "
                            f"{certificate.min_eigenvalue:.2e})")
         else:
-            reasons.append(f"{REASONS[name]} {c['value']:.2g} > {c['threshold']:g}")
+            reasons.append(f"{REASONS[name]} {c['value']:.3g} > {c['threshold']:g}")
     return {"passed": all(c["pass"] for c in checks.values()), "reason": "; ".join(reasons), "checks": checks}
 
 
