@@ -128,8 +128,11 @@ class Result:
             lines.append(second_order_line(s))
         if "local_optima" in s:
             lines.append(f"  {len(s['starts'])} starts, best {s['best_start']!r}; distinct optima (cost, t1, final knee rate):")
-            lines += [f"    {o['cost']:.10g}  {o['final_time']:.6g}  {o['final_knee_rate']:.6g}  from {', '.join(o['starts'])}"
+            lines += [f"    {o['cost']:.10g}  {o['final_time']:.6g}  "
+                      f"{'0*' if o.get('knee_rate_at_bound') else format(o['final_knee_rate'], '.6g')}  from {', '.join(o['starts'])}"
                       for o in s["local_optima"]]
+            if any(o.get("knee_rate_at_bound") for o in s["local_optima"]):
+                lines.append("    * on its bound n(t1) >= 0, to verify.constraint_tol (the value is in summary.json)")
         return "\n".join(lines)
 
 

@@ -93,8 +93,15 @@ def distinct_optima(entries: list[dict], rel: float = 1e-6) -> list[dict]:
                 break
         else:
             optima.append({"cost": e["cost"], "final_time": e["final_time"], "final_knee_rate": e["final_knee_rate"],
-                           "starts": [e["start"]]})
+                           "knee_rate_at_bound": e.get("knee_rate_at_bound", False), "starts": [e["start"]]})
     return optima
+
+
+def knee_rate_at_bound(cfg: dict, rate: float) -> bool:
+    """n(t1) on its bound n(t1) >= 0 (kickocp.kicks.front.knee_rate_at_the_end) to the
+    verification's tolerance: Ipopt relaxes the bound by 1e-8, so a verified rate may be -1e-8."""
+    hard_straight = cfg["terminal"]["mode"] == "hard" and cfg["bounds"]["knee_angle"][1] == 0.0
+    return bool(hard_straight and abs(rate) <= cfg["verify"]["constraint_tol"])
 
 
 def multistart(cfg: dict, K: int, seed: int = 0, log=None) -> Result:
@@ -109,7 +116,8 @@ def multistart(cfg: dict, K: int, seed: int = 0, log=None) -> Result:
         v = result.arrays["velocities"]
         entries.append({"start": name, "status": result.status, "cost": result.cost, "final_time": result.final_time,
                         "final_knee_rate": float(v[-1, -1]), "iterations": result.summary["iterations"],
-                        "solve_time_s": result.summary["solve_time_s"]})
+                        "solve_time_s": result.summary["solve_time_s"],
+                        "knee_rate_at_bound": knee_rate_at_bound(cfg, float(v[-1, -1]))})
         results.append(result)
         if log:
             log(f"  start {name}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")

@@ -211,3 +211,23 @@ def test_the_saddle_escape_reaches_the_3d_kick():
     # off the plane: the hip rotor leaves the (w, y) plane of rotations about the hinge axis e2
     q = r["state"][:, :4]
     assert np.max(np.abs(q[:, [1, 3]])) > 0.05
+
+
+# --- --starts: a knee rate on its bound is listed as on it ------------------------------------
+def test_a_knee_rate_on_its_bound_is_listed_on_it():
+    from kickocp.config import resolve
+    from kickocp.result import Result
+    from kickocp.starts import distinct_optima, knee_rate_at_bound
+
+    cfg = resolve({"problem": "roundhouse_kick"})
+    assert knee_rate_at_bound(cfg, -9.97e-9) and knee_rate_at_bound(cfg, 0.0)
+    assert not knee_rate_at_bound(cfg, -1e-6) and not knee_rate_at_bound(cfg, 0.76)
+    entries = [{"start": "torus", "status": "solved", "cost": 4.0232, "final_time": 2.42, "final_knee_rate": -9.97e-9,
+                "knee_rate_at_bound": True},
+               {"start": "lift", "status": "failed", "cost": 3.0, "final_time": 2.0, "final_knee_rate": 0.5}]
+    s = {"problem": "roundhouse_kick", "method_description": "m", "status": "solved", "message": "", "cost": 4.0232,
+         "final_time": 2.42, "boundary_residual": 0.0, "max_defect": 0.0, "iterations": 1, "build_time_s": 0.0,
+         "solve_time_s": 0.0, "starts": entries, "best_start": "torus", "local_optima": distinct_optima(entries)}
+    text = Result(s).short_summary()
+    assert "-9.97e-09" not in text and "2.42  0*  from torus" in text
+    assert "lift" not in text.split("distinct optima")[1]  # a failed start is not an optimum
