@@ -231,3 +231,31 @@ def test_a_knee_rate_on_its_bound_is_listed_on_it():
     text = Result(s).short_summary()
     assert "-9.97e-09" not in text and "2.42  0*  from torus" in text
     assert "lift" not in text.split("distinct optima")[1]  # a failed start is not an optimum
+
+
+# --- the numbers docs/direct.md quotes ------------------------------------------------------
+def _doc_rows():
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "direct.md").read_text()
+    start = text.index('## What "solved" guarantees')
+    rows = [line for line in text[start:].splitlines() if line.startswith("| planar_front_kick") or line.startswith("| roundhouse_kick")]
+    return [[cell.strip() for cell in line.strip("|").split("|")] for line in rows]
+
+
+@pytest.mark.parametrize("config, method", [("planar_front_kick", "collocation"), ("planar_front_kick_region", "ms"),
+                                            ("planar_front_kick_thesis", "collocation")])
+def test_the_quoted_verification_table(config, method):
+    (row,) = [r for r in _doc_rows() if r[0] == config and r[1] == method]
+    r = solved(f"configs/{config}.toml", method={"name": method})
+    assert row[2] == r.status
+    assert row[3] == f"{r.summary['max_defect']:.2e}"
+    assert row[7] == f"{r.summary['verification']['checks']['path_between_nodes']['value']:.1e}"
+    assert row[8] == r.summary["second_order"]["verdict"]
+    assert row[9] == f"{r.summary['second_order']['min_eigenvalue']:.4g}"
+    assert int(row[10]) == r.summary["second_order"]["tangent_dimension"]
+
+
+def test_every_quoted_config_is_a_strict_local_minimum():
+    rows = _doc_rows()
+    assert len(rows) == 8 and all(r[2] == "solved" and r[8] == "strict local minimum" for r in rows)
