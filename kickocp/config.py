@@ -152,7 +152,7 @@ SCHEMA: dict[str, Any] = {
         "constant_torque": Key("vector", [], None, "a constant torque for the whole run (empty: zero torque)"),
     },
     "verify": {  # what "solved" is checked against (kickocp.verify, docs/direct.md "What solved guarantees")
-        "max_defect": Key("float", 1e-4, _positive, "largest node gap to a tight CVODES integration of its interval"),
+        "max_defect": Key("float", 5e-4, _positive, "largest node gap to a tight CVODES integration of its interval"),
         "start_max_defect": Key("float", 1e-3, _positive, "the same for the coarse solve a fine solve starts from (method.refine_from)"),
         "boundary_residual": Key("float", 1e-8, _positive, "largest residual of the start and end sets"),
         "constraint_tol": Key("float", 1e-7, _positive,

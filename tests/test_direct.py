@@ -79,9 +79,10 @@ def test_every_scheme_solves_and_converges(scheme, degree):
         cfg["method"].update(N=N, scheme=scheme, degree=degree)
         r = kickocp.solve(cfg)
         failed = [name for name, c in r.summary["verification"]["checks"].items() if not c["pass"]]
-        # Degree 1 at N = 20 misses the dynamics by 2e-2 (more than verify.max_defect, so not
-        # "solved"): a coarse mesh, not a solver failure; every other check must pass.
-        assert r.solved or failed == ["max_defect"], failed
+        # Degree 1 at N = 20 misses the dynamics by 0.2 (more than verify.max_defect, so not
+        # "solved"), and its motion between the nodes leaves the bounds: a coarse mesh, not a
+        # solver failure; every other check must pass.
+        assert r.solved or set(failed) <= {"max_defect", "path_between_nodes"}, failed
         errors.append(abs(r.cost - reference))
     assert errors[1] < errors[0] / 2 or errors[1] < 1e-10, errors
 
@@ -304,6 +305,8 @@ def test_solve_leaves_a_problem_passed_in_unchanged():
 
     cfg = resolve(kickocp.load_config("configs/planar_front_kick.toml"))
     cfg["method"].update(N=12, refine_from=3)
+    # Tiny meshes for speed; their defects (3e-3 at N = 12) are not what this test is about.
+    cfg["verify"].update(max_defect=1e-2, start_max_defect=1.0)
     problem = build_problem(cfg)
     guess = problem.guess
     result = kickocp.solve(cfg, problem=problem)

@@ -67,7 +67,8 @@ def test_tangential_arrival_reaches_the_nlp_of_a_kick_with_a_parametric_target()
     from kickocp.indirect.contact import EndContact
     from kickocp.indirect.method import direct_config
 
-    cfg = kickocp.resolve({"problem": "roundhouse_kick", "method": {"N": 12, "refine_from": 0}})
+    # N = 15: at N = 12 the mesh misses the dynamics by 1.5e-3 (> verify.max_defect, not "solved")
+    cfg = kickocp.resolve({"problem": "roundhouse_kick", "method": {"N": 15, "refine_from": 0}})
     problem = build_problem(cfg)
     first = solve(direct_config(cfg), problem=problem)
     assert first.solved and first["velocities"][-1, -1] > 0.5  # the free end: the knee still turning

@@ -97,7 +97,7 @@ def test_terminal_set_accepts_both_signs_with_full_rank(problem):
 
 
 def test_lie_collocation_solves_a_coarse_roundhouse_kick_on_the_group():
-    cfg = resolve({"problem": "roundhouse_kick", "method": {"N": 12}})
+    cfg = resolve({"problem": "roundhouse_kick", "method": {"N": 15}})  # N = 12 misses the dynamics by 1.5e-3
     result = solve(cfg)
     assert result.solved
     assert result.summary["method_description"].startswith("radau collocation on the group")
@@ -123,7 +123,7 @@ def test_roundhouse_config_errors_are_one_line(tmp_path):
         build_problem(resolve({"target": {"hip_axis": [1.0, 0.0, 0.0]}}))
     # ... by rotation, not by its digits: the shipped roundhouse config writes sqrt(2)/2, the
     # schema 1/sqrt(2), one bit apart; so the roundhouse config still solves as the planar kick
-    assert main(["solve", "--config", rh, "--set", "problem=planar_front_kick", "--N", "6", "-q",
+    assert main(["solve", "--config", rh, "--set", "problem=planar_front_kick", "--N", "20", "-q",
                  "--out", str(tmp_path / "planar")]) == 0
     solver = kickocp.DirectSolver(resolve({"method": {"N": 6}}))
     with pytest.raises(ConfigError, match=r"\[target\] applies to the roundhouse kick only"):

@@ -81,14 +81,16 @@ def test_planar_restriction_in_the_nlp_and_the_cheaper_out_of_plane_kick():
     """Target a rotation by π/2 about e2 (the planar end pose): the embedded planar optimum is
     a critical point of the roundhouse NLP with the planar cost; a slightly perturbed start finds
     a cheaper kick that leaves the plane (the thesis's §2.3.1 hypothesis does not hold)."""
-    cfg = resolve({"problem": "roundhouse_kick", "target": PLANAR_TARGET})
+    # No saddle escape here: the embedded critical point itself is under test.
+    cfg = resolve({"problem": "roundhouse_kick", "target": PLANAR_TARGET, "verify": {"max_escapes": 0}})
     guess, planar = torus_guess(cfg)  # with this target, Eq. 3.1 is the plain embedding
     assert planar.solved
     embedded = solve(cfg, problem=build_problem(cfg), guess=guess)
     # The embedding is a critical point but not a minimum (below): Ipopt reaches it only to its
     # acceptable level (tol 1e-6 rather than 1e-10), which kickocp labels "failed". The KKT point
     # itself is checked here: feasible, accurate, and at the planar cost.
-    assert embedded.summary["message"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert embedded.summary["verification"]["checks"]["solver"]["value"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert embedded.summary["second_order"]["verdict"] == "saddle" and not embedded.solved
     assert embedded.summary["boundary_residual"] < 1e-8 and embedded.summary["max_defect"] < 1e-6
     assert abs(embedded.cost - planar.cost) <= 1e-6 * planar.cost
     assert np.max(np.abs(embedded["state"][:, [1, 3, 5, 7]])) < 1e-8  # it stayed in the plane
@@ -104,13 +106,15 @@ def test_planar_restriction_in_the_multiple_shooting_nlp():
     restricted to the plane it is the planar RK4 multiple shooting, terminal knee-rate
     inequality included. Measured: the costs agree to 7e-16 relative, t1 to 6e-9, and the
     embedded solve stays exactly in the plane (about 13 s)."""
-    cfg = resolve({"problem": "roundhouse_kick", "target": PLANAR_TARGET, "method": {"name": "ms"}})
+    cfg = resolve({"problem": "roundhouse_kick", "target": PLANAR_TARGET, "method": {"name": "ms"},
+                   "verify": {"max_escapes": 0}})  # the embedded critical point itself, not escaped from
     guess, planar = torus_guess(cfg)
     assert planar.solved and planar.summary["method"] == "ms"
     embedded = solve(cfg, problem=build_problem(cfg), guess=guess)
     assert "RKMK4" in embedded.summary["method_description"]  # the group-preserving transcription
     # As for collocation: a critical point that is not a minimum, reached to Ipopt's acceptable level.
-    assert embedded.summary["message"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert embedded.summary["verification"]["checks"]["solver"]["value"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert embedded.summary["second_order"]["verdict"] == "saddle" and not embedded.solved
     assert embedded.summary["boundary_residual"] < 1e-8 and embedded.summary["max_defect"] < 1e-6
     assert abs(embedded.cost - planar.cost) <= 1e-9 * planar.cost
     assert abs(embedded.final_time - planar.final_time) <= 1e-6
