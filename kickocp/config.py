@@ -18,7 +18,9 @@ from typing import Any, Callable
 PROBLEMS = ("planar_front_kick", "roundhouse_kick")
 METHODS = ("collocation", "ms", "indirect")
 SOLVERS = ("ipopt", "fatrop")
-INTEGRATORS = ("rk4", "midpoint", "gauss4", "gauss6", "cvodes")  # kickocp.stepping.STEPPERS
+from .integrators import choices as _integrator_choices
+
+INTEGRATORS = _integrator_choices("simulate")  # the registry's, kickocp.integrators.INTEGRATORS
 
 
 class ConfigError(ValueError):
@@ -130,7 +132,7 @@ SCHEMA: dict[str, Any] = {
         "nodes": Key("int", 1, _positive, "shooting segments: 1 = single shooting"),
         "tolerance": Key("float", 1e-11, _positive, "Newton stops when max |residual| <= tolerance"),
         "max_newton": Key("int", 30, _positive, "Newton iteration limit"),
-        "integrator": Key("str", "gbs", _one_of("gbs", "cvodes"), "order-12 extrapolation (fixed steps) or CVODES"),
+        "integrator": Key("str", "gbs", _one_of(*_integrator_choices("indirect")), "order-12 extrapolation (fixed steps) or CVODES"),
         "steps": Key("int", 50, _positive, "gbs: macro steps over [0, t1], shared by the segments"),
         "integrator_tol": Key("float", 1e-14, _positive, "cvodes: abstol = reltol (Adams)"),
         "dense_points": Key("int", 2000, _positive, "fine grid for max |H(t)| and the saved trajectory"),

@@ -26,11 +26,10 @@ import numpy as np
 
 from . import __version__
 from .config import ConfigError, resolve
-from .integrators import lagrange_basis
+from .integrators import SteppingError, lagrange_basis, make_stepper
 from .kicks import build_model, build_problem
 from .models import HamiltonianModel
 from .result import Result
-from .stepping import SteppingError, make_stepper
 
 
 # --- how the configuration coordinates are laid out ---------------------------------------------

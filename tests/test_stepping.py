@@ -7,10 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from kickocp.integrators import lagrange_basis
+from kickocp.integrators import INTEGRATORS, SteppingError, gauss_legendre_tableau, lagrange_basis
 from kickocp.models import PlanarFrontKick
 from kickocp.simulate import ConstantTorque, ReplayedTorque, simulate
-from kickocp.stepping import STEPPERS, SteppingError, gauss_legendre_tableau
 
 import casadi as ca
 
@@ -53,7 +52,7 @@ def test_observed_order_against_cvodes(name, torque):
     errors = [np.max(np.abs(simulate(model, CHAOTIC_START, u, HORIZON, h, name).state[-1] - reference)) for h in steps]
     slope = np.polyfit(np.log(steps), np.log(errors), 1)[0]
     assert min(errors) > 1e-10, errors  # still resolved against the reference
-    assert abs(slope - STEPPERS[name].order) < 0.3, (slope, errors)
+    assert abs(slope - INTEGRATORS[name].order) < 0.3, (slope, errors)
 
 
 def test_newton_failure_is_reported_with_the_partial_trajectory():

@@ -15,8 +15,7 @@ from ..problem import OptimalControlProblem
 from ..result import Result
 from .contact import pinned_bounds, with_tangential_arrival, wrong_way
 from .pmp import PMPRefused, PMPSystem, pmp_system
-from .flows import ExtremalFlow
-from .shooting import NewtonReport, ShootingProblem, newton
+from .shooting import NewtonReport, ShootingProblem, extremal_flow, newton
 from .warmstart import check_interior_activity, costate_estimate
 
 
@@ -47,7 +46,7 @@ def shooting_problem(cfg: dict, pmp: PMPSystem, x1_guess) -> ShootingProblem:
     null_basis = pmp.free_terminal_directions(x1_guess)
     # ``steps`` covers [0, t1]: each of the M segments gets its share, so the step length (and
     # the accuracy) does not depend on M.
-    flow = ExtremalFlow(pmp, ind["integrator"], math.ceil(ind["steps"] / ind["nodes"]), ind["integrator_tol"])
+    flow = extremal_flow(pmp, ind["integrator"], math.ceil(ind["steps"] / ind["nodes"]), ind["integrator_tol"])
     return ShootingProblem(pmp, pmp.initial_state(), null_basis, ind["nodes"], flow)
 
 

@@ -9,8 +9,8 @@ and the residual is the continuity of (x, λ) at the interior nodes (``space.con
 rotor block, vec(q_start⁻¹ ⊗ q_end) and |q_start|² - 1, so the system stays square with the
 node's 4 quaternion components as unknowns) followed by the n + 1
 terminal conditions of :meth:`PMPSystem.terminal_conditions`: a square system. The flow and its
-variational equations are integrated by :class:`.flows.ExtremalFlow` (order-12 extrapolation by
-default, accurate to ~2e-12; SPEC §6: a loose integrator makes Newton converge on its noise).
+variational equations are integrated by :class:`kickocp.integrators.VariationalFlow` (order-12
+extrapolation by default, accurate to ~2e-12; SPEC §6: a loose integrator makes Newton converge on its noise).
 """
 
 from __future__ import annotations
@@ -20,8 +20,13 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .flows import ExtremalFlow
+from ..integrators import VariationalFlow
 from .pmp import PMPSystem
+
+
+def extremal_flow(pmp: PMPSystem, integrator: str = "gbs", steps: int = 50, tol: float = 1e-14) -> VariationalFlow:
+    """The PMP flow ``y' = F(y)``, ``y = (x, λ)``, with the minimised running cost as quadrature."""
+    return VariationalFlow(pmp.flow, lambda y: pmp.running(y[: pmp.nx], y[pmp.nx :]), integrator, steps, tol)
 
 
 @dataclass
@@ -53,12 +58,12 @@ class ShootingLayout:
 class ShootingProblem:
     """The residual map ``z -> F(z)`` and its Jacobian for ``segments`` shooting segments."""
 
-    def __init__(self, pmp: PMPSystem, x0, null_basis, segments: int = 1, flow: ExtremalFlow | None = None):
+    def __init__(self, pmp: PMPSystem, x0, null_basis, segments: int = 1, flow: VariationalFlow | None = None):
         if int(segments) != segments or segments < 1:
             raise ValueError(f"the number of shooting segments must be a positive integer (got {segments})")
         self.pmp, self.x0 = pmp, np.asarray(x0, float)
         self.layout = ShootingLayout(pmp.nx, pmp.nl, int(segments))
-        self.flow = flow or ExtremalFlow(pmp)
+        self.flow = flow or extremal_flow(pmp)
         self.null_basis = np.asarray(null_basis, float)
         tc = pmp.terminal_conditions(self.null_basis)
         x, lam = ca.SX.sym("x", pmp.nx), ca.SX.sym("lam", pmp.nl)

@@ -25,83 +25,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .. import lie
-from ..integrators import rk4_step
-from ..problem import OptimalControlProblem
+from ..integrators import RKMK4, RotorChart
 from .collocation import Collocation
 from .multiple_shooting import MultipleShooting
-
-
-class RotorChart:
-    """Split of a state into rotor blocks and the rest, and the local coordinates about a base."""
-
-    def __init__(self, problem: OptimalControlProblem):
-        self.nx, self.nu = problem.nx, problem.nu
-        self.blocks = tuple(problem.rotor_blocks)
-        rotor = [i for b in self.blocks for i in range(b, b + 4)]
-        self.rotor_index = rotor
-        self.other_index = [i for i in range(self.nx) if i not in rotor]
-        self.nb = len(self.blocks)
-        self.nz = 3 * self.nb + len(self.other_index)  # local state: (ξ per block, rest)
-        self._build(problem)
-
-    def _state_of(self, base, z):
-        """Full state from the stacked base rotors and local coordinates ``z = (ξ..., y)``."""
-        parts = [None] * self.nx
-        for j, b in enumerate(self.blocks):
-            q = lie.qmul(base[4 * j : 4 * j + 4], lie.exp(z[3 * j : 3 * j + 3]))
-            for i in range(4):
-                parts[b + i] = q[i]
-        for k, i in enumerate(self.other_index):
-            parts[i] = z[3 * self.nb + k]
-        return ca.vertcat(*parts)
-
-    def _build(self, problem):
-        base, z, u = ca.SX.sym("base", 4 * self.nb), ca.SX.sym("z", self.nz), ca.SX.sym("u", self.nu)
-        x = self._state_of(base, z)
-        xdot = problem.dynamics(x, u)
-        rates = []
-        for j, b in enumerate(self.blocks):
-            q, qdot, xi = x[b : b + 4], xdot[b : b + 4], z[3 * j : 3 * j + 3]
-            omega = 2 * lie.qmul(lie.qconj(q), qdot)[1:4] / ca.dot(q, q)
-            E = lie.exp(xi)
-            J = ca.jacobian(E, xi)
-            M = ca.horzcat(*[2 * lie.qmul(lie.qconj(E), J[:, c])[1:4] for c in range(3)])
-            rates.append(ca.solve(M, omega))
-        rates.append(xdot[self.other_index])
-        # The base rotors ride along as extra "controls" so rk4_step can be reused unchanged.
-        ue = ca.vertcat(u, base)
-        self.local_dynamics = ca.Function("local_dynamics", [z, ue], [ca.vertcat(*rates)], ["x", "u"], ["xdot"])
-        p = ca.SX.sym("p", problem.parameters.size)
-        self.local_cost = ca.Function("local_cost", [z, ue, p], [problem.with_parameters("running_cost")(x, u, p)],
-                                      ["x", "u", "p"], ["l"])
-        self.state_of = ca.Function("state_of", [base, z], [x], ["base", "z"], ["x"])
-        xs = ca.SX.sym("x", self.nx)
-        self.base_of = ca.Function("base_of", [xs], [xs[self.rotor_index]])
-        self.start_of = ca.Function("start_of", [xs], [ca.vertcat(ca.DM.zeros(3 * self.nb), xs[self.other_index])])
-
-    # --- numeric helpers for guesses and diagnostics -----------------------------------------
-    def normalized(self, states: np.ndarray) -> np.ndarray:
-        """Guess states with each rotor block scaled to unit norm (guesses only, never iterates)."""
-        out = np.array(states, float)
-        for b in self.blocks:
-            out[:, b : b + 4] /= np.linalg.norm(out[:, b : b + 4], axis=1, keepdims=True)
-        return out
-
-    def local(self, base_state: np.ndarray, states: np.ndarray) -> np.ndarray:
-        """Local coordinates of ``states`` (rows) about the rotors of ``base_state``."""
-        out = np.zeros((len(states), self.nz))
-        for r, x in enumerate(states):
-            for j, b in enumerate(self.blocks):
-                rel = lie.qmul(lie.qconj(base_state[b : b + 4]), x[b : b + 4])
-                out[r, 3 * j : 3 * j + 3] = np.asarray(lie.log(rel)).ravel()
-            out[r, 3 * self.nb :] = x[self.other_index]
-        return out
-
-    def unit_norm_error(self, states: np.ndarray) -> float:
-        if not self.nb or not len(states):
-            return 0.0
-        return float(max(np.max(np.abs(np.linalg.norm(states[:, b : b + 4], axis=1) - 1)) for b in self.blocks))
 
 
 class _GroupPreserving:
@@ -135,15 +61,8 @@ class LieMultipleShooting(_GroupPreserving, MultipleShooting):
     name = "ms"
 
     def interval(self) -> ca.Function:
-        """``(x_k, u_k, h) -> (x_{k+1}, cost)``: RK4 on (ξ, rest) from ξ = 0, then q_k ⊗ exp(ξ)."""
-        chart = self.chart
-        step = rk4_step(chart.local_dynamics, chart.local_cost, self.substeps)
-        x0, u, hs = ca.SX.sym("x0", chart.nx), ca.SX.sym("u", chart.nu), ca.SX.sym("h")
-        p = ca.SX.sym("p", chart.local_cost.size1_in(2))
-        base = chart.base_of(x0)
-        z_end, cost = step(chart.start_of(x0), ca.vertcat(u, base), hs, p)
-        return ca.Function("rkmk4_interval", [x0, u, hs, p], [chart.state_of(base, z_end), cost],
-                           ["x", "u", "h", "p"], ["xf", "q"])
+        """``(x_k, u_k, h) -> (x_{k+1}, cost)``: RKMK4 (:class:`kickocp.integrators.RKMK4`)."""
+        return RKMK4.interval(self.chart, self.substeps)
 
     def interval_map(self, problem) -> ca.Function:
         # X[k+1] == q_k ⊗ exp(ξ_end), the rest by RK4: MultipleShooting.add_dynamics does the rest.

@@ -5,7 +5,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..integrators import lagrange_basis, rk4_step
+from ..integrators import RK4, lagrange_basis
 from ._template import Transcription
 
 
@@ -25,7 +25,7 @@ class MultipleShooting(Transcription):
 
     def interval_map(self, problem) -> ca.Function:
         """``(x_k, u_k, h, p) -> (x_{k+1}, cost)`` over one interval."""
-        return rk4_step(problem.dynamics, problem.with_parameters("running_cost"), self.substeps)
+        return RK4.interval(problem.dynamics, problem.with_parameters("running_cost"), self.substeps)
 
     def add_dynamics(self, nlp, problem, X, h, P):
         s_controls = self.control_times()

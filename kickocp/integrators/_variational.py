@@ -1,19 +1,16 @@
-"""Integrators of the extremal flow and of its variational equations.
+"""A flow, its running-cost quadrature and its variational equations, by a registered integrator.
 
-The shooting map needs the flow to ~1e-12 and its Jacobian. Two integrators:
+The indirect method's shooting map needs the extremal flow to ~1e-12 and its Jacobian. Two
+integrators serve (``indirect.integrator``, the registry's "indirect" use):
 
-* ``"gbs"`` (default): Gragg–Bulirsch–Stoer extrapolation of the modified midpoint rule with the
-  step sequence 2, 4, …, 12 (order 12), on ``steps`` equal macro steps. A fixed-step scheme is a
-  smooth, deterministic map of its inputs, so Newton converges on it to rounding level instead
-  of stalling on adaptive-step noise. Measured on the planar extremals against SciPy's DOP853 at
-  rtol 2.3e-14: 2e-12 with 50 steps.
+* ``"gbs"`` (default): :func:`.gbs_step` (order 12) on ``steps`` equal macro steps.
 * ``"cvodes"``: CVODES (Adams) at ``tol``. Measured: at 1e-14 its error at t1 is up to 3.5e-10
   on the thesis-convention extremal (BDF at 1e-12: 2e-9), which caps the true shooting residual
-  near 1e-10; kept for comparison (SPEC §6's 1e-12 CVODES is not enough here).
+  near 1e-10; kept for comparison (CVODES at 1e-12 is not enough here).
 
 Both integrate ``dy/ds = P F(y)`` on ``s ∈ [0, 1]`` (``P`` the segment's duration) with the
-running cost as a quadrature, and the variational equations ``Φ' = P A Φ``, ``ψ' = F + P A ψ``
-(``A = ∂F/∂y`` by AD, ``Φ = ∂y/∂y0``, ``ψ = ∂y/∂P``) with the flow.
+running cost ``l(y)`` as a quadrature, and the variational equations ``Φ' = P A Φ``,
+``ψ' = F + P A ψ`` (``A = ∂F/∂y`` by AD, ``Φ = ∂y/∂y0``, ``ψ = ∂y/∂P``) with the flow.
 """
 
 from __future__ import annotations
@@ -21,46 +18,27 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-INTEGRATORS = ("gbs", "cvodes")
-GBS_SEQUENCE = (2, 4, 6, 8, 10, 12)
+from ._cvodes import flow_options as _cvodes_options
+from ._extrapolation import gbs_step
 
 
-def gbs_step(rhs, z, H, sequence=GBS_SEQUENCE):
-    """One extrapolated step of length ``H`` for ``z' = rhs(z)`` (SX expressions)."""
+class VariationalFlow:
+    """``end``, ``variational`` and ``grid`` evaluations of ``y' = F(y)``, by either integrator.
 
-    def midpoint(n):  # Gragg's modified midpoint rule with the smoothing final step
-        h = H / n
-        prev, cur = z, z + h * rhs(z)
-        for _ in range(1, n):
-            prev, cur = cur, prev + 2 * h * rhs(cur)
-        return 0.5 * (cur + prev + h * rhs(cur))
+    ``flow(y) -> F`` and ``quadrature(y) -> l`` are CasADi Functions (or callables on SX).
+    """
 
-    table = []
-    for j, n in enumerate(sequence):  # Aitken–Neville in h², order 2(j + 1)
-        row = [midpoint(n)]
-        for k in range(1, j + 1):
-            row.append(row[k - 1] + (row[k - 1] - table[j - 1][k - 1]) / ((n / sequence[j - k]) ** 2 - 1))
-        table.append(row)
-    return table[-1][-1]
+    KINDS = ("gbs", "cvodes")  # the integrators with the "indirect" use (checked in the tests)
 
-
-def _cvodes_options(tol):
-    return {"abstol": tol, "reltol": tol, "max_num_steps": 500000,
-            "linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"}
-
-
-class ExtremalFlow:
-    """``end``, ``variational`` and ``grid`` evaluations of one PMP flow, by either integrator."""
-
-    def __init__(self, pmp, integrator: str = "gbs", steps: int = 50, tol: float = 1e-14):
-        if integrator not in INTEGRATORS:
-            raise ValueError(f"indirect integrator must be one of {INTEGRATORS} (got {integrator!r})")
-        self.pmp, self.kind, self.steps, self.tol = pmp, integrator, int(steps), tol
-        ny = pmp.ny
+    def __init__(self, flow, quadrature, integrator: str = "gbs", steps: int = 50, tol: float = 1e-14):
+        if integrator not in self.KINDS:
+            raise ValueError(f"indirect integrator must be one of {self.KINDS} (got {integrator!r})")
+        self.kind, self.steps, self.tol = integrator, int(steps), tol
+        ny = flow.size1_in(0)
         y, P = ca.SX.sym("y", ny), ca.SX.sym("P")
         q = ca.SX.sym("q")
-        F = pmp.flow(y)
-        l = pmp.running(y[: pmp.nx], y[pmp.nx :])
+        F = flow(y)
+        l = quadrature(y)
         Phi, psi = ca.SX.sym("Phi", ny, ny), ca.SX.sym("psi", ny)
         A = ca.jacobian(F, y)
         var_rhs = ca.vertcat(P * F, ca.vec(P * ca.mtimes(A, Phi)), F + P * ca.mtimes(A, psi))

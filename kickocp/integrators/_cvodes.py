@@ -1,50 +1,59 @@
-"""Integration steps shared by the transcriptions, the diagnostics and the simulator."""
+"""CVODES (SUNDIALS, through CasADi): the adaptive reference of the fixed-step integrators.
+
+Three uses, one integrator: :class:`CVODES` simulates (BDF, variable step and order),
+:class:`ReferenceIntegrator` integrates every interval of a trajectory at once for the defect
+check and replays (Adams), and :func:`flow_options` sets it up for the extremal flow of the
+indirect method (:class:`.VariationalFlow`).
+"""
 
 from __future__ import annotations
+
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
 
-
-def rk4_step(dynamics: ca.Function, running_cost: ca.Function | None, substeps: int = 1) -> ca.Function:
-    """Classic RK4 over one interval of length ``h`` with ``substeps`` equal steps.
-
-    Returns ``F(x, u, h, p) -> (xf, q)`` with ``q`` the RK4 quadrature of the running cost
-    ``running_cost(x, u, p)``, integrated alongside the state so that cost and state are of the
-    same order (without a running cost ``p`` is empty and ``q`` zero).
-    """
-    nx, nu = dynamics.size1_in(0), dynamics.size1_in(1)
-    n_params = running_cost.size1_in(2) if running_cost is not None else 0
-    x, u, h, p = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("h"), ca.SX.sym("p", n_params)
-
-    def rhs(z):
-        xdot = dynamics(z[:nx], u)
-        qdot = running_cost(z[:nx], u, p) if running_cost is not None else 0
-        return ca.vertcat(xdot, qdot)
-
-    z = ca.vertcat(x, 0)
-    dt = h / substeps
-    for _ in range(substeps):
-        k1 = rhs(z)
-        k2 = rhs(z + dt / 2 * k1)
-        k3 = rhs(z + dt / 2 * k2)
-        k4 = rhs(z + dt * k3)
-        z = z + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("rk4_interval", [x, u, h, p], [z[:nx], z[nx]], ["x", "u", "h", "p"], ["xf", "q"])
+from ._base import SteppingError
+from ._steppers import Stepper
 
 
-def lagrange_basis(nodes) -> ca.Function:
-    """``s -> (ℓ_j(s))``: the Lagrange polynomials through ``nodes`` (a constant for one node)."""
-    s = ca.SX.sym("s")
-    nodes = list(nodes)
-    values = []
-    for j, sj in enumerate(nodes):
-        ell = 1
-        for r, sr in enumerate(nodes):
-            if r != j:
-                ell = ell * (s - sr) / (sj - sr)
-        values.append(ell + 0 * s)
-    return ca.Function("control_basis", [s], [ca.vertcat(*values)], ["s"], ["basis"])
+def flow_options(tol: float) -> dict:
+    """CVODES (Adams, functional iteration) at ``tol`` for the extremal flow (not stiff)."""
+    return {"abstol": tol, "reltol": tol, "max_num_steps": 500000,
+            "linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"}
+
+
+class CVODES(Stepper):
+    """CasADi's CVODES (BDF, variable step and order) at tight tolerance: the reference."""
+
+    name = "cvodes"
+    order = None
+    uses = frozenset({"simulate", "indirect", "reference"})
+
+    def __init__(self, rhs: ca.Function, tol: float = 1e-12):
+        super().__init__(rhs)
+        self.tol = tol
+        self._integrators = lru_cache(maxsize=4)(self._integrator)
+
+    def _integrator(self, dt: float, n: int):
+        z, tau, params = ca.SX.sym("z", self.nz), ca.SX.sym("tau"), ca.SX.sym("params", 1 + self.np)
+        # Local time tau from 0 with the segment's start time as a parameter, so one integrator
+        # serves every segment of the same shape.
+        ode = {"x": z, "t": tau, "p": params, "ode": self.rhs(z, params[0] + tau, params[1:])}
+        grid = [dt * k for k in range(1, n + 1)]
+        opts = {"abstol": self.tol, "reltol": self.tol, "max_num_steps": 1000000}
+        return ca.integrator("reference", "cvodes", ode, 0.0, grid, opts)
+
+    def segment(self, z0, t0, dt, n, p):
+        z0 = np.asarray(z0, float).ravel()
+        try:
+            out = self._integrators(float(dt), int(n))(x0=z0, p=np.concatenate([[t0], np.asarray(p, float).ravel()]))
+        except RuntimeError as exc:
+            raise SteppingError(f"cvodes failed after t = {t0:.6g}: {str(exc).splitlines()[-1]}", z0[None, :]) from None
+        return np.vstack([z0, np.asarray(out["xf"]).T])
+
+    def describe(self):
+        return f"CVODES (BDF), tolerance {self.tol:g}"
 
 
 class ReferenceIntegrator:
