@@ -76,6 +76,8 @@ def _resolve_config(args):
         overrides.append(f"method.name={args.method}")
     if getattr(args, "N", None) is not None:
         overrides.append(f"method.N={args.N}")
+    # A changed problem first: it decides which keys the other overrides may set.
+    overrides.sort(key=lambda assignment: assignment.split("=", 1)[0].strip() != "problem")
     for assignment in overrides:
         cfg = apply_override(cfg, assignment)
     return cfg

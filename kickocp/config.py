@@ -1,47 +1,30 @@
 """TOML configuration: the schema, defaults, validation and ``--set`` overrides.
 
-A config is validated against :data:`SCHEMA` before anything is built: every key must be known,
-every value of the right type and range. Problems raise :class:`ConfigError` with one line that
-names the key, which the CLI prints and exits with code 2.
+A config is validated before anything is built: every key must be known, every value of the
+right type and range. The schema is the shared sections below (:data:`SCHEMA`: the method, the
+indirect method, the simulation, the solver) plus the sections of the config's problem family
+(:data:`kickocp.kicks.PROBLEMS`), so ``problem`` decides which keys exist: a key of another
+family (``[target]`` for the planar kick) is refused with one line saying so. Problems raise
+:class:`ConfigError` with one line that names the key, which the CLI prints and exits with code 2.
 """
 
 from __future__ import annotations
 
 import copy
 import math
-import numbers
 import tomllib
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
-PROBLEMS = ("planar_front_kick", "roundhouse_kick")
+from .integrators import choices as _integrator_choices
+from .kicks import PROBLEMS
+from .schema import ConfigError, Key, defaults, lookup, merge, non_negative, one_of, positive
+
 METHODS = ("collocation", "ms", "indirect")
 SOLVERS = ("ipopt", "fatrop")
-from .integrators import choices as _integrator_choices
-
 INTEGRATORS = _integrator_choices("simulate")  # the registry's, kickocp.integrators.INTEGRATORS
-
-
-class ConfigError(ValueError):
-    """An invalid configuration; the message is one line naming the offending key."""
-
-
-@dataclass(frozen=True)
-class Key:
-    kind: str  # "float", "int", "str", "bool", "range", "vector" (a list of numbers), "table"
-    default: Any
-    check: Callable[[Any], str | None] | None = None
-    doc: str = ""
-
-
-def _positive(v):
-    return None if v > 0 else "must be positive"
-
-
-def _leg_scale(v):
-    # Far outside, the inertias (m l^2, m r^2) under- or overflow: no leg to solve for.
-    return _positive(v) or (None if 1e-6 <= v <= 1e6 else "must be from 1e-06 to 1e+06 (a leg in consistent units)")
+DEFAULT_PROBLEM = "planar_front_kick"
+_positive, _non_negative, _one_of = positive, non_negative, one_of
 
 
 def _mesh_size(v):
@@ -50,70 +33,13 @@ def _mesh_size(v):
     return _positive(v) or (None if v <= 100_000 else "must be at most 100000 (about 6 GB to solve at that N)")
 
 
-def _non_negative(v):
-    return None if v >= 0 else "must be non-negative"
+def _registered(v):
+    return None if v in PROBLEMS else f"must be one of {', '.join(map(repr, PROBLEMS))}"
 
 
-def _one_of(*choices):
-    return lambda v: None if v in choices else f"must be one of {', '.join(map(repr, choices))}"
-
-
-def _nonzero_vector(v):
-    if len(v) != 3:
-        return "must be a list of 3 numbers"
-    return None if math.fsum(c * c for c in v) > 1e-24 else "must be a non-zero vector"
-
-
-def _ordered(v):
-    if v[0] == INF:
-        return "the lower bound cannot be +inf"
-    if v[1] == -INF:
-        return "the upper bound cannot be -inf"
-    return None if v[0] <= v[1] else f"lower bound {v[0]} is above upper bound {v[1]}"
-
-
-def _positive_lower(v):
-    return _ordered(v) or (None if v[0] > 0 else "lower bound must be positive (the horizon must not collapse)")
-
-
-INF = math.inf
-PI = math.pi
-
+# The sections every problem shares; a family's own sections come from kickocp.kicks.PROBLEMS.
 SCHEMA: dict[str, Any] = {
-    "problem": Key("str", "planar_front_kick", _one_of(*PROBLEMS), "which kick"),
-    "model": {
-        "l1": Key("float", 1.0, _leg_scale, "thigh length"),
-        "l2": Key("float", 0.5, _leg_scale, "knee to shank centre of mass (half the shank)"),
-        "m1": Key("float", 1.0, _leg_scale, "thigh mass"),
-        "m2": Key("float", 1.0, _leg_scale, "shank mass"),
-        "g": Key("float", 0.98, _non_negative, "gravity"),
-        "radius": Key("float", 0.2, _leg_scale, "limb radius for the axial inertias (SPEC §3)"),
-        "torque_convention": Key("str", "joint", _one_of("joint", "thesis")),
-    },
-    "cost": {
-        "a": Key("float", 1.0, _non_negative, "hip effort weight"),
-        "b": Key("float", 0.5, _non_negative, "knee effort weight"),
-        "power_weight": Key("float", 0.0, _non_negative, "w: terminal reward -w/2 nu(t1)^2"),
-    },
-    "terminal": {
-        "mode": Key("str", "hard", _one_of("hard", "soft")),
-        "soft_weight": Key("float", 100.0, _positive, "d: soft end cost d/2 (cos^2 a + sin^2 b + e^2)"),
-    },
-    "target": {  # roundhouse kick only: the terminal hip rotation w_α(t1) = ±exp(angle/2 · axis)
-        "hip_axis": Key("vector", [0.0, 1 / math.sqrt(2), 1 / math.sqrt(2)], _nonzero_vector,
-                        "axis of the terminal hip rotation (normalised; SPEC §3 default (0,1,1)/sqrt 2)"),
-        "hip_angle": Key("float", math.pi, None, "angle of the terminal hip rotation (rad)"),
-    },
-    "bounds": {
-        "final_time": Key("range", [0.1, 20.0], _positive_lower),
-        "hip_angle": Key("range", [-INF, INF], _ordered),
-        "knee_angle": Key("range", [-PI, 0.0], _ordered),
-        "hip_torque": Key("range", [-INF, INF], _ordered),
-        "knee_torque": Key("range", [-INF, INF], _ordered),
-    },
-    "path": {
-        "hip_rate": Key("range", [-INF, INF], _ordered, "bounds on the hip rate e along the path"),
-    },
+    "problem": Key("str", DEFAULT_PROBLEM, _registered, "which kick (a registered problem family)"),
     "method": {
         "name": Key("str", "collocation", _one_of(*METHODS)),
         "N": Key("int", 60, _mesh_size),
@@ -136,12 +62,6 @@ SCHEMA: dict[str, Any] = {
         "steps": Key("int", 50, _positive, "gbs: macro steps over [0, t1], shared by the segments"),
         "integrator_tol": Key("float", 1e-14, _positive, "cvodes: abstol = reltol (Adams)"),
         "dense_points": Key("int", 2000, _positive, "fine grid for max |H(t)| and the saved trajectory"),
-    },
-    "guess": {
-        "kind": Key("str", "smooth", _one_of("smooth", "linear", "rest")),
-        "final_time": Key("float", 2.0, _positive),
-        "knee_flexion": Key("float", 1.0, None, "peak knee flexion of the smooth guess (rad)"),
-        "thigh_twist": Key("float", 0.0, None, "roundhouse only: peak twist of the thigh about its axis (rad)"),
     },
     "simulate": {
         "t_end": Key("float", 10.0, _positive, "length of the simulated horizon [0, t_end]"),
@@ -166,85 +86,37 @@ SCHEMA: dict[str, Any] = {
 }
 
 
-def _type_error(path, kind, value):
-    return ConfigError(f"config key {path}: expected {kind}, got {type(value).__name__} {value!r}")
+def schema_for(problem: str) -> dict:
+    """The full schema of a config whose ``problem`` is ``problem``: shared plus the family's."""
+    shared = {k: v for k, v in SCHEMA.items() if k != "problem"}
+    return {"problem": SCHEMA["problem"], **PROBLEMS[problem].sections, **shared}
 
 
-def _is_number(value) -> bool:
-    # numbers.Real takes numpy's scalars too (np.bool_ is not one); bool is an int but not a number here
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+def _elsewhere(problem: str):
+    """For an unknown key: the other families that have it, so the message says why it is refused."""
+
+    def where(dotted: str) -> str:
+        owners = [name for name in PROBLEMS if name != problem and lookup(schema_for(name), dotted) is not None]
+        return f"does not apply to problem {problem!r} (only to {', '.join(owners)})" if owners else ""
+
+    return where
 
 
-def _coerce(path: str, key: Key, value):
-    kind = key.kind
-    if kind == "float":
-        if not _is_number(value):
-            raise _type_error(path, "a number", value)
-        value = float(value)
-        if math.isnan(value):
-            raise ConfigError(f"config key {path}: NaN is not allowed")
-        if math.isinf(value):  # no scalar setting means anything at infinity (bounds are ranges)
-            raise ConfigError(f"config key {path} = {value!r}: must be finite")
-    elif kind == "int":
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-            raise _type_error(path, "an integer", value)
-        value = int(value)
-    elif kind == "str":
-        if not isinstance(value, str):
-            raise _type_error(path, "a string", value)
-    elif kind == "bool":
-        if not isinstance(value, bool):
-            raise _type_error(path, "true or false", value)
-    elif kind == "range":
-        if not (isinstance(value, list) and len(value) == 2
-                and all(_is_number(v) for v in value)):
-            raise _type_error(path, "a [lower, upper] pair of numbers", value)
-        value = [float(v) for v in value]
-        if any(math.isnan(v) for v in value):
-            raise ConfigError(f"config key {path}: NaN is not allowed")
-    elif kind == "vector":
-        if not (isinstance(value, list)
-                and all(_is_number(v) for v in value)):
-            raise _type_error(path, "a list of numbers", value)
-        value = [float(v) for v in value]
-        if not all(math.isfinite(v) for v in value):
-            raise ConfigError(f"config key {path}: values must be finite")
-    elif kind == "table":
-        if not isinstance(value, dict):
-            raise _type_error(path, "a table", value)
-    if key.check is not None:
-        problem = key.check(value)
-        if problem:
-            raise ConfigError(f"config key {path} = {value!r}: {problem}")
-    return value
-
-
-def _defaults(schema) -> dict:
-    return {k: (_defaults(v) if isinstance(v, dict) else copy.deepcopy(v.default)) for k, v in schema.items()}
-
-
-def _merge(path: str, schema: dict, given: dict, out: dict):
-    if not isinstance(given, dict):
-        raise ConfigError(f"a config is a dict of sections (kickocp.load_config(path) reads a TOML file), "
-                          f"got {type(given).__name__} {given!r}"[:200])
-    for name, value in given.items():
-        full = f"{path}{name}"
-        if name not in schema:
-            known = ", ".join(sorted(schema))
-            raise ConfigError(f"unknown config key {full!r} (known here: {known})")
-        spec = schema[name]
-        if isinstance(spec, dict):
-            if not isinstance(value, dict):
-                raise _type_error(full, "a table", value)
-            _merge(f"{full}.", spec, value, out[name])
-        else:
-            out[name] = _coerce(full, spec, value)
+def _checked_problem(value) -> str:
+    out = {"problem": DEFAULT_PROBLEM}
+    merge("", {"problem": SCHEMA["problem"]}, {"problem": value}, out)
+    return out["problem"]
 
 
 def resolve(given: dict | None = None) -> dict:
-    """Validate ``given`` against the schema and fill in every default."""
-    out = _defaults(SCHEMA)
-    _merge("", SCHEMA, given or {}, out)
+    """Validate ``given`` against the schema of its problem and fill in every default."""
+    given = {} if given is None else given
+    if not isinstance(given, dict):
+        merge("", {}, given, {})  # refused: says what a config is
+    problem = _checked_problem(given.get("problem", DEFAULT_PROBLEM))
+    schema = schema_for(problem)
+    out = defaults(schema)
+    merge("", schema, given, out, _elsewhere(problem))
     return out
 
 
@@ -268,12 +140,10 @@ def load_config(path) -> dict:
 
 def with_values(config: dict, changes: dict[str, dict]) -> dict:
     """``config`` with ``{section: {key: value}}`` merged in, validated like a config file."""
-    merged = copy.deepcopy(config)
     plain = {section: ({key: (value.tolist() if hasattr(value, "tolist") else value) for key, value in values.items()}
-                       if isinstance(values, dict) else values)  # not a table: _merge says so
+                       if isinstance(values, dict) else values)  # not a table: merge says so
              for section, values in changes.items()}  # numpy scalars and arrays count as numbers and lists
-    _merge("", SCHEMA, plain, merged)
-    return merged
+    return _changed(config, plain)
 
 
 def apply_override(config: dict, assignment: str) -> dict:
@@ -292,6 +162,80 @@ def apply_override(config: dict, assignment: str) -> dict:
     for k in keys[:-1]:
         node = node.setdefault(k, {})
     node[keys[-1]] = value
+    return _changed(config, tree)
+
+
+def _changed(config: dict, tree: dict) -> dict:
+    """``config`` (resolved) with the nested ``tree`` of changes; a changed ``problem`` first
+    moves the config to that family's schema (:func:`for_problem`)."""
+    config = resolve(config)
+    if isinstance(tree, dict) and "problem" in tree:
+        config = for_problem(config, _checked_problem(tree["problem"]))
+        tree = {k: v for k, v in tree.items() if k != "problem"}
+    problem = config["problem"]
     merged = copy.deepcopy(config)
-    _merge("", SCHEMA, tree, merged)
+    merge("", schema_for(problem), tree, merged, _elsewhere(problem))
     return merged
+
+
+def _same(a, b) -> bool:
+    """Equal, numbers to rounding (1e-12 relative): a TOML file's sqrt(0.5) is 1/sqrt(2) + 1 ulp."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-12)
+    return a == b
+
+
+def for_problem(config: dict, problem: str, drop_own: bool = False) -> dict:
+    """A resolved ``config`` moved to another problem family: the shared and common keys kept,
+    the new family's own keys at their defaults, the old family's own keys dropped where they
+    are at its defaults (a key set to anything else is refused, as it would silently vanish,
+    unless ``drop_own`` says to drop them whatever their values)."""
+    config = resolve(config)
+    old = config["problem"]
+    if problem == old:
+        return config
+    new_schema, old_defaults = schema_for(problem), defaults(schema_for(old))
+    kept: dict = {"problem": problem}
+    for section, values in config.items():
+        if section == "problem":
+            continue
+        if section not in new_schema:
+            if not _same(values, old_defaults.get(section)) and not drop_own:
+                raise ConfigError(f"config section [{section}] does not apply to problem {problem!r} "
+                                  f"(only to {old}); remove it to switch problems")
+            continue
+        kept[section] = {}
+        for key, value in values.items():
+            if key in new_schema[section]:
+                kept[section][key] = value
+            elif not _same(value, old_defaults[section].get(key)) and not drop_own:
+                raise ConfigError(f"config key '{section}.{key}' = {value!r} does not apply to problem {problem!r} "
+                                  f"(only to {old}); remove it to switch problems")
+    return resolve(kept)
+
+
+# Keys of the flat schema of earlier versions (every section in every config) that a family no
+# longer has: a result saved then carries them at values that had no effect on it (the planar
+# kick refused a non-default [target] and ignored guess.thigh_twist; the roundhouse kick refused
+# finite bounds.hip_angle and path.hip_rate). None: the whole section.
+_LEGACY_KEYS: dict[str, tuple | None] = {"target": None, "path": None, "bounds": ("hip_angle",), "guess": ("thigh_twist",)}
+
+
+def from_saved(config):
+    """A config as saved in a result's summary.json, earlier layouts included: the legacy keys
+    that are not the saved problem's are dropped. Not resolved here (the caller resolves)."""
+    if not isinstance(config, dict) or config.get("problem", DEFAULT_PROBLEM) not in PROBLEMS:
+        return config
+    schema = schema_for(config.get("problem", DEFAULT_PROBLEM))
+    out = {}
+    for section, values in config.items():
+        if section in _LEGACY_KEYS and section not in schema and _LEGACY_KEYS[section] is None:
+            continue
+        if section in _LEGACY_KEYS and isinstance(values, dict) and isinstance(schema.get(section), dict):
+            values = {k: v for k, v in values.items() if k in schema[section] or k not in (_LEGACY_KEYS[section] or ())}
+        out[section] = values
+    return out

@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from .config import from_saved
+
 SUMMARY = "summary.json"
 TRAJECTORY = "trajectory.npz"
 
@@ -183,4 +185,6 @@ def load(directory) -> Result:
             if grid in arrays and name in arrays and len(arrays[name]) != len(arrays[grid]):
                 raise ResultFileError(f"{directory / TRAJECTORY}: {name} has {len(arrays[name])} rows, "
                                       f"{grid} has {len(arrays[grid])}")
-    return Result(_unjson(summary), arrays)
+    summary = _unjson(summary)
+    summary["config"] = from_saved(summary["config"])  # earlier layouts' keys of other problems dropped
+    return Result(summary, arrays)

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from . import lie
-from .config import ConfigError, resolve
+from .config import ConfigError, for_problem, resolve
 from .kicks import build_problem
 from .kicks.roundhouse import build_model, lift_guess, torus_map
 from .problem import InitialGuess
@@ -25,12 +25,10 @@ from .solve import solve
 
 def planar_config(cfg: dict) -> dict:
     """The planar front kick with the roundhouse config's parameters, cost, bounds and method."""
-    planar = copy.deepcopy(resolve(cfg))
-    planar["problem"] = "planar_front_kick"
-    defaults = resolve({})
-    planar["target"] = defaults["target"]  # the planar kick has its own end pose; Eq. 3.1 maps it onto the target
+    # The planar kick has its own end pose (Eq. 3.1 maps it onto the target) and no thigh twist.
+    planar = for_problem(cfg, "planar_front_kick", drop_own=True)
     # The coarse start is tuned per kick (the roundhouse config's 15 costs the planar kick time).
-    planar["method"]["refine_from"] = defaults["method"]["refine_from"]
+    planar["method"]["refine_from"] = resolve({})["method"]["refine_from"]
     return planar
 
 

@@ -19,7 +19,7 @@ def planar_problem(path="configs/planar_front_kick.toml"):
 
 def end_state(problem, knee_rate):
     """alpha = pi/2, beta = 0, e = 0 and the given knee rate n, as momenta pi = G (e, n)."""
-    from kickocp.kicks.front import build_model
+    from kickocp.kicks.planar import build_model
 
     model = build_model(kickocp.load_config("configs/planar_front_kick.toml"))
     q = np.array([np.pi / 2, 0.0])

@@ -119,15 +119,16 @@ def test_roundhouse_config_errors_are_one_line(tmp_path):
     assert main(["solve", "--config", rh, "--set", "bounds.hip_angle=[0, 1]", "-q"]) == 2
     # ... and the planar kick refuses a roundhouse target rather than ignoring it
     assert main(["solve", "--config", "configs/planar_front_kick.toml", "--set", "target.hip_angle=1.0", "-q"]) == 2
-    with pytest.raises(ConfigError, match=r"\[target\] applies to the roundhouse kick only"):
-        build_problem(resolve({"target": {"hip_axis": [1.0, 0.0, 0.0]}}))
+    # (refused by the planar family's schema, which has no [target])
+    with pytest.raises(ConfigError, match=r"config key 'target' does not apply to problem 'planar_front_kick' \(only to roundhouse_kick\)"):
+        resolve({"target": {"hip_axis": [1.0, 0.0, 0.0]}})
     # ... by rotation, not by its digits: the shipped roundhouse config writes sqrt(2)/2, the
     # schema 1/sqrt(2), one bit apart; so the roundhouse config still solves as the planar kick
     assert main(["solve", "--config", rh, "--set", "problem=planar_front_kick", "--N", "6", "-q",
                  "--out", str(tmp_path / "planar")]) == 0
     solver = kickocp.DirectSolver(resolve({"method": {"N": 6}}))
-    with pytest.raises(ConfigError, match=r"\[target\] applies to the roundhouse kick only"):
-        solver.solve(target={"hip_angle": 1.0})  # the builder's reason, not "needs a new DirectSolver"
+    with pytest.raises(ConfigError, match=r"'target' does not apply to problem 'planar_front_kick'"):
+        solver.solve(target={"hip_angle": 1.0})  # the schema's reason, not "needs a new DirectSolver"
 
 
 def test_torus_map_is_thesis_eq_3_1_and_the_plain_embedding_for_a_planar_target():

@@ -1,35 +1,39 @@
 """The kicks as optimal-control problems: the only package that knows both legs and OCPs.
 
-Each kick is a function ``resolved config -> OptimalControlProblem`` registered in
-:data:`PROBLEMS` under the config's ``problem`` name, and its mechanical model (for the
-simulator, which needs the Hamiltonian, the power and the group structure, not an OCP) a
-function ``resolved config -> HamiltonianModel`` registered in :data:`MODELS` under the same name.
+:data:`PROBLEMS` is the one registry of problem families, under the config's ``problem`` name:
+each a :class:`Family` with its config sections (keys, defaults, checks; :mod:`kickocp.config`
+validates a config against the shared sections plus these), its ``build_problem`` (resolved
+config -> OptimalControlProblem) and its ``build_model`` (resolved config -> HamiltonianModel,
+for the simulator, which needs the Hamiltonian, the power and the group structure, not an OCP).
+
+Adding a family: a module here defining its ``FAMILY`` (sections from :mod:`.library` plus its
+own, the two builders), and one entry in :data:`PROBLEMS`.
 """
 
 from __future__ import annotations
 
-from ..config import ConfigError
 from ..models import HamiltonianModel
 from ..problem import OptimalControlProblem
-from .front import build_model as build_planar_model
-from .front import planar_front_kick
-from .roundhouse import build_model as build_roundhouse_model
-from .roundhouse import roundhouse_kick
+from ..schema import ConfigError
+from . import planar, roundhouse
+from ._family import Family
 
-PROBLEMS = {"planar_front_kick": planar_front_kick, "roundhouse_kick": roundhouse_kick}
-MODELS = {"planar_front_kick": build_planar_model, "roundhouse_kick": build_roundhouse_model}
+PROBLEMS: dict[str, Family] = {family.name: family for family in (planar.FAMILY, roundhouse.FAMILY)}
 
 
-def _registered(registry: dict, cfg: dict, what: str):
+def family(name: str) -> Family:
     try:
-        return registry[cfg["problem"]]
+        return PROBLEMS[name]
     except KeyError:
-        raise ConfigError(f"no {what} registered for problem {cfg['problem']!r} (known: {', '.join(registry)})") from None
+        raise ConfigError(f"no problem family {name!r} registered (known: {', '.join(PROBLEMS)})") from None
 
 
 def build_problem(cfg: dict) -> OptimalControlProblem:
-    return _registered(PROBLEMS, cfg, "optimal-control problem")(cfg)
+    return family(cfg["problem"]).build_problem(cfg)
 
 
 def build_model(cfg: dict) -> HamiltonianModel:
-    return _registered(MODELS, cfg, "model")(cfg)
+    return family(cfg["problem"]).build_model(cfg)
+
+
+__all__ = ["PROBLEMS", "Family", "build_model", "build_problem", "family"]

@@ -5,7 +5,9 @@ The terminal hip orientation is a rotation, not a quaternion: the residual is
 full rank 3 there, so the NLP keeps a full-rank constraint Jacobian and either sign is accepted.
 The knee ends straight (β = 0; with β ∈ [-π, 0] that is ``w_β = ±1``), the thigh at rest (e = 0),
 the knee rate n free but for the terminal inequality n(t1) >= 0 that the knee bound implies
-(``front.knee_rate_at_the_end``; inactive at the optima found).
+(``library.knee_rate_at_the_end``; inactive at the optima found). Its config sections add
+``[target]`` and ``guess.thigh_twist`` to the shared ones; it has no ``bounds.hip_angle`` or
+``[path]`` (the hip is a rotor).
 """
 
 from __future__ import annotations
@@ -16,10 +18,32 @@ import casadi as ca
 import numpy as np
 
 from .. import lie
-from ..config import ConfigError
 from ..models import RoundhouseKick
 from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem, Parameters
-from .front import cost_parameters, effort_cost, leg_kick_problem, leg_parameters
+from ..schema import Key
+from ._family import Family
+from .library import (COST, FINAL_TIME, GUESS, JOINT_BOUNDS, MODEL, TERMINAL, cost_parameters, effort_cost,
+                      leg_kick_problem, leg_parameters)
+
+
+def _nonzero_vector(v):
+    if len(v) != 3:
+        return "must be a list of 3 numbers"
+    return None if math.fsum(c * c for c in v) > 1e-24 else "must be a non-zero vector"
+
+
+SECTIONS = {
+    "model": MODEL,
+    "cost": COST,
+    "terminal": TERMINAL,
+    "target": {  # the terminal hip rotation w_α(t1) = ±exp(angle/2 · axis)
+        "hip_axis": Key("vector", [0.0, 1 / math.sqrt(2), 1 / math.sqrt(2)], _nonzero_vector,
+                        "axis of the terminal hip rotation (normalised; SPEC §3 default (0,1,1)/sqrt 2)"),
+        "hip_angle": Key("float", math.pi, None, "angle of the terminal hip rotation (rad)"),
+    },
+    "bounds": {**FINAL_TIME, **JOINT_BOUNDS},
+    "guess": {**GUESS, "thigh_twist": Key("float", 0.0, None, "peak twist of the thigh about its axis (rad)")},
+}
 
 
 def build_model(cfg: dict) -> RoundhouseKick:
@@ -71,8 +95,6 @@ def roundhouse_kick(cfg: dict) -> OptimalControlProblem:
     inf3 = [-np.inf] * 4
     state_bounds = Box(inf3 + [b["knee_angle"][0]] + [-np.inf] * 4, [np.inf] * 4 + [b["knee_angle"][1]] + [np.inf] * 4)
     control_bounds = Box([b["hip_torque"][0]] * 3 + [b["knee_torque"][0]], [b["hip_torque"][1]] * 3 + [b["knee_torque"][1]])
-    if any(math.isfinite(v) for v in b["hip_angle"] + cfg["path"]["hip_rate"]):
-        raise ConfigError("bounds.hip_angle and path.hip_rate are planar-only; the roundhouse hip is a rotor")
     x0 = np.zeros(model.nx)
     x0[0] = 1.0
     return leg_kick_problem(model, cfg, x, P, running, running_p, phi, x0, terminal, state_bounds, control_bounds,
@@ -147,3 +169,7 @@ def torus_map(model: RoundhouseKick, cfg: dict, t, planar_state, planar_velocity
     pu = np.asarray(planar_control, float)
     controls = np.column_stack([np.outer(pu[:, 0] * scale, axis), pu[:, 1]])
     return InitialGuess(t / t1, np.hstack([q, momenta]), np.asarray(t_control, float) / t1, controls, t1)
+
+
+FAMILY = Family("roundhouse_kick", SECTIONS, roundhouse_kick, build_model,
+                "SO(3) x SO(2): a ball-joint hip rotor and the knee hinge")
