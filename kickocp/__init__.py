@@ -4,7 +4,7 @@ Public API::
 
     import kickocp
     cfg = kickocp.load_config("configs/planar_front_kick.toml")
-    result = kickocp.solve(cfg)          # direct method (collocation or multiple shooting)
+    result = kickocp.solve(cfg)          # by method.name: collocation, ms (direct) or indirect
     result.save("results/front")         # summary.json + trajectory.npz, written atomically
     again = kickocp.load("results/front")
     solver = kickocp.DirectSolver(cfg)   # built once: re-solve with new weights, warm-started
@@ -16,10 +16,10 @@ derivatives), :mod:`kickocp.models` (mechanics), :mod:`kickocp.problem` and
 :mod:`kickocp.solve` (Ipopt and diagnostics), :mod:`kickocp.result`, :mod:`kickocp.cli`.
 """
 
-__version__ = "0.1.0"
-
+from ._version import __version__  # noqa: E402
 from .config import ConfigError, apply_override, load_config, resolve  # noqa: E402
 from .result import Result, load  # noqa: E402
-from .solve import DirectSolver, solve  # noqa: E402
+from .solve import DirectSolver  # noqa: E402
+from .methods import solve  # noqa: E402  (after .solve: the function, not the module)
 
 __all__ = ["ConfigError", "DirectSolver", "Result", "apply_override", "load", "load_config", "resolve", "solve", "__version__"]

@@ -105,7 +105,7 @@ def _save(result, args, summary: str) -> Path:
 
 
 def _solve(args) -> int:
-    from .solve import solve
+    from .methods import solve
 
     cfg = _resolve_config(args)
     init = _load_result(args.init, "--init") if args.init and args.init != "torus" else None
@@ -242,7 +242,7 @@ class _SolverFailed(Exception):
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     if args.version:
-        from . import __version__
+        from ._version import __version__
 
         print(f"kickocp {__version__}")
         return EXIT_OK

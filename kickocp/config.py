@@ -19,8 +19,9 @@ from typing import Any
 from .integrators import choices as _integrator_choices
 from .kicks import PROBLEMS
 from .schema import ConfigError, Key, defaults, lookup, merge, non_negative, one_of, positive
+from .transcriptions import DIRECT_METHODS
 
-METHODS = ("collocation", "ms", "indirect")
+METHODS = (*DIRECT_METHODS, "indirect")  # kickocp.methods.METHODS solves each
 SOLVERS = ("ipopt", "fatrop")
 INTEGRATORS = _integrator_choices("simulate")  # the registry's, kickocp.integrators.INTEGRATORS
 DEFAULT_PROBLEM = "planar_front_kick"

@@ -24,12 +24,13 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .config import ConfigError, resolve
 from .integrators import SteppingError, lagrange_basis, make_stepper
 from .kicks import build_model, build_problem
 from .models import HamiltonianModel
 from .result import Result
+from .transcriptions import make_transcription  # a replayed result's own transcription gives its basis
 
 
 # --- how the configuration coordinates are laid out ---------------------------------------------
@@ -135,8 +136,6 @@ class ReplayedTorque(TorqueInput):
 
     @classmethod
     def from_result(cls, result: Result, source: str = "a result") -> "ReplayedTorque":
-        from .solve import make_transcription  # the result's own transcription gives the basis
-
         if "interval_controls" not in result.arrays:
             return cls.from_samples(result["t_control"], result["control"], source)
         basis = make_transcription(result.config["method"]).control_basis()

@@ -7,45 +7,14 @@ import time
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .config import ConfigError, resolve, with_values
 from .integrators import ReferenceIntegrator
 from .kicks import build_problem
 from .nlp import NLPSolution
 from .problem import InitialGuess, OptimalControlProblem
 from .result import Result
-from .transcriptions import (Collocation, LieCollocation, LieMultipleShooting, MultipleShooting,
-                             StagewiseLieMultipleShooting, StagewiseMultipleShooting, Transcription, Trajectory,
-                             guess_from_trajectory)
-
-
-def make_transcription(method: dict, problem: OptimalControlProblem | None = None,
-                       solver: dict | None = None) -> Transcription:
-    """The configured transcription; its group-preserving variant when the state holds rotors.
-
-    Multiple shooting is laid out stage by stage for fatrop (``method.layout = "auto"``), or
-    when ``method.layout = "stagewise"`` asks for it with Ipopt.
-    """
-    on_group = problem is not None and bool(problem.rotor_blocks)
-    fatrop = solver is not None and solver["name"] == "fatrop"
-    layout = method.get("layout", "auto")
-    if method["name"] != "ms":
-        if fatrop:
-            raise ConfigError(f"solver.name = 'fatrop' needs multiple shooting (method.name = 'ms', or indirect.direct = 'ms'"
-                              f" for the indirect method), not {method['name']!r}")
-        if layout == "stagewise":
-            raise ConfigError(f"method.layout = 'stagewise' applies to multiple shooting only, not {method['name']!r}")
-    elif fatrop and layout == "blocks":
-        raise ConfigError("solver.name = 'fatrop' needs method.layout = 'stagewise' (or 'auto')")
-    if method["name"] == "ms":
-        if layout == "stagewise" or (layout == "auto" and fatrop):
-            return (StagewiseLieMultipleShooting if on_group else StagewiseMultipleShooting)(method["N"], method["substeps"])
-        return (LieMultipleShooting if on_group else MultipleShooting)(method["N"], method["substeps"])
-    if on_group:
-        if method["controls"] != "points":
-            raise ConfigError("method.controls = 'intervals' is not available for problems on SO(3)")
-        return LieCollocation(method["N"], method["scheme"], method["degree"])
-    return Collocation(method["N"], method["scheme"], method["degree"], method["controls"])
+from .transcriptions import DIRECT_METHODS, Transcription, Trajectory, guess_from_trajectory, make_transcription
 
 
 def _jit_options() -> dict:
@@ -291,10 +260,9 @@ class DirectSolver:
 
 def solve(config: dict | None = None, init: Result | None = None, problem: OptimalControlProblem | None = None,
           guess: InitialGuess | None = None, progress: bool = False) -> Result:
-    """Solve the kick of ``config`` by the direct method and return a :class:`Result`.
-
-    ``method.name = "indirect"`` hands over to :func:`kickocp.indirect.solve_indirect`, which
-    solves directly first (or starts from ``init``) and then shoots.
+    """Solve the kick of ``config`` by the direct method (``method.name`` collocation or ms)
+    and return a :class:`Result`. :func:`kickocp.solve` (:mod:`kickocp.methods`) dispatches on
+    ``method.name``, the indirect method included; this is its direct entry.
 
     ``init`` starts from a previous result (any N or transcription), ``guess`` from an explicit
     :class:`InitialGuess` (e.g. the maximal-torus map, :mod:`kickocp.starts`). A solver that does not
@@ -305,13 +273,9 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     """
     cfg = resolve(config)  # idempotent: a resolved config resolves to itself
     init = checked_init(init)
-    if cfg["method"]["name"] == "indirect":
-        from .indirect import solve_indirect
-
-        if guess is not None:
-            raise ConfigError("an explicit initial guess (--init torus, --starts) does not apply to --method indirect; "
-                              "solve directly from it first and pass that result with --init RESULT_DIR")
-        return solve_indirect(cfg, init=init, problem=problem)
+    if cfg["method"]["name"] not in DIRECT_METHODS:
+        raise ConfigError(f"method.name = {cfg['method']['name']!r} is not a direct method "
+                          f"({', '.join(DIRECT_METHODS)}); kickocp.solve dispatches to every method")
     method = cfg["method"]
     coarse_N = method["refine_from"]
     # (Not with jit: the coarse NLP would be compiled too, for seconds, to save milliseconds.)
@@ -325,6 +289,9 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
             result = DirectSolver(cfg, None, problem, progress, resolvable=False).solve()
         return _with_coarse_start(result, coarse)
     return DirectSolver(cfg, init, problem, progress, resolvable=False, guess=guess).solve()
+
+
+solve_direct = solve
 
 
 def _with_coarse_start(result: Result, coarse: Result) -> Result:

@@ -14,7 +14,7 @@ import time
 
 from kickocp import load_config
 from kickocp.kicks import build_problem
-from kickocp.solve import solve
+from kickocp.methods import solve
 from kickocp.starts import torus_guess
 
 VARIANTS = {

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from kickocp.config import apply_override, load_config
-from kickocp.solve import solve
+from kickocp.methods import solve
 
 ROOT = Path(__file__).resolve().parents[1]
 NUMBER = r"[0-9]+\.[0-9]+"

@@ -8,7 +8,7 @@ from kickocp.indirect.contact import pinned_bounds, with_tangential_arrival, wro
 from kickocp.indirect.pmp import PMPRefused
 from kickocp.indirect.warmstart import check_interior_activity
 from kickocp.kicks import build_problem
-from kickocp.solve import solve
+from kickocp.methods import solve
 
 
 def planar_problem(path="configs/planar_front_kick.toml"):

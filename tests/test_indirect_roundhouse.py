@@ -23,7 +23,7 @@ from kickocp.indirect.pmp import EuclideanStates, pmp_system
 from kickocp.indirect.shooting import newton
 from kickocp.indirect.warmstart import costate_estimate
 from kickocp.kicks import build_problem
-from kickocp.solve import solve
+from kickocp.methods import solve
 
 CONFIG = "configs/roundhouse_kick.toml"
 RNG = np.random.default_rng(7)

@@ -11,7 +11,7 @@ from kickocp.indirect.contact import pinned_bounds, with_tangential_arrival
 from kickocp.indirect.method import bound_violation, shooting_problem, warm_start_vector
 from kickocp.indirect.shooting import newton
 from kickocp.kicks import build_problem
-from kickocp.solve import solve
+from kickocp.methods import solve
 
 CONFIGS = ["configs/planar_front_kick.toml", "configs/planar_front_kick_thesis.toml"]
 

@@ -15,7 +15,7 @@ from kickocp.indirect import solve_indirect
 from kickocp.indirect.contact import pinned_bounds, with_tangential_arrival
 from kickocp.indirect.warmstart import costate_estimate
 from kickocp.kicks import build_problem
-from kickocp.solve import solve
+from kickocp.methods import solve
 
 
 @pytest.fixture(scope="module")

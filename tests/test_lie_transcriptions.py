@@ -14,7 +14,7 @@ from kickocp.integrators import ReferenceIntegrator, lagrange_basis, rk4_step
 from kickocp.kicks import build_problem
 from kickocp.kicks.roundhouse import target_rotor
 from kickocp.models import RoundhouseKick
-from kickocp.solve import solve
+from kickocp.methods import solve
 from kickocp.transcriptions import LieMultipleShooting, RotorChart
 
 RNG = np.random.default_rng(7)

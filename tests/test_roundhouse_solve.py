@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 from kickocp import load, resolve
 from kickocp.cli import main
 from kickocp.kicks import build_problem
-from kickocp.solve import solve
+from kickocp.methods import solve
 from kickocp.starts import distinct_optima, multistart, perturbed, torus_guess
 
 PLANAR_TARGET = {"hip_axis": [0.0, 1.0, 0.0], "hip_angle": np.pi / 2}

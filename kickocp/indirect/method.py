@@ -8,11 +8,12 @@ import time
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..config import resolve
 from ..kicks import build_problem
 from ..problem import OptimalControlProblem
 from ..result import Result
+from ..solve import solve_direct
 from .contact import pinned_bounds, with_tangential_arrival, wrong_way
 from .pmp import PMPRefused, PMPSystem, pmp_system
 from .shooting import NewtonReport, ShootingProblem, extremal_flow, newton
@@ -61,8 +62,6 @@ def solve_indirect(config: dict | None = None, init: Result | None = None,
     (from the first solution) and that solution warm-starts the shooting. Problems outside the
     method (constrained arcs, controls not in closed form) raise :class:`PMPRefused`.
     """
-    from ..solve import solve  # the direct method; imported here to keep the layers one-way
-
     cfg = resolve(config)
     t_build = time.perf_counter()
     problem = problem or build_problem(cfg)
@@ -79,7 +78,7 @@ def solve_indirect(config: dict | None = None, init: Result | None = None,
     else:
         t0 = time.perf_counter()
         if init is None or init.summary.get("method") not in ("collocation", "ms") or not init.solved:
-            direct = solve(direct_config(cfg), init=init, problem=problem)
+            direct = solve_direct(direct_config(cfg), init=init, problem=problem)
         else:
             direct = init
         if not direct.solved:
@@ -91,7 +90,7 @@ def solve_indirect(config: dict | None = None, init: Result | None = None,
             # The plain direct solution hides the crossing between its collocation points; the
             # direct problem with tangential arrival gives the warm start (and the cost to match).
             extra = {"direct_cost_without_contact": float(direct.cost)}
-            direct = solve(direct_config(cfg), init=direct, problem=with_tangential_arrival(problem, contacts))
+            direct = solve_direct(direct_config(cfg), init=direct, problem=with_tangential_arrival(problem, contacts))
             if not direct.solved:
                 return _failed_direct(cfg, problem, direct)
             check_interior_activity(problem, direct)

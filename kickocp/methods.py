@@ -1,0 +1,47 @@
+"""The method registry: ``method.name`` -> the function that solves by it.
+
+It sits above both solvers, so the direct method (:mod:`kickocp.solve`) and the indirect one
+(:mod:`kickocp.indirect`, which solves directly first and imports the direct method for that)
+never import each other upwards, and :func:`solve` (``kickocp.solve``, the CLI's ``solve``)
+dispatches through one table. Adding a method: a function ``(config, init, problem, guess,
+progress) -> Result`` and one entry in :data:`METHODS` (and its name in config.METHODS, which
+tests/test_structure.py checks against this table).
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from .config import ConfigError, resolve
+from .indirect import solve_indirect
+from .problem import InitialGuess, OptimalControlProblem
+from .result import Result
+from .solve import solve_direct
+
+
+def _indirect(config, init=None, problem=None, guess=None, progress=False) -> Result:
+    if guess is not None:
+        raise ConfigError("an explicit initial guess (--init torus, --starts) does not apply to --method indirect; "
+                          "solve directly from it first and pass that result with --init RESULT_DIR")
+    return solve_indirect(config, init=init, problem=problem)
+
+
+METHODS: dict[str, Callable[..., Result]] = {
+    "collocation": solve_direct,
+    "ms": solve_direct,
+    "indirect": _indirect,
+}
+
+
+def solve(config: dict | None = None, init: Result | None = None, problem: OptimalControlProblem | None = None,
+          guess: InitialGuess | None = None, progress: bool = False) -> Result:
+    """Solve the kick of ``config`` by its ``method.name`` and return a :class:`Result`.
+
+    Direct methods (collocation, ms): :func:`kickocp.solve.solve`. ``indirect``:
+    :func:`kickocp.indirect.solve_indirect`, which solves directly first (or starts from
+    ``init``) and then shoots. ``init`` starts from a previous result (any N or transcription),
+    ``guess`` from an explicit :class:`InitialGuess` (direct methods only). A solver that does
+    not converge still returns a Result, with ``status == "failed"``.
+    """
+    cfg = resolve(config)  # idempotent: a resolved config resolves to itself
+    return METHODS[cfg["method"]["name"]](cfg, init=init, problem=problem, guess=guess, progress=progress)

@@ -1,0 +1,43 @@
+"""Which transcription a config's ``method`` section asks for: the one place that maps names to classes."""
+
+from __future__ import annotations
+
+from ..problem import OptimalControlProblem
+from ..schema import ConfigError
+from ._template import Transcription
+from .collocation import Collocation
+from .lie_group import LieCollocation, LieMultipleShooting
+from .multiple_shooting import MultipleShooting
+from .stagewise import StagewiseLieMultipleShooting, StagewiseMultipleShooting
+
+# method.name of each direct transcription (kickocp.methods solves them all by the direct method).
+DIRECT_METHODS = ("collocation", "ms")
+
+
+def make_transcription(method: dict, problem: OptimalControlProblem | None = None,
+                       solver: dict | None = None) -> Transcription:
+    """The configured transcription; its group-preserving variant when the state holds rotors.
+
+    Multiple shooting is laid out stage by stage for fatrop (``method.layout = "auto"``), or
+    when ``method.layout = "stagewise"`` asks for it with Ipopt.
+    """
+    on_group = problem is not None and bool(problem.rotor_blocks)
+    fatrop = solver is not None and solver["name"] == "fatrop"
+    layout = method.get("layout", "auto")
+    if method["name"] != "ms":
+        if fatrop:
+            raise ConfigError(f"solver.name = 'fatrop' needs multiple shooting (method.name = 'ms', or indirect.direct = 'ms'"
+                              f" for the indirect method), not {method['name']!r}")
+        if layout == "stagewise":
+            raise ConfigError(f"method.layout = 'stagewise' applies to multiple shooting only, not {method['name']!r}")
+    elif fatrop and layout == "blocks":
+        raise ConfigError("solver.name = 'fatrop' needs method.layout = 'stagewise' (or 'auto')")
+    if method["name"] == "ms":
+        if layout == "stagewise" or (layout == "auto" and fatrop):
+            return (StagewiseLieMultipleShooting if on_group else StagewiseMultipleShooting)(method["N"], method["substeps"])
+        return (LieMultipleShooting if on_group else MultipleShooting)(method["N"], method["substeps"])
+    if on_group:
+        if method["controls"] != "points":
+            raise ConfigError("method.controls = 'intervals' is not available for problems on SO(3)")
+        return LieCollocation(method["N"], method["scheme"], method["degree"])
+    return Collocation(method["N"], method["scheme"], method["degree"], method["controls"])
