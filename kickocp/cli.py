@@ -92,15 +92,17 @@ def _load_result(path, flag):
         raise _BadInput(f"cannot use {flag} {path}: {exc}") from None
 
 
-def _save(result, args, summary: str) -> Path:
+def _save(result, args) -> Path:
+    from .report import summary_text, written_line
+
     out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
     try:
         result.save(out)
     except OSError as exc:
         raise _BadInput(f"cannot write the result to {out}: {exc}") from None
     if not args.quiet:
-        print(summary)
-        print(f"  written to {out}/")
+        print(summary_text(result))
+        print(written_line(out))
     return out
 
 
@@ -116,7 +118,7 @@ def _solve(args) -> int:
     special = args.starts is not None or args.init == "torus"
     progress = not args.quiet and sys.stderr.isatty()
     result = _solve_roundhouse_starts(args, cfg) if special else solve(cfg, init=init, progress=progress)
-    out = _save(result, args, result.short_summary())
+    out = _save(result, args)
     if args.plot:
         _write_figures([result], [out.name], out / "figures", ["png"], False, args.quiet)
     if args.animate:
@@ -125,12 +127,12 @@ def _solve(args) -> int:
 
 
 def _simulate(args) -> int:
-    from .simulate import run, short_summary
+    from .simulate import run
 
     cfg = _resolve_config(args)
     controls = _load_result(args.controls, "--controls") if args.controls else None
     result = run(cfg, controls, controls_source=args.controls or "a result")
-    _save(result, args, short_summary(result))
+    _save(result, args)
     return EXIT_OK if result.status == "simulated" else EXIT_FAILED
 
 
@@ -212,8 +214,9 @@ def _plot(args) -> int:
 
 def _solve_roundhouse_starts(args, cfg):
     """``--init torus`` and ``--starts K``: guesses that only the roundhouse kick has."""
+    from .methods import solve
+    from .report import start_line
     from .starts import GuessFailed, multistart, torus_guess
-    from .solve import solve
 
     if cfg["problem"] != "roundhouse_kick":
         raise _BadInput("--init torus and --starts apply to the roundhouse kick only")
@@ -223,7 +226,7 @@ def _solve_roundhouse_starts(args, cfg):
         raise _BadInput(f"--starts must be at least 1 (got {args.starts})")
     try:
         if args.starts is not None:
-            return multistart(cfg, args.starts, log=None if args.quiet else print)
+            return multistart(cfg, args.starts, log=None if args.quiet else lambda name, r: print(start_line(name, r)))
         guess, _ = torus_guess(cfg)
     except GuessFailed as exc:
         raise _SolverFailed(f"{exc}; nothing written (solve it alone: kickocp solve --config "

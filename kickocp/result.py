@@ -98,38 +98,6 @@ class Result:
         _atomic_write(directory / SUMMARY, lambda fh: fh.write(text.encode()))
         return directory
 
-    def short_summary(self) -> str:
-        s = self.summary
-        lines = [
-            f"{s['problem']} by {s['method_description']}: {s['status'].upper()}"
-            + ("" if self.solved else f" ({s['message']})"),
-            f"  cost {s['cost']:.10g}   final time t1 = {s['final_time']:.6g}",
-        ]
-        if "shooting_residual" in s:  # the indirect method
-            lines += [
-                f"  boundary residual {s['boundary_residual']:.2e}   shooting residual {s['shooting_residual']:.2e}"
-                f"   max |H| {s['max_hamiltonian']:.2e}"
-                + (f"   max unit-norm error {s['max_unit_norm_error']:.2e}" if "max_unit_norm_error" in s else ""),
-                f"  direct cost {s['direct_cost']:.10g}   Newton iterations {s['newton_iterations']}"
-                f"   solve {s['solve_time_s']:.2f} s",
-            ]
-        else:
-            lines += [
-                f"  boundary residual {s['boundary_residual']:.2e}   max defect {s['max_defect']:.2e}"
-                + (f"   max unit-norm error {s['max_unit_norm_error']:.2e}" if "max_unit_norm_error" in s else ""),
-                f"  iterations {s['iterations']}   build {s['build_time_s']:.2f} s   solve {s['solve_time_s']:.2f} s",
-            ]
-            if "coarse_start" in s:
-                c = s["coarse_start"]
-                lines.append(f"  started from its N = {c['N']} solution ({c['iterations']} iterations; included in the times)"
-                             if c.get("status", "solved") == "solved" else
-                             f"  its N = {c['N']} coarse start failed ({c['iterations']} iterations, included in the times): solved from the guess")
-        if "local_optima" in s:
-            lines.append(f"  {len(s['starts'])} starts, best {s['best_start']!r}; distinct optima (cost, t1, final knee rate):")
-            lines += [f"    {o['cost']:.10g}  {o['final_time']:.6g}  {o['final_knee_rate']:.6g}  from {', '.join(o['starts'])}"
-                      for o in s["local_optima"]]
-        return "\n".join(lines)
-
 
 def _unjson(value):
     if isinstance(value, dict):

@@ -346,17 +346,3 @@ def replay_summary(problem, sim: Simulation, replayed: Result, model_cfg) -> dic
     if not sim.failure and len(at) == len(nodes) and np.allclose(at, replayed["t"], rtol=0, atol=1e-9):
         out["node_deviation_max"] = float(np.max(np.abs(sim.state[sim.node_indices] - nodes)))
     return out
-
-
-def short_summary(result: Result) -> str:
-    s = result.summary
-    lines = [
-        f"{s['problem']} simulated by {s['method_description']}: {s['status'].upper()}"
-        + ("" if s["status"] == "simulated" else f" ({s['message']})"),
-        f"  {s['torque_input']}, t in [0, {s['final_time']:.6g}], {s['steps']} steps, {s['wall_time_s']:.2f} s",
-        f"  max |energy error| {s['energy_error_max']:.2e}   max ||w| - 1| {s['unit_norm_error_max']:.2e}",
-    ]
-    if "terminal_miss" in s:
-        lines.append(f"  terminal miss {s['terminal_miss']:.2e}   max deviation at the solution's nodes "
-                     f"{s.get('node_deviation_max', math.nan):.2e}")
-    return "\n".join(lines)

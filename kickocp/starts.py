@@ -20,7 +20,7 @@ from .kicks import build_problem
 from .kicks.roundhouse import build_model, lift_guess, torus_map
 from .problem import InitialGuess
 from .result import Result
-from .solve import solve
+from .methods import solve
 
 
 def planar_config(cfg: dict) -> dict:
@@ -97,7 +97,8 @@ def distinct_optima(entries: list[dict], rel: float = 1e-6) -> list[dict]:
 
 def multistart(cfg: dict, K: int, seed: int = 0, log=None) -> Result:
     """Solve from K deterministic starts; return the cheapest solved result (or the first one
-    if none solved) with ``starts`` and ``local_optima`` added to its summary."""
+    if none solved) with ``starts`` and ``local_optima`` added to its summary. ``log(name,
+    result)`` is called after each start (the CLI prints :func:`kickocp.report.start_line`)."""
     if int(K) != K or K < 1:
         raise ConfigError(f"--starts must be a positive integer (got {K})")
     cfg = resolve(cfg)
@@ -110,7 +111,7 @@ def multistart(cfg: dict, K: int, seed: int = 0, log=None) -> Result:
                         "solve_time_s": result.summary["solve_time_s"]})
         results.append(result)
         if log:
-            log(f"  start {name}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")
+            log(name, result)
     solved = [i for i, r in enumerate(results) if r.solved]
     # The earliest start among those within rounding of the cheapest (ties are the same optimum).
     cheapest = min((results[i].cost for i in solved), default=None)

@@ -27,8 +27,9 @@ LAYERS = [
     ("result", ["kickocp.result"]),                    # the Result data class and its files
     ("direct", ["kickocp.solve"]),                     # the direct method
     ("indirect", ["kickocp.indirect"]),                # shooting, warm-started by the direct method
-    ("simulation", ["kickocp.simulate", "kickocp.starts"]),
+    ("simulation", ["kickocp.simulate"]),
     ("methods", ["kickocp.methods"]),                  # method.name -> solve function
+    ("starts", ["kickocp.starts"]),                    # initial guesses that need solves (torus map, multi-start)
     ("report", ["kickocp.report"]),                    # every printed summary
     ("viz", ["kickocp.viz"]),
     ("cli", ["kickocp.cli", "kickocp.__main__"]),

@@ -1,0 +1,91 @@
+"""Every printed summary: what the CLI shows of a result, of whichever kind.
+
+Results are data (:class:`kickocp.result.Result`: summary and arrays); this module alone turns
+them into text, so a direct, indirect, coarse-started, multi-start or simulation summary is
+formatted in one place. The texts are pinned by tests (tests/test_report.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+from .result import Result
+
+
+def summary_text(result: Result) -> str:
+    """The few lines the CLI prints for ``result`` (any kind)."""
+    s = result.summary
+    if s.get("status") == "simulated" or "torque_input" in s:
+        return simulation_text(result)
+    if "shooting_residual" in s:
+        lines = _headline(result) + _indirect_lines(s)
+    else:
+        lines = _headline(result) + _direct_lines(s)
+    if "local_optima" in s:
+        lines += _multistart_lines(s)
+    return "\n".join(lines)
+
+
+def _headline(result: Result) -> list[str]:
+    s = result.summary
+    return [
+        f"{s['problem']} by {s['method_description']}: {s['status'].upper()}"
+        + ("" if result.solved else f" ({s['message']})"),
+        f"  cost {s['cost']:.10g}   final time t1 = {s['final_time']:.6g}",
+    ]
+
+
+def _unit_norm(s: dict) -> str:
+    return f"   max unit-norm error {s['max_unit_norm_error']:.2e}" if "max_unit_norm_error" in s else ""
+
+
+def _indirect_lines(s: dict) -> list[str]:
+    return [
+        f"  boundary residual {s['boundary_residual']:.2e}   shooting residual {s['shooting_residual']:.2e}"
+        f"   max |H| {s['max_hamiltonian']:.2e}" + _unit_norm(s),
+        f"  direct cost {s['direct_cost']:.10g}   Newton iterations {s['newton_iterations']}"
+        f"   solve {s['solve_time_s']:.2f} s",
+    ]
+
+
+def _direct_lines(s: dict) -> list[str]:
+    lines = [
+        f"  boundary residual {s['boundary_residual']:.2e}   max defect {s['max_defect']:.2e}" + _unit_norm(s),
+        f"  iterations {s['iterations']}   build {s['build_time_s']:.2f} s   solve {s['solve_time_s']:.2f} s",
+    ]
+    if "coarse_start" in s:
+        c = s["coarse_start"]
+        lines.append(f"  started from its N = {c['N']} solution ({c['iterations']} iterations; included in the times)"
+                     if c.get("status", "solved") == "solved" else
+                     f"  its N = {c['N']} coarse start failed ({c['iterations']} iterations, included in the times): solved from the guess")
+    return lines
+
+
+def _multistart_lines(s: dict) -> list[str]:
+    lines = [f"  {len(s['starts'])} starts, best {s['best_start']!r}; distinct optima (cost, t1, final knee rate):"]
+    lines += [f"    {o['cost']:.10g}  {o['final_time']:.6g}  {o['final_knee_rate']:.6g}  from {', '.join(o['starts'])}"
+              for o in s["local_optima"]]
+    return lines
+
+
+def start_line(name: str, result: Result) -> str:
+    """One start of a multi-start, printed as it finishes."""
+    return f"  start {name}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}"
+
+
+def simulation_text(result: Result) -> str:
+    s = result.summary
+    lines = [
+        f"{s['problem']} simulated by {s['method_description']}: {s['status'].upper()}"
+        + ("" if s["status"] == "simulated" else f" ({s['message']})"),
+        f"  {s['torque_input']}, t in [0, {s['final_time']:.6g}], {s['steps']} steps, {s['wall_time_s']:.2f} s",
+        f"  max |energy error| {s['energy_error_max']:.2e}   max ||w| - 1| {s['unit_norm_error_max']:.2e}",
+    ]
+    if "terminal_miss" in s:
+        lines.append(f"  terminal miss {s['terminal_miss']:.2e}   max deviation at the solution's nodes "
+                     f"{s.get('node_deviation_max', math.nan):.2e}")
+    return "\n".join(lines)
+
+
+def written_line(folder) -> str:
+    return f"  written to {folder}/"

@@ -1,0 +1,57 @@
+"""The printed summaries of every result kind, pinned byte for byte.
+
+The expected texts were printed by the formatting this module replaced (Result.short_summary and
+simulate.short_summary before kickocp.report), for the same summaries: the move changed no byte.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from kickocp.report import start_line, summary_text
+from kickocp.result import Result
+
+import math  # noqa: E402
+
+BASE = {"problem": "planar_front_kick", "method_description": "radau collocation, degree 3, N=60", "status": "solved",
+        "message": "Solve_Succeeded", "cost": 4.023222746123, "final_time": 2.420912345, "boundary_residual": 1.65e-24,
+        "max_defect": 3.0912e-07, "iterations": 14, "build_time_s": 0.0512, "solve_time_s": 0.0498}
+CASES = {
+    "direct": dict(BASE),
+    "direct_failed_group": {**BASE, "status": "failed", "message": "Maximum_Iterations_Exceeded", "max_unit_norm_error": 1.08e-13,
+                            "problem": "roundhouse_kick"},
+    "coarse_solved": {**BASE, "coarse_start": {"N": 15, "status": "solved", "iterations": 19}},
+    "coarse_failed": {**BASE, "coarse_start": {"N": 15, "status": "failed", "iterations": 1000}},
+    "indirect": {**BASE, "method_description": "indirect single shooting", "shooting_residual": 6.46e-13, "max_hamiltonian": 4.63e-13,
+                 "direct_cost": 4.023222747, "newton_iterations": 2, "max_unit_norm_error": 2e-15},
+    "multistart": {**BASE, "problem": "roundhouse_kick", "starts": [{}, {}, {}], "best_start": "torus",
+                   "local_optima": [{"cost": 3.427613995, "final_time": 2.03887, "final_knee_rate": 0.123456789, "starts": ["torus", "lift"]},
+                                    {"cost": 3.5, "final_time": 2.1, "final_knee_rate": -0.0, "starts": ["twist+1"]}]},
+    "simulation": {"problem": "planar_front_kick", "method_description": "Gauss–Legendre collocation, 3 stages (order 6)",
+                   "status": "simulated", "message": "integrated", "torque_input": "zero torque", "final_time": 100.0,
+                   "steps": 20000, "wall_time_s": 0.4412, "energy_error_max": 3.7e-12, "unit_norm_error_max": 0.0},
+    "replay_failed": {"problem": "roundhouse_kick", "method_description": "RK4", "status": "failed", "message": "rk4 step failed",
+                      "torque_input": "torques of r", "final_time": 2.0, "steps": 10, "wall_time_s": 0.01,
+                      "energy_error_max": math.inf, "unit_norm_error_max": 1e-3, "terminal_miss": 2.8e-6},
+}
+
+EXPECTED = {
+    'direct': 'planar_front_kick by radau collocation, degree 3, N=60: SOLVED\n  cost 4.023222746   final time t1 = 2.42091\n  boundary residual 1.65e-24   max defect 3.09e-07\n  iterations 14   build 0.05 s   solve 0.05 s',
+    'direct_failed_group': 'roundhouse_kick by radau collocation, degree 3, N=60: FAILED (Maximum_Iterations_Exceeded)\n  cost 4.023222746   final time t1 = 2.42091\n  boundary residual 1.65e-24   max defect 3.09e-07   max unit-norm error 1.08e-13\n  iterations 14   build 0.05 s   solve 0.05 s',
+    'coarse_solved': 'planar_front_kick by radau collocation, degree 3, N=60: SOLVED\n  cost 4.023222746   final time t1 = 2.42091\n  boundary residual 1.65e-24   max defect 3.09e-07\n  iterations 14   build 0.05 s   solve 0.05 s\n  started from its N = 15 solution (19 iterations; included in the times)',
+    'coarse_failed': 'planar_front_kick by radau collocation, degree 3, N=60: SOLVED\n  cost 4.023222746   final time t1 = 2.42091\n  boundary residual 1.65e-24   max defect 3.09e-07\n  iterations 14   build 0.05 s   solve 0.05 s\n  its N = 15 coarse start failed (1000 iterations, included in the times): solved from the guess',
+    'indirect': 'planar_front_kick by indirect single shooting: SOLVED\n  cost 4.023222746   final time t1 = 2.42091\n  boundary residual 1.65e-24   shooting residual 6.46e-13   max |H| 4.63e-13   max unit-norm error 2.00e-15\n  direct cost 4.023222747   Newton iterations 2   solve 0.05 s',
+    'multistart': "roundhouse_kick by radau collocation, degree 3, N=60: SOLVED\n  cost 4.023222746   final time t1 = 2.42091\n  boundary residual 1.65e-24   max defect 3.09e-07\n  iterations 14   build 0.05 s   solve 0.05 s\n  3 starts, best 'torus'; distinct optima (cost, t1, final knee rate):\n    3.427613995  2.03887  0.123457  from torus, lift\n    3.5  2.1  -0  from twist+1",
+    'simulation': 'planar_front_kick simulated by Gauss–Legendre collocation, 3 stages (order 6): SIMULATED\n  zero torque, t in [0, 100], 20000 steps, 0.44 s\n  max |energy error| 3.70e-12   max ||w| - 1| 0.00e+00',
+    'replay_failed': "roundhouse_kick simulated by RK4: FAILED (rk4 step failed)\n  torques of r, t in [0, 2], 10 steps, 0.01 s\n  max |energy error| inf   max ||w| - 1| 1.00e-03\n  terminal miss 2.80e-06   max deviation at the solution's nodes nan",
+}
+
+
+@pytest.mark.parametrize("kind", sorted(CASES))
+def test_summary_text_is_unchanged(kind):
+    assert summary_text(Result(CASES[kind], {})) == EXPECTED[kind]
+
+
+def test_start_line():
+    r = Result({**CASES["direct"], "status": "failed"}, {})
+    assert start_line("twist+1", r) == "  start twist+1: failed cost 4.023222746 t1 2.42091"
