@@ -16,6 +16,15 @@ numpy arrays, which CasADi turns into ``DM``). Conventions:
 
 The right-trivialized derivative of SPEC §1, ``⟨a, δf/δw⟩ = d/dε f(w exp(-ε a/2))``, is
 :func:`right_gradient`: an automatic-differentiation Jacobian in ε, never a hand derivation.
+
+What this layer offers beyond what the package uses today, on purpose: :func:`cayley` and
+:func:`cayley_inverse` (the rational alternative to exp for a chart; the group integrators use
+exp), the bivector dictionary :func:`bivector_to_quaternion` / :func:`quaternion_to_bivector`,
+the thesis's bracket :func:`commutator` and :func:`ad` (the kinematics are written with
+:func:`qmul` and :func:`ad_star`). They are the calculus of the thesis's sections 2.1 and 2.3 that a
+new model or chart would be written in, and each is tested against an independent statement
+(tests/test_lie.py: Cayley against exp to second order, the dictionary against the quaternion
+product, the bracket against its definition).
 """
 
 from __future__ import annotations
@@ -50,10 +59,6 @@ def qconj(q):
     """Conjugate (the inverse, for a rotor)."""
     q = _col(q)
     return ca.vertcat(q[0], -q[1:4])
-
-
-def qnorm(q):
-    return ca.norm_2(_col(q))
 
 
 def rotate(q, v):

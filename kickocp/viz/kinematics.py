@@ -8,6 +8,7 @@ model-specific piece is :func:`torus_map`, which lifts a planar result onto SO(3
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -72,17 +73,26 @@ def _between(a, b):
     return q / n
 
 
-def _qmul(p, q):
-    return np.concatenate([
-        [p[0] * q[0] - p[1:] @ q[1:]],
-        p[0] * q[1:] + q[0] * p[1:] + np.cross(p[1:], q[1:]),
-    ])
+@lru_cache(maxsize=None)
+def _lie_function(name: str, *sizes: int):
+    """The lie layer's ``name`` as a CasADi Function of numeric arguments: the same mathematics
+    the models and transcriptions use, evaluated on numpy arrays (no second implementation)."""
+    import casadi as ca
+
+    from .. import lie
+
+    args = [ca.SX.sym(f"a{i}", n) for i, n in enumerate(sizes)]
+    return ca.Function(name, args, [getattr(lie, name)(*args)])
 
 
-def rotate(q, v):
-    """Rotate ``v`` by the unit quaternion ``q`` (w, x, y, z), numpy version of lie.rotate."""
-    t = 2 * np.cross(q[1:], v)
-    return v + q[0] * t + np.cross(q[1:], t)
+def _qmul(p, q) -> np.ndarray:
+    """The Hamilton product :func:`kickocp.lie.qmul`, on numpy 4-vectors."""
+    return np.asarray(_lie_function("qmul", 4, 4)(p, q)).ravel()
+
+
+def rotate(q, v) -> np.ndarray:
+    """Rotate ``v`` by the unit quaternion ``q`` (w, x, y, z): :func:`kickocp.lie.rotate` on numpy arrays."""
+    return np.asarray(_lie_function("rotate", 4, 3)(q, v)).ravel()
 
 
 def limb_orientations(proximal: np.ndarray, distal: np.ndarray) -> np.ndarray:
