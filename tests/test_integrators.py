@@ -131,3 +131,10 @@ def test_cvodes_accuracy_follows_its_tolerance():
     errors = [np.max(np.abs(run("cvodes", HORIZON, tol)[-1] - reference())) for tol in (1e-6, 1e-9)]
     assert errors[0] < 1e-4 and errors[1] < 1e-7, errors
     assert errors[1] < errors[0] / 30, errors
+
+
+def test_group_transcriptions_take_a_group_preserving_integrator():
+    from kickocp.transcriptions import LieMultipleShooting, MultipleShooting
+
+    assert LieMultipleShooting.integrator.preserves_group and "interval" in LieMultipleShooting.integrator.uses
+    assert "interval" in MultipleShooting.integrator.uses

@@ -59,10 +59,11 @@ class LieMultipleShooting(_GroupPreserving, MultipleShooting):
     """Multiple shooting with RKMK4 (RK4 in exponential coordinates about each node)."""
 
     name = "ms"
+    integrator = RKMK4  # preserves_group: every node is a unit rotor by construction
 
     def interval(self) -> ca.Function:
         """``(x_k, u_k, h) -> (x_{k+1}, cost)``: RKMK4 (:class:`kickocp.integrators.RKMK4`)."""
-        return RKMK4.interval(self.chart, self.substeps)
+        return self.integrator.interval(self.chart, self.substeps)
 
     def interval_map(self, problem) -> ca.Function:
         # X[k+1] == q_k ⊗ exp(ξ_end), the rest by RK4: MultipleShooting.add_dynamics does the rest.

@@ -13,6 +13,7 @@ class MultipleShooting(Transcription):
     """Piecewise-constant controls, RK4 with ``substeps`` steps per interval."""
 
     name = "ms"
+    integrator = RK4  # the interval map (kickocp.integrators); the group version takes RKMK4
     # RK4 is of order 4 in the state, but a piecewise-constant control approximates the optimal
     # control to first order, and the cost converges at order 2 in N (measured: slope -2.00).
     order = 2
@@ -25,7 +26,7 @@ class MultipleShooting(Transcription):
 
     def interval_map(self, problem) -> ca.Function:
         """``(x_k, u_k, h, p) -> (x_{k+1}, cost)`` over one interval."""
-        return RK4.interval(problem.dynamics, problem.with_parameters("running_cost"), self.substeps)
+        return self.integrator.interval(problem.dynamics, problem.with_parameters("running_cost"), self.substeps)
 
     def add_dynamics(self, nlp, problem, X, h, P):
         s_controls = self.control_times()
