@@ -10,10 +10,13 @@ Public API::
     solver = kickocp.DirectSolver(cfg)   # built once: re-solve with new weights, warm-started
     first, second = solver.solve(), solver.solve(cost={"a": 1.1})
 
-Layers, each in its own module: :mod:`kickocp.lie` (rotors, exp/Cayley, right-trivialized
-derivatives), :mod:`kickocp.models` (mechanics), :mod:`kickocp.problem` and
-:mod:`kickocp.kicks` (optimal-control problems), :mod:`kickocp.transcriptions` (NLPs),
-:mod:`kickocp.solve` (Ipopt and diagnostics), :mod:`kickocp.result`, :mod:`kickocp.cli`.
+Layers, low to high, each importing only those below (tests/test_structure.py checks it):
+:mod:`kickocp.schema` and :mod:`kickocp.lie`, :mod:`kickocp.models` (mechanics),
+:mod:`kickocp.problem`, :mod:`kickocp.integrators`, :mod:`kickocp.nlp`,
+:mod:`kickocp.transcriptions` (NLPs), :mod:`kickocp.kicks` (problem families),
+:mod:`kickocp.config`, :mod:`kickocp.result`, :mod:`kickocp.solve` (the direct method),
+:mod:`kickocp.indirect`, :mod:`kickocp.simulate`, :mod:`kickocp.methods` (``method.name`` ->
+solver), :mod:`kickocp.starts`, :mod:`kickocp.report`, :mod:`kickocp.viz`, :mod:`kickocp.cli`.
 """
 
 from ._version import __version__  # noqa: E402

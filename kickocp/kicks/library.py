@@ -6,8 +6,6 @@ end set, state bounds and guess; its config sections are these plus its own keys
 
 from __future__ import annotations
 
-import math
-
 import casadi as ca
 import numpy as np
 
