@@ -27,6 +27,7 @@ def test_a_resolved_config_resolves_to_itself(problem):
 
 
 def test_families_declare_sections_of_keys_and_do_not_redeclare_shared_ones():
+    assert kickocp.config.PROBLEMS is PROBLEMS  # one registry
     for name, family in PROBLEMS.items():
         assert isinstance(family, Family) and family.name == name
         assert not set(family.sections) & set(SCHEMA), name

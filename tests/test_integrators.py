@@ -134,7 +134,10 @@ def test_cvodes_accuracy_follows_its_tolerance():
 
 
 def test_group_transcriptions_take_a_group_preserving_integrator():
-    from kickocp.transcriptions import LieMultipleShooting, MultipleShooting
+    from kickocp.transcriptions import (LieMultipleShooting, MultipleShooting, StagewiseLieMultipleShooting,
+                                        StagewiseMultipleShooting)
 
-    assert LieMultipleShooting.integrator.preserves_group and "interval" in LieMultipleShooting.integrator.uses
-    assert "interval" in MultipleShooting.integrator.uses
+    for group in (LieMultipleShooting, StagewiseLieMultipleShooting):
+        assert group.integrator.preserves_group and "interval" in group.integrator.uses
+    for plain in (MultipleShooting, StagewiseMultipleShooting):
+        assert "interval" in plain.integrator.uses

@@ -64,6 +64,7 @@ class StagewiseMultipleShooting(MultipleShooting):
 class StagewiseLieMultipleShooting(_GroupPreserving, StagewiseMultipleShooting):
     """LieMultipleShooting (RKMK4 on the group) in the stage-wise layout."""
 
+    integrator = LieMultipleShooting.integrator
     interval = LieMultipleShooting.interval
     interval_map = LieMultipleShooting.interval_map
 
