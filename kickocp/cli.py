@@ -76,6 +76,8 @@ def _resolve_config(args):
         overrides.append(f"method.name={args.method}")
     if getattr(args, "N", None) is not None:
         overrides.append(f"method.N={args.N}")
+    # A changed problem first: it decides which keys the other overrides may set.
+    overrides.sort(key=lambda assignment: assignment.split("=", 1)[0].strip() != "problem")
     for assignment in overrides:
         cfg = apply_override(cfg, assignment)
     return cfg
@@ -90,20 +92,22 @@ def _load_result(path, flag):
         raise _BadInput(f"cannot use {flag} {path}: {exc}") from None
 
 
-def _save(result, args, summary: str) -> Path:
+def _save(result, args) -> Path:
+    from .report import summary_text, written_line
+
     out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
     try:
         result.save(out)
     except OSError as exc:
         raise _BadInput(f"cannot write the result to {out}: {exc}") from None
     if not args.quiet:
-        print(summary)
-        print(f"  written to {out}/")
+        print(summary_text(result))
+        print(written_line(out))
     return out
 
 
 def _solve(args) -> int:
-    from .solve import solve
+    from .methods import solve
 
     cfg = _resolve_config(args)
     init = _load_result(args.init, "--init") if args.init and args.init != "torus" else None
@@ -114,7 +118,7 @@ def _solve(args) -> int:
     special = args.starts is not None or args.init == "torus"
     progress = not args.quiet and sys.stderr.isatty()
     result = _solve_roundhouse_starts(args, cfg) if special else solve(cfg, init=init, progress=progress)
-    out = _save(result, args, result.short_summary())
+    out = _save(result, args)
     if args.plot:
         _write_figures([result], [out.name], out / "figures", ["png"], False, args.quiet)
     if args.animate:
@@ -123,12 +127,12 @@ def _solve(args) -> int:
 
 
 def _simulate(args) -> int:
-    from .simulate import run, short_summary
+    from .simulate import run
 
     cfg = _resolve_config(args)
     controls = _load_result(args.controls, "--controls") if args.controls else None
     result = run(cfg, controls, controls_source=args.controls or "a result")
-    _save(result, args, short_summary(result))
+    _save(result, args)
     return EXIT_OK if result.status == "simulated" else EXIT_FAILED
 
 
@@ -210,8 +214,9 @@ def _plot(args) -> int:
 
 def _solve_roundhouse_starts(args, cfg):
     """``--init torus`` and ``--starts K``: guesses that only the roundhouse kick has."""
+    from .methods import solve
+    from .report import start_line
     from .starts import GuessFailed, multistart, torus_guess
-    from .solve import solve
 
     if cfg["problem"] != "roundhouse_kick":
         raise _BadInput("--init torus and --starts apply to the roundhouse kick only")
@@ -221,7 +226,7 @@ def _solve_roundhouse_starts(args, cfg):
         raise _BadInput(f"--starts must be at least 1 (got {args.starts})")
     try:
         if args.starts is not None:
-            return multistart(cfg, args.starts, log=None if args.quiet else print)
+            return multistart(cfg, args.starts, log=None if args.quiet else lambda name, r: print(start_line(name, r)))
         guess, _ = torus_guess(cfg)
     except GuessFailed as exc:
         raise _SolverFailed(f"{exc}; nothing written (solve it alone: kickocp solve --config "
@@ -240,7 +245,7 @@ class _SolverFailed(Exception):
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     if args.version:
-        from . import __version__
+        from ._version import __version__
 
         print(f"kickocp {__version__}")
         return EXIT_OK

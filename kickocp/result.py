@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from .config import from_saved
+
 SUMMARY = "summary.json"
 TRAJECTORY = "trajectory.npz"
 
@@ -96,45 +98,6 @@ class Result:
         _atomic_write(directory / SUMMARY, lambda fh: fh.write(text.encode()))
         return directory
 
-    def short_summary(self) -> str:
-        s = self.summary
-        lines = [
-            f"{s['problem']} by {s['method_description']}: {s['status'].upper()}"
-            + ("" if self.solved else f" ({s['message']})"),
-            f"  cost {s['cost']:.10g}   final time t1 = {s['final_time']:.6g}",
-        ]
-        if "shooting_residual" in s:  # the indirect method
-            lines += [
-                f"  boundary residual {s['boundary_residual']:.2e}   shooting residual {s['shooting_residual']:.2e}"
-                f"   max |H| {s['max_hamiltonian']:.2e}"
-                + (f"   max unit-norm error {s['max_unit_norm_error']:.2e}" if "max_unit_norm_error" in s else ""),
-                f"  direct cost {s['direct_cost']:.10g}   Newton iterations {s['newton_iterations']}"
-                f"   solve {s['solve_time_s']:.2f} s",
-            ]
-        else:
-            lines += [
-                f"  boundary residual {s['boundary_residual']:.2e}   max defect {s['max_defect']:.2e}"
-                + (f"   max unit-norm error {s['max_unit_norm_error']:.2e}" if "max_unit_norm_error" in s else ""),
-                f"  iterations {s['iterations']}   build {s['build_time_s']:.2f} s   solve {s['solve_time_s']:.2f} s",
-            ]
-            if "coarse_start" in s:
-                c = s["coarse_start"]
-                lines.append(f"  started from its N = {c['N']} solution ({c['iterations']} iterations; included in the times)"
-                             if c.get("status", "solved") == "solved" else
-                             f"  its N = {c['N']} coarse start failed ({c['iterations']} iterations, included in the times): solved from the guess")
-        if "second_order" in s and "verdict" in s["second_order"]:
-            from .verify import second_order_line
-
-            lines.append(second_order_line(s))
-        if "local_optima" in s:
-            lines.append(f"  {len(s['starts'])} starts, best {s['best_start']!r}; distinct optima (cost, t1, final knee rate):")
-            lines += [f"    {o['cost']:.10g}  {o['final_time']:.6g}  "
-                      f"{'0*' if o.get('knee_rate_at_bound') else format(o['final_knee_rate'], '.6g')}  from {', '.join(o['starts'])}"
-                      for o in s["local_optima"]]
-            if any(o.get("knee_rate_at_bound") for o in s["local_optima"]):
-                lines.append("    * on its bound n(t1) >= 0, to verify.constraint_tol (the value is in summary.json)")
-        return "\n".join(lines)
-
 
 def _unjson(value):
     if isinstance(value, dict):
@@ -190,4 +153,6 @@ def load(directory) -> Result:
             if grid in arrays and name in arrays and len(arrays[name]) != len(arrays[grid]):
                 raise ResultFileError(f"{directory / TRAJECTORY}: {name} has {len(arrays[name])} rows, "
                                       f"{grid} has {len(arrays[grid])}")
-    return Result(_unjson(summary), arrays)
+    summary = _unjson(summary)
+    summary["config"] = from_saved(summary["config"])  # earlier layouts' keys of other problems dropped
+    return Result(summary, arrays)

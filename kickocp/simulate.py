@@ -24,13 +24,13 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .config import ConfigError, resolve
-from .integrators import lagrange_basis
+from .integrators import SteppingError, lagrange_basis, make_stepper
 from .kicks import build_model, build_problem
 from .models import HamiltonianModel
 from .result import Result
-from .stepping import SteppingError, make_stepper
+from .transcriptions import make_transcription  # a replayed result's own transcription gives its basis
 
 
 # --- how the configuration coordinates are laid out ---------------------------------------------
@@ -136,8 +136,6 @@ class ReplayedTorque(TorqueInput):
 
     @classmethod
     def from_result(cls, result: Result, source: str = "a result") -> "ReplayedTorque":
-        from .solve import make_transcription  # the result's own transcription gives the basis
-
         if "interval_controls" not in result.arrays:
             return cls.from_samples(result["t_control"], result["control"], source)
         basis = make_transcription(result.config["method"]).control_basis()
@@ -348,17 +346,3 @@ def replay_summary(problem, sim: Simulation, replayed: Result, model_cfg) -> dic
     if not sim.failure and len(at) == len(nodes) and np.allclose(at, replayed["t"], rtol=0, atol=1e-9):
         out["node_deviation_max"] = float(np.max(np.abs(sim.state[sim.node_indices] - nodes)))
     return out
-
-
-def short_summary(result: Result) -> str:
-    s = result.summary
-    lines = [
-        f"{s['problem']} simulated by {s['method_description']}: {s['status'].upper()}"
-        + ("" if s["status"] == "simulated" else f" ({s['message']})"),
-        f"  {s['torque_input']}, t in [0, {s['final_time']:.6g}], {s['steps']} steps, {s['wall_time_s']:.2f} s",
-        f"  max |energy error| {s['energy_error_max']:.2e}   max ||w| - 1| {s['unit_norm_error_max']:.2e}",
-    ]
-    if "terminal_miss" in s:
-        lines.append(f"  terminal miss {s['terminal_miss']:.2e}   max deviation at the solution's nodes "
-                     f"{s.get('node_deviation_max', math.nan):.2e}")
-    return "\n".join(lines)

@@ -9,28 +9,25 @@
 
 from __future__ import annotations
 
-import copy
 import math
 
 import numpy as np
 
 from . import lie
-from .config import ConfigError, resolve
+from .config import ConfigError, for_problem, resolve
 from .kicks import build_problem
 from .kicks.roundhouse import build_model, lift_guess, torus_map
 from .problem import InitialGuess
 from .result import Result
-from .solve import solve
+from .methods import solve
 
 
 def planar_config(cfg: dict) -> dict:
     """The planar front kick with the roundhouse config's parameters, cost, bounds and method."""
-    planar = copy.deepcopy(resolve(cfg))
-    planar["problem"] = "planar_front_kick"
-    defaults = resolve({})
-    planar["target"] = defaults["target"]  # the planar kick has its own end pose; Eq. 3.1 maps it onto the target
+    # The planar kick has its own end pose (Eq. 3.1 maps it onto the target) and no thigh twist.
+    planar = for_problem(cfg, "planar_front_kick", drop_own=True)
     # The coarse start is tuned per kick (the roundhouse config's 15 costs the planar kick time).
-    planar["method"]["refine_from"] = defaults["method"]["refine_from"]
+    planar["method"]["refine_from"] = resolve({})["method"]["refine_from"]
     return planar
 
 
@@ -106,7 +103,8 @@ def knee_rate_at_bound(cfg: dict, rate: float) -> bool:
 
 def multistart(cfg: dict, K: int, seed: int = 0, log=None) -> Result:
     """Solve from K deterministic starts; return the cheapest solved result (or the first one
-    if none solved) with ``starts`` and ``local_optima`` added to its summary."""
+    if none solved) with ``starts`` and ``local_optima`` added to its summary. ``log(name,
+    result)`` is called after each start (the CLI prints :func:`kickocp.report.start_line`)."""
     if int(K) != K or K < 1:
         raise ConfigError(f"--starts must be a positive integer (got {K})")
     cfg = resolve(cfg)
@@ -120,7 +118,7 @@ def multistart(cfg: dict, K: int, seed: int = 0, log=None) -> Result:
                         "knee_rate_at_bound": knee_rate_at_bound(cfg, float(v[-1, -1]))})
         results.append(result)
         if log:
-            log(f"  start {name}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")
+            log(name, result)
     solved = [i for i, r in enumerate(results) if r.solved]
     # The earliest start among those within rounding of the cheapest (ties are the same optimum).
     cheapest = min((results[i].cost for i in solved), default=None)

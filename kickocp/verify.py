@@ -198,16 +198,3 @@ class Certifier:
             s["status"], s["message"] = "failed", f"verification failed: {v['reason']}"
         return result, cert
 
-
-def second_order_line(summary: dict) -> str:
-    """The printed summary's lines about the certificate and the saddles escaped."""
-    so = summary["second_order"]
-    if "min_eigenvalue" not in so:
-        line = f"  second order: {so['verdict']}"
-    else:
-        line = (f"  second order: {so['verdict']} (min reduced-Hessian eigenvalue {so['min_eigenvalue']:.3g},"
-                f" {so['negative_directions']} negative directions, {so['time_s']:.2f} s)")
-    for e in summary.get("escaped_saddles", []):
-        line += (f"\n  escaped a saddle at cost {e['cost']:.10g} (t1 = {e['final_time']:.6g},"
-                 f" eigenvalue {e['min_eigenvalue']:.3g}): step {e['step']:g} x {e['sign']:+d}, re-solved to cost {e['reached_cost']:.10g}")
-    return line

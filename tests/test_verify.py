@@ -13,6 +13,7 @@ import pytest
 import kickocp
 from kickocp.config import load_config, with_values
 from kickocp.nlp import NLP
+from kickocp.report import summary_text
 from kickocp.second_order import LagrangianDerivatives, certificate, dynamics_split, null_space
 from kickocp.solve import DirectSolver
 
@@ -217,7 +218,7 @@ def test_the_saddle_escape_reaches_the_3d_kick():
     (saddle,) = r.summary["escaped_saddles"]
     assert saddle["cost"] == pytest.approx(EMBEDDED_PLANAR_COST, abs=1e-4)
     assert saddle["min_eigenvalue"] < 0 and saddle["reached_cost"] == r.cost
-    assert "escaped a saddle at cost 4.02322" in r.short_summary()
+    assert "escaped a saddle at cost 4.02322" in summary_text(r)
     # off the plane: the hip rotor leaves the (w, y) plane of rotations about the hinge axis e2
     q = r["state"][:, :4]
     assert np.max(np.abs(q[:, [1, 3]])) > 0.05
@@ -238,7 +239,7 @@ def test_a_knee_rate_on_its_bound_is_listed_on_it():
     s = {"problem": "roundhouse_kick", "method_description": "m", "status": "solved", "message": "", "cost": 4.0232,
          "final_time": 2.42, "boundary_residual": 0.0, "max_defect": 0.0, "iterations": 1, "build_time_s": 0.0,
          "solve_time_s": 0.0, "starts": entries, "best_start": "torus", "local_optima": distinct_optima(entries)}
-    text = Result(s).short_summary()
+    text = summary_text(Result(s))
     assert "-9.97e-09" not in text and "2.42  0*  from torus" in text
     assert "lift" not in text.split("distinct optima")[1]  # a failed start is not an optimum
 
