@@ -267,7 +267,7 @@ class DirectSolver:
 
             self._certifier = Certifier(self.problem, self.transcription, self.nlp)
         result, self.certificate = self._certifier.apply(result, solution, traj, self._parameters, self._bounds,
-                                                         self.config["verify"])
+                                                         self.config["verify"], converged(solution.stats))
         return result
 
 

@@ -120,13 +120,12 @@ REASONS = {"max_defect": "max defect", "boundary_residual": "boundary residual",
 
 
 def verification(verifier: Verifier, settings: dict, solution, traj, parameters, summary: dict,
-                 certificate=None) -> dict:
-    """Every check's value, threshold and pass, and the verdict ``passed``/``reason``."""
-    from .solve import converged, status_message
-
+                 certificate=None, converged: bool = False) -> dict:
+    """Every check's value, threshold and pass, and the verdict ``passed``/``reason``;
+    ``converged``: the solver's own verdict (its message is the summary's)."""
     b = verifier.nlp.bounds()
     checks = {
-        "solver": {"value": status_message(solution.stats), "pass": converged(solution.stats)},
+        "solver": {"value": summary["message"], "pass": bool(converged)},
         "max_defect": check(summary["max_defect"], settings["max_defect"], "max_defect"),
         "boundary_residual": check(summary["boundary_residual"], settings["boundary_residual"], "boundary_residual"),
         "bounds": check(_violation(solution.x, b["lbx"], b["ubx"]), settings["constraint_tol"], "bounds"),
@@ -174,11 +173,10 @@ class Certifier:
         return certificate(derivatives, solution.x, parameters, solution.lam_g, solution.lam_x, bounds,
                            settings["active_tol"], settings["curvature_tol"], dependent, determining)
 
-    def apply(self, result, solution, traj, parameters, bounds, settings):
+    def apply(self, result, solution, traj, parameters, bounds, settings, converged: bool):
         """``result`` with its cost re-evaluated, ``second_order`` and ``verification`` added and
-        its status decided; returns (result, certificate or None)."""
-        from .solve import converged
-
+        its status decided (``converged``: the solver's own verdict); returns (result,
+        certificate or None)."""
         s = result.summary
         s["ipopt_objective"] = solution.objective
         finite = bool(np.all(np.isfinite(solution.x)))
@@ -189,10 +187,10 @@ class Certifier:
                 try:
                     cert = self.certificate(solution, parameters, bounds, settings)
                 except np.linalg.LinAlgError:
-                    if converged(solution.stats):
+                    if converged:
                         raise
             s["second_order"] = cert.summary() if cert is not None else {"verdict": "not computed"}
-        v = verification(self.verifier, settings, solution, traj, parameters, s, cert)
+        v = verification(self.verifier, settings, solution, traj, parameters, s, cert, converged)
         s["verification"] = v
         if s["status"] == "solved" and not v["passed"]:
             s["status"], s["message"] = "failed", f"verification failed: {v['reason']}"
