@@ -87,7 +87,7 @@ def _old_layout(folder, legacy: dict):
 
 
 def test_results_saved_by_the_flat_schema_still_load_and_replay(tmp_path):
-    cfg = resolve({"method": {"N": 10}})
+    cfg = resolve({"method": {"N": 20}})  # N = 10 misses the dynamics by 5e-3 (> verify.max_defect): not "solved"
     kickocp.solve(cfg).save(tmp_path / "planar")
     _old_layout(tmp_path / "planar", {"target": {"hip_axis": [0.0, 1 / math.sqrt(2), 1 / math.sqrt(2)], "hip_angle": math.pi},
                                       "guess": {"thigh_twist": 0.0}})
