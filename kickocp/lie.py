@@ -1,10 +1,10 @@
-"""Quaternion rotors and the Lie-group calculus of SPEC §1, in CasADi.
+"""Quaternion rotors and the Lie-group calculus of docs/model.md §1, in CasADi.
 
 Every function works on ``casadi.SX``, ``casadi.MX`` and ``casadi.DM`` alike (and on
 numpy arrays, which CasADi turns into ``DM``). Conventions:
 
 * A quaternion is a 4-vector ``(w, x, y, z)`` (Hamilton, scalar first).
-* A rotor is a unit quaternion. With the dictionary ``i = -b1, j = -b2, k = -b3`` of SPEC §1,
+* A rotor is a unit quaternion. With the dictionary ``i = -b1, j = -b2, k = -b3`` of docs/model.md §1,
   the thesis rotor ``cos(θ/2) - sin(θ/2) B̂`` is the Hamilton quaternion
   ``(cos θ/2, sin θ/2 â)`` with ``B̂ = I â``: a rotation by θ about the axis ``â``.
 * Bivectors are stored by their components on ``(b1, b2, b3)``; since ``b_k = I e_k`` those
@@ -14,7 +14,7 @@ numpy arrays, which CasADi turns into ``DM``). Conventions:
 * ``exp(v)`` and ``cayley(v)`` take a rotation vector ``v`` (body frame) and return the rotor
   ``exp(-½ I v)``; both agree with the exponential to second order.
 
-The right-trivialized derivative of SPEC §1, ``⟨a, δf/δw⟩ = d/dε f(w exp(-ε a/2))``, is
+The right-trivialized derivative of docs/model.md §1, ``⟨a, δf/δw⟩ = d/dε f(w exp(-ε a/2))``, is
 :func:`right_gradient`: an automatic-differentiation Jacobian in ε, never a hand derivation.
 """
 
@@ -57,7 +57,7 @@ def qnorm(q):
 
 
 def rotate(q, v):
-    """The vector ``w v w̄`` of SPEC §1: the rotor ``q`` applied to the 3-vector ``v``."""
+    """The vector ``w v w̄`` of docs/model.md §1: the rotor ``q`` applied to the 3-vector ``v``."""
     q, v = _col(q), _col(v)
     qw, qv = q[0], q[1:4]
     # Expanded form of q ⊗ (0, v) ⊗ q̄ for a unit q; cheaper than two products.
@@ -174,7 +174,7 @@ def _perturbed(rotors, axes, eps):
 
 
 def right_gradient(fun, rotors, axes):
-    """Right-trivialized gradient ``δf/δw`` (SPEC §1) of ``fun(*rotors)``, by AD.
+    """Right-trivialized gradient ``δf/δw`` (docs/model.md §1) of ``fun(*rotors)``, by AD.
 
     ``rotors`` is a sequence of rotor expressions and ``axes`` a matching sequence of 3xk
     matrices whose columns span each factor's Lie algebra (the identity for SO(3), the single
@@ -237,7 +237,7 @@ def body_rate(rotor, rotor_rate):
 def planar_rotor(angle, axis=E2):
     """A quaternion rotor of a rotation by ``angle`` about a fixed unit ``axis``.
 
-    The SO(2) factors inside SO(3) x SO(2): the roundhouse knee, and the maximal torus (SPEC §3)
+    The SO(2) factors inside SO(3) x SO(2): the roundhouse knee, and the maximal torus (docs/model.md §3)
     in tests and guesses. It is ``exp(angle * axis)``, written without exp's small-angle branch.
     (The planar kick itself uses :func:`complex_rotor`.)
     """

@@ -41,7 +41,7 @@ def roundhouse_dir(tmp_path_factory):
     """A roundhouse-like result file: not a solution, a smooth spatial motion with the same
     arrays a roundhouse solve writes (hip quaternion, knee angle, world knee/foot positions).
 
-    The hip turns from the identity to the terminal rotor of SPEC §3 while twisting, the knee
+    The hip turns from the identity to the terminal rotor of docs/model.md §3 while twisting, the knee
     flexes and re-extends; positions come from the shared leg model.
     """
     from kickocp import lie

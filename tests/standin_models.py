@@ -57,7 +57,7 @@ class HeavySymmetricTop(HamiltonianModel):
 
 
 class SpatialLeg(HamiltonianModel):
-    """The two-limb leg on SO(3) x SO(2), built from the shared :class:`Leg` (SPEC §3).
+    """The two-limb leg on SO(3) x SO(2), built from the shared :class:`Leg` (docs/model.md §3).
 
     State ``(hip quaternion (4), knee_angle, hip_momentum (3, body frame), knee_momentum)``,
     the layout the roundhouse model is to have; joint torques as generalized forces.

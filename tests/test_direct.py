@@ -30,7 +30,7 @@ def test_solves_to_the_required_accuracy(config, method):
     assert r.status == "solved" and r.summary["message"] == "Solve_Succeeded"
     assert r.summary["boundary_residual"] < 1e-8
     assert r.summary["max_defect"] < 1e-6
-    # The anatomical optimum: the knee only flexes, the thigh overshoots horizontal (SPEC §6).
+    # The anatomical optimum: the knee only flexes, the thigh overshoots horizontal (docs/model.md §6).
     assert np.max(r["state"][:, 1]) <= 1e-9
     assert np.max(r["state"][:, 0]) > np.pi / 2 + 0.1
 
@@ -124,7 +124,7 @@ def test_same_config_same_result():
 
 
 def test_piecewise_constant_collocation_controls_converge_at_order_2():
-    """SPEC §6: with one control per interval collocation drops to order 2 in the cost."""
+    """docs/model.md §6: with one control per interval collocation drops to order 2 in the cost."""
     reference = solved(CONFIGS[0], "collocation", N=320).cost
     errors = []
     for N in (20, 40, 80):

@@ -69,7 +69,7 @@ def test_dictionary_of_spec_section_1():
     w = ca.DM([np.cos(theta / 2), 0, 0, 0]) - np.sin(theta / 2) * b2
     np.testing.assert_allclose(num(w), num(lie.exp(theta * lie.E2)), atol=1e-16)
     np.testing.assert_allclose(num(lie.rotate(w, [0, 0, -1])), [-np.sin(theta), 0, -np.cos(theta)], atol=1e-15)
-    # SPEC §3's terminal hip rotor exp(-π/2 b2) exp(π/4 b1) = -(b3 + b2)/√2.
+    # docs/model.md §3's terminal hip rotor exp(-π/2 b2) exp(π/4 b1) = -(b3 + b2)/√2.
     target = lie.qmul(lie.exp(np.pi * lie.E2), lie.exp(-np.pi / 2 * lie.E1))
     np.testing.assert_allclose(num(target), num(-(b3 + b2) / np.sqrt(2)), atol=1e-15)
 

@@ -1,4 +1,4 @@
-"""The planar model against SPEC §2's formulas, written out independently in numpy."""
+"""The planar model against docs/model.md §2's formulas, written out independently in numpy."""
 
 import numpy as np
 import pytest
@@ -27,7 +27,7 @@ def spec_hamiltonian(x, p):
 
 
 def spec_vector_field(x, u, p, convention):
-    """Hamilton's equations by central differences of the SPEC Hamiltonian."""
+    """Hamilton's equations by central differences of the Hamiltonian of docs/model.md §2."""
     grad = np.zeros(4)
     for k in range(4):
         step = np.zeros(4)
@@ -48,7 +48,7 @@ def test_metric_and_potential_equal_spec(rng, params):
 
 
 def test_momenta_are_the_spec_metric_times_the_velocities_sample_by_sample(rng):
-    """The Legendre map over many samples at once (columns) against SPEC §2's G, row by row."""
+    """The Legendre map over many samples at once (columns) against docs/model.md §2's G, row by row."""
     model = PlanarFrontKick(ODD)
     q, v = rng.uniform(-np.pi, np.pi, size=(7, 2)), rng.normal(size=(7, 2))
     pi = np.asarray(model.momenta(q.T, v.T)).T

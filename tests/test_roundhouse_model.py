@@ -1,6 +1,6 @@
 """Physics of the roundhouse model, each check against something it was not derived from.
 
-* the planar model (SPEC §3 maximal torus): vector field and flow;
+* the planar model (docs/model.md §3 maximal torus): vector field and flow;
 * conservation laws of the uncontrolled flow and the angular-momentum balance of Newton–Euler
   mechanics, with the angular momentum computed here in numpy from positions and velocities;
 * central finite differences along the group (w ⊗ exp(ε a)) for δH/δw and Hamilton's equations;
@@ -66,7 +66,7 @@ def test_planar_restriction_flow_and_positions():
     planar = integrate(pl.dynamics, xp0, up, 2.0)
     full = integrate(rh.dynamics, embed(xp0), np.r_[0.0, up[0], 0.0, up[1]], 2.0)
     np.testing.assert_allclose(full, np.array([embed(x) for x in planar]), atol=1e-10, rtol=0)
-    # Same rotors, same leg: knee and foot coincide (the leg swings toward -e1, SPEC §3).
+    # Same rotors, same leg: knee and foot coincide (the leg swings toward -e1, docs/model.md §3).
     for xp, x in zip(planar[::10], full[::10]):
         for a, b in zip(pl.world_points(xp[:2]), rh.world_points(x[:5])):
             np.testing.assert_allclose(np.asarray(b).ravel(), np.asarray(a).ravel(), atol=1e-10)

@@ -111,7 +111,7 @@ def test_kick_diagram_spatial_has_three_views(roundhouse_result):
 
 
 def test_eq_3_1_rotors():
-    """Eq. 3.1 at the end of a planar kick is the roundhouse terminal rotor (SPEC §3)."""
+    """Eq. 3.1 at the end of a planar kick is the roundhouse terminal rotor (docs/model.md §3)."""
     from kickocp.config import resolve
     from kickocp.kicks.roundhouse import build_model, torus_configuration
 

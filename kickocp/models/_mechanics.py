@@ -75,7 +75,7 @@ class HamiltonianModel(ABC):
         return self.configuration_names + self.momentum_names
 
     def metric_of(self, rotors):
-        """G: the Hessian of the kinetic energy in the body velocities (SPEC §3)."""
+        """G: the Hessian of the kinetic energy in the body velocities (docs/model.md §3)."""
         return self._rotor_metric(*rotors)
 
     @cached_property
@@ -94,7 +94,7 @@ class HamiltonianModel(ABC):
         return 0.5 * ca.dot(momentum, ca.solve(G, momentum)) + self.potential(rotors)
 
     def vector_field(self, x, u):
-        """Hamilton's equations on the group (SPEC §1), the torques of ``u`` added."""
+        """Hamilton's equations on the group (docs/model.md §1), the torques of ``u`` added."""
         q, momentum = x[: self.nq], x[self.nq :]
         rotors = self.rotors(q)
         velocity = ca.solve(self.metric_of(rotors), momentum)

@@ -1,4 +1,4 @@
-"""The planar front kick on the torus SO(2) x SO(2) (SPEC §2, thesis 2.2).
+"""The planar front kick on the torus SO(2) x SO(2) (docs/model.md §2, thesis 2.2).
 
 Coordinates are the hip and knee angles ``(α, β)``. The rotors are the SO(2) specialisation of
 the Lie layer: unit complex numbers ``(cos α, sin α)`` acting on the kick's plane, the e1-e3

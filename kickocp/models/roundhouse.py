@@ -1,4 +1,4 @@
-"""The roundhouse kick on SO(3) x SO(2) (SPEC §3, thesis 2.3).
+"""The roundhouse kick on SO(3) x SO(2) (docs/model.md §3, thesis 2.3).
 
 The hip is a free rotor ``w_α`` (a unit quaternion, four state components); the knee is a hinge
 about the thigh's body axis e2 (``w_β = exp(-β/2 b2)``, stored by its angle β). The momenta are
@@ -7,7 +7,7 @@ the knee rate n). Everything dynamic — G, δH/δw, the coadjoint term — come
 :class:`~kickocp.models.HamiltonianModel` by AD of the kinetic energy written from the rotors (:class:`Leg`).
 
 Restricted to hip rotors about e2 this is :class:`PlanarFrontKick` exactly (the same rotors),
-which is SPEC §3's maximal-torus consistency; the tests check it.
+which is docs/model.md §3's maximal-torus consistency; the tests check it.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ class RoundhouseKick(LegModel):
         return [q[0:4], lie.planar_rotor(q[4])]
 
     def configuration_rate(self, q, velocity):
-        # q̇ = ½ q ⊗ (0, e) for the hip (right trivialization, SPEC §1); β̇ = n for the knee.
+        # q̇ = ½ q ⊗ (0, e) for the hip (right trivialization, docs/model.md §1); β̇ = n for the knee.
         hip_rate = 0.5 * lie.qmul(q[0:4], ca.vertcat(0, velocity[0:3]))
         return ca.vertcat(hip_rate, velocity[3])
 

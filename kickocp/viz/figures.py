@@ -113,7 +113,7 @@ def torques_figure(result, title="Joint torques (cf. thesis Fig. 3.5)"):
             ax.plot(tc, u[:, k], color=color, linestyle=ls, label=label)
     ax.axhline(0.0, color="0.6", linewidth=0.8)
     convention = (result.summary.get("config") or {}).get("model", {}).get("torque_convention")
-    if convention:  # the planar kick's two readings of the torques (SPEC §2)
+    if convention:  # the planar kick's two readings of the torques (docs/model.md §2)
         title += f"\n{convention} torque convention"
     ax.set(xlabel=LABELS["t"], ylabel=LABELS["torque"], title=title)
     ax.legend()
