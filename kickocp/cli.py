@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -26,9 +27,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
 
-    solve = sub.add_parser("solve", help="solve a kick by the direct method")
+    solve = sub.add_parser("solve", help="solve a kick (direct transcription, or direct then indirect shooting)")
     solve.add_argument("--config", required=True, help="TOML config file (see configs/)")
-    solve.add_argument("--out", default=None, help="result folder (default: results/<config name>)")
+    solve.add_argument("--out", default=None, help="result folder, replaced whole (default: results/<config name>-<what ran>-<hash>; "
+                       "results/<config name> then links to the run of the config as written)")
     solve.add_argument("--method", choices=["collocation", "ms", "indirect"],
                        help="transcription, or indirect (direct solve, then Pontryagin shooting) (overrides method.name)")
     solve.add_argument("--N", type=int, help="number of intervals (overrides method.N)")
@@ -46,7 +48,8 @@ def _parser() -> argparse.ArgumentParser:
 
     simulate = sub.add_parser("simulate", help="integrate the leg forward under zero, constant or replayed torques")
     simulate.add_argument("--config", required=True, help="TOML config file with a [simulate] section")
-    simulate.add_argument("--out", default=None, help="result folder (default: results/<config name>)")
+    simulate.add_argument("--out", default=None, help="result folder, replaced whole (default: results/<config name>-<integrator>-<hash>; "
+                          "results/<config name> then links to the run of the config as written)")
     simulate.add_argument("--controls", metavar="RESULT_DIR",
                           help="replay the torques of a solved result (its model, start and horizon too)")
     simulate.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
@@ -90,15 +93,20 @@ def _load_result(path, flag):
         raise _BadInput(f"cannot use {flag} {path}: {exc}") from None
 
 
-def _save(result, args, summary: str) -> Path:
-    out = Path(args.out) if args.out else Path("results") / Path(args.config).stem
+def _save(result, args, summary: str, cfg, tag: str, extras: dict) -> Path:
+    """Write to ``--out``, or to the run's own default folder (kickocp.folders: named by what ran,
+    never shared by runs that differ); print where."""
+    from .folders import default_folder, point
+
+    out, alias = (Path(args.out), None) if args.out else default_folder(args.config, cfg, tag, extras)
     try:
         result.save(out)
     except OSError as exc:
         raise _BadInput(f"cannot write the result to {out}: {exc}") from None
+    pointed = alias is not None and point(alias, out)
     if not args.quiet:
         print(summary)
-        print(f"  written to {out}/")
+        print(f"  written to {out}/" + (f" ({alias} points to it)" if pointed else ""))
     return out
 
 
@@ -114,7 +122,12 @@ def _solve(args) -> int:
     special = args.starts is not None or args.init == "torus"
     progress = not args.quiet and sys.stderr.isatty()
     result = _solve_roundhouse_starts(args, cfg) if special else solve(cfg, init=init, progress=progress)
-    out = _save(result, args, result.short_summary())
+    from .folders import solve_tag, trajectory_digest
+
+    extras = {"init": "torus" if args.init == "torus" else trajectory_digest(init)} if args.init else {}
+    if args.starts is not None:
+        extras["starts"] = args.starts
+    out = _save(result, args, result.short_summary(), cfg, solve_tag(cfg, args.init, args.starts), extras)
     if args.plot:
         _write_figures([result], [out.name], out / "figures", ["png"], False, args.quiet)
     if args.animate:
@@ -128,7 +141,10 @@ def _simulate(args) -> int:
     cfg = _resolve_config(args)
     controls = _load_result(args.controls, "--controls") if args.controls else None
     result = run(cfg, controls, controls_source=args.controls or "a result")
-    _save(result, args, short_summary(result))
+    from .folders import simulate_tag, trajectory_digest
+
+    extras = {"controls": trajectory_digest(controls)} if controls is not None else {}
+    _save(result, args, short_summary(result), cfg, simulate_tag(cfg, controls is not None), extras)
     return EXIT_OK if result.status == "simulated" else EXIT_FAILED
 
 
@@ -197,7 +213,7 @@ def _plot(args) -> int:
     if unknown or not formats:
         raise _BadInput(f"--format: unknown {', '.join(unknown) or '(empty)'} (known: {', '.join(FORMATS)})")
     results = [_load_view(d) for d in args.results]
-    names = [Path(d).resolve().name for d in args.results]
+    names = [Path(os.path.abspath(d)).name for d in args.results]  # a link's own name: results/<config stem>
     out = Path(args.out) if args.out else Path(args.results[0]) / "figures"
     if args.dpi is not None and not 0 < args.dpi <= MAX_DPI:
         raise _BadInput(f"--dpi must be positive and at most {MAX_DPI} (got {args.dpi})")

@@ -87,14 +87,17 @@ class Result:
         return self.arrays[name]
 
     def save(self, directory) -> Path:
-        """Write both files, each atomically; the summary goes last and an old one is removed
-        first, so a folder whose summary.json exists always holds its own trajectory."""
-        directory = Path(directory)
+        """Write summary.json and trajectory.npz into a fresh folder that replaces ``directory``
+        whole (kickocp.folders.replace_folder): nothing of an older result stays beside them."""
+        from .folders import replace_folder
+
         text = json.dumps(_jsonable(self.summary), indent=2) + "\n"  # fails before anything is touched
-        (directory / SUMMARY).unlink(missing_ok=True)
-        _atomic_write(directory / TRAJECTORY, lambda fh: np.savez(fh, **self.arrays))
-        _atomic_write(directory / SUMMARY, lambda fh: fh.write(text.encode()))
-        return directory
+
+        def fill(folder):
+            _atomic_write(folder / TRAJECTORY, lambda fh: np.savez(fh, **self.arrays))
+            _atomic_write(folder / SUMMARY, lambda fh: fh.write(text.encode()))
+
+        return replace_folder(directory, fill)
 
     def short_summary(self) -> str:
         s = self.summary
