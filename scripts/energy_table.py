@@ -4,11 +4,13 @@ The planar leg is released from rest with the whole leg horizontal (hip_angle = 
 knee_angle = 0) and falls without torques over t in [0, 100]. For each integrator and step the
 table gives the largest |H(t) - H(0)|, the error at t = 100 (a drifting method ends near its
 maximum, a symplectic one need not), the observed order between consecutive steps
-(log2 of the ratio of the maxima: the steps halve), and the wall time of the integration.
+(log2 of the ratio of the maxima: the steps halve), and with ``--times`` the wall time of each
+integration (not in the doc: it varies with the machine's load).
 
-    PYTHONPATH=$PWD python scripts/energy_table.py [--t-end 100] [--steps 0.04 0.02 ...] [--plot F.png]
+    PYTHONPATH=$PWD python scripts/energy_table.py [--t-end 100] [--steps 0.04 0.02 ...] [--times] [--plot F.png]
 
-Prints a Markdown table (the one in docs/simulate.md); ``--plot`` also draws the maxima against
+Prints a Markdown table (the one in docs/simulate.md; tests/test_doc_numbers.py regenerates and
+compares it); ``--plot`` also draws the maxima against
 the step on log-log axes (docs/img/energy_error.png).
 """
 
@@ -25,40 +27,70 @@ from kickocp.simulate import ConstantTorque, simulate
 METHODS = ("rk4", "midpoint", "gauss4", "gauss6")
 
 
+COLUMNS = ("integrator", "step", "max abs(H error)", "abs(H error) at t_end", "observed order")
+
+
+def rows(t_end=100.0, steps=(0.04, 0.02, 0.01, 0.005, 0.0025), methods=METHODS, cvodes=(1e-10, 1e-12)):
+    """One dict per table row: integrator, step, max_error, final_error, order, wall_time_s."""
+    model, zero = PlanarFrontKick(), ConstantTorque([0.0, 0.0])
+    start = np.array([math.pi / 2, 0.0, 0.0, 0.0])
+    out = []
+    for name in methods:
+        previous = None
+        for h in steps:
+            sim = simulate(model, start, zero, t_end, h, name)
+            if sim.failure:
+                out.append({"integrator": name, "step": h, "failure": sim.failure, "wall_time_s": sim.wall_time_s})
+                previous = None
+                continue
+            err = float(np.max(np.abs(sim.energy_error)))
+            order = None if previous is None else math.log(previous[1] / err) / math.log(previous[0] / h)
+            out.append({"integrator": name, "step": h, "max_error": err, "final_error": abs(float(sim.energy_error[-1])),
+                        "order": order, "wall_time_s": sim.wall_time_s})
+            previous = (h, err)
+    for tol in cvodes:
+        # Output every 0.01 (the tolerance, not the output grid, sets CVODES's accuracy).
+        sim = simulate(model, start, zero, t_end, 0.01, "cvodes", tolerance=tol)
+        out.append({"integrator": f"cvodes, tol {tol:g}", "step": None, "max_error": float(np.max(np.abs(sim.energy_error))),
+                    "final_error": abs(float(sim.energy_error[-1])), "order": None, "wall_time_s": sim.wall_time_s})
+    return out
+
+
+def markdown(table, times=False) -> str:
+    """The Markdown table docs/simulate.md prints (``times``: a wall-time column, not in the doc)."""
+    header = COLUMNS + (("wall time (s)",) if times else ())
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for r in table:
+        step = "adaptive" if r["step"] is None else f"{r['step']:g}"
+        if "failure" in r:
+            cells = [r["integrator"], step, f"failed: {r['failure']}", "", ""]
+        else:
+            order = "" if r["order"] is None else f"{r['order']:.2f}"
+            cells = [r["integrator"], step, f"{r['max_error']:.2e}", f"{r['final_error']:.2e}", order]
+        if times:
+            cells.append(f"{r['wall_time_s']:.2f}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--t-end", type=float, default=100.0)
     parser.add_argument("--steps", type=float, nargs="+", default=[0.04, 0.02, 0.01, 0.005, 0.0025])
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     parser.add_argument("--cvodes", type=float, nargs="*", default=[1e-10, 1e-12], help="CVODES tolerances for reference rows")
+    parser.add_argument("--times", action="store_true", help="add each integration's wall time (varies with the load)")
     parser.add_argument("--plot", metavar="FILE", help="also write the error-vs-step figure")
     args = parser.parse_args(argv)
 
-    model, zero = PlanarFrontKick(), ConstantTorque([0.0, 0.0])
-    start = np.array([math.pi / 2, 0.0, 0.0, 0.0])
     print(f"Chaotic planar case, leg released horizontal from rest, t in [0, {args.t_end:g}]\n")
-    print("| integrator | step | max abs(H error) | abs(H error) at t_end | observed order | wall time (s) |")
-    print("|---|---|---|---|---|---|")
-    curves = {}
-    for name in args.methods:
-        previous = None
-        for h in args.steps:
-            sim = simulate(model, start, zero, args.t_end, h, name)
-            if sim.failure:
-                print(f"| {name} | {h:g} | failed: {sim.failure} | | | {sim.wall_time_s:.2f} |")
-                previous = None
-                continue
-            err = float(np.max(np.abs(sim.energy_error)))
-            order = "" if previous is None else f"{math.log(previous[1] / err) / math.log(previous[0] / h):.2f}"
-            print(f"| {name} | {h:g} | {err:.2e} | {abs(sim.energy_error[-1]):.2e} | {order} | {sim.wall_time_s:.2f} |")
-            previous = (h, err)
-            curves.setdefault(name, []).append((h, err))
-    for tol in args.cvodes:
-        # Output every 0.01 (the tolerance, not the output grid, sets CVODES's accuracy).
-        sim = simulate(model, start, zero, args.t_end, 0.01, "cvodes", tolerance=tol)
-        err = float(np.max(np.abs(sim.energy_error)))
-        print(f"| cvodes, tol {tol:g} | adaptive | {err:.2e} | {abs(sim.energy_error[-1]):.2e} | | {sim.wall_time_s:.2f} |")
+    table = rows(args.t_end, args.steps, args.methods, args.cvodes)
+    print(markdown(table, args.times))
     if args.plot:
+        curves = {}
+        for r in table:
+            if r["step"] is not None and "failure" not in r:
+                curves.setdefault(r["integrator"], []).append((r["step"], r["max_error"]))
         plot(curves, args.t_end, args.plot)
 
 

@@ -81,13 +81,10 @@ def test_screenshot_shows_the_leg(planar_result, tmp_path):
 
 @pytest.mark.slow
 def test_solved_roundhouse_reaches_target(tmp_path):
-    """A real roundhouse solve (once that kick is registered) played in the browser."""
+    """A real roundhouse solve played in the browser: the foot ends where the solve put it."""
     from kickocp import load_config, solve
-    from kickocp.kicks import PROBLEMS
 
-    config = Path("configs/roundhouse_kick.toml")
-    if "roundhouse_kick" not in PROBLEMS or not config.exists():
-        pytest.skip("the roundhouse kick is not in this checkout (kickocp.kicks.PROBLEMS)")
+    config = Path(__file__).resolve().parents[1] / "configs" / "roundhouse_kick.toml"
     result = solve(load_config(config))
     assert result.solved
     page = export_html(result, tmp_path / "kick.html")

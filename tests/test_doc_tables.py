@@ -1,0 +1,93 @@
+"""The simulation tables docs/simulate.md prints are the ones the code computes now.
+
+Each table is regenerated (the planar energy table by ``scripts/energy_table.py`` itself) and every
+entry compared with the doc to its printed precision, so a stale number fails here. The runs are
+fixed-step (or CVODES at a fixed tolerance) and deterministic on a platform. Entries at the level
+of rounding (below 1e-12: the accumulated round-off of 20 000 steps, which a different libm or
+compiler may change) are only required to be at that level in both; observed orders computed
+from such entries are not compared. Wall times are not in the docs: they vary with the load.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+from kickocp.config import apply_override, load_config
+from kickocp.simulate import run
+
+ROOT = Path(__file__).resolve().parents[1]
+SIMULATE_MD = (ROOT / "docs" / "simulate.md").read_text()
+ROUNDING = 1e-12
+
+
+def table_after(heading: str) -> list[list[str]]:
+    """Cells of the first Markdown table after ``heading`` (header and rule dropped)."""
+    lines = SIMULATE_MD[SIMULATE_MD.index(heading):].splitlines()
+    first = next(i for i, line in enumerate(lines) if line.startswith("|"))
+    rows = []
+    for line in lines[first:]:
+        if not line.startswith("|"):
+            break
+        rows.append([c.strip() for c in line.strip().strip("|").split("|")])
+    return rows[2:]
+
+
+def same_to_print(computed: float, printed: str) -> bool:
+    """``printed`` is ``computed`` rounded as printed (an e-format or fixed-point number)."""
+    if abs(computed) < ROUNDING and abs(float(printed)) < ROUNDING:
+        return True
+    mantissa = printed.lower().split("e")[0]
+    decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
+    fmt = f"{{:.{decimals}e}}" if "e" in printed.lower() else f"{{:.{decimals}f}}"
+    return fmt.format(computed) == printed
+
+
+def energy_table_module():
+    spec = importlib.util.spec_from_file_location("energy_table", ROOT / "scripts" / "energy_table.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.slow
+def test_the_planar_energy_table_is_what_scripts_energy_table_prints():
+    doc = table_after("Energy error against step")
+    assert len(doc) == 22, "docs/simulate.md's energy table lost rows"
+    computed = energy_table_module().rows()
+    assert [(r["integrator"], "adaptive" if r["step"] is None else f"{r['step']:g}") for r in computed] == \
+        [(row[0], row[1]) for row in doc]
+    stale = []
+    previous = None
+    for r, (name, step, max_error, final_error, order) in zip(computed, doc):
+        assert "failure" not in r, r
+        if not same_to_print(r["max_error"], max_error) or not same_to_print(r["final_error"], final_error):
+            stale.append(f"{name} {step}: doc {max_error}, {final_error}; computed {r['max_error']:.2e}, "
+                         f"{r['final_error']:.2e}")
+        assert bool(order) == (r["order"] is not None), (name, step, order)
+        meaningful = previous is not None and min(previous["max_error"], r["max_error"]) >= ROUNDING
+        if order and meaningful and f"{r['order']:.2f}" != order:  # an order between rounding errors means nothing
+            stale.append(f"{name} {step}: doc order {order}, computed {r['order']:.2f}")
+        previous = r if r["step"] is not None else None
+    assert not stale, "docs/simulate.md's energy table is stale (python scripts/energy_table.py):\n" + "\n".join(stale)
+    # The prose quotes the gauss6 and rk4 runs at 0.005 and gauss6's error at t = 100.
+    by = {(r["integrator"], r["step"]): r for r in computed}
+    quoted = (f"max |H error| {by['gauss6', 0.005]['max_error']:.2e}", f"RK4 at the same step: {by['rk4', 0.005]['max_error']:.2e}",
+              f"it ends at {by['rk4', 0.005]['final_error']:.2e}", f"error at t = 100 is {by['gauss6', 0.005]['final_error']:.2e}")
+    for text in quoted:
+        assert text in " ".join(SIMULATE_MD.split()), f"docs/simulate.md should say {text!r}"
+
+
+@pytest.mark.slow
+def test_the_spatial_energy_table_is_what_the_simulator_computes():
+    doc = table_after("### The 3-D analogue")
+    assert [row[:2] for row in doc] == [["gauss6", "0.01"], ["gauss6", "0.005"], ["rk4", "0.01"]]
+    base = load_config(ROOT / "configs" / "uncontrolled_roundhouse.toml")
+    for integrator, step, energy, unit_norm in doc:
+        cfg = apply_override(apply_override(base, f'simulate.integrator="{integrator}"'), f"simulate.step={step}")
+        s = run(cfg).summary
+        assert s["status"] == "simulated", s["message"]
+        assert same_to_print(s["energy_error_max"], energy), (integrator, step, s["energy_error_max"], energy)
+        assert same_to_print(s["unit_norm_error_max"], unit_norm), (integrator, step, s["unit_norm_error_max"], unit_norm)
