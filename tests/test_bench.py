@@ -1,20 +1,61 @@
-"""The benchmark script runs (tiny N): it checks the script, never the speed."""
+"""The benchmark script (tiny N): the table it writes holds the rows asked for, and its costs and
+iteration counts are the ones kickocp computes when asked directly. It checks the script's
+numbers, never the speed."""
 
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
+import kickocp
+
+ROOT = Path(__file__).resolve().parents[1]
+COLUMNS = ["method", "N", "kickocp build", "kickocp solve", "kickocp iter", "rockit build+solve", "rockit iter",
+           "ratio (build+solve)", "kickocp cost", "rockit cost", "costs", "kickocp default build+solve (iter)"]
+
+
+def planar_table(markdown: str) -> list[dict]:
+    lines = markdown.splitlines()
+    head = next(i for i, line in enumerate(lines) if line.startswith("| method | N | kickocp build"))
+    assert [c.strip() for c in lines[head].strip("|").split("|")] == COLUMNS
+    rows = []
+    for line in lines[head + 2:]:
+        if not line.startswith("|"):
+            break
+        rows.append(dict(zip(COLUMNS, (c.strip() for c in line.strip().strip("|").split("|")))))
+    return rows
+
 
 @pytest.mark.slow
-def test_bench_script_runs_on_tiny_N(tmp_path):
+def test_bench_table_has_its_rows_and_the_costs_kickocp_computes(tmp_path):
     out, js = tmp_path / "B.md", tmp_path / "b.json"
     p = subprocess.run([sys.executable, "scripts/bench.py", "--quick", "--out", str(out), "--json", str(js)],
-                       capture_output=True, text=True)
+                       capture_output=True, text=True, cwd=ROOT)
     assert p.returncode == 0, p.stderr[-2000:]
     report = json.loads(js.read_text())
-    assert {row["method"] for row in report["rows"]} == {"collocation", "ms"}
-    assert all(row["kickocp"]["solved"] for row in report["rows"])
-    assert report["resolve"]["agree"]
-    assert "# Benchmarks" in out.read_text()
+    rows = planar_table(out.read_text())
+    assert [(r["method"], r["N"]) for r in rows] == [("collocation", "6"), ("collocation", "12"), ("ms", "6"), ("ms", "12")]
+    assert [(r["method"], str(r["N"])) for r in report["rows"]] == [(r["method"], r["N"]) for r in rows]
+    for row, data in zip(rows, report["rows"]):
+        cfg = kickocp.load_config(ROOT / "configs" / "planar_front_kick.toml")
+        cfg["method"].update(name=row["method"], N=int(row["N"]), controls="intervals", refine_from=0)
+        direct = kickocp.solve(cfg)  # the row's problem, solved here, not by the script
+        assert direct.solved and data["kickocp"]["solved"]
+        assert row["kickocp cost"] == f"{direct.cost:.10f}", (row, direct.cost)
+        assert int(row["kickocp iter"]) == direct.summary["iterations"] == data["kickocp"]["iterations"]
+        assert data["kickocp"]["cost"] == pytest.approx(direct.cost, rel=1e-12)
+        assert row["kickocp default build+solve (iter)"] == "same"  # below 4 x refine_from: no coarse start
+        if data["rockit"]:  # the peer solves the same NLP: the same optimum
+            assert row["costs"] == "agree" and abs(float(row["rockit cost"]) - direct.cost) <= 1e-7 * direct.cost
+    # Costs fall toward the N = 60 optimum as the mesh refines, from above for both transcriptions here.
+    for method in ("collocation", "ms"):
+        coarse, fine = (float(r["kickocp cost"]) for r in rows if r["method"] == method)
+        assert coarse > fine > 4.0232227465
+    resolve = report["resolve"]
+    assert resolve["agree"] and resolve["warm_cost"] == pytest.approx(resolve["fresh_cost"], rel=1e-8)
+    assert f"(first: {resolve['warm_cost']:.10f} against {resolve['fresh_cost']:.10f})" in out.read_text()
+    roundhouse = report["roundhouse"]["kickocp"]
+    assert roundhouse["solved"] and f"| kickocp | {roundhouse['build_time_s']:.2f} |" in out.read_text()
+    assert roundhouse["unit_norm_error"] < 1e-12 and roundhouse["threads2_same_cost"]

@@ -1,11 +1,15 @@
 """The command line: solving, overrides, and one-line errors with exit code 2 for bad input."""
 
 import json
+import math
+import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
+from kickocp import load, solve
 from kickocp.config import ConfigError, apply_override, load_config, resolve
 
 
@@ -19,23 +23,46 @@ def write(tmp_path, text, name="c.toml"):
     return str(path)
 
 
-def test_solve_writes_the_result_and_prints_a_summary(tmp_path):
+SUMMARY_LINE = re.compile(r"cost (\S+)\s+final time t1 = (\S+)")
+
+
+def test_solve_prints_and_writes_what_the_api_computes(tmp_path):
     out = tmp_path / "res"
     p = run("solve", "--config", "configs/planar_front_kick.toml", "--out", str(out), "--N", "30", "--set", "cost.a=2.0")
     assert p.returncode == 0, p.stderr
-    assert "SOLVED" in p.stdout and "cost" in p.stdout
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "solved" and summary["N"] == 30
-    assert summary["config"]["cost"]["a"] == 2.0
-    assert (out / "trajectory.npz").is_file()
+    cfg = apply_override(apply_override(load_config("configs/planar_front_kick.toml"), "cost.a=2.0"), "method.N=30")
+    api = solve(cfg)
+    assert api.solved
+    cost, t1 = SUMMARY_LINE.search(p.stdout).groups()
+    assert float(cost) == pytest.approx(api.cost, rel=1e-9)  # printed to 10 digits
+    assert float(t1) == pytest.approx(api.final_time, rel=1e-5)  # printed to 6
+    assert p.stdout.splitlines()[0] == "planar_front_kick by radau collocation, degree 3, N=30: SOLVED"
+    assert p.stdout.rstrip().endswith(f"written to {out}/")
+    saved = load(out)
+    assert saved.status == "solved" and saved.summary["N"] == 30 and saved.config == api.config
+    assert saved.cost == pytest.approx(api.cost, rel=1e-12) and saved.summary["iterations"] == api.summary["iterations"]
+    np.testing.assert_allclose(saved["state"], api["state"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(saved["control"], api["control"], rtol=0, atol=1e-9)
+    # What was written is the kick: at rest hanging at t = 0, thigh horizontal and still, knee straight at t1.
+    assert [str(n) for n in saved["state_names"]] == ["hip_angle", "knee_angle", "hip_momentum", "knee_momentum"]
+    assert saved["state"].shape == (31, 4) and saved["t"][0] == 0
+    assert saved["t"][-1] == pytest.approx(api.final_time, rel=1e-12)
+    np.testing.assert_allclose(saved["state"][0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(saved["state"][-1][:2], [math.pi / 2, 0.0], atol=1e-9)
+    assert abs(saved["velocities"][-1][0]) < 1e-9 and saved.summary["boundary_residual"] < 1e-9
 
 
 def test_solver_failure_exits_1_and_writes_a_failed_summary(tmp_path):
     out = tmp_path / "res"
     p = run("solve", "--config", "configs/planar_front_kick.toml", "--out", str(out), "--set", "solver.max_iter=2")
     assert p.returncode == 1
-    assert "FAILED" in p.stdout
-    assert json.loads((out / "summary.json").read_text())["status"] == "failed"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["iterations"] == 2
+    assert summary["message"] == "Maximum_Iterations_Exceeded"
+    assert p.stdout.splitlines()[0].endswith("FAILED (Maximum_Iterations_Exceeded)")
+    cost, _ = SUMMARY_LINE.search(p.stdout).groups()
+    assert float(cost) == pytest.approx(summary["cost"], rel=1e-9)  # the last iterate, kept and labelled
+    assert load(out)["state"].shape == (61, 4)
 
 
 BAD = {

@@ -251,20 +251,35 @@ def test_coarse_start_reaches_the_same_optimum_in_fewer_iterations():
     refined = kickocp.solve(cfg)
     cfg["method"]["refine_from"] = 0
     plain = kickocp.solve(cfg)
-    assert refined.solved and plain.solved
+    cfg["method"]["N"] = 20
+    coarse_alone = kickocp.solve(cfg)
+    assert refined.solved and plain.solved and coarse_alone.solved
     start = refined.summary["coarse_start"]
-    assert start["N"] == 20 and start["iterations"] > 0
+    # The coarse start is the N = 20 solve itself: its cost and iterations, as solved alone.
+    assert start["N"] == 20 and start["status"] == "solved"
+    assert start["iterations"] == coarse_alone.summary["iterations"] > 0
+    assert abs(start["cost"] - coarse_alone.cost) <= 1e-12 * coarse_alone.cost
+    # ... an optimum of another mesh (Radau-3 at N = 20 is 6e-5 below N = 80 here), not the fine one.
+    assert 1e-6 < abs(start["cost"] - refined.cost) < 1e-3
     assert refined.summary["solve_time_s"] >= start["solve_time_s"]  # the times include the coarse solve
+    assert refined.summary["build_time_s"] >= start["build_time_s"]
+    assert refined.summary["N"] == 80 and refined["state"].shape[0] == plain["state"].shape[0]
     assert abs(refined.cost - plain.cost) <= 1e-9 * plain.cost
     assert abs(refined.final_time - plain.final_time) <= 1e-7
-    assert refined.summary["iterations"] < plain.summary["iterations"]
+    np.testing.assert_allclose(refined["state"], plain["state"], rtol=0, atol=1e-6)
+    assert refined.summary["iterations"] < plain.summary["iterations"]  # measured: 8 against 14
     assert "coarse_start" not in plain.summary
 
 
 def test_no_coarse_start_below_four_times_the_coarse_mesh():
     cfg = kickocp.load_config("configs/planar_front_kick.toml")
     cfg["method"].update(N=79, refine_from=20)
-    assert "coarse_start" not in kickocp.solve(cfg).summary
+    below = kickocp.solve(cfg)
+    cfg["method"]["refine_from"] = 0
+    plain = kickocp.solve(cfg)
+    assert "coarse_start" not in below.summary
+    # ... the very solve without a coarse start: the same path from the same guess.
+    assert below.summary["iterations"] == plain.summary["iterations"] and below.cost == plain.cost
 
 
 def test_resolve_with_a_changed_bound_rebuilds_no_solver_and_matches_a_fresh_solve():
@@ -304,4 +319,4 @@ def test_solve_leaves_a_problem_passed_in_unchanged():
     problem = build_problem(cfg)
     guess = problem.guess
     result = kickocp.solve(cfg, problem=problem)
-    assert result.solved and "coarse_start" in result.summary and problem.guess is guess
+    assert result.solved and result.summary["coarse_start"]["N"] == 3 and problem.guess is guess
