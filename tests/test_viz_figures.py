@@ -197,3 +197,30 @@ def test_solve_plot_shortcut(tmp_path):
     assert done.returncode == 0, done.stderr
     assert sorted(p.name for p in (tmp_path / "r" / "figures").iterdir()) == sorted(
         f"{s}.png" for s in ["fig3_1_torus", "fig3_2_hamiltonian", "fig3_4_kick_diagram", "fig3_5_torques", "fig3_6_kick3d_eq3_1"])
+
+
+def _overlaps(a, b) -> bool:
+    return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1
+
+
+@pytest.mark.parametrize("which", ["planar", "roundhouse"])
+def test_kick_diagram_legend_covers_no_data_and_no_tick_label(which, planar_result, roundhouse_result):
+    """The legend sits outside every panel (it once covered the roundhouse side view's foot path
+    and its -2.0 tick label), and no panel is squeezed to a strip beside a wide one."""
+    result = planar_result if which == "planar" else roundhouse_result
+    fig = F.kick_diagram(result)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    legends = fig.legends + [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    assert len(legends) == 1
+    box = legends[0].get_window_extent(renderer)
+    for ax in fig.axes:
+        assert not _overlaps(box, ax.get_tightbbox(renderer)), f"legend overlaps the {ax.get_title()} panel"
+        for line in ax.lines:
+            xy = ax.transData.transform(line.get_xydata())
+            inside = (xy[:, 0] > box.x0) & (xy[:, 0] < box.x1) & (xy[:, 1] > box.y0) & (xy[:, 1] < box.y1)
+            assert not inside.any()
+        # Equal aspect, and the data fill the panel's box in both directions (no squeezed strip).
+        assert ax.get_aspect() == 1.0
+        extent = ax.get_window_extent(renderer)
+        assert extent.width > 0.1 * fig.bbox.width / len(fig.axes) and extent.height > 0.5 * fig.bbox.height

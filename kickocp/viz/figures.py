@@ -141,22 +141,37 @@ def _axis_label(v) -> str:
     return _AXIS_NAMES.get(tuple(int(x) for x in v), str(v)) + " [m]"
 
 
+def _view_limits(points, h, v, margin=0.08):
+    """Horizontal and vertical limits of ``points`` seen along (h, v), padded by ``margin`` of the
+    larger extent (so thin views keep some room)."""
+    x, y = points @ h, points @ v
+    pad = margin * max(np.ptp(x), np.ptp(y), 1e-9)
+    return (x.min() - pad, x.max() + pad), (y.min() - pad, y.max() + pad)
+
+
 @styled
 def kick_diagram(result, poses: int = 9, title="Kick diagram: leg poses at even times and the foot path (cf. thesis Fig. 3.4)"):
     track = track_from_result(result)
     views = PLANAR_VIEW if track.planar else SPATIAL_VIEWS
-    fig = new_figure(5.2 * len(views) if len(views) > 1 else 6.0, 4.6)
-    axes = fig.subplots(1, len(views), squeeze=False)[0]
+    points = track.points()
+    limits = [_view_limits(points, h, v) for _, h, v in views]
+    # Equal aspect in every panel: each gets a width in proportion to its horizontal extent over
+    # its vertical one, so no panel is squeezed into a strip beside a wide one.
+    ratios = [(xl[1] - xl[0]) / (yl[1] - yl[0]) for xl, yl in limits]
+    panel_height = 3.6
+    fig = new_figure(min(max(panel_height * sum(ratios) + 1.2 * len(views), 6.0), 18.0), panel_height + 1.4)
+    axes = fig.subplots(1, len(views), squeeze=False, gridspec_kw={"width_ratios": ratios})[0]
     indices = pose_indices(track.t, poses)
-    for ax, (name, h, v) in zip(axes, views):
-        chain = np.stack([track.hip, track.knee, track.foot], axis=1)  # (n, 3 joints, 3)
+    chain = np.stack([track.hip, track.knee, track.foot], axis=1)  # (n, 3 joints, 3)
+    for ax, (name, h, v), (xlim, ylim) in zip(axes, views, limits):
         for j, k in enumerate(indices):
             shade = 0.25 + 0.75 * j / max(len(indices) - 1, 1)
             ax.plot(chain[k] @ h, chain[k] @ v, "-o", color=COLORS["leg"], alpha=shade, markersize=3,
                     linewidth=1.4, label="leg at even times" if j == 0 else None)
         ax.plot(track.foot @ h, track.foot @ v, color=COLORS["foot"], linewidth=1.2, label="foot path")
-        ax.set(xlabel=_axis_label(h), ylabel=_axis_label(v), title=name, aspect="equal")
-    axes[0].legend(loc="lower right")
+        ax.set(xlabel=_axis_label(h), ylabel=_axis_label(v), title=name, xlim=xlim, ylim=ylim, aspect="equal")
+    # Below the panels, outside every axes: a legend inside one would cover its data.
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=2)
     fig.suptitle(title)
     _status_note(fig, result)
     return fig
