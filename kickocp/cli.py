@@ -107,6 +107,8 @@ def _save(result, args, summary: str, cfg, tag: str, extras: dict) -> Path:
     if not args.quiet:
         print(summary)
         print(f"  written to {out}/" + (f" ({alias} points to it)" if pointed else ""))
+        if alias is not None and not pointed:  # never leave the short name silently on another run
+            print(f"  {alias} is not a kickocp result or link: left as is, not pointed here")
     return out
 
 

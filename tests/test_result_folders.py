@@ -116,3 +116,19 @@ def test_the_readme_shows_the_folder_the_planar_solve_writes():
     assert m, "README no longer shows where the planar solve writes"
     cfg = load_config(PLANAR)
     assert m[1] == str(default_folder(PLANAR, cfg, solve_tag(cfg), {})[0])
+
+
+def test_a_foreign_folder_at_the_short_name_is_left_alone_and_said(in_tmp, capsys):
+    Path("results/planar_front_kick").mkdir(parents=True)
+    (Path("results/planar_front_kick") / "mine.txt").write_text("keep")
+    assert main(["solve", "--config", PLANAR]) == 0
+    out = capsys.readouterr().out
+    assert "results/planar_front_kick is not a kickocp result or link: left as is" in out
+    assert [p.name for p in Path("results/planar_front_kick").iterdir()] == ["mine.txt"]
+
+
+def test_an_older_real_result_folder_at_the_short_name_becomes_the_link(in_tmp, capsys):
+    _, written, _, _ = cli(capsys, "solve", "--config", PLANAR, "--N", "12", "--out", "results/planar_front_kick")
+    assert not written.is_symlink()  # what an older kickocp wrote by default
+    _, plain, alias, _ = cli(capsys, "solve", "--config", PLANAR)
+    assert alias.is_symlink() and load(alias).summary["N"] == 60 and alias.resolve() == plain.resolve()
