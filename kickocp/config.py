@@ -85,7 +85,7 @@ SCHEMA: dict[str, Any] = {
         "m1": Key("float", 1.0, _leg_scale, "thigh mass"),
         "m2": Key("float", 1.0, _leg_scale, "shank mass"),
         "g": Key("float", 0.98, _non_negative, "gravity"),
-        "radius": Key("float", 0.2, _leg_scale, "limb radius for the axial inertias (docs/model.md §3)"),
+        "radius": Key("float", 0.2, _leg_scale, "limb radius for the axial inertias (SPEC §3)"),
         "torque_convention": Key("str", "joint", _one_of("joint", "thesis")),
     },
     "cost": {
@@ -99,7 +99,7 @@ SCHEMA: dict[str, Any] = {
     },
     "target": {  # roundhouse kick only: the terminal hip rotation w_α(t1) = ±exp(angle/2 · axis)
         "hip_axis": Key("vector", [0.0, 1 / math.sqrt(2), 1 / math.sqrt(2)], _nonzero_vector,
-                        "axis of the terminal hip rotation (normalised; docs/model.md §3 default (0,1,1)/sqrt 2)"),
+                        "axis of the terminal hip rotation (normalised; SPEC §3 default (0,1,1)/sqrt 2)"),
         "hip_angle": Key("float", math.pi, None, "angle of the terminal hip rotation (rad)"),
     },
     "bounds": {

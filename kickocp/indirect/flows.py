@@ -9,7 +9,7 @@ The shooting map needs the flow to ~1e-12 and its Jacobian. Two integrators:
   rtol 2.3e-14: 2e-12 with 50 steps.
 * ``"cvodes"``: CVODES (Adams) at ``tol``. Measured: at 1e-14 its error at t1 is up to 3.5e-10
   on the thesis-convention extremal (BDF at 1e-12: 2e-9), which caps the true shooting residual
-  near 1e-10; kept for comparison (docs/model.md §6's 1e-12 CVODES is not enough here).
+  near 1e-10; kept for comparison (SPEC §6's 1e-12 CVODES is not enough here).
 
 Both integrate ``dy/ds = P F(y)`` on ``s ∈ [0, 1]`` (``P`` the segment's duration) with the
 running cost as a quadrature, and the variational equations ``Φ' = P A Φ``, ``ψ' = F + P A ψ``

@@ -1,4 +1,4 @@
-"""The planar front kick as an optimal-control problem (docs/model.md §2): costs, boundary sets, guesses."""
+"""The planar front kick as an optimal-control problem (SPEC §2): costs, boundary sets, guesses."""
 
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ def _is_default_target(target: dict) -> bool:
 
 def planar_front_kick(cfg: dict) -> OptimalControlProblem:
     if not _is_default_target(cfg["target"]):
-        # Not silently ignored: the planar end pose is docs/model.md §2's, thigh horizontal.
+        # Not silently ignored: the planar end pose is SPEC §2's, thigh horizontal.
         raise ConfigError("[target] applies to the roundhouse kick only; the planar front kick ends at hip_angle = pi/2")
     model = build_model(cfg)
     x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
