@@ -115,7 +115,8 @@ def test_the_readme_shows_the_folder_the_planar_solve_writes():
     m = re.search(r"written to (results/planar_front_kick-\S+)/ \(results/planar_front_kick points to it\)", readme)
     assert m, "README no longer shows where the planar solve writes"
     cfg = load_config(PLANAR)
-    assert m[1] == str(default_folder(PLANAR, cfg, solve_tag(cfg), {})[0])
+    folder = str(default_folder(PLANAR, cfg, solve_tag(cfg), {})[0])
+    assert m[1] == folder, f"README.md shows {m[1]}; the planar solve now writes {folder} (its resolved config changed): update README.md"
 
 
 def test_a_foreign_folder_at_the_short_name_is_left_alone_and_said(in_tmp, capsys):
