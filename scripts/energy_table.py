@@ -104,6 +104,12 @@ def plot(curves, t_end, path):
     for name, points in curves.items():
         h, err = np.array(points).T
         ax.loglog(h, err, "o-", label=name)
+    from matplotlib.ticker import FixedLocator, NullFormatter
+
+    steps = sorted({h for points in curves.values() for h, _ in points})
+    ax.xaxis.set_major_locator(FixedLocator(steps))  # the measured steps, labelled plainly:
+    ax.set_xticklabels([f"{h:g}" for h in steps])  # log-axis minor labels overlapped each other
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("step size [s]")
     ax.set_ylabel(f"max |H(t) - H(0)| over [0, {t_end:g}] [J]")
     ax.set_title("Energy error of the uncontrolled planar leg")
