@@ -29,7 +29,8 @@ HASH_LENGTH = 8  # 32 bits: a collision among a few thousand runs of one config 
 OWN_FILES = ("summary.json", "trajectory.npz")
 
 
-def _umask() -> int:
+def current_umask() -> int:
+    """The process's umask (files written through mkstemp/mkdtemp get its permissions back)."""
     mask = os.umask(0)
     os.umask(mask)
     return mask
@@ -91,7 +92,7 @@ def replace_folder(directory, fill) -> Path:
     directory.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=directory.parent, prefix=f".{directory.name}.", suffix=".new"))
     try:
-        os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp's 0700 would make results private
+        os.chmod(tmp, 0o777 & ~current_umask())  # mkdtemp's 0700 would make results private
         fill(tmp)
         if directory.is_symlink() or directory.is_file():
             directory.unlink()
