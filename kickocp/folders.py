@@ -26,7 +26,7 @@ import numpy as np
 RESULTS = Path("results")
 HASH_LENGTH = 8  # 32 bits: a collision among a few thousand runs of one config is one in a million
 # What a result folder holds; a folder holding anything else is not replaced (it is not ours).
-OWN_FILES = ("summary.json", "trajectory.npz")
+OWN_FILES = ("summary.json", "trajectory.npz")  # kickocp.result.SUMMARY, TRAJECTORY
 
 
 def current_umask() -> int:

@@ -14,9 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from .folders import OWN_FILES, current_umask, replace_folder
+SUMMARY = "summary.json"
+TRAJECTORY = "trajectory.npz"
 
-SUMMARY, TRAJECTORY = OWN_FILES  # "summary.json", "trajectory.npz"
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _atomic_write(path: Path, write):
@@ -28,7 +33,7 @@ def _atomic_write(path: Path, write):
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
-        os.chmod(tmp, 0o666 & ~current_umask())  # mkstemp's 0600 would make results private
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would make results private
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -84,6 +89,8 @@ class Result:
     def save(self, directory) -> Path:
         """Write summary.json and trajectory.npz into a fresh folder that replaces ``directory``
         whole (kickocp.folders.replace_folder): nothing of an older result stays beside them."""
+        from .folders import replace_folder
+
         text = json.dumps(_jsonable(self.summary), indent=2) + "\n"  # fails before anything is touched
 
         def fill(folder):
