@@ -79,6 +79,8 @@ def _resolve_config(args):
         overrides.append(f"method.name={args.method}")
     if getattr(args, "N", None) is not None:
         overrides.append(f"method.N={args.N}")
+    # A changed problem first: it decides which keys the other overrides may set.
+    overrides.sort(key=lambda assignment: assignment.split("=", 1)[0].strip() != "problem")
     for assignment in overrides:
         cfg = apply_override(cfg, assignment)
     return cfg
@@ -113,7 +115,7 @@ def _save(result, args, summary: str, cfg, tag: str, extras: dict) -> Path:
 
 
 def _solve(args) -> int:
-    from .solve import solve
+    from .methods import solve
 
     cfg = _resolve_config(args)
     init = _load_result(args.init, "--init") if args.init and args.init != "torus" else None
@@ -258,7 +260,7 @@ class _SolverFailed(Exception):
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     if args.version:
-        from . import __version__
+        from ._version import __version__
 
         print(f"kickocp {__version__}")
         return EXIT_OK
