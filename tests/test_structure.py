@@ -24,7 +24,7 @@ LAYERS = [
     ("transcriptions", ["kickocp.transcriptions"]),    # OCP -> NLP
     ("families", ["kickocp.kicks"]),                   # config sections + builders per problem family
     ("config", ["kickocp.config"]),                    # shared sections, resolve, overrides
-    ("result", ["kickocp.result"]),                    # the Result data class and its files
+    ("result", ["kickocp.result", "kickocp.folders"]),  # the Result data class, its files and folders
     ("direct", ["kickocp.solve"]),                     # the direct method
     ("indirect", ["kickocp.indirect"]),                # shooting, warm-started by the direct method
     ("simulation", ["kickocp.simulate", "kickocp.starts"]),
