@@ -84,7 +84,7 @@ def test_planar_discrete_problem_embeds_exactly(problem, planar_problem):
 
 def test_terminal_set_accepts_both_signs_with_full_rank(problem):
     target = target_rotor(resolve({"problem": "roundhouse_kick"}))
-    np.testing.assert_allclose(target, [0, 0, np.sqrt(0.5), np.sqrt(0.5)], atol=1e-15)  # SPEC §3
+    np.testing.assert_allclose(target, [0, 0, np.sqrt(0.5), np.sqrt(0.5)], atol=1e-15)  # docs/model.md §3
     x = ca.SX.sym("x", 9)
     J = ca.Function("J", [x], [ca.jacobian(problem.terminal.residual(x), x)])
     for sign in (1, -1):

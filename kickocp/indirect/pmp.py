@@ -1,6 +1,6 @@
 """Pontryagin's minimum principle for an :class:`~kickocp.problem.OptimalControlProblem`, by AD.
 
-Minimum form (SPEC §4's p0 = -1 form with ``p = -λ``): the control Hamiltonian is
+Minimum form (docs/model.md §4's p0 = -1 form with ``p = -λ``): the control Hamiltonian is
 
     𝓗(x, λ, u) = l(x, u) + ⟨λ, f(x, u)⟩,
 

@@ -10,7 +10,7 @@ rotor block, vec(q_start⁻¹ ⊗ q_end) and |q_start|² - 1, so the system stay
 node's 4 quaternion components as unknowns) followed by the n + 1
 terminal conditions of :meth:`PMPSystem.terminal_conditions`: a square system. The flow and its
 variational equations are integrated by :class:`kickocp.integrators.VariationalFlow` (order-12
-extrapolation by default, accurate to ~2e-12; SPEC §6: a loose integrator makes Newton converge on its noise).
+extrapolation by default, accurate to ~2e-12; docs/model.md §6: a loose integrator makes Newton converge on its noise).
 """
 
 from __future__ import annotations

@@ -28,7 +28,7 @@ MODEL = {
     "m1": Key("float", 1.0, _leg_scale, "thigh mass"),
     "m2": Key("float", 1.0, _leg_scale, "shank mass"),
     "g": Key("float", 0.98, non_negative, "gravity"),
-    "radius": Key("float", 0.2, _leg_scale, "limb radius for the axial inertias (SPEC §3)"),
+    "radius": Key("float", 0.2, _leg_scale, "limb radius for the axial inertias (docs/model.md §3)"),
     "torque_convention": Key("str", "joint", one_of("joint", "thesis")),
 }
 COST = {

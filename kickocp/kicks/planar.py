@@ -1,4 +1,4 @@
-"""The planar front kick as an optimal-control problem (SPEC §2): costs, boundary sets, guesses.
+"""The planar front kick as an optimal-control problem (docs/model.md §2): costs, boundary sets, guesses.
 
 Named as its model (:class:`kickocp.models.planar.PlanarFrontKick`); the config sections it adds
 to the shared ones: ``bounds.hip_angle`` and ``[path]`` (the hip is an angle here).

@@ -1,4 +1,4 @@
-"""The roundhouse kick as an optimal-control problem (SPEC §3): SO(3) x SO(2), free final time.
+"""The roundhouse kick as an optimal-control problem (docs/model.md §3): SO(3) x SO(2), free final time.
 
 The terminal hip orientation is a rotation, not a quaternion: the residual is
 ``vec(w_target⁻¹ ⊗ w)`` (3 equations), zero exactly at ``w = ±w_target`` for a unit ``w`` and of
@@ -38,7 +38,7 @@ SECTIONS = {
     "terminal": TERMINAL,
     "target": {  # the terminal hip rotation w_α(t1) = ±exp(angle/2 · axis)
         "hip_axis": Key("vector", [0.0, 1 / math.sqrt(2), 1 / math.sqrt(2)], _nonzero_vector,
-                        "axis of the terminal hip rotation (normalised; SPEC §3 default (0,1,1)/sqrt 2)"),
+                        "axis of the terminal hip rotation (normalised; docs/model.md §3 default (0,1,1)/sqrt 2)"),
         "hip_angle": Key("float", math.pi, None, "angle of the terminal hip rotation (rad)"),
     },
     "bounds": {**FINAL_TIME, **JOINT_BOUNDS},
@@ -87,7 +87,7 @@ def roundhouse_kick(cfg: dict) -> OptimalControlProblem:
                                 ["x"], ["residual"])
         terminal = BoundarySet(end, "hip rotor = ±target, knee_angle = 0, hip_rate = 0", free=("knee_rate",), parametric=end_p)
     else:
-        # The soft end of SPEC §2 carried over: |vec(w_t⁻¹ w)|² = sin²(angle to target / 2).
+        # The soft end of docs/model.md §2 carried over: |vec(w_t⁻¹ w)|² = sin²(angle to target / 2).
         phi += P["terminal.soft_weight"] / 2 * (ca.sumsqr(orientation_error(target, q)) + ca.sin(knee_angle) ** 2 + ca.sumsqr(hip_rate))
         terminal = BoundarySet(ca.Function("terminal_set", [x], [ca.DM.zeros(0, 1)], ["x"], ["residual"]), "free (soft end cost)")
 
@@ -137,7 +137,7 @@ def lift_guess(model: RoundhouseKick, cfg: dict, samples: int = 101, twist: floa
 
 
 def torus_configuration(cfg: dict, hip_angles, knee_angles) -> np.ndarray:
-    """Thesis Eq. 3.1 (SPEC §3): planar angles (α, β) as roundhouse configurations, one row each.
+    """Thesis Eq. 3.1 (docs/model.md §3): planar angles (α, β) as roundhouse configurations, one row each.
 
     The hip angle α becomes a rotation about the target axis â by ``α θ/(π/2)`` (θ the target
     angle), so α = π/2 lands on the target; for the default target (θ = π, â = (0,1,1)/√2) that

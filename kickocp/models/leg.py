@@ -2,7 +2,7 @@
 
 Both limbs hang along -e3 when their rotors are the identity. The thigh turns about the hip
 (rotor ``w_α``), the shank about the knee relative to the thigh (rotor ``w_β``). Positions
-(SPEC §3): knee ``R_α(r1)``, shank centre of mass ``R_α(r1 + R_β(r2/2))``, foot
+(docs/model.md §3): knee ``R_α(r1)``, shank centre of mass ``R_α(r1 + R_β(r2/2))``, foot
 ``R_α(r1 + R_β(r2))``, with ``r1 = -l1 e3`` and ``r2 = -2 l2 e3``.
 """
 
@@ -20,7 +20,7 @@ TORQUE_CONVENTIONS = ("joint", "thesis")
 
 @dataclass(frozen=True)
 class LegParameters:
-    """Thesis Table 3.1 by default; ``radius`` sets the axial inertias (SPEC §3)."""
+    """Thesis Table 3.1 by default; ``radius`` sets the axial inertias (docs/model.md §3)."""
 
     l1: float = 1.0  # thigh length
     l2: float = 0.5  # knee to shank centre of mass (shank length 2 l2)
@@ -96,7 +96,7 @@ class Leg:
         # T is invariant under rotations of the whole world, so it does not depend on the hip
         # rotor (body rates are the same in every world frame). Evaluating it with the hip at
         # the identity gives the same T without R_α in it, which AD would otherwise carry
-        # through terms that only cancel numerically. The tests check T against SPEC §2's G.
+        # through terms that only cancel numerically. The tests check T against docs/model.md §2's G.
         identity = ca.DM([1.0, 0.0]) if self.planar else lie.IDENTITY
         rotors = [identity, knee_rotor]
         rates = ca.vertcat(hip_rate, knee_rate)

@@ -2,7 +2,7 @@
 
 With the controls as collocation-point variables the scheme keeps its full order (2d - 1 for
 Radau, 2d for Legendre) in the cost; piecewise-constant controls (``controls="intervals"``, what
-rockit's DirectCollocation does) cap it at 2 (SPEC §6).
+rockit's DirectCollocation does) cap it at 2 (docs/model.md §6).
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ class Collocation(Transcription):
         for j in range(1, d + 1):
             slope = ca.mtimes(Z, self.C[:, j])
             x_j, u_j = Xc[:, j - 1], Uc[:, j - 1]
-            # Scaled by h (not divided): SPEC §6's multiplier mapping assumes this form.
+            # Scaled by h (not divided): docs/model.md §6's multiplier mapping assumes this form.
             defects.append(h * problem.dynamics(x_j, u_j) - slope)
             cost += self.B[j - 1] * h * running_cost(x_j, u_j, p)
         x_end = ca.mtimes(Z, self.D)
