@@ -91,3 +91,23 @@ def test_the_spatial_energy_table_is_what_the_simulator_computes():
         assert s["status"] == "simulated", s["message"]
         assert same_to_print(s["energy_error_max"], energy), (integrator, step, s["energy_error_max"], energy)
         assert same_to_print(s["unit_norm_error_max"], unit_norm), (integrator, step, s["unit_norm_error_max"], unit_norm)
+
+
+def replay_table_module():
+    spec = importlib.util.spec_from_file_location("replay_table", ROOT / "scripts" / "replay_table.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_replay_table_is_what_scripts_replay_table_prints():
+    module = replay_table_module()
+    doc = table_after("## Replaying a solved kick")
+    computed = module.rows()
+    assert [(module.LABELS[r["method"]], str(r["N"])) for r in computed] == [tuple(row[:2]) for row in doc]
+    for r, (_, _, defect, miss, deviation, energy) in zip(computed, doc):
+        assert r["solved"]
+        for key, printed in (("max_defect", defect), ("terminal_miss", miss), ("node_deviation_max", deviation),
+                             ("energy_error_max", energy)):
+            assert same_to_print(r[key], printed), f"docs/simulate.md replay table, {r['method']} N={r['N']}: " \
+                f"{key} {printed}, computed {r[key]:.2e} (python scripts/replay_table.py)"
