@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -53,6 +54,25 @@ def test_observed_order_against_cvodes(name, torque):
     slope = np.polyfit(np.log(steps), np.log(errors), 1)[0]
     assert min(errors) > 1e-10, errors  # still resolved against the reference
     assert abs(slope - INTEGRATORS[name].order) < 0.3, (slope, errors)
+    # docs/simulate.md prints these slopes and steps: they must be the ones measured here.
+    row = DOC_ORDERS[name]
+    assert row[0] == ", ".join(map(str, STEPS[name])), (row, STEPS[name])
+    assert row[1 if torque == "zero" else 2] == f"{slope:.2f}", f"docs/simulate.md's order table is stale: {name}, " \
+        f"{torque} torque, doc {row[1 if torque == 'zero' else 2]}, measured {slope:.2f}"
+
+
+def _doc_orders() -> dict:
+    text = (Path(__file__).resolve().parents[1] / "docs" / "simulate.md").read_text()
+    lines = text[text.index("| integrator | steps per unit time |"):].splitlines()[2:]
+    rows = []
+    for line in lines:
+        if not line.startswith("|"):
+            break
+        rows.append([c.strip() for c in line.strip().strip("|").split("|")])
+    return {row[0]: row[1:] for row in rows}
+
+
+DOC_ORDERS = _doc_orders()
 
 
 def test_newton_failure_is_reported_with_the_partial_trajectory():
