@@ -111,3 +111,21 @@ def test_the_replay_table_is_what_scripts_replay_table_prints():
                              ("energy_error_max", energy)):
             assert same_to_print(r[key], printed), f"docs/simulate.md replay table, {r['method']} N={r['N']}: " \
                 f"{key} {printed}, computed {r[key]:.2e} (python scripts/replay_table.py)"
+
+
+def test_the_chaos_the_doc_quotes_is_measured():
+    """docs/simulate.md: two gauss6 runs 1e-9 apart in the hip angle, max abs state difference."""
+    import math
+
+    import numpy as np
+
+    from kickocp.models import PlanarFrontKick
+    from kickocp.simulate import ConstantTorque, simulate
+
+    model, zero = PlanarFrontKick(), ConstantTorque([0.0, 0.0])
+    runs = [simulate(model, np.array([math.pi / 2 + d, 0.0, 0.0, 0.0]), zero, 40.0, 0.005, "gauss6") for d in (0, 1e-9)]
+    t = runs[0].t
+    gaps = [np.max(np.abs(runs[0].state[np.argmin(abs(t - T))] - runs[1].state[np.argmin(abs(t - T))])) for T in (20, 30, 40)]
+    quote = (f"differ by {gaps[0]:.0e} at t = 20, {gaps[1]:.0e} at t = 30 and {gaps[2]:.0e} at t = 40"
+             .replace("e-0", "e-"))
+    assert quote in " ".join(SIMULATE_MD.split()), f"docs/simulate.md should say {quote!r}"
