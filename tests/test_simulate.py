@@ -13,7 +13,6 @@ import pytest
 import kickocp
 from kickocp import lie
 from kickocp.cli import main
-from kickocp.kicks import PROBLEMS
 from kickocp.models import PlanarFrontKick
 from kickocp.result import load
 from kickocp.simulate import ConstantTorque, configuration_blocks, initial_state, run, simulate
@@ -120,7 +119,6 @@ def test_heavy_top_invariants():
 
 
 @pytest.mark.slow
-@pytest.mark.skipif("roundhouse_kick" not in PROBLEMS, reason="the roundhouse model is not registered yet")
 def test_uncontrolled_roundhouse_config(tmp_path):
     code = main(["simulate", "--config", str(ROOT / "configs" / "uncontrolled_roundhouse.toml"), "--out", str(tmp_path), "-q"])
     assert code == 0
