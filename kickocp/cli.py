@@ -95,10 +95,11 @@ def _load_result(path, flag):
         raise _BadInput(f"cannot use {flag} {path}: {exc}") from None
 
 
-def _save(result, args, summary: str, cfg, tag: str, extras: dict) -> Path:
+def _save(result, args, cfg, tag: str, extras: dict) -> Path:
     """Write to ``--out``, or to the run's own default folder (kickocp.folders: named by what ran,
     never shared by runs that differ); print where."""
     from .folders import default_folder, point
+    from .report import summary_text, written_line
 
     out, alias = (Path(args.out), None) if args.out else default_folder(args.config, cfg, tag, extras)
     try:
@@ -107,10 +108,8 @@ def _save(result, args, summary: str, cfg, tag: str, extras: dict) -> Path:
         raise _BadInput(f"cannot write the result to {out}: {exc}") from None
     pointed = alias is not None and point(alias, out)
     if not args.quiet:
-        print(summary)
-        print(f"  written to {out}/" + (f" ({alias} points to it)" if pointed else ""))
-        if alias is not None and not pointed:  # never leave the short name silently on another run
-            print(f"  {alias} is not a kickocp result or link: left as is, not pointed here")
+        print(summary_text(result))
+        print(written_line(out, alias, pointed))
     return out
 
 
@@ -131,7 +130,7 @@ def _solve(args) -> int:
     extras = {"init": "torus" if args.init == "torus" else trajectory_digest(init)} if args.init else {}
     if args.starts is not None:
         extras["starts"] = args.starts
-    out = _save(result, args, result.short_summary(), cfg, solve_tag(cfg, args.init, args.starts), extras)
+    out = _save(result, args, cfg, solve_tag(cfg, args.init, args.starts), extras)
     if args.plot:
         _write_figures([result], [out.name], out / "figures", ["png"], False, args.quiet)
     if args.animate:
@@ -140,7 +139,7 @@ def _solve(args) -> int:
 
 
 def _simulate(args) -> int:
-    from .simulate import run, short_summary
+    from .simulate import run
 
     cfg = _resolve_config(args)
     controls = _load_result(args.controls, "--controls") if args.controls else None
@@ -148,7 +147,7 @@ def _simulate(args) -> int:
     from .folders import simulate_tag, trajectory_digest
 
     extras = {"controls": trajectory_digest(controls)} if controls is not None else {}
-    _save(result, args, short_summary(result), cfg, simulate_tag(cfg, controls is not None), extras)
+    _save(result, args, cfg, simulate_tag(cfg, controls is not None), extras)
     return EXIT_OK if result.status == "simulated" else EXIT_FAILED
 
 
@@ -230,8 +229,9 @@ def _plot(args) -> int:
 
 def _solve_roundhouse_starts(args, cfg):
     """``--init torus`` and ``--starts K``: guesses that only the roundhouse kick has."""
+    from .methods import solve
+    from .report import start_line
     from .starts import GuessFailed, multistart, torus_guess
-    from .solve import solve
 
     if cfg["problem"] != "roundhouse_kick":
         raise _BadInput("--init torus and --starts apply to the roundhouse kick only")
@@ -241,7 +241,7 @@ def _solve_roundhouse_starts(args, cfg):
         raise _BadInput(f"--starts must be at least 1 (got {args.starts})")
     try:
         if args.starts is not None:
-            return multistart(cfg, args.starts, log=None if args.quiet else print)
+            return multistart(cfg, args.starts, log=None if args.quiet else lambda name, r: print(start_line(name, r)))
         guess, _ = torus_guess(cfg)
     except GuessFailed as exc:
         raise _SolverFailed(f"{exc}; nothing written (solve it alone: kickocp solve --config "
