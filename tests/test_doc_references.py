@@ -1,5 +1,5 @@
-"""The specification a user reads is docs/model.md: no reference points to a SPEC file they do not
-have, and every "docs/model.md §n" names a section that exists."""
+"""The specification a user reads is docs/model.md: no reference points to the developers' specification
+file, which users do not have, and every "docs/model.md §n" names a section that exists."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SEARCHED = ["kickocp", "docs", "tests", "scripts", "configs"]
 SUFFIXES = {".py", ".md", ".toml", ".txt"}
+WORD = "SP" + "EC"  # spelled apart so that this file is not a hit of `grep -r` for it itself
 
 
 def texts():
@@ -34,11 +35,11 @@ def test_no_reference_to_a_spec_file_and_every_model_section_exists():
     stale, dangling = [], []
     for path, text in texts():
         for number, line in enumerate(text.splitlines(), 1):
-            if re.search(r"\bSPEC\b", line):
+            if re.search(rf"\b{WORD}\b", line):
                 stale.append(f"{path}:{number}: {line.strip()[:100]}")
             for n in re.findall(r"docs/model\.md §([0-9]+)", line):
                 if n not in known:
                     dangling.append(f"{path}:{number}: docs/model.md §{n}")
-    assert not stale, ("'SPEC' references a file users do not have; write 'docs/model.md §n' (the same numbering; "
+    assert not stale, (f"'{WORD}' references a file users do not have; write 'docs/model.md §n' (the same numbering; "
                        "§7, the athlete kicks, is docs/athlete.md):\n" + "\n".join(stale))
     assert not dangling, "no such section in docs/model.md:\n" + "\n".join(dangling)
