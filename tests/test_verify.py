@@ -97,13 +97,14 @@ def test_the_coarse_start_is_verified_against_its_own_defect_threshold():
 
 
 # --- item 2: the cost of what is returned -----------------------------------------------------
-@pytest.mark.parametrize("path, sections", [
-    (ROUNDHOUSE, {"target": {"hip_angle": 0.0}}),
-    (PLANAR, {"bounds": {"final_time": [0.05, 0.1]}}),
+@pytest.mark.parametrize("path, sections, quoted", [  # the costs docs/direct.md quotes
+    (ROUNDHOUSE, {"target": {"hip_angle": 0.0}}, "0.100000001"),
+    (PLANAR, {"bounds": {"final_time": [0.05, 0.1]}}, "11813.52478"),
 ])
-def test_the_cost_is_at_least_t1(path, sections):
+def test_the_cost_is_at_least_t1(path, sections, quoted):
     r = solved(path, **sections)
     assert r.cost >= r.final_time  # the integrand 1 + a/2 |gamma|^2 + b/2 mu^2 is at least 1
+    assert f"{r.cost:.{len(quoted.replace('.', '').lstrip('0'))}g}" == quoted
     lo, hi = r.config["bounds"]["final_time"]
     assert lo <= r.final_time <= hi
     assert "ipopt_objective" in r.summary
@@ -254,8 +255,14 @@ def _doc_rows():
     return [[cell.strip() for cell in line.strip("|").split("|")] for line in rows]
 
 
-@pytest.mark.parametrize("config, method", [("planar_front_kick", "collocation"), ("planar_front_kick_region", "ms"),
-                                            ("planar_front_kick_thesis", "collocation")])
+@pytest.mark.parametrize("config, method", [
+    ("planar_front_kick", "collocation"), ("planar_front_kick_region", "ms"), ("planar_front_kick_thesis", "collocation"),
+    pytest.param("planar_front_kick", "ms", marks=pytest.mark.slow),
+    pytest.param("planar_front_kick_region", "collocation", marks=pytest.mark.slow),
+    pytest.param("planar_front_kick_thesis", "ms", marks=pytest.mark.slow),
+    pytest.param("roundhouse_kick", "collocation", marks=pytest.mark.slow),
+    pytest.param("roundhouse_kick", "ms", marks=pytest.mark.slow),
+])
 def test_the_quoted_verification_table(config, method):
     (row,) = [r for r in _doc_rows() if r[0] == config and r[1] == method]
     r = solved(f"configs/{config}.toml", method={"name": method})
