@@ -30,6 +30,10 @@ def rows(cases=CASES, step=0.002) -> list[dict]:
     for method, N in cases:
         cfg = load_config(ROOT / "configs" / "planar_front_kick.toml")
         cfg["method"].update(name=method, N=N)
+        # The study is of meshes that miss the dynamics (N = 10: 5e-3, above the default
+        # verify.max_defect = 5e-4, which would label it failed): the threshold is lifted so that
+        # every other check still decides "solved".
+        cfg["verify"]["max_defect"] = 1e-2
         solved = kickocp.solve(cfg)
         s = run(replay, solved).summary
         out.append({"method": method, "N": N, "solved": solved.solved, "max_defect": solved.summary["max_defect"],

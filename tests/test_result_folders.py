@@ -18,6 +18,7 @@ UNCONTROLLED = str(ROOT / "configs" / "uncontrolled_planar.toml")
 WRITTEN = re.compile(r"^  written to (\S+)/( \((\S+) points to it\))?$", re.M)
 
 
+# N = 20: at N = 12 the planar mesh misses the dynamics by 3e-3 (> verify.max_defect), exit 1.
 def cli(capsys, *argv):
     """Run the CLI in-process; (exit code, the folder it says it wrote, the alias it names)."""
     code = main(list(argv))
@@ -42,26 +43,26 @@ def test_the_digest_sees_every_value_and_no_order():
 
 
 def test_runs_that_differ_write_different_folders_and_the_printed_one_holds_the_result(in_tmp, capsys):
-    code_n, out_n, alias_n, text = cli(capsys, "solve", "--config", PLANAR, "--N", "12")
-    code_a, out_a, alias_a, _ = cli(capsys, "solve", "--config", PLANAR, "--N", "12", "--set", "cost.a=2.0")
+    code_n, out_n, alias_n, text = cli(capsys, "solve", "--config", PLANAR, "--N", "20")
+    code_a, out_a, alias_a, _ = cli(capsys, "solve", "--config", PLANAR, "--N", "20", "--set", "cost.a=2.0")
     assert code_n == code_a == 0
     assert out_n != out_a and out_n.parent == out_a.parent == Path("results")
-    assert out_n.name.startswith("planar_front_kick-collocation-N12-")
+    assert out_n.name.startswith("planar_front_kick-collocation-N20-")
     assert alias_n is None and alias_a is None and not Path("results/planar_front_kick").exists()  # overrides
     first, second = load(out_n), load(out_a)
     assert first.config["cost"]["a"] == 1.0 and second.config["cost"]["a"] == 2.0
-    assert first["state"].shape[0] > 12 and second.cost > first.cost  # dearer hip torque, dearer kick
+    assert first["state"].shape[0] > 20 and second.cost > first.cost  # dearer hip torque, dearer kick
     printed = float(re.search(r"cost (\S+)", text)[1])
     assert printed == pytest.approx(first.cost, rel=1e-9)
     assert out_n == default_folder(PLANAR, first.config, solve_tag(first.config), {})[0]
 
 
 def test_the_same_run_reuses_its_folder_and_replaces_it_whole(in_tmp, capsys):
-    _, out, _, _ = cli(capsys, "solve", "--config", PLANAR, "--N", "12")
+    _, out, _, _ = cli(capsys, "solve", "--config", PLANAR, "--N", "20")
     (out / "figures").mkdir()
     (out / "figures" / "fig3_4_kick_diagram.png").write_bytes(b"an older figure")
     (out / "notes.txt").write_text("left by hand")
-    _, again, _, _ = cli(capsys, "solve", "--config", PLANAR, "--N", "12")
+    _, again, _, _ = cli(capsys, "solve", "--config", PLANAR, "--N", "20")
     assert again == out
     assert sorted(p.name for p in out.iterdir()) == ["summary.json", "trajectory.npz"]
     assert not [p for p in Path("results").iterdir() if p.name.startswith(".")]  # no temporary left
@@ -87,11 +88,11 @@ def test_the_config_as_written_gets_the_short_name_and_warm_starts_and_replays_r
 
 
 def test_out_writes_exactly_there_and_refuses_a_folder_that_is_not_a_result(in_tmp, capsys):
-    code, out, alias, _ = cli(capsys, "solve", "--config", PLANAR, "--N", "12", "--out", "mine")
-    assert code == 0 and out == Path("mine") and alias is None and load("mine").summary["N"] == 12
+    code, out, alias, _ = cli(capsys, "solve", "--config", PLANAR, "--N", "20", "--out", "mine")
+    assert code == 0 and out == Path("mine") and alias is None and load("mine").summary["N"] == 20
     Path("papers").mkdir()
     (Path("papers") / "thesis.pdf").write_text("not a result")
-    assert main(["solve", "--config", PLANAR, "--N", "12", "--out", "papers"]) == 2
+    assert main(["solve", "--config", PLANAR, "--N", "20", "--out", "papers"]) == 2
     assert "is not a kickocp result folder" in capsys.readouterr().err
     assert sorted(p.name for p in Path("papers").iterdir()) == ["thesis.pdf"]
 
@@ -129,7 +130,7 @@ def test_a_foreign_folder_at_the_short_name_is_left_alone_and_said(in_tmp, capsy
 
 
 def test_an_older_real_result_folder_at_the_short_name_becomes_the_link(in_tmp, capsys):
-    _, written, _, _ = cli(capsys, "solve", "--config", PLANAR, "--N", "12", "--out", "results/planar_front_kick")
+    _, written, _, _ = cli(capsys, "solve", "--config", PLANAR, "--N", "20", "--out", "results/planar_front_kick")
     assert not written.is_symlink()  # what an older kickocp wrote by default
     _, plain, alias, _ = cli(capsys, "solve", "--config", PLANAR)
     assert alias.is_symlink() and load(alias).summary["N"] == 60 and alias.resolve() == plain.resolve()
