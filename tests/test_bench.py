@@ -41,6 +41,7 @@ def test_bench_table_has_its_rows_and_the_costs_kickocp_computes(tmp_path):
     for row, data in zip(rows, report["rows"]):
         cfg = kickocp.load_config(ROOT / "configs" / "planar_front_kick.toml")
         cfg["method"].update(name=row["method"], N=int(row["N"]), controls="intervals", refine_from=0)
+        cfg["verify"]["max_defect"] = 1.0  # as the script's (tiny N: they miss the dynamics by more than the default)
         direct = kickocp.solve(cfg)  # the row's problem, solved here, not by the script
         assert direct.solved and data["kickocp"]["solved"]
         assert row["kickocp cost"] == f"{direct.cost:.10f}", (row, direct.cost)

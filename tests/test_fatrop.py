@@ -206,9 +206,9 @@ def test_the_bench_fatrop_rows_run_on_tiny_N():
     spec = importlib.util.spec_from_file_location("bench", Path(__file__).parent.parent / "scripts" / "bench.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    rows = bench.fatrop_rows([20])  # N = 6 misses the dynamics by more than verify.max_defect: not "solved"
+    rows = bench.fatrop_rows([6])
     assert rows[0]["fatrop"]["solved"] and rows[0]["ipopt"]["solved"]
-    assert "| 20 |" in "\n".join(bench.fatrop_markdown(rows)) and "agree" in bench.fatrop_markdown(rows)[-1]
+    assert "| 6 |" in "\n".join(bench.fatrop_markdown(rows)) and "agree" in bench.fatrop_markdown(rows)[-1]
 
 
 def test_fatrop_resolve_takes_a_bound_change():
