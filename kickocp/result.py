@@ -108,6 +108,8 @@ class Result:
                 f"  boundary residual {s['boundary_residual']:.2e}   shooting residual {s['shooting_residual']:.2e}"
                 f"   max |H| {s['max_hamiltonian']:.2e}"
                 + (f"   max unit-norm error {s['max_unit_norm_error']:.2e}" if "max_unit_norm_error" in s else ""),
+                *([f"  first conjugate time in (0, t1): "
+                   + ("none" if s["conjugate_time"] is None else f"{s['conjugate_time']:.6g}")] if "conjugate_time" in s else []),
                 f"  direct cost {s['direct_cost']:.10g}   Newton iterations {s['newton_iterations']}"
                 f"   solve {s['solve_time_s']:.2f} s",
             ]

@@ -13,6 +13,7 @@ from ..config import resolve
 from ..kicks import build_problem
 from ..problem import OptimalControlProblem
 from ..result import Result
+from .conjugate import first_conjugate_time
 from .contact import pinned_bounds, with_tangential_arrival, wrong_way
 from .pmp import PMPRefused, PMPSystem, pmp_system
 from .flows import ExtremalFlow
@@ -203,6 +204,9 @@ def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonRepor
         violation, what = bound_violation(problem, t, x, u)
     if status == "solved" and violation > 1e-8:
         status, message = "failed", f"the extremal violates {what} by {violation:.2e} inside (0, t1)"
+    # Jacobi fields from the initial Lagrangian subspace along the extremal (:mod:`.conjugate`).
+    conjugate = (first_conjugate_time(pmp, shooting.x0, lam0, float(T), cfg["indirect"]["dense_points"]).summary()
+                 if ok_integration else {"conjugate_time": None, "conjugate_test": "not computed (no extremal)"})
     nu = pmp.terminal_multipliers(x[-1], lam[-1]) if ok_integration else np.zeros(0)
     contact_multipliers = nu[len(nu) - len(contacts):] if contacts else np.zeros(0)
     for c, k in zip(contacts, contact_multipliers):
@@ -230,6 +234,7 @@ def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonRepor
         "iterations": report.iterations,
         "direct_cost": direct_cost,
         "bound_violation": violation,
+        **conjugate,
         **({"max_unit_norm_error": max(pmp.space.unit_norm_error(x), pmp.space.unit_norm_error(shooting.end_state(z)[: pmp.nx]))}
            if problem.rotor_blocks and ok_integration else {}),
         "shooting_segments": shooting.layout.segments,

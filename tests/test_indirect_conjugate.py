@@ -1,0 +1,73 @@
+"""Conjugate times (kickocp.indirect.conjugate) against answers computed by hand."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from kickocp.indirect.conjugate import first_conjugate_time
+from kickocp.indirect.pmp import pmp_system
+from kickocp.problem import BoundarySet, Box, InitialGuess, OptimalControlProblem
+
+
+def toy_problem(f, l, nx, nu, x0):
+    """A free-end problem ``ẋ = f(x, u)``, cost ∫ l, from ``x0`` (only its flow is used)."""
+    x, u = ca.SX.sym("x", nx), ca.SX.sym("u", nu)
+    names = tuple(f"x{i}" for i in range(nx))
+    return OptimalControlProblem(
+        name="toy", dynamics=ca.Function("f", [x, u], [f(x, u)]), running_cost=ca.Function("l", [x, u], [l(x, u)]),
+        terminal_cost=ca.Function("phi", [x], [0]), initial=BoundarySet.point(x0, names),
+        terminal=BoundarySet(ca.Function("free", [x], [ca.DM.zeros(0, 1)]), "free"),
+        state_names=names, control_names=tuple(f"u{i}" for i in range(nu)), final_time=Box([0.1], [10.0]),
+        state_bounds=Box.unbounded(nx), control_bounds=Box.unbounded(nu),
+        guess=InitialGuess(np.array([0.0, 1.0]), np.zeros((2, nx)), np.array([0.0, 1.0]), np.zeros((2, nu)), 1.0))
+
+
+def test_harmonic_jacobi_equation_fixed_final_time():
+    """min ∫ (u² - x²)/2, ẋ = u, x(0) = 0 (fixed t1). By hand: 𝓗 = (u² - x²)/2 + λu, u* = -λ,
+    λ̇ = -∂𝓗/∂x = x, so ẍ = -λ̇ = -x; the Jacobi field from δx(0) = 0 is δx = -δλ(0) sin t, which
+    vanishes first at t = π: the first conjugate time is π (for any λ(0))."""
+    pmp = pmp_system(toy_problem(lambda x, u: u, lambda x, u: (u**2 - x**2) / 2, 1, 1, [0.0]))
+    for lam0 in (0.3, -2.0):
+        r = first_conjugate_time(pmp, [0.0], [lam0], 5.0, fixed_final_time=True)
+        assert r.time == pytest.approx(np.pi, abs=1e-10)
+    assert first_conjugate_time(pmp, [0.0], [0.3], 3.0, fixed_final_time=True).time is None  # π > t1
+
+
+def sphere():
+    """Geodesics of the unit sphere, free final time: x = (θ, φ) (colatitude, longitude),
+    θ̇ = u1, φ̇ = u2 / sin θ (so |velocity|² = θ̇² + sin²θ φ̇² = |u|²), cost ∫ (1 + |u|²)/2.
+    𝓗 = (1 + |u|²)/2 + λ1 u1 + λ2 u2 / sin θ, u* = (-λ1, -λ2/sin θ), 𝓗* = ½ (1 - λ1² - λ2²/sin²θ):
+    𝓗 = 0 forces unit speed, the extremals are unit-speed great circles. The level set 𝓗 = 0 is
+    the circle of initial directions, so the map (direction, t) ↦ x(t) is the sphere's
+    exponential map in polar coordinates: singular, away from t = 0, first at the antipode,
+    t = π (the Jacobi field sin t · e⊥ of a great circle vanishes there)."""
+    return toy_problem(lambda x, u: ca.vertcat(u[0], u[1] / ca.sin(x[0])), lambda x, u: (1 + ca.sumsqr(u)) / 2, 2, 2,
+                       [np.pi / 2, 0.0])
+
+
+@pytest.mark.parametrize("theta0, heading", [(np.pi / 2, np.pi / 2), (np.pi / 3, np.pi / 3), (2.0, -0.4)])
+def test_sphere_geodesic_free_final_time(theta0, heading):
+    pmp = pmp_system(sphere())
+    # unit speed in direction (cos h, sin h) of (θ̇, sin θ φ̇): u = (cos h, sin h), λ = -(u1, u2 sin θ)
+    lam0 = [-np.cos(heading), -np.sin(heading) * np.sin(theta0)]
+    assert float(pmp.hamiltonian([theta0, 0.0], lam0)) == pytest.approx(0.0, abs=1e-15)
+    r = first_conjugate_time(pmp, [theta0, 0.0], lam0, 4.0)
+    assert r.time == pytest.approx(np.pi, abs=1e-9)
+    assert first_conjugate_time(pmp, [theta0, 0.0], lam0, 3.1).time is None
+
+
+def test_the_plane_has_no_conjugate_points():
+    """ẋ = u in R², cost ∫ (1 + |u|²)/2: straight lines at unit speed, δx = t δu, never singular
+    on the level set (δu ⊥ ẋ) together with ẋ."""
+    pmp = pmp_system(toy_problem(lambda x, u: u, lambda x, u: (1 + ca.sumsqr(u)) / 2, 2, 2, [0.0, 0.0]))
+    assert first_conjugate_time(pmp, [0.0, 0.0], [-0.6, -0.8], 50.0).time is None
+
+
+def test_the_free_final_time_test_differs_from_the_fixed_one():
+    """On the sphere the fixed-time test (both fields) sees the same antipode; on the harmonic
+    problem with a free final time the level-set basis is empty and the test reduces to ẋ = 0,
+    i.e. x = -λ(0) sin t stops at t = π/2: the free-time exponential map (t ↦ x(t)) folds there."""
+    pmp = pmp_system(sphere())
+    assert first_conjugate_time(pmp, [np.pi / 2, 0.0], [0.0, -1.0], 4.0, fixed_final_time=True).time == pytest.approx(np.pi, abs=1e-9)
+    harmonic = pmp_system(toy_problem(lambda x, u: u, lambda x, u: (u**2 - x**2) / 2, 1, 1, [0.0]))
+    assert first_conjugate_time(harmonic, [0.0], [0.3], 3.0).time == pytest.approx(np.pi / 2, abs=1e-10)
