@@ -132,10 +132,13 @@ def first_conjugate_time(pmp: PMPSystem, x0, lam0, t1: float, points: int = 1000
     v0 = fields.start(x0, lam0)
     det = JacobiDeterminant(fields, v0, fixed_final_time)
     vs = fields.grid(v0, t1, points)
-    d = np.array([det(v) for v in vs[1:]])  # s = 1/points ... 1 (D(0) = 0: δx(0) = 0)
+    d = np.array([det(v) for v in vs[1:]]) if np.all(np.isfinite(vs)) else np.full(1, np.nan)
     test = ("det T ∂x/∂λ(0) (fixed final time)" if fixed_final_time
             else "det [T ∂x/∂λ(0) B, T ẋ] (B: tangent of 𝓗(x0, λ(0)) = 0; free final time)")
     report = ConjugateReport(None, test, points)
+    if not np.all(np.isfinite(d)):  # s = 1/points ... 1 (D(0) = 0: δx(0) = 0)
+        report.test = "not computed (the Jacobi fields overflow)"
+        return report
     for k in range(len(d) - 1):
         if d[k] == 0.0 or np.sign(d[k]) == np.sign(d[k + 1]):
             continue

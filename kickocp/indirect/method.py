@@ -18,6 +18,7 @@ from .contact import pinned_bounds, with_tangential_arrival, wrong_way
 from .pmp import PMPRefused, PMPSystem, pmp_system
 from .flows import ExtremalFlow
 from .shooting import NewtonReport, ShootingProblem, newton
+from .verification import THRESHOLDS, bound_violation, verify_extremal
 from .warmstart import check_interior_activity, costate_estimate
 
 
@@ -166,23 +167,6 @@ def describe(cfg) -> str:
     return f"indirect {kind}, warm start from {direct} N={m['N']}"
 
 
-def bound_violation(problem: OptimalControlProblem, t, x, u) -> tuple[float, str]:
-    """Largest violation inside (0, t1) of the state/control bounds and path constraints."""
-    inside = (t > 1e-9 * t[-1]) & (t < t[-1] * (1 - 1e-9))
-    worst, what = 0.0, ""
-    for values, box, names in ((x, problem.state_bounds, problem.state_names), (u, problem.control_bounds, problem.control_names)):
-        over = np.maximum(values[inside] - box.upper, box.lower - values[inside])
-        for i, name in enumerate(names):
-            if over[:, i].size and over[:, i].max() > worst:
-                worst, what = float(over[:, i].max()), f"the bound on {name}"
-    for pc in problem.path_constraints:
-        c = np.asarray(pc.function.map(len(t))(x.T)).T[inside]
-        over = np.maximum(c - pc.bounds.upper, pc.bounds.lower - c)
-        if over.size and over.max() > worst:
-            worst, what = float(over.max()), f"the path constraint on {'+'.join(pc.names)}"
-    return worst, what
-
-
 def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonReport, contacts, direct, direct_cost,
                     build_time, solve_time, direct_time) -> Result:
     pmp = shooting.pmp
@@ -198,22 +182,23 @@ def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonRepor
         ok_integration = True
     except RuntimeError:
         t, x, lam, u, H, cost, ok_integration = (np.zeros(0),) * 5 + (float("nan"), False)
-    status, message = ("solved", "converged") if report.converged else ("failed", report.message)
-    violation, what = (0.0, "")
-    if ok_integration:
-        violation, what = bound_violation(problem, t, x, u)
-    if status == "solved" and violation > 1e-8:
-        status, message = "failed", f"the extremal violates {what} by {violation:.2e} inside (0, t1)"
     # Jacobi fields from the initial Lagrangian subspace along the extremal (:mod:`.conjugate`).
     conjugate = (first_conjugate_time(pmp, shooting.x0, lam0, float(T), cfg["indirect"]["dense_points"]).summary()
                  if ok_integration else {"conjugate_time": None, "conjugate_test": "not computed (no extremal)"})
     nu = pmp.terminal_multipliers(x[-1], lam[-1]) if ok_integration else np.zeros(0)
+    # Newton's convergence is necessary; the checks on the returned extremal decide (:mod:`.verification`).
+    reason, checks = (verify_extremal(cfg, problem, shooting, z, t, x, u, H, conjugate["conjugate_time"])
+                      if ok_integration else ("the extremal cannot be integrated at the final iterate", {}))
+    status, message = ("solved", "converged and verified") if report.converged else ("failed", report.message)
+    if status == "solved" and reason:
+        status, message = "failed", reason
+    if not ok_integration:
+        status, message = "failed", reason
     contact_multipliers = nu[len(nu) - len(contacts):] if contacts else np.zeros(0)
     for c, k in zip(contacts, contact_multipliers):
         if status == "solved" and c.multiplier_sign * k < -1e-9:  # KKT sign of the terminal inequality
             status, message = "failed", f"tangential arrival of {c.name}: its multiplier {k:.3g} has the wrong sign"
-    if not ok_integration:
-        status, message = "failed", "the extremal cannot be integrated at the final iterate"
+    violation = checks.get("bound_violation", 0.0)
     # The end point of the shooting integration itself (the dense grid's is a second integration).
     boundary = (max(problem.initial.violation(x[0]), problem.terminal.violation(shooting.end_state(z)[: pmp.nx]))
                 if ok_integration else float("nan"))
@@ -235,6 +220,8 @@ def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonRepor
         "direct_cost": direct_cost,
         "bound_violation": violation,
         **conjugate,
+        "newton_tolerance": report.tolerance,
+        "verification": {**{k: v for k, v in checks.items() if k.startswith("verified_")}, "thresholds": dict(THRESHOLDS)},
         **({"max_unit_norm_error": max(pmp.space.unit_norm_error(x), pmp.space.unit_norm_error(shooting.end_state(z)[: pmp.nx]))}
            if problem.rotor_blocks and ok_integration else {}),
         "shooting_segments": shooting.layout.segments,

@@ -148,6 +148,24 @@ class NewtonReport:
     converged: bool
     message: str
     history: list = field(default_factory=list)  # max |F| before each step
+    tolerance: float = float("nan")  # the stopping tolerance in force at the end (scaled_tolerance)
+
+
+# The rounding floor of the shooting map, relative to its first-order model u ‖J‖∞ max(1, ‖z‖∞):
+# rounding z to working precision moves F by up to that; the integration's own rounding, amplified
+# by the same flow sensitivities, adds more. Measured ratio (spread of F under ±u perturbations of
+# z, 10 samples) / model: 4.4 (planar), 8.9 (thesis), 3.7 (roundhouse), 4.3 and 3.8 with a soft end
+# (docs/indirect.md). 20 covers it with a margin of 2.
+ROUNDING_SAFETY = 20.0
+
+
+def scaled_tolerance(J, z, tol: float) -> float:
+    """Newton's stopping tolerance: ``tol`` or the shooting map's rounding floor if that is larger,
+    ``ROUNDING_SAFETY · u · ‖J‖∞ · max(1, ‖z‖∞)``. Below it F is rounding noise (a soft end's
+    weight makes ‖J‖ ~1e5 on the planar kick: floor ~1e-9, where 1e-11 cannot be reached).
+    Newton's tolerance only: the returned extremal is verified against fixed thresholds."""
+    model = np.finfo(float).eps * float(np.max(np.sum(np.abs(J), axis=1))) * max(1.0, float(np.max(np.abs(z))))
+    return max(float(tol), ROUNDING_SAFETY * model)
 
 
 def newton(problem: ShootingProblem, z0, tol: float = 1e-11, max_iter: int = 30, min_step: float = 1e-6,
@@ -159,7 +177,8 @@ def newton(problem: ShootingProblem, z0, tol: float = 1e-11, max_iter: int = 30,
     ``|J⁻¹ F(z + α δ)|``, is at most ``(1 - α/4) |δ|`` (J the Jacobian at z, reused).
     ``"armijo"``: accept when ``|F(z + α δ)| ≤ (1 - 1e-4 α) |F(z)|``. Either way α is halved
     down to ``min_step``; a failed integration (NaN, CVODES error) rejects the trial point.
-    Converged means ``max|F| ≤ tol``.
+    Converged means ``max|F| ≤ τ``, ``τ = scaled_tolerance(J, z, tol)`` from the latest Jacobian
+    (``τ = tol`` before the first one): ``tol`` unless the map's rounding floor is above it.
     """
     if globalisation not in ("natural", "armijo"):
         raise ValueError(f"globalisation must be 'natural' or 'armijo' (got {globalisation!r})")
@@ -175,22 +194,25 @@ def newton(problem: ShootingProblem, z0, tol: float = 1e-11, max_iter: int = 30,
     F = evaluate(z)
     if F is None:
         return NewtonReport(z, float("nan"), 0, False, "the flow cannot be integrated from the initial guess")
-    history = []
+    history, tau = [], float(tol)
     for it in range(max_iter + 1):
         norm = float(np.max(np.abs(F)))
         history.append(norm)
-        if norm <= tol:
-            return NewtonReport(z, norm, it, True, "converged", history)
+        if norm <= tau:
+            return NewtonReport(z, norm, it, True, "converged", history, tau)
         if it == max_iter:
             break
         try:
             _, J = problem.jacobian(z)
+            tau = scaled_tolerance(J, z, tol) if np.all(np.isfinite(J)) else tau
+            if norm <= tau:
+                return NewtonReport(z, norm, it, True, "converged", history, tau)
             lu = _factorised(J)
             delta = lu(-F)
         except (RuntimeError, np.linalg.LinAlgError):
-            return NewtonReport(z, norm, it, False, "singular Jacobian or failed sensitivity integration", history)
+            return NewtonReport(z, norm, it, False, "singular Jacobian or failed sensitivity integration", history, tau)
         if not np.all(np.isfinite(delta)):
-            return NewtonReport(z, norm, it, False, "singular Jacobian", history)
+            return NewtonReport(z, norm, it, False, "singular Jacobian", history, tau)
         alpha, l2, dl2 = 1.0, np.linalg.norm(F), np.linalg.norm(delta)
         while alpha >= min_step:
             trial = z + alpha * delta
@@ -203,13 +225,13 @@ def newton(problem: ShootingProblem, z0, tol: float = 1e-11, max_iter: int = 30,
                         ok = np.linalg.norm(lu(-F_new)) <= (1 - alpha / 4) * dl2
                     # At the integrator's noise floor neither test can be met; a full step that
                     # does not increase |F| is then the best there is.
-                    if ok or (alpha == 1.0 and np.max(np.abs(F_new)) <= max(norm, 100 * tol) and norm < 1e3 * tol):
+                    if ok or (alpha == 1.0 and np.max(np.abs(F_new)) <= max(norm, 100 * tau) and norm < 1e3 * tau):
                         break
             alpha /= 2
         else:
-            return NewtonReport(z, norm, it, False, "line search failed (no acceptable step)", history)
+            return NewtonReport(z, norm, it, False, "line search failed (no acceptable step)", history, tau)
         z, F = trial, F_new
-    return NewtonReport(z, float(np.max(np.abs(F))), max_iter, False, f"no convergence in {max_iter} Newton steps", history)
+    return NewtonReport(z, float(np.max(np.abs(F))), max_iter, False, f"no convergence in {max_iter} Newton steps", history, tau)
 
 
 def _factorised(J):
