@@ -55,8 +55,19 @@ def test_indirect_from_a_saved_direct_result(direct_dir, tmp_path):
 
 
 def test_constrained_arcs_are_refused_in_one_line(tmp_path):
+    """Path constraints are refused before any solve (the region config's e >= 0 holds on an arc)."""
     run = kickocp("solve", "--config", "configs/planar_front_kick_region.toml", "--method", "indirect",
-                  "--out", str(tmp_path), "-q")
+                  "--out", str(tmp_path / "out"), "-q")
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "path constraints (hip_rate)" in lines[0] and "use a direct method" in lines[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_interior_activity_of_a_state_bound_is_refused_in_one_line(tmp_path):
+    """A bound touched inside (0, t1) (here the knee's, at t = 2.8) is refused after the direct solve."""
+    run = kickocp("solve", "--config", "configs/planar_front_kick.toml", "--method", "indirect",
+                  "--set", "bounds.hip_angle=[-inf,1.5707963267948966]", "--out", str(tmp_path), "-q")
     assert run.returncode == 2
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and "active inside (0, t1)" in lines[0]

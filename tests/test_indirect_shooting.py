@@ -118,9 +118,21 @@ def test_cost_equals_a_fine_mesh_direct_solve(path):
 
 
 def test_refuses_active_state_constraints_in_the_interior():
-    cfg = config("configs/planar_front_kick_region.toml")
+    cfg = config("configs/planar_front_kick.toml")
+    cfg["bounds"]["hip_angle"] = [-np.inf, np.pi / 2]
     with pytest.raises(PMPRefused, match="active inside"):
         solve_indirect(cfg)
+
+
+def test_path_constraints_are_refused_before_any_solve(monkeypatch):
+    import importlib
+
+    def no_solve(*args, **kwargs):
+        raise AssertionError("a direct solve ran before the refusal")
+
+    monkeypatch.setattr(importlib.import_module("kickocp.solve"), "solve", no_solve)
+    with pytest.raises(PMPRefused, match=r"path constraints \(hip_rate\)"):
+        solve_indirect(config("configs/planar_front_kick_region.toml"))
 
 
 def test_the_newton_factorisation_solves_accurately_and_refuses_singular_jacobians():

@@ -19,7 +19,7 @@ from .pmp import PMPRefused, PMPSystem, pmp_system
 from .flows import ExtremalFlow
 from .shooting import NewtonReport, ShootingProblem, newton
 from .verification import THRESHOLDS, bound_violation, verify_extremal
-from .warmstart import check_interior_activity, costate_estimate
+from .warmstart import check_interior_activity, costate_estimate, refuse_path_constraints
 
 
 def direct_config(cfg: dict) -> dict:
@@ -70,6 +70,7 @@ def solve_indirect(config: dict | None = None, init: Result | None = None,
     t_build = time.perf_counter()
     problem = problem or build_problem(cfg)
     pmp_system(problem)  # refuse early (before any solve) what the method cannot handle
+    refuse_path_constraints(problem)
     direct_time, contacts, direct, extra = 0.0, [], None, {}
     # An indirect result seeds the shooting itself when it has costates: not one that failed in its
     # direct stage. A direct result is the warm start as it is when it solved; a failed iterate

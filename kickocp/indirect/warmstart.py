@@ -114,6 +114,22 @@ def _interior(times, t1):
     return (times > eps) & (times < t1 - eps)
 
 
+def refuse_path_constraints(problem: OptimalControlProblem):
+    """Refuse (one line, before any solve) a problem with path constraints.
+
+    The shooting has no multiplier for a path constraint, so one would only be acceptable if it
+    turned out inactive inside (0, t1), which only a solve can tell. The one shipped config with
+    them is not such a case: planar_front_kick_region's hip rate e ≥ 0 holds with equality on an
+    arc (measured, N = 60: e = 0 at the nodes on t ∈ [1.86, 2.31], multipliers up to 4e-2) after
+    the thigh touches α = π/2 at t = 1.82; there ``α ≤ π/2`` and ``e ≥ 0`` together hold the thigh
+    horizontal to t1. Refusing up front spares the user a direct solve that would be thrown away.
+    """
+    if problem.path_constraints:
+        names = ", ".join("+".join(pc.names) for pc in problem.path_constraints)
+        raise PMPRefused(f"indirect method: {problem.name} has path constraints ({names}), which the shooting cannot "
+                         "represent (no constrained arcs or touch points); use a direct method")
+
+
 def check_interior_activity(problem: OptimalControlProblem, result: Result, mult_tol: float = 1e-6, dist_tol: float = 1e-7):
     """Refuse (one line) if a state bound, path constraint or control bound is active inside (0, t1).
 
