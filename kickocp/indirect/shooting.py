@@ -154,8 +154,8 @@ class NewtonReport:
 # The rounding floor of the shooting map, relative to its first-order model u ‖J‖∞ max(1, ‖z‖∞):
 # rounding z to working precision moves F by up to that; the integration's own rounding, amplified
 # by the same flow sensitivities, adds more. Measured ratio (spread of F under ±u perturbations of
-# z, 10 samples) / model: 4.4 (planar), 8.9 (thesis), 3.7 (roundhouse), 4.3 and 3.8 with a soft end
-# (docs/indirect.md). 20 covers it with a margin of 2.
+# z, 10 samples) / model at the shipped solutions (scripts/indirect_trust.py): 4.4, 10.7, 3.7 (hard
+# ends: planar, thesis, roundhouse), 5.8, 1.3, 2.8 (soft ends). 20 covers the largest by ~2.
 ROUNDING_SAFETY = 20.0
 
 

@@ -29,8 +29,8 @@ from .shooting import ShootingProblem
 
 THRESHOLDS = {
     # max |F| re-evaluated independently; F's rows are costate and state mismatches and 𝓗(t1),
-    # O(1) quantities. Measured on the shipped kicks: 2e-12 (hard ends), up to 1e-8 (roundhouse,
-    # soft end: its rounding floor) -> 1e-7 leaves a margin of 10 over the worst.
+    # O(1) quantities. Measured on the shipped kicks (scripts/indirect_trust.py): 4e-13 to 2e-11
+    # (hard ends), 2e-10 to 7.1e-9 (soft ends: their rounding floor) -> 1e-7, a margin of 14.
     "shooting_residual": 1e-7,
     "boundary_residual": 1e-8,
     "max_hamiltonian": 1e-8,

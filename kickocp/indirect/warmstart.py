@@ -120,7 +120,7 @@ def refuse_path_constraints(problem: OptimalControlProblem):
     The shooting has no multiplier for a path constraint, so one would only be acceptable if it
     turned out inactive inside (0, t1), which only a solve can tell. The one shipped config with
     them is not such a case: planar_front_kick_region's hip rate e ≥ 0 holds with equality on an
-    arc (measured, N = 60: e = 0 at the nodes on t ∈ [1.86, 2.31], multipliers up to 4e-2) after
+    arc (measured, N = 60: e = 0 at the nodes on t ∈ [1.86, 2.27], multipliers up to 4e-2) after
     the thigh touches α = π/2 at t = 1.82; there ``α ≤ π/2`` and ``e ≥ 0`` together hold the thigh
     horizontal to t1. Refusing up front spares the user a direct solve that would be thrown away.
     """
