@@ -1,0 +1,66 @@
+"""The indirect method's status is decided by checks on the returned extremal (verification.py)."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import kickocp
+from kickocp.indirect import solve_indirect
+from kickocp.indirect.verification import THRESHOLDS
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_newton_converged_on_a_coarse_integrator_is_not_solved(tmp_path):
+    """With 10 GBS steps Newton converges on its own map (max |F| < 1e-11), but that map is off by
+    the integrator's error: the independent integration sees 2e-4. Exit 1, result kept, one line."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    run = subprocess.run([sys.executable, "-m", "kickocp", "solve", "--config", "configs/planar_front_kick.toml",
+                          "--method", "indirect", "--set", "indirect.steps=10", "--out", str(tmp_path), "-q"],
+                         cwd=ROOT, env=env, capture_output=True, text=True)
+    assert run.returncode == 1, run.stderr
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "failed" and "\n" not in s["message"]
+    assert s["message"].startswith("the shooting residual re-evaluated by an independent integration is")
+    assert s["shooting_residual"] < 1e-11  # Newton's own test passed
+    assert s["verification"]["verified_shooting_residual"] > 1e3 * THRESHOLDS["shooting_residual"]
+    assert (tmp_path / "trajectory.npz").exists()
+
+
+def test_a_verified_extremal_reports_its_checks():
+    cfg = kickocp.load_config("configs/planar_front_kick.toml")
+    cfg["method"]["name"] = "indirect"
+    r = solve_indirect(kickocp.resolve(cfg))
+    s = r.summary
+    assert r.status == "solved" and s["message"] == "converged and verified"
+    v = s["verification"]
+    assert v["thresholds"] == THRESHOLDS
+    assert v["verified_shooting_residual"] < 1e-11 and v["verified_boundary_residual"] < 1e-11
+    assert s["max_hamiltonian"] < THRESHOLDS["max_hamiltonian"] and s["bound_violation"] <= THRESHOLDS["bound_violation"]
+    assert s["conjugate_time"] is None and "free final time" in s["conjugate_test"]
+    assert s["newton_tolerance"] == 1e-11  # the hard end's rounding floor is below the default tolerance
+    assert "first conjugate time in (0, t1): none" in r.short_summary()
+
+
+def test_a_conjugate_point_fails_the_extremal():
+    """verify_extremal's last check, on the planar extremal with a fake conjugate time."""
+    from kickocp.indirect.verification import verify_extremal
+
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import indirect_trust
+
+    cfg = indirect_trust.indirect_config("configs/planar_front_kick.toml", "hard")
+    r = solve_indirect(cfg)
+    shooting = indirect_trust.rebuilt_shooting(cfg, r)
+    z = shooting.layout.pack(r.summary["costate_initial"], r.final_time)
+    t, x = np.asarray(r["t"]), np.asarray(r["state"])
+    reason, _ = verify_extremal(cfg, shooting.pmp.problem, shooting, z, t, x, np.asarray(r["control"]),
+                                np.asarray(r["control_hamiltonian"]), None)
+    assert reason is None
+    reason, _ = verify_extremal(cfg, shooting.pmp.problem, shooting, z, t, x, np.asarray(r["control"]),
+                                np.asarray(r["control_hamiltonian"]), 1.5)
+    assert reason == "conjugate point at t = 1.5 inside (0, t1): the extremal is not a local minimum"
