@@ -145,7 +145,7 @@ def test_the_fixed_tolerance_stalled_on_the_roundhouse_soft_end(monkeypatch):
 def test_the_region_config_has_an_arc_not_a_touch_point():
     """The measured activity quoted in "Touch points and constrained arcs"."""
     import kickocp
-    from kickocp.solve import solve
+    from kickocp.methods import solve
 
     cfg = kickocp.resolve(kickocp.load_config("configs/planar_front_kick_region.toml"))
     r = solve(cfg)

@@ -11,7 +11,7 @@ from kickocp.indirect.contact import pinned_bounds, with_tangential_arrival
 from kickocp.indirect.method import bound_violation, shooting_problem, warm_start_vector
 from kickocp.indirect.shooting import newton
 from kickocp.kicks import build_problem
-from kickocp.solve import solve
+from kickocp.methods import solve
 
 CONFIGS = ["configs/planar_front_kick.toml", "configs/planar_front_kick_thesis.toml"]
 
@@ -130,7 +130,7 @@ def test_path_constraints_are_refused_before_any_solve(monkeypatch):
     def no_solve(*args, **kwargs):
         raise AssertionError("a direct solve ran before the refusal")
 
-    monkeypatch.setattr(importlib.import_module("kickocp.solve"), "solve", no_solve)
+    monkeypatch.setattr(importlib.import_module("kickocp.indirect.method"), "solve_direct", no_solve)
     with pytest.raises(PMPRefused, match=r"path constraints \(hip_rate\)"):
         solve_indirect(config("configs/planar_front_kick_region.toml"))
 

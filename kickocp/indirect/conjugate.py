@@ -30,7 +30,7 @@ sufficient for the manifold problem: that needs also no *focal* point (the Jacob
 compared with the terminal Lagrangian subspace at t1), which is not tested here.
 
 Numerics: the fields are integrated with the flow by the same order-12 extrapolation as the
-shooting (:func:`.flows.gbs_step`) on ``points`` equal steps over [0, t1]; D is evaluated on
+shooting (:func:`kickocp.integrators.gbs_step`) on ``points`` equal steps over [0, t1]; D is evaluated on
 column-normalised matrices (scale-free, |d| ≤ 1 by Hadamard); a sign change of ``d`` between
 two grid points is refined by bisection with a single step from the left grid point. Only sign
 changes are detected: a conjugate point of even multiplicity (no sign change) would be missed.
@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .flows import gbs_step
+from ..integrators import gbs_step
 from .pmp import PMPSystem
 
 

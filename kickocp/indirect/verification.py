@@ -24,8 +24,7 @@ import math
 import numpy as np
 
 from ..problem import OptimalControlProblem
-from .flows import ExtremalFlow
-from .shooting import ShootingProblem
+from .shooting import ShootingProblem, extremal_flow
 
 THRESHOLDS = {
     # max |F| re-evaluated independently; F's rows are costate and state mismatches and 𝓗(t1),
@@ -41,7 +40,7 @@ THRESHOLDS = {
 def independent_residual(cfg, shooting: ShootingProblem, z) -> tuple[float, np.ndarray]:
     """``(max |F(z)|, x(t1))`` with the independent integration (``3 steps + 1`` GBS steps over [0, t1])."""
     steps = 3 * int(cfg["indirect"]["steps"]) + 1
-    flow = ExtremalFlow(shooting.pmp, "gbs", math.ceil(steps / shooting.layout.segments))
+    flow = extremal_flow(shooting.pmp, "gbs", math.ceil(steps / shooting.layout.segments))
     check = ShootingProblem(shooting.pmp, shooting.x0, shooting.null_basis, shooting.layout.segments, flow)
     F = check.residual(z)
     return float(np.max(np.abs(F))) if F.size else 0.0, check.end_state(z)[: shooting.pmp.nx]
