@@ -71,3 +71,49 @@ def test_the_free_final_time_test_differs_from_the_fixed_one():
     assert first_conjugate_time(pmp, [np.pi / 2, 0.0], [0.0, -1.0], 4.0, fixed_final_time=True).time == pytest.approx(np.pi, abs=1e-9)
     harmonic = pmp_system(toy_problem(lambda x, u: u, lambda x, u: (u**2 - x**2) / 2, 1, 1, [0.0]))
     assert first_conjugate_time(harmonic, [0.0], [0.3], 3.0).time == pytest.approx(np.pi / 2, abs=1e-10)
+
+
+def test_the_embedded_planar_kick_is_not_a_local_minimum_of_the_roundhouse_problem():
+    """With an in-plane target the roundhouse problem contains the planar extremal, embedded on the
+    maximal torus (q = exp(α e2), p_α = (0, λ_α, 0), p_η = (0, λ_η, 0); the flows agree to 1e-10,
+    tests/test_indirect_roundhouse.py), a saddle of the 3-D problem by the direct method's second-order
+    analysis. The planar Jacobi fields have no conjugate point before 4.81 > t1; the 3-D ones (with the
+    out-of-plane variations) have one at 2.2805 < t1, and the indirect result is labelled failed."""
+    from pathlib import Path
+
+    import kickocp
+    from kickocp.indirect import solve_indirect
+    from kickocp.indirect.contact import pinned_bounds, with_tangential_arrival
+    from kickocp.indirect.method import indirect_result, shooting_problem
+    from kickocp.indirect.shooting import newton
+    from kickocp.kicks import build_problem
+
+    cfg = kickocp.load_config("configs/planar_front_kick.toml")
+    cfg["method"]["name"] = "indirect"
+    planar = solve_indirect(kickocp.resolve(cfg))
+    la, lb, lpa, lpb = planar.summary["costate_initial"]
+    T = planar.final_time
+    rh = kickocp.load_config("configs/roundhouse_kick.toml")
+    rh["method"]["name"] = "indirect"
+    rh["target"]["hip_axis"], rh["target"]["hip_angle"] = [0.0, 1.0, 0.0], np.pi / 2
+    rh = kickocp.resolve(rh)
+    problem = build_problem(rh)
+    lam0 = [0.0, la, 0.0, lb, 0.0, lpa, 0.0, lpb]
+    pmp = pmp_system(problem)
+    x0 = pmp.initial_state()
+    conj = first_conjugate_time(pmp, x0, lam0, T).time
+    assert conj is not None and 0 < conj < T
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "indirect.md").read_text()
+    assert f"one at t = {conj:.6f} < t1 = {T:.6f}" in doc
+    # the same extremal shot in the 3-D problem (knee tangential arrival, as in the planar kick)
+    x1 = np.r_[np.cos(np.pi / 4), 0, np.sin(np.pi / 4), 0, np.zeros(5)]
+    contacts = [c for c in pinned_bounds(problem, x1) if c.name == "knee_angle"]
+    shooting = shooting_problem(rh, pmp_system(with_tangential_arrival(problem, contacts)), x1)
+    report = newton(shooting, shooting.layout.pack(lam0, T), 1e-11, 5)
+    assert report.converged and report.iterations <= 1
+    r = indirect_result(rh, problem, shooting, report, contacts, None, float("nan"), 0.0, 0.0, 0.0)
+    assert r.summary["cost"] == pytest.approx(planar.cost, rel=1e-10)
+    assert r.status == "failed" and r.summary["message"] == (
+        f"conjugate point at t = {conj:.6g} inside (0, t1): the extremal is not a local minimum")
+    assert f'"conjugate point at t = {conj:.6g} inside\n(0, t1)' in doc
+    assert f"planar cost {planar.cost:.10f}" in doc and "no conjugate\npoint before 4.813582" in doc
