@@ -16,14 +16,15 @@ singular, i.e. when
     D(t) = det [ T δx_1(t), …, T δx_{nl-1}(t), T ẋ(t) ] = 0,          δx_i from δλ_i(0) ∈ B,
 
 the rank of the state part of the Jacobi fields, modulo the field along the flow, drops
-(Bonnard, Caillau, Trélat, ESAIM COCV 13 (2007), the normal free-final-time case; Agrachev and
-Sachkov ch. 21). With the strengthened Legendre condition (checked by :mod:`.pmp`) the extremal
-is a strict local minimum of the fixed-endpoint problem (C⁰ on the states, free t1) up to its
-first conjugate time and not beyond it. ``fixed_final_time=True`` gives the classical test
+(Bonnard, Caillau, Trélat, ESAIM COCV 13 (2007), the normal free-final-time case). With the
+strengthened Legendre condition (checked by :mod:`.pmp`) the extremal is locally optimal for the
+fixed-endpoint problem (free t1, L∞-close controls) up to its first conjugate time and not
+beyond it. ``fixed_final_time=True`` gives the classical test
 ``det T δx(t) = 0`` over all ``nl`` fields (the textbook Jacobi equation; tested on ẍ = -x).
 
-**The end manifold.** The problem's end is a manifold (a soft end: all of state space), not a
-point. Every trajectory with the extremal's end point is admissible for it, so a conjugate time
+**The end manifold.** The problem's end is in general a manifold, not a point (the roundhouse's
+hard end leaves the knee rate free, a soft end all of state space; the planar hard end with
+tangential arrival fixes all four states, a point). Every trajectory with the extremal's end point is admissible for it, so a conjugate time
 inside (0, t1) means the extremal is not a local minimum of the problem either (it is beaten
 already among trajectories with its own end point): "none" is a necessary condition. It is not
 sufficient for the manifold problem: that needs also no *focal* point (the Jacobi fields
