@@ -111,7 +111,9 @@ class Result:
                 f"   max |H| {s['max_hamiltonian']:.2e}"
                 + (f"   max unit-norm error {s['max_unit_norm_error']:.2e}" if "max_unit_norm_error" in s else ""),
                 *([f"  first conjugate time in (0, t1): "
-                   + ("none" if s["conjugate_time"] is None else f"{s['conjugate_time']:.6g}")] if "conjugate_time" in s else []),
+                   + (f"{s['conjugate_time']:.6g}" if s["conjugate_time"] is not None else
+                      "not computed" if str(s.get("conjugate_test", "")).startswith("not computed") else "none")]
+                  if "conjugate_time" in s else []),
                 f"  direct cost {s['direct_cost']:.10g}   Newton iterations {s['newton_iterations']}"
                 f"   solve {s['solve_time_s']:.2f} s",
             ]

@@ -155,7 +155,8 @@ def _nodes_from_indirect(init: Result, shooting: ShootingProblem):
 def _failed_direct(cfg, problem, direct: Result) -> Result:
     summary = dict(direct.summary)
     summary.update(status="failed", message=f"the direct warm-start solve failed ({direct.summary['message']})",
-                   method="indirect", method_description=describe(cfg), direct_cost=direct.cost)
+                   method="indirect", method_description=describe(cfg), direct_cost=direct.cost,
+                   conjugate_time=None, conjugate_test="not computed (no extremal: the direct warm-start solve failed)")
     return Result(summary, dict(direct.arrays))
 
 
