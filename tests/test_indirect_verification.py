@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import kickocp
 from kickocp.indirect import solve_indirect
@@ -64,3 +65,16 @@ def test_a_conjugate_point_fails_the_extremal():
     reason, _ = verify_extremal(cfg, shooting.pmp.problem, shooting, z, t, x, np.asarray(r["control"]),
                                 np.asarray(r["control_hamiltonian"]), 1.5)
     assert reason == "conjugate point at t = 1.5 inside (0, t1): the extremal is not a local minimum"
+
+
+def test_scaled_tolerance_is_the_rounding_floor_between_the_user_tolerance_and_the_cap():
+    from kickocp.indirect.shooting import MAX_TOLERANCE, ROUNDING_SAFETY, scaled_tolerance
+
+    u = np.finfo(float).eps
+    z = np.array([0.5, -3.0, 2.0])
+    assert scaled_tolerance(np.eye(3), z, 1e-11) == 1e-11  # floor 20 u · 1 · 3 = 1.3e-14 < tol
+    J = np.array([[1e5, -2e4, 0.0], [0.0, 1.0, 0.0], [3.0, 0.0, 0.0]])  # ‖J‖∞ = 1.2e5 (row sums of |J|)
+    assert scaled_tolerance(J, z, 1e-11) == pytest.approx(ROUNDING_SAFETY * u * 1.2e5 * 3.0, rel=1e-14)
+    assert scaled_tolerance(J, z / 100, 1e-11) == pytest.approx(ROUNDING_SAFETY * u * 1.2e5, rel=1e-14)  # max(1, ‖z‖∞)
+    assert scaled_tolerance(1e12 * J, z, 1e-11) == MAX_TOLERANCE == THRESHOLDS["shooting_residual"]
+    assert scaled_tolerance(np.eye(3), z, 1e-6) == 1e-6  # a looser user tolerance is the user's

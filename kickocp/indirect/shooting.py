@@ -162,15 +162,19 @@ class NewtonReport:
 # z, 10 samples) / model at the shipped solutions (scripts/indirect_trust.py): 4.4, 10.7, 3.7 (hard
 # ends: planar, thesis, roundhouse), 5.8, 1.3, 2.8 (soft ends). 20 covers the largest by ~2.
 ROUNDING_SAFETY = 20.0
+# Never stop above this, whatever ‖J‖ (far from a solution ‖J‖ can be huge): it is the threshold the
+# returned extremal's re-evaluated residual must meet (verification.THRESHOLDS), so a stop above
+# it could only ever be a failure labelled as Newton's success.
+MAX_TOLERANCE = 1e-7
 
 
 def scaled_tolerance(J, z, tol: float) -> float:
     """Newton's stopping tolerance: ``tol`` or the shooting map's rounding floor if that is larger,
-    ``ROUNDING_SAFETY · u · ‖J‖∞ · max(1, ‖z‖∞)``. Below it F is rounding noise (a soft end's
+    ``ROUNDING_SAFETY · u · ‖J‖∞ · max(1, ‖z‖∞)`` (at most ``MAX_TOLERANCE``). Below it F is rounding noise (a soft end's
     weight makes ‖J‖ ~1e5 on the planar kick: floor ~1e-9, where 1e-11 cannot be reached).
     Newton's tolerance only: the returned extremal is verified against fixed thresholds."""
     model = np.finfo(float).eps * float(np.max(np.sum(np.abs(J), axis=1))) * max(1.0, float(np.max(np.abs(z))))
-    return max(float(tol), ROUNDING_SAFETY * model)
+    return max(float(tol), min(ROUNDING_SAFETY * model, MAX_TOLERANCE))
 
 
 def newton(problem: ShootingProblem, z0, tol: float = 1e-11, max_iter: int = 30, min_step: float = 1e-6,

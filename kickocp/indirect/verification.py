@@ -24,13 +24,13 @@ import math
 import numpy as np
 
 from ..problem import OptimalControlProblem
-from .shooting import ShootingProblem, extremal_flow
+from .shooting import MAX_TOLERANCE, ShootingProblem, extremal_flow
 
 THRESHOLDS = {
     # max |F| re-evaluated independently; F's rows are costate and state mismatches and 𝓗(t1),
     # O(1) quantities. Measured on the shipped kicks (scripts/indirect_trust.py): 4e-13 to 2e-11
     # (hard ends), 2e-10 to 7.1e-9 (soft ends: their rounding floor) -> 1e-7, a margin of 14.
-    "shooting_residual": 1e-7,
+    "shooting_residual": MAX_TOLERANCE,  # 1e-7, also the cap of Newton's scaled tolerance
     "boundary_residual": 1e-8,
     "max_hamiltonian": 1e-8,
     "bound_violation": 1e-8,
