@@ -167,3 +167,21 @@ def test_the_region_config_has_an_arc_not_a_touch_point():
     for quote in ("t = 1.82 (bound multiplier 0.72", "1.64 at the next collocation point", "t ∈ [1.86, 2.27] (multipliers up to 4.0e-2)",
                   "fall 1.8e-4 below π/2"):
         assert quote in SECTION
+
+
+def test_a_knee_flexion_limit_gives_arcs_not_touch_points():
+    """The doc's claim in "Touch points and constrained arcs": consecutive active nodes, twice."""
+    import kickocp
+    from kickocp.methods import solve
+
+    assert "`--set 'bounds.knee_angle=[-1.3,0.0]'`" in SECTION and "an arc around t ≈ 1.6" in SECTION
+    cfg = kickocp.load_config("configs/planar_front_kick.toml")
+    cfg["bounds"]["knee_angle"] = [-1.3, 0.0]
+    r = solve(kickocp.resolve(cfg))
+    assert r.solved
+    t, mult = np.asarray(r["t"]), np.asarray(r.arrays["bound_multiplier:state"])[1]
+    inside = (t > 0) & (t < t[-1])
+    lower = np.flatnonzero(inside & (mult < -1e-6))  # the flexion limit (β ≥ -1.3)
+    upper = np.flatnonzero(inside & (mult > 1e-6))  # straight (β ≤ 0)
+    assert len(lower) >= 3 and np.all(np.diff(lower) == 1) and f"{t[lower].mean():.1f}" == "1.6"
+    assert len(upper) >= 2 and upper[0] == 1 and np.all(np.diff(upper) <= 2)
