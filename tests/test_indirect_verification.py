@@ -44,7 +44,9 @@ def test_a_verified_extremal_reports_its_checks():
     assert s["max_hamiltonian"] < THRESHOLDS["max_hamiltonian"] and s["bound_violation"] <= THRESHOLDS["bound_violation"]
     assert s["conjugate_time"] is None and "free final time" in s["conjugate_test"]
     assert s["newton_tolerance"] == 1e-11  # the hard end's rounding floor is below the default tolerance
-    assert "first conjugate time in (0, t1): none" in r.short_summary()
+    from kickocp.report import summary_text
+
+    assert "first conjugate time in (0, t1): none" in summary_text(r)
 
 
 def test_a_conjugate_point_fails_the_extremal():
