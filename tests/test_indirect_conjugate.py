@@ -117,3 +117,37 @@ def test_the_embedded_planar_kick_is_not_a_local_minimum_of_the_roundhouse_probl
         f"conjugate point at t = {conj:.6g} inside (0, t1): the extremal is not a local minimum")
     assert f'"conjugate point at t = {conj:.6g} inside\n(0, t1)' in doc
     assert f"planar cost {planar.cost:.10f}" in doc and "no conjugate\npoint before 4.813582" in doc
+
+
+def test_the_saddle_conjugate_time_by_finite_differences_of_the_flow():
+    """The sign change of D that the variational equations find at 2.280522 is there too with the
+    Jacobi fields replaced by central differences of the flow itself (CVODES Adams at 1e-12: another
+    integrator, and no variational equations): D(2.26) and D(2.30), which bracket it, differ in sign."""
+    import kickocp
+    from kickocp.indirect import solve_indirect
+    from kickocp.indirect.conjugate import JacobiDeterminant, JacobiFields
+    from kickocp.indirect.shooting import extremal_flow
+    from kickocp.kicks import build_problem
+
+    cfg = kickocp.load_config("configs/planar_front_kick.toml")
+    cfg["method"]["name"] = "indirect"
+    planar = solve_indirect(kickocp.resolve(cfg))
+    la, lb, lpa, lpb = planar.summary["costate_initial"]
+    rh = kickocp.load_config("configs/roundhouse_kick.toml")
+    rh["target"]["hip_axis"], rh["target"]["hip_angle"] = [0.0, 1.0, 0.0], np.pi / 2
+    pmp = pmp_system(build_problem(kickocp.resolve(rh)))
+    x0, lam0 = pmp.initial_state(), np.array([0.0, la, 0.0, lb, 0.0, lpa, 0.0, lpb])
+    fields = JacobiFields(pmp)
+    det = JacobiDeterminant(fields, fields.start(x0, lam0), fixed_final_time=False)
+    flow = extremal_flow(pmp, "cvodes", tol=1e-12)
+    eps = 1e-5
+
+    def D(t):
+        y = flow.end(np.r_[x0, lam0], t)[0]
+        cols = [(flow.end(np.r_[x0, lam0 + eps * e], t)[0] - flow.end(np.r_[x0, lam0 - eps * e], t)[0]) / (2 * eps)
+                for e in np.eye(8)]
+        return det(np.r_[y, np.column_stack(cols).ravel(order="F")])
+
+    conj = first_conjugate_time(pmp, x0, lam0, planar.final_time).time
+    assert 2.26 < conj < 2.30
+    assert np.sign(D(2.26)) == -np.sign(D(2.30)) != 0
