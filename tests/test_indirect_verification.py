@@ -67,6 +67,9 @@ def test_a_conjugate_point_fails_the_extremal():
     reason, _ = verify_extremal(cfg, shooting.pmp.problem, shooting, z, t, x, np.asarray(r["control"]),
                                 np.asarray(r["control_hamiltonian"]), 1.5)
     assert reason == "conjugate point at t = 1.5 inside (0, t1): the extremal is not a local minimum"
+    reason, _ = verify_extremal(cfg, shooting.pmp.problem, shooting, z, t, x, np.asarray(r["control"]),
+                                np.asarray(r["control_hamiltonian"]), None, conjugate_computed=False)
+    assert reason.startswith("the Jacobi fields cannot be integrated")
 
 
 def test_scaled_tolerance_is_the_rounding_floor_between_the_user_tolerance_and_the_cap():

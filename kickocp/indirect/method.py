@@ -187,7 +187,8 @@ def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonRepor
                  if ok_integration else {"conjugate_time": None, "conjugate_test": "not computed (no extremal)"})
     nu = pmp.terminal_multipliers(x[-1], lam[-1]) if ok_integration else np.zeros(0)
     # Newton's convergence is necessary; the checks on the returned extremal decide (:mod:`.verification`).
-    reason, checks = (verify_extremal(cfg, problem, shooting, z, t, x, u, H, conjugate["conjugate_time"])
+    reason, checks = (verify_extremal(cfg, problem, shooting, z, t, x, u, H, conjugate["conjugate_time"],
+                                      conjugate_computed=not conjugate["conjugate_test"].startswith("not computed"))
                       if ok_integration else ("the extremal cannot be integrated at the final iterate", {}))
     status, message = ("solved", "converged and verified") if report.converged else ("failed", report.message)
     if status == "solved" and reason:

@@ -64,8 +64,9 @@ def bound_violation(problem: OptimalControlProblem, t, x, u) -> tuple[float, str
 
 
 def verify_extremal(cfg, problem: OptimalControlProblem, shooting: ShootingProblem, z, t, x, u, H,
-                    conjugate_time, thresholds=None) -> tuple[str | None, dict]:
-    """``(reason or None, measured values)``: the first check the extremal fails, in one line."""
+                    conjugate_time, thresholds=None, conjugate_computed: bool = True) -> tuple[str | None, dict]:
+    """``(reason or None, measured values)``: the first check the extremal fails, in one line.
+    ``conjugate_computed=False`` (the Jacobi fields overflowed) fails too: no test, no claim."""
     th = {**THRESHOLDS, **(thresholds or {})}
     try:
         residual, x1 = independent_residual(cfg, shooting, z)
@@ -83,6 +84,7 @@ def verify_extremal(cfg, problem: OptimalControlProblem, shooting: ShootingProbl
         (not values["max_hamiltonian"] <= th["max_hamiltonian"],
          f"max |H| {values['max_hamiltonian']:.2g} > {th['max_hamiltonian']:g} along the extremal"),
         (violation > th["bound_violation"], f"the extremal violates {what} by {violation:.2e} inside (0, t1)"),
+        (not conjugate_computed, "the Jacobi fields cannot be integrated along the extremal (no conjugate-point test)"),
         (conjugate_time is not None,
          f"conjugate point at t = {conjugate_time or 0.0:.6g} inside (0, t1): the extremal is not a local minimum"),
     ]
