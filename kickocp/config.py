@@ -151,6 +151,15 @@ SCHEMA: dict[str, Any] = {
         "initial_momentum": Key("vector", [], None, "body-frame momenta at t = 0 (empty: at rest)"),
         "constant_torque": Key("vector", [], None, "a constant torque for the whole run (empty: zero torque)"),
     },
+    "sweep": {  # kickocp sweep (docs/studies.md); a solve ignores this section
+        "vary": Key("table", {}, None, "key -> 'lo:hi:n', 'v1,v2,...' or a list: the grid's axes"),
+        "points": Key("table", {}, None, "instead of a grid: keys = [...], values = [[...], ...]"),
+        "roots": Key("int", 0, _non_negative, "cold-solved roots of the continuation forest (0: one per 8 points)"),
+        "workers": Key("int", 0, _non_negative, "worker processes of the local cluster (0: one per core)"),
+        "scheduler": Key("str", "", None, "tcp://HOST:PORT of a running Dask scheduler ('': a local cluster)"),
+        "starts": Key("int", 0, _non_negative, "K > 0: solve each point from K deterministic starts (kickocp.starts)"),
+        "seed": Key("int", 0, _non_negative, "seed of the starts' perturbations"),
+    },
     "solver": {
         "name": Key("str", "ipopt", _one_of(*SOLVERS), "NLP solver: ipopt, or fatrop (multiple shooting only)"),
         "max_iter": Key("int", 1000, _positive),

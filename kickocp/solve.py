@@ -185,6 +185,7 @@ class DirectSolver:
         self._bounds = self.nlp.bounds()
         self._given_problem = problem is not None
         self._last: NLPSolution | None = None
+        self.solution: NLPSolution | None = None
         self._reference: ReferenceIntegrator | None = None
 
     def _build_ipopt(self, progress, resolvable, near_start):
@@ -264,10 +265,21 @@ class DirectSolver:
             setattr(self.problem, name, getattr(problem, name))
         return nlp.bounds()
 
-    def solve(self, warm: bool = True, **changes) -> Result:
-        """Solve; keyword sections (``cost={"a": 1.1}``) change parameters first."""
+    def solve(self, warm: bool = True, start: dict | None = None, **changes) -> Result:
+        """Solve; keyword sections (``cost={"a": 1.1}``) change parameters first.
+
+        ``start`` (``{"x": ..., "lam_x": ..., "lam_g": ...}``, an earlier ``self.solution``'s
+        arrays, perhaps another solver's of the same structure) warm-starts from exactly that
+        primal-dual point instead of this solver's last solution: a re-solve that does not depend
+        on what the solver solved before (kickocp.studies' continuation relies on it)."""
         self._apply(changes)
-        if warm and self._last is not None and self._warm is not None:
+        if start is not None and self._warm is not None:
+            solver = self._warm
+            start = {"x0": np.asarray(start["x"], float), "lam_x0": np.asarray(start["lam_x"], float),
+                     "lam_g0": np.asarray(start["lam_g"], float)}
+            if start["x0"].shape != self.nlp.guess.shape:
+                raise ConfigError(f"the warm start has {start['x0'].size} variables, this NLP {self.nlp.guess.size}")
+        elif warm and self._last is not None and self._warm is not None:
             solver, start = self._warm, {"x0": self._last.x, "lam_x0": self._last.lam_x, "lam_g0": self._last.lam_g}
         else:
             solver, start = self._cold, {"x0": self.nlp.guess}
@@ -278,6 +290,7 @@ class DirectSolver:
             self._monitor.finish()
         solution = NLPSolution(self.nlp, np.asarray(out["x"]).ravel(), np.asarray(out["lam_x"]).ravel(),
                                np.asarray(out["lam_g"]).ravel(), float(out["f"]), solver.stats())
+        self.solution = solution  # the last solve's primal-dual point, converged or not
         if converged(solution.stats):
             self._last = solution
         traj = self.transcription.trajectory(solution)

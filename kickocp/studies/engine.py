@@ -1,0 +1,248 @@
+"""The study driver: a Dask client, the points submitted along the continuation forest, the
+table written as they finish, resume from an earlier run of the same study.
+
+The driver holds no solver. It submits a point once its parent has finished (the parent's
+primal-dual solution is a task argument: plain arrays), writes the table after every point, and
+never depends on which worker finished first: the forest and every task's inputs are fixed by the
+grid, so 1 and 8 workers give the same numbers. A worker that dies takes only its running task
+with it; the scheduler reruns that task on another worker (finished points are on disk already).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from pathlib import Path
+
+from ..config import ConfigError, resolve
+from ..result import load
+from . import table
+from .plan import Point, forest_of, grid_of, plan_points, study_base
+from .progress import StudyProgress
+from .worker import load_start, prebuild, run_point, run_start
+
+
+class Study:
+    """A finished (or interrupted) study: its folder, its rows (by index) and study.json."""
+
+    def __init__(self, folder: Path, rows: list[dict], info: dict):
+        self.folder, self.rows, self.info = folder, sorted(rows, key=lambda r: r["index"]), info
+
+    @property
+    def solved(self) -> bool:
+        return len(self.rows) == self.info["points"] and all(r["status"] == "solved" for r in self.rows)
+
+    def __repr__(self):
+        n = sum(r["status"] == "solved" for r in self.rows)
+        return f"Study({str(self.folder)!r}: {n}/{self.info['points']} points solved)"
+
+
+def open_client(scheduler: str = "", workers: int = 0):
+    """``(client, cluster)``: a client of ``scheduler``, or of a new LocalCluster with ``workers``
+    single-threaded worker processes (0: one per core; cluster is None for an external scheduler)."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="20s"), None
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+    n = workers or os.cpu_count() or 1
+    # processes: CasADi and Ipopt hold the GIL, threads would not run in parallel.
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def _resumed(point: Point, folder: Path) -> tuple[dict, dict | None] | None:
+    """The row and warm start of a point solved earlier for the same resolved config, or None."""
+    where = folder / point.folder_name
+    try:
+        result = load(where)
+    except (OSError, ValueError):
+        return None
+    study = result.summary.get("study", {})
+    if not result.solved or study.get("config_hash") != point.config_hash:
+        return None
+    start = load_start(where) if point.start_index is None else None
+    if point.start_index is None and start is None:
+        return None
+    from .worker import summary_row
+
+    return {"index": point.index, **summary_row(result.summary)}, start
+
+
+def sweep(config: dict, vary: dict | None = None, out=None, *, workers: int | None = None, scheduler: str | None = None,
+          starts: int | None = None, seed: int | None = None, roots: int | None = None, progress: bool = False,
+          client=None, log=None) -> Study:
+    """Run a study of ``config`` over ``vary`` (``{"cost.a": [0.5, 1.0], ...}``; default: the
+    config's ``[sweep]`` section) and return it; the keyword arguments override ``[sweep]``.
+
+    ``out`` is the study folder (point folders ``p0000-<hash>`` inside, ``study.csv``,
+    ``study.json``); a second run with the same folder skips the points already solved. ``client``
+    runs on an existing ``distributed.Client`` (it is left open).
+    """
+    cfg = resolve(config)
+    sw = dict(cfg["sweep"])
+    for name, value in (("workers", workers), ("scheduler", scheduler), ("starts", starts), ("seed", seed), ("roots", roots)):
+        if value is not None:
+            sw[name] = value
+    sw = resolve({"sweep": sw})["sweep"]  # the overrides validated like the section
+    if isinstance(vary, dict):
+        from .grid import parse_values
+
+        vary = {k: parse_values(k, v) for k, v in vary.items()}
+    grid = grid_of(sw, vary)
+    if not grid.keys:
+        raise ConfigError("nothing to vary: give --vary SECTION.KEY=VALUES or a [sweep] vary table")
+    base = study_base(cfg)
+    if sw["starts"]:
+        from .grid import choose_roots
+
+        choose_roots(grid, sw["roots"])  # checked alike
+        if base["problem"] != "roundhouse_kick":
+            raise ConfigError("--starts applies to the roundhouse kick only (kickocp.starts)")
+    points = plan_points(base, grid, sw["starts"], sw["seed"])
+    roots, parent = forest_of(grid, sw["roots"])
+    folder = Path(out) if out is not None else Path("results") / "study"
+    folder.mkdir(parents=True, exist_ok=True)
+    info = {"keys": list(grid.keys), "shape": list(grid.shape) if grid.shape else None, "points": len(points),
+            "grid_points": [list(p) for p in grid.points], "roots": roots, "parent": parent,
+            "starts": sw["starts"], "seed": sw["seed"], "scheduler": sw["scheduler"] or "local", "state": "running"}
+    own = client is None
+    if own:
+        client, cluster = open_client(sw["scheduler"], sw["workers"])
+    else:
+        cluster = None
+    try:
+        info["workers"] = len(client.scheduler_info().get("workers", {}))
+        return _run(client, points, grid, parent, folder, info, progress, log)
+    finally:
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def _run(client, points, grid, parent, folder, info, show, log) -> Study:
+    from distributed import as_completed
+
+    by_index = {p.index: p for p in points}
+    rows: dict[int, dict] = {}
+    solutions: dict[int, dict | None] = {}  # grid index -> warm start its children use
+    starts_mode = info["starts"] > 0
+    for p in points:
+        old = _resumed(p, folder)
+        if old is not None:
+            rows[p.index] = {**old[0], "resumed": True, "folder": p.folder_name, **_values_of(p)}
+            solutions[p.index] = old[1]
+    bar = StudyProgress(len(points), skipped=len(rows), force=show is True, stream=None)
+    if show is False:
+        bar.active = False
+    table.write_study(folder, info)
+    table.write_csv(folder, info["keys"], list(rows.values()))
+    t0 = time.perf_counter()
+
+    children: dict[int, list[int]] = {}
+    for i, q in enumerate(parent):
+        if q is not None:
+            children.setdefault(q, []).append(i)
+    start_of: dict[int, dict | None] = {}  # the warm start a point is submitted with
+
+    def task_for(p: Point) -> dict:
+        task = {"index": p.index, "config": p.config, "config_hash": p.config_hash, "structure": p.structure,
+                "structure_key": p.structure_key, "changes": p.changes, "folder": str(folder / p.folder_name),
+                "parent": None if starts_mode else parent[p.index], "start": start_of.get(p.index),
+                "start_index": p.start_index, "seed": info["seed"]}
+        return task
+
+    futures = {}
+
+    def submit(p: Point):
+        fn = run_start if starts_mode else run_point
+        fut = client.submit(fn, task_for(p), key=f"kickocp-point-{p.index}-{p.config_hash[:16]}-{time.time_ns()}",
+                            pure=False)
+        futures[fut] = p.index
+        return fut
+
+    pending, builds = [], []
+    if starts_mode:
+        pending = [p for p in points if p.index not in rows]
+    else:
+        # Every worker builds the roots' structures first, all at once, not one after the other
+        # as points reach it (the futures are kept: a dropped future is cancelled).
+        builds = [client.submit(prebuild, p.structure_key, p.structure, workers=[address], pure=False,
+                                key=f"kickocp-build-{p.structure_key[:16]}-{address}-{time.time_ns()}")
+                  for p in {by_index[r].structure_key: by_index[r] for r in info["roots"]}.values()
+                  for address in client.scheduler_info().get("workers", {})]
+        pending = _ready(points, parent, rows, solutions, start_of, set())
+    ac = as_completed([submit(p) for p in pending])
+    submitted = {p.index for p in pending}
+    running = len(pending)
+    try:
+        bar.update(running)
+        for fut in ac:
+            i = futures.pop(fut)
+            out = fut.result()
+            running -= 1
+            p = by_index[i]
+            row = {**out["row"], "resumed": False, "folder": p.folder_name, **_values_of(p)}
+            rows[i] = row
+            solutions[i] = out["solution"]
+            table.write_csv(folder, info["keys"], list(rows.values()))
+            bar.update(running, row["status"] == "solved")
+            if log:
+                log(_row_line(row, info["keys"]))
+            if not starts_mode:
+                for q in _ready([by_index[j] for j in children.get(i, [])], parent, rows, solutions, start_of, submitted):
+                    submitted.add(q.index)
+                    ac.add(submit(q))
+                    running += 1
+                bar.update(running)
+        info["state"] = "finished"
+    except KeyboardInterrupt:
+        info["state"] = "interrupted"
+        for fut in list(futures):
+            fut.cancel()
+        raise
+    finally:
+        bar.finish()
+        info["elapsed_s"] = time.perf_counter() - t0
+        info["solved"] = sum(r["status"] == "solved" for r in rows.values())
+        table.write_csv(folder, info["keys"], list(rows.values()))
+        table.write_parquet(folder, info["keys"], list(rows.values()))
+        table.write_study(folder, info)
+    return Study(folder, list(rows.values()), info)
+
+
+def _ready(points, parent, rows, solutions, start_of, submitted) -> list[Point]:
+    """Those of ``points`` not yet run whose parent has finished (or that are roots); each gets
+    as its start the solution of its nearest solved ancestor (None: cold)."""
+    out = []
+    for p in points:
+        i = p.index
+        if i in rows or i in submitted:
+            continue
+        q = parent[i]
+        if q is not None and q not in rows:
+            continue
+        while q is not None and solutions.get(q) is None:  # a failed parent: its nearest solved ancestor
+            q = parent[q]
+        start_of[i] = solutions.get(q) if q is not None else None
+        out.append(p)
+    return out
+
+
+def _values_of(p: Point) -> dict:
+    out = dict(p.values)
+    if p.start_index is not None:
+        out["start_index"] = p.start_index
+    return out
+
+
+def _row_line(row, keys) -> str:
+    values = "  ".join(f"{k}={row.get(k)!r}" for k in keys)
+    cost = row.get("cost")
+    cost = f"{cost:.10g}" if isinstance(cost, float) else "-"
+    return f"  point {row['index']}: {values}  {row['status']}  cost {cost}  {row.get('start', '')}  on {row['worker']}"

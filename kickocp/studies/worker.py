@@ -1,0 +1,147 @@
+"""What runs on a Dask worker: one point (or one start) of a study, from plain data to plain data.
+
+A task carries a resolved config and plain arrays, never CasADi objects (they do not pickle
+reliably across processes). Each worker process keeps one built :class:`kickocp.DirectSolver`
+per problem structure (:data:`_SOLVERS`, keyed by the structure's hash), so a study pays each
+build once per worker; a point is a re-solve with its changed parameters and bounds.
+
+Determinism: a point's re-solve starts from exactly the primal-dual arrays its parent in the
+continuation forest returned (``task["start"]``), never from whatever the cached solver solved
+last, and a cold solve starts from the guess of the structure's config. So a point's result
+depends only on its config and its parent's, not on which worker ran it or what ran before.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from ..config import ConfigError
+from ..result import Result, _atomic_write
+
+START_FILE = "start.npz"  # a point's NLP primal-dual solution: its children's warm start, after a resume too
+_SOLVERS: dict[str, object] = {}
+_LOCK = threading.Lock()  # a DirectSolver is not thread-safe; docs recommend one thread per worker anyway
+
+
+def worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().name)
+    except (ImportError, ValueError):
+        return "local"
+
+
+def cached_solver(key: str, structure: dict):
+    """The worker's DirectSolver for ``structure`` (built on first use) and whether it was built now."""
+    from ..solve import DirectSolver
+
+    if key in _SOLVERS:
+        return _SOLVERS[key], False
+    _SOLVERS[key] = DirectSolver(structure)
+    return _SOLVERS[key], True
+
+
+def prebuild(key: str, structure: dict) -> str:
+    """Build the worker's solver ahead of its first point (run on every worker at the start)."""
+    with _LOCK:
+        cached_solver(key, structure)
+    return worker_name()
+
+
+def _save_point(folder: Path, result: Result, solution):
+    result.save(folder)
+    if solution is not None:
+        arrays = {"x": solution.x, "lam_x": solution.lam_x, "lam_g": solution.lam_g}
+        _atomic_write(folder / START_FILE, lambda fh: np.savez(fh, **arrays))
+
+
+def load_start(folder) -> dict | None:
+    path = Path(folder) / START_FILE
+    if not path.is_file():
+        return None
+    with np.load(path, allow_pickle=False) as data:
+        return {k: data[k] for k in ("x", "lam_x", "lam_g")}
+
+
+def _solve_point(task):
+    """(result, how, solution): warm from the parent, retried cold if that fails, or cold."""
+    with _LOCK:
+        try:
+            solver, _ = cached_solver(task["structure_key"], task["structure"])
+            if task["start"] is not None:
+                result, how = solver.solve(start=task["start"], **task["changes"]), "warm"
+                if not result.solved:
+                    result, how = solver.solve(warm=False, **task["changes"]), "retried cold"
+            else:
+                result, how = solver.solve(warm=False, **task["changes"]), "cold"
+        except ConfigError as exc:
+            if "needs a new DirectSolver" not in str(exc):
+                raise
+            # A change this structure cannot take (a bound that adds a constraint): its own build.
+            solver, _ = cached_solver(task["config_hash"], task["config"])
+            result, how = solver.solve(warm=False), "cold (own build)"
+        return result, how, solver.solution
+
+
+def run_point(task: dict) -> dict:
+    """Solve one point, write its result folder, return its table row and its solution's arrays."""
+    t0 = time.perf_counter()
+    folder = Path(task["folder"])
+    row = {"index": task["index"], "worker": worker_name(), "parent": task["parent"]}
+    try:
+        result, how, solution = _solve_point(task)
+    except Exception as exc:  # a crash at one point is that point's failure, not the study's
+        return {"row": {**row, "status": "error", "message": f"{type(exc).__name__}: {exc}",
+                        "traceback": traceback.format_exc()}, "solution": None}
+    result.summary["study"] = {"index": task["index"], "start": how, "parent": task["parent"],
+                               "worker": row["worker"], "config_hash": task["config_hash"]}
+    solved = result.solved
+    _save_point(folder, result, solution if solved else None)
+    start = ({"x": solution.x.copy(), "lam_x": solution.lam_x.copy(), "lam_g": solution.lam_g.copy()}
+             if solved else None)
+    return {"row": {**row, **summary_row(result.summary), "task_time_s": time.perf_counter() - t0}, "solution": start}
+
+
+# Headline figures a problem may put in its summary (athlete kicks: the toe speed at the target).
+HEADLINE_KEYS = ("toe_speed", "toe_speed_at_target", "strike_speed", "max_toe_speed", "peak_toe_speed")
+
+
+def summary_row(s: dict) -> dict:
+    """The table's columns of one point's summary."""
+    study = s.get("study", {})
+    row = {"status": s["status"], "message": s.get("message", ""), "cost": s.get("cost"), "t1": s.get("final_time"),
+           "iterations": s.get("iterations"), "solve_time_s": s.get("solve_time_s"),
+           "build_time_s": s.get("build_time_s"), "boundary_residual": s.get("boundary_residual"),
+           "max_defect": s.get("max_defect"), "start": study.get("start", ""), "worker": study.get("worker", ""),
+           "parent": study.get("parent"), "config_hash": study.get("config_hash", "")}
+    for key in HEADLINE_KEYS:
+        if isinstance(s.get(key), (int, float)) and not isinstance(s.get(key), bool):
+            row[key] = float(s[key])
+    return row
+
+
+def run_start(task: dict) -> dict:
+    """One of ``--starts K``: the K-th deterministic start of kickocp.starts (seeded), solved."""
+    from ..kicks import build_problem
+    from ..solve import solve
+    from ..starts import start_guesses
+
+    t0 = time.perf_counter()
+    cfg, k = task["config"], task["start_index"]
+    row = {"index": task["index"], "worker": worker_name(), "parent": None}
+    try:
+        name, guess = start_guesses(cfg, k + 1, task["seed"])[k]
+        result = solve(cfg, problem=build_problem(cfg), guess=guess)
+    except Exception as exc:
+        return {"row": {**row, "status": "error", "message": f"{type(exc).__name__}: {exc}",
+                        "traceback": traceback.format_exc()}, "solution": None}
+    result.summary["study"] = {"index": task["index"], "start": f"start {k}: {name} (seed {task['seed']})",
+                               "parent": None, "worker": row["worker"], "config_hash": task["config_hash"]}
+    result.save(task["folder"])
+    return {"row": {**row, **summary_row(result.summary), "task_time_s": time.perf_counter() - t0}, "solution": None}
