@@ -53,13 +53,28 @@ def _parser() -> argparse.ArgumentParser:
                           help="override any config key, e.g. --set simulate.integrator=rk4 (repeatable)")
     simulate.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
 
+    sweep = sub.add_parser("sweep", help="a study: solve a grid of configs on Dask, continuation from neighbours")
+    sweep.add_argument("--config", required=True, help="TOML config file (a [sweep] section may define the grid)")
+    sweep.add_argument("--vary", action="append", default=[], metavar="SECTION.KEY=VALUES",
+                       help="an axis of the grid: lo:hi:n (n values) or v1,v2,... e.g. --vary cost.a=0.5:2.0:16 (repeatable)")
+    sweep.add_argument("--out", default=None, help="study folder (default: results/<config name>-study)")
+    sweep.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                       help="override any config key of every point, e.g. --set method.N=40 (repeatable)")
+    sweep.add_argument("--workers", type=int, help="worker processes of the local Dask cluster (default: one per core)")
+    sweep.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on this running Dask scheduler instead")
+    sweep.add_argument("--starts", type=int, metavar="K", help="roundhouse kick: solve each point from K deterministic starts")
+    sweep.add_argument("--seed", type=int, help="seed of the starts (default 0)")
+    sweep.add_argument("--roots", type=int, help="cold-solved roots of the continuation forest (default: one per 8 points)")
+    sweep.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    sweep.add_argument("--plot", action="store_true", help="then draw the study's figure to <out>/figures/")
+
     animate = sub.add_parser("animate", help="play a result in the browser (meshcat), live or as one HTML file")
     animate.add_argument("result", metavar="RESULT_DIR", help="folder written by kickocp solve")
     animate.add_argument("--speed", type=float, default=1.0, help="playback speed (0.5 = half speed)")
     animate.add_argument("--html", metavar="FILE", help="write a self-contained offline page instead of serving")
 
-    plot = sub.add_parser("plot", help="thesis chapter 3 figures of one or more results")
-    plot.add_argument("results", metavar="RESULT_DIR", nargs="+", help="folders written by kickocp solve")
+    plot = sub.add_parser("plot", help="thesis chapter 3 figures of one or more results, or a study's curve or heat map")
+    plot.add_argument("results", metavar="RESULT_DIR", nargs="+", help="folders written by kickocp solve (or one by kickocp sweep)")
     plot.add_argument("--out", help="figure folder (default: <first RESULT_DIR>/figures)")
     plot.add_argument("--format", default="png", help="comma-separated: png,pdf,svg (default png)")
     plot.add_argument("--overlay", action="store_true", help="also overlay all planar results on one torus (Fig. 3.3)")
@@ -196,6 +211,10 @@ def _plot(args) -> int:
     unknown = [f for f in formats if f not in FORMATS]
     if unknown or not formats:
         raise _BadInput(f"--format: unknown {', '.join(unknown) or '(empty)'} (known: {', '.join(FORMATS)})")
+    if len(args.results) == 1 and (Path(args.results[0]) / "study.json").is_file():
+        from .studies.cli import plot_study
+
+        return plot_study(args, formats)
     results = [_load_view(d) for d in args.results]
     names = [Path(d).resolve().name for d in args.results]
     out = Path(args.out) if args.out else Path(args.results[0]) / "figures"
@@ -206,6 +225,12 @@ def _plot(args) -> int:
     except OSError as exc:
         raise _BadInput(f"cannot write figures to {out}: {exc}") from None
     return EXIT_OK
+
+
+def _sweep(args) -> int:
+    from .studies.cli import run_sweep
+
+    return run_sweep(args, _resolve_config(args))
 
 
 def _solve_roundhouse_starts(args, cfg):
@@ -250,7 +275,7 @@ def main(argv=None) -> int:
     from .config import ConfigError
 
     try:
-        return {"solve": _solve, "simulate": _simulate, "animate": _animate, "plot": _plot}[args.command](args)
+        return {"solve": _solve, "sweep": _sweep, "simulate": _simulate, "animate": _animate, "plot": _plot}[args.command](args)
     except (ConfigError, _BadInput) as exc:  # bad input only: any other error is a bug and shows its traceback
         print(f"kickocp: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

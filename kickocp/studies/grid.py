@@ -57,8 +57,13 @@ def parse_values(dotted: str, spec) -> list:
         if not (math.isfinite(lo) and math.isfinite(hi)):
             raise ConfigError(f"--vary {dotted}={spec}: lo and hi must be finite")
         values = [float(v) for v in np.linspace(lo, hi, n)]
+    elif isinstance(spec, str) and ":" in spec and '"' not in spec and "'" not in spec:
+        raise ConfigError(f"--vary {dotted}={spec}: expected lo:hi:n (three parts) or v1,v2,...")
     elif isinstance(spec, str):
-        values = [_scalar(p) for p in spec.split(",") if p.strip()]
+        try:  # a TOML array's items: numbers, "strings", [ranges] (bounds.final_time=[0.1,2],[0.1,5])
+            values = tomllib.loads(f"v = [{spec}]")["v"]
+        except tomllib.TOMLDecodeError:  # bare words: method.name=collocation,ms
+            values = [_scalar(p) for p in spec.split(",") if p.strip()]
     else:
         raise ConfigError(f"sweep.vary.{dotted}: expected 'lo:hi:n', 'v1,v2,...' or a list, got {spec!r}")
     if not values:
@@ -67,6 +72,8 @@ def parse_values(dotted: str, spec) -> list:
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and float(v).is_integer() for v in values):
             raise ConfigError(f"--vary {dotted}: {dotted} is an integer, got {values}")
         values = [int(v) for v in values]
+    if key.kind == "float":  # 1,2.5: the point's value as its config holds it
+        values = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in values]
     if len(set(map(repr, values))) != len(values):
         raise ConfigError(f"--vary {dotted}: repeated values {values}")
     return values

@@ -1,0 +1,107 @@
+"""kickocp.studies without a cluster: values, grids, the continuation forest, point plans, table."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from kickocp import load_config
+from kickocp.config import ConfigError, resolve
+from kickocp.studies import table
+from kickocp.studies.grid import Grid, choose_roots, continuation_forest, parse_values, parse_vary
+from kickocp.studies.plan import grid_of, plan_points, study_base
+
+
+def test_values_linspace_lists_and_integers():
+    assert parse_values("cost.a", "0.5:2.0:16") == list(np.linspace(0.5, 2.0, 16))
+    assert parse_values("cost.a", "1,2.5") == [1.0, 2.5]
+    assert parse_values("method.N", "20:40:3") == [20, 30, 40]
+    assert parse_values("bounds.final_time", "[0.1,2],[0.1,5]") == [[0.1, 2], [0.1, 5]]
+    assert parse_values("method.name", "collocation,ms") == ["collocation", "ms"]
+    assert parse_vary(["cost.a=1,2", "cost.b=3"]) == {"cost.a": [1.0, 2.0], "cost.b": [3.0]}
+
+
+@pytest.mark.parametrize("key, spec, words", [
+    ("cost.a", "1:2", "lo:hi:n"), ("cost.a", "1:2:0", "n must be"), ("method.N", "20:41:3", "is an integer"),
+    ("cost.zz", "1", "not a config key"), ("cost", "1", "a section"), ("sweep.workers", "1,2", "its own"),
+    ("cost.a", "1,1", "repeated"), ("cost.a", "1:inf:3", "finite"), ("cost.a", "1:2:1e9", "n must be"),
+])
+def test_bad_values_are_one_line_errors(key, spec, words):
+    with pytest.raises(ConfigError, match=words):
+        parse_values(key, spec)
+
+
+def test_bad_point_values_fail_before_anything_runs():
+    base = study_base(load_config("configs/planar_front_kick.toml"))
+    with pytest.raises(ConfigError, match="study point 1 .*cost.a.*non-negative"):
+        plan_points(base, Grid.product({"cost.a": [1.0, -1.0]}))
+    with pytest.raises(ConfigError, match="roundhouse kick only"):  # a value no planar problem takes
+        plan_points(base, Grid.product({"target.hip_angle": [3.0]}))
+    with pytest.raises(ConfigError, match="indirect"):
+        plan_points(resolve({"method": {"name": "indirect"}}), Grid.product({"cost.a": [1.0]}))
+
+
+@pytest.mark.parametrize("shape, roots", [((16,), 0), ((16,), 1), ((5, 4), 0), ((3, 3, 3), 2), ((1,), 0), ((7,), 3)])
+def test_forest_spans_the_grid_along_neighbours(shape, roots):
+    grid = Grid.product({f"cost.{k}": list(np.arange(n) + 1.0) for k, n in zip(("a", "b", "power_weight"), shape)})
+    chosen = choose_roots(grid, roots)
+    parent = continuation_forest(grid, chosen)
+    assert len(set(chosen)) == len(chosen) and all(parent[r] is None for r in chosen)
+    for i, q in enumerate(parent):
+        if q is None:
+            assert i in chosen
+            continue
+        assert i in grid.neighbours(q)  # one grid step
+        seen, j = {i}, q  # and the chain reaches a root without a cycle
+        while parent[j] is not None:
+            assert j not in seen
+            seen.add(j)
+            j = parent[j]
+        assert j in chosen
+    # fixed by the grid alone: the same forest every time
+    assert continuation_forest(grid, choose_roots(grid, roots)) == parent
+
+
+def test_auto_roots_shorten_the_chains():
+    grid = Grid.product({"cost.a": list(np.linspace(0.5, 2.0, 16))})
+    assert choose_roots(grid) == [3, 11]  # one per 8 points, at the centres of the halves
+    assert choose_roots(grid, 1) == [7]
+
+
+def test_structure_takes_parameters_and_bounds_not_the_mesh():
+    base = study_base(load_config("configs/planar_front_kick.toml"))
+    points = plan_points(base, Grid.product({"cost.a": [1.0, 2.0], "bounds.final_time": [[0.1, 5.0]],
+                                             "method.N": [20, 30]}))
+    assert len(points) == 4
+    assert points[0].changes == {"cost": {"a": 1.0}, "bounds": {"final_time": [0.1, 5.0]}}
+    assert points[0].structure["method"]["N"] == 20 and points[0].structure["cost"]["a"] == base["cost"]["a"]
+    assert points[0].structure_key == points[2].structure_key != points[1].structure_key  # N=20 twice, N=30
+    assert len({p.config_hash for p in points}) == 4
+    assert points[3].config["cost"]["a"] == 2.0 and points[3].config["method"]["N"] == 30
+    # how a study runs is not part of what a point solves
+    assert plan_points(study_base(resolve({**base, "sweep": {"workers": 3}})), Grid.product({"cost.a": [1.0]}))[0].config_hash \
+        == plan_points(base, Grid.product({"cost.a": [1.0]}))[0].config_hash
+
+
+def test_sweep_section_defines_a_grid_or_a_list():
+    sw = resolve({"sweep": {"vary": {"cost.a": "1:2:3", "cost.b": [0.5, 1]}}})["sweep"]
+    grid = grid_of(sw, None)
+    assert grid.shape == (3, 2) and grid.points[1] == (1.0, 1.0)
+    listed = grid_of(resolve({"sweep": {"points": {"keys": ["cost.a"], "values": [[1.0], [3.0]]}}})["sweep"], None)
+    assert listed.shape is None and listed.points == ((1.0,), (3.0,)) and listed.neighbours(0) == [1]
+    with pytest.raises(ConfigError, match="unknown config key 'sweep.wokers'"):
+        resolve({"sweep": {"wokers": 2}})
+
+
+def test_table_round_trips_exact_doubles(tmp_path):
+    rows = [{"index": 1, "cost.a": 0.1 + 0.2, "status": "failed", "cost": math.nan, "message": "x, \"y\""},
+            {"index": 0, "cost.a": 1 / 3, "status": "solved", "cost": 2 / 3, "toe_speed": 9.5}]
+    table.write_csv(tmp_path, ["cost.a"], rows)
+    back = table.read_csv(tmp_path)
+    assert [r["index"] for r in back] == [0, 1]
+    assert back[0]["cost.a"] == 1 / 3 and back[0]["cost"] == 2 / 3 and back[1]["cost.a"] == 0.1 + 0.2
+    assert math.isnan(back[1]["cost"]) and back[1]["message"] == "x, \"y\"" and back[0]["toe_speed"] == 9.5
+    header = (tmp_path / "study.csv").read_text().splitlines()[0].split(",")
+    assert header[:6] == ["index", "cost.a", "status", "cost", "t1", "toe_speed"]
