@@ -20,7 +20,13 @@ from ..result import load
 from . import table
 from .plan import Point, forest_of, grid_of, plan_points, study_base
 from .progress import StudyProgress
-from .worker import load_start, prebuild, run_point, run_start
+from .worker import load_start, prebuild, run_chain, run_start
+
+
+# A task solves a chain of up to this many points, each warm from the one before: a warm re-solve
+# of the planar kick takes 15 ms, a Dask task's round trip a few ms, and Dask's own advice is
+# tasks of 100 ms and more. Chains are cut at roots so that a root's branches start together.
+MAX_CHAIN = 8
 
 
 class Study:
@@ -159,16 +165,34 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
 
     futures = {}
 
-    def submit(p: Point):
-        fn = run_start if starts_mode else run_point
-        fut = client.submit(fn, task_for(p), key=f"kickocp-point-{p.index}-{p.config_hash[:16]}-{time.time_ns()}",
+    def submit(chain: list[Point]):
+        """One task: a start, or a chain of points each warm from the one before (its parent)."""
+        head = chain[0]
+        if starts_mode:
+            fn, arg, kind = run_start, task_for(head), "start"
+        else:
+            fn, arg, kind = run_chain, {"points": [task_for(p) for p in chain], "start": start_of.get(head.index)}, "chain"
+        fut = client.submit(fn, arg, key=f"kickocp-{kind}-{head.index}-{head.config_hash[:16]}-{time.time_ns()}",
                             pure=False)
-        futures[fut] = p.index
+        futures[fut] = [p.index for p in chain]
+        submitted.update(futures[fut])
         return fut
 
-    pending, builds = [], []
+    def chain_from(head: Point) -> list[Point]:
+        """``head`` and, unless it is a root (whose other branches should not wait for this one),
+        its first child, that one's first child, ... : up to MAX_CHAIN points not yet done."""
+        chain = [head]
+        while parent[head.index] is not None and len(chain) < MAX_CHAIN:
+            nxt = [j for j in children.get(chain[-1].index, []) if j not in rows and j not in submitted]
+            if not nxt:
+                break
+            chain.append(by_index[nxt[0]])
+        return chain
+
+    submitted: set[int] = set()
+    builds = []
     if starts_mode:
-        pending = [p for p in points if p.index not in rows]
+        first = [[p] for p in points if p.index not in rows]
     else:
         # Every worker builds the roots' structures first, all at once, not one after the other
         # as points reach it (the futures are kept: a dropped future is cancelled).
@@ -176,29 +200,36 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
                                 key=f"kickocp-build-{p.structure_key[:16]}-{address}-{time.time_ns()}")
                   for p in {by_index[r].structure_key: by_index[r] for r in info["roots"]}.values()
                   for address in client.scheduler_info().get("workers", {})]
-        pending = _ready(points, parent, rows, solutions, start_of, set())
-    ac = as_completed([submit(p) for p in pending])
-    submitted = {p.index for p in pending}
-    running = len(pending)
+        first = []
+        for p in _ready(points, parent, rows, solutions, start_of, submitted):
+            first.append(chain_from(p))
+            submitted.update(q.index for q in first[-1])
+        submitted.clear()
+    ac = as_completed([submit(c) for c in first])
+    running = sum(map(len, first))
     try:
         bar.update(running)
         for fut in ac:
-            i = futures.pop(fut)
-            out = fut.result()
-            running -= 1
-            p = by_index[i]
-            row = {**out["row"], "resumed": False, "folder": p.folder_name, **_values_of(p)}
-            rows[i] = row
-            solutions[i] = out["solution"]
+            indices = futures.pop(fut)
+            outs = fut.result()
+            outs = outs if isinstance(outs, list) else [outs]
+            for i, out in zip(indices, outs):
+                running -= 1
+                p = by_index[i]
+                row = {**out["row"], "resumed": False, "folder": p.folder_name, **_values_of(p)}
+                rows[i] = row
+                solutions[i] = out["solution"]
+                bar.update(running, row["status"] == "solved")
+                if log:
+                    log(_row_line(row, info["keys"]))
             table.write_csv(folder, info["keys"], list(rows.values()))
-            bar.update(running, row["status"] == "solved")
-            if log:
-                log(_row_line(row, info["keys"]))
             if not starts_mode:
-                for q in _ready([by_index[j] for j in children.get(i, [])], parent, rows, solutions, start_of, submitted):
-                    submitted.add(q.index)
-                    ac.add(submit(q))
-                    running += 1
+                for i in indices:
+                    for q in _ready([by_index[j] for j in children.get(i, [])], parent, rows, solutions, start_of,
+                                    submitted):
+                        chain = chain_from(q)
+                        ac.add(submit(chain))
+                        running += len(chain)
                 bar.update(running)
         info["state"] = "finished"
     except KeyboardInterrupt:
@@ -209,6 +240,12 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
     finally:
         bar.finish()
         info["elapsed_s"] = time.perf_counter() - t0
+        # Points a cancelled chain finished are on disk: the table lists them too.
+        for p in points:
+            if p.index not in rows:
+                old = _resumed(p, folder)
+                if old is not None:
+                    rows[p.index] = {**old[0], "resumed": False, "folder": p.folder_name, **_values_of(p)}
         info["solved"] = sum(r["status"] == "solved" for r in rows.values())
         table.write_csv(folder, info["keys"], list(rows.values()))
         table.write_parquet(folder, info["keys"], list(rows.values()))

@@ -83,6 +83,8 @@ def read_csv(folder) -> list[dict]:
 def _parse(text: str):
     if text == "":
         return None
+    if text in ("True", "False"):
+        return text == "True"
     for kind in (int, float):
         try:
             return kind(text)

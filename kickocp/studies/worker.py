@@ -108,6 +108,19 @@ def run_point(task: dict) -> dict:
     return {"row": {**row, **summary_row(result.summary), "task_time_s": time.perf_counter() - t0}, "solution": start}
 
 
+def run_chain(chain: dict) -> list[dict]:
+    """Points each the continuation child of the one before, the first from ``chain["start"]``:
+    each warm from its parent's solution, or, after a failed parent, from the start that parent
+    had (its nearest solved ancestor's), as the driver would have given it."""
+    start, outs = chain["start"], []
+    for task in chain["points"]:
+        out = run_point({**task, "start": start})
+        outs.append(out)
+        if out["solution"] is not None:
+            start = out["solution"]
+    return outs
+
+
 # Headline figures a problem may put in its summary (athlete kicks: the toe speed at the target).
 HEADLINE_KEYS = ("toe_speed", "toe_speed_at_target", "strike_speed", "max_toe_speed", "peak_toe_speed")
 

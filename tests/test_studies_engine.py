@@ -1,0 +1,218 @@
+"""kickocp.studies on real Dask clusters: determinism across worker counts, continuation against
+cold solves, resume, an interrupt, a killed worker, and an external scheduler with two workers."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kickocp import load, load_config, solve
+from kickocp.config import apply_override
+from kickocp.studies import open_client, sweep
+from kickocp.studies import table
+
+pytest.importorskip("distributed")
+
+VARY = {"cost.a": "0.5:2.0:6"}
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return apply_override(load_config("configs/planar_front_kick.toml"), "method.N=30")
+
+
+@pytest.fixture(scope="module")
+def client2():
+    client, cluster = open_client(workers=2)
+    yield client
+    client.close()
+    cluster.close()
+
+
+@pytest.fixture(scope="module")
+def reference(cfg, client2, tmp_path_factory):
+    """The study on the 2-worker local cluster."""
+    return sweep(cfg, VARY, tmp_path_factory.mktemp("ref"), client=client2)
+
+
+def _costs(study):
+    return [r["cost"] for r in study.rows]
+
+
+def test_every_point_is_a_result_folder_at_the_cold_optimum(cfg, reference):
+    assert reference.solved and len(reference.rows) == 6
+    starts = [r["start"] for r in reference.rows]
+    assert starts.count("cold") == 1 and starts.count("warm") == 5  # one root for 6 points
+    for r in reference.rows:
+        point = load(reference.folder / r["folder"])
+        assert point.summary["config"]["cost"]["a"] == r["cost.a"] and point.cost == r["cost"]
+        fresh = solve(point.summary["config"])  # from the default guess: the same optimum
+        assert fresh.solved and abs(fresh.cost - r["cost"]) <= 1e-9 * abs(fresh.cost)
+        assert abs(fresh.final_time - r["t1"]) <= 1e-6
+    warm = [r["iterations"] for r in reference.rows if r["start"] == "warm"]
+    cold = [r["iterations"] for r in reference.rows if r["start"] == "cold"]
+    assert max(warm) < min(cold)
+    csv = table.read_csv(reference.folder)
+    assert [r["cost"] for r in csv] == _costs(reference)  # the exact doubles
+    assert {r["worker"] for r in csv} <= {0, 1}
+
+
+def test_one_and_two_workers_give_bit_identical_costs(cfg, reference, tmp_path):
+    one = sweep(cfg, VARY, tmp_path, workers=1)
+    assert one.info["workers"] == 1 and reference.info["workers"] == 2
+    assert _costs(one) == _costs(reference)
+    assert [r["t1"] for r in one.rows] == [r["t1"] for r in reference.rows]
+    assert [r["iterations"] for r in one.rows] == [r["iterations"] for r in reference.rows]
+
+
+def test_resume_skips_solved_points_and_reruns_the_rest(cfg, client2, reference, tmp_path):
+    first = sweep(cfg, VARY, tmp_path, client=client2)
+    victims = [first.rows[1]["folder"], first.rows[4]["folder"]]
+    (tmp_path / victims[0] / "summary.json").unlink()  # lost
+    (tmp_path / victims[1] / "summary.json").write_text("{ damaged")  # torn
+    again = sweep(cfg, VARY, tmp_path, client=client2)
+    rerun = [r["folder"] for r in again.rows if not r["resumed"]]
+    assert sorted(rerun) == sorted(victims)
+    assert _costs(again) == _costs(reference)
+    # a changed config is a different study point: nothing is reused for it
+    changed = sweep(apply_override(cfg, "cost.b=0.6"), VARY, tmp_path, client=client2)
+    assert not any(r["resumed"] for r in changed.rows)
+
+
+def test_interrupt_leaves_a_consistent_table_and_resumes(cfg, client2, reference, tmp_path):
+    seen = []
+
+    def interrupt_after_two(line):
+        seen.append(line)
+        if len(seen) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sweep(cfg, VARY, tmp_path, client=client2, log=interrupt_after_two)
+    rows = table.read_csv(tmp_path)
+    # Every row is a finished point on disk (a cancelled chain's finished points included).
+    assert len(rows) >= 2 and table.read_study(tmp_path)["state"] == "interrupted"
+    for r in rows:
+        assert load(tmp_path / r["folder"]).cost == r["cost"]
+    again = sweep(cfg, VARY, tmp_path, client=client2)
+    # (a cancelled chain may still finish a point after the table was written: resumed too)
+    assert sum(r["resumed"] for r in again.rows) >= len(rows) and _costs(again) == _costs(reference)
+
+
+@pytest.mark.slow
+def test_a_killed_worker_loses_no_point(cfg, reference, tmp_path):
+    client, cluster = open_client(workers=2)
+    killed = []
+
+    def kill_a_busy_worker(line):
+        if killed:
+            return
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            busy = [w for w, tasks in client.processing().items() if any("kickocp-chain" in t for t in tasks)]
+            if busy:
+                pids = client.run(os.getpid, workers=busy[:1])
+                os.kill(pids[busy[0]], signal.SIGKILL)  # the nanny restarts it; its task reruns
+                killed.append((busy[0], client.processing()[busy[0]]))
+                return
+            time.sleep(0.005)
+
+    try:
+        # One root for 12 points: long chains keep both workers busy when the kill comes.
+        study = sweep(cfg, {"cost.a": "0.5:2.0:12"}, tmp_path, client=client, roots=1, log=kill_a_busy_worker)
+    finally:
+        client.close()
+        cluster.close()
+    assert killed and killed[0][1], "no worker was running a point when one was to be killed"
+    assert study.solved and len(table.read_csv(tmp_path)) == 12
+    same = sweep(cfg, {"cost.a": "0.5:2.0:12"}, tmp_path / "again", workers=1, roots=1)
+    assert _costs(study) == _costs(same)
+
+
+def _free_env():
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parents[1])
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
+@pytest.mark.slow
+def test_external_scheduler_and_two_workers_give_the_local_table(cfg, reference, tmp_path):
+    """`dask scheduler` and two `dask worker` processes on 127.0.0.1 (random ports), always stopped."""
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    scheduler_file = tmp_path / "scheduler.json"
+    procs = []
+    env = _free_env()
+    try:
+        procs.append(subprocess.Popen([*dask, "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                                       "--scheduler-file", str(scheduler_file)], env=env, start_new_session=True,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        deadline = time.monotonic() + 60
+        while not scheduler_file.is_file() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert scheduler_file.is_file(), "the scheduler did not start in 60 s"
+        import json
+
+        address = json.loads(scheduler_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        for name in ("w1", "w2"):
+            procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
+                                           "--nthreads", "1", "--nworkers", "1", "--host", "127.0.0.1",
+                                           "--no-dashboard", "--name", name], env=env, start_new_session=True,
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        with Client(address, timeout="30s") as probe:
+            probe.wait_for_workers(2, timeout=90)
+        from kickocp.cli import main
+
+        out = tmp_path / "study"
+        code = main(["sweep", "--config", "configs/planar_front_kick.toml", "--set", "method.N=30", "--vary",
+                     "cost.a=0.5:2.0:6", "--scheduler", address, "--out", str(out), "-q"])
+        assert code == 0
+        remote = table.read_csv(out)
+        assert {r["worker"] for r in remote} <= {"w1", "w2"}
+        assert [r["cost"] for r in remote] == _costs(reference)
+        assert [r["t1"] for r in remote] == [r["t1"] for r in reference.rows]
+    finally:
+        for p in reversed(procs):
+            try:
+                os.killpg(p.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=10)
+
+
+def test_cli_sweep_plot_and_errors(tmp_path):
+    from kickocp.cli import main
+
+    out = tmp_path / "s"
+    args = ["sweep", "--config", "configs/planar_front_kick.toml", "--set", "method.N=20", "--out", str(out), "-q"]
+    assert main([*args, "--vary", "cost.a=1,2", "--vary", "cost.b=0.5,1", "--workers", "1", "--plot"]) == 0
+    assert (out / "study.csv").is_file() and (out / "figures" / "study_heatmap_cost.png").is_file()
+    assert main(["plot", str(out), "--format", "svg"]) == 0 and (out / "figures" / "study_heatmap_cost.svg").is_file()
+    assert main([*args, "--vary", "cost.a=1:2"]) == 2
+    assert main([*args, "--vary", "cost.a=1,2", "--workers", "0"]) == 2
+    assert main([*args]) == 2  # nothing to vary
+    assert main([*args, "--vary", "cost.a=1,2", "--starts", "2"]) == 2  # planar: no starts
+
+
+def test_curve_figure_plots_the_table(reference):
+    from kickocp.studies.plot import curve_figure
+
+    info, rows = table.read_study(reference.folder), table.read_csv(reference.folder)
+    fig = curve_figure(info, rows, "cost.a")
+    x, y = fig.axes[0].lines[0].get_data()
+    assert list(x) == [r["cost.a"] for r in rows] and list(y) == [r["cost"] for r in rows]
