@@ -9,6 +9,7 @@ Public API::
     again = kickocp.load("results/front")
     solver = kickocp.DirectSolver(cfg)   # built once: re-solve with new weights, warm-started
     first, second = solver.solve(), solver.solve(cost={"a": 1.1})
+    study = kickocp.sweep(cfg, {"cost.a": "0.5:2.0:16"}, out="results/a")  # on Dask; study.csv
 
 Layers, each in its own module: :mod:`kickocp.lie` (rotors, exp/Cayley, right-trivialized
 derivatives), :mod:`kickocp.models` (mechanics), :mod:`kickocp.problem` and
@@ -21,5 +22,6 @@ __version__ = "0.1.0"
 from .config import ConfigError, apply_override, load_config, resolve  # noqa: E402
 from .result import Result, load  # noqa: E402
 from .solve import DirectSolver, solve  # noqa: E402
+from .studies import sweep  # noqa: E402  (parameter sweeps on Dask: docs/studies.md)
 
-__all__ = ["ConfigError", "DirectSolver", "Result", "apply_override", "load", "load_config", "resolve", "solve", "__version__"]
+__all__ = ["ConfigError", "DirectSolver", "Result", "apply_override", "load", "load_config", "resolve", "solve", "sweep", "__version__"]

@@ -216,3 +216,41 @@ def test_curve_figure_plots_the_table(reference):
     fig = curve_figure(info, rows, "cost.a")
     x, y = fig.axes[0].lines[0].get_data()
     assert list(x) == [r["cost.a"] for r in rows] and list(y) == [r["cost"] for r in rows]
+
+
+def test_a_point_that_fails_from_its_start_is_retried_cold(cfg, tmp_path):
+    """A start Ipopt cannot recover from in 25 iterations (a cold solve needs 14): retried from
+    the default guess, labelled so, at the optimum of a fresh solve."""
+    from kickocp import DirectSolver
+    from kickocp.studies.grid import Grid
+    from kickocp.studies.plan import plan_points, study_base
+    from kickocp.studies.worker import run_point
+
+    limited = apply_override(cfg, "solver.max_iter=25")
+    p = plan_points(study_base(limited), Grid.product({"cost.a": [1.0]}))[0]
+    nlp = DirectSolver(p.structure).nlp
+    bad = {"x": np.full(nlp.guess.size, 10.0), "lam_x": np.zeros(nlp.guess.size),
+           "lam_g": np.full(len(nlp.bounds()["lbg"]), 1e3)}
+    task = {"index": 0, "config": p.config, "config_hash": p.config_hash, "structure": p.structure,
+            "structure_key": p.structure_key, "changes": p.changes, "folder": str(tmp_path / "p"), "parent": 7,
+            "start": bad}
+    out = run_point(task)
+    assert out["row"]["status"] == "solved" and out["row"]["start"] == "retried cold"
+    fresh = solve(limited)
+    assert out["row"]["cost"] == fresh.cost and out["solution"] is not None
+    assert load(tmp_path / "p").summary["study"]["start"] == "retried cold"
+
+
+def test_heatmap_figure_plots_the_table(tmp_path):
+    from kickocp.cli import main
+    from kickocp.studies.plot import heatmap_figure
+
+    out = tmp_path / "h"
+    assert main(["sweep", "--config", "configs/planar_front_kick.toml", "--set", "method.N=20", "--out", str(out), "-q",
+                 "--vary", "cost.a=1,2,3", "--vary", "cost.b=0.5,1", "--workers", "1"]) == 0
+    info, rows = table.read_study(out), table.read_csv(out)
+    image = heatmap_figure(info, rows, info["keys"]).axes[0].images[0].get_array()
+    assert image.shape == (2, 3)  # cost.b up, cost.a across
+    for r in rows:
+        i, j = np.unravel_index(r["index"], (3, 2))
+        assert image[j, i] == r["cost"] and [r["cost.a"], r["cost.b"]] == [[1.0, 2.0, 3.0][i], [0.5, 1.0][j]]

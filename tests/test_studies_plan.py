@@ -105,3 +105,21 @@ def test_table_round_trips_exact_doubles(tmp_path):
     assert math.isnan(back[1]["cost"]) and back[1]["message"] == "x, \"y\"" and back[0]["toe_speed"] == 9.5
     header = (tmp_path / "study.csv").read_text().splitlines()[0].split(",")
     assert header[:6] == ["index", "cost.a", "status", "cost", "t1", "toe_speed"]
+
+
+def test_progress_line_counts_and_estimates():
+    import io
+
+    from kickocp.studies.progress import StudyProgress
+
+    stream = io.StringIO()
+    bar = StudyProgress(10, skipped=2, stream=stream)
+    assert not bar.active  # not a terminal: quiet
+    bar.update(3, True)
+    assert stream.getvalue() == ""
+    bar = StudyProgress(10, skipped=2, stream=stream, force=True)
+    bar.update(2, True)
+    bar.update(1, False)
+    line = bar.line(1)
+    assert "4/10 done (2 from before), 1 failed, 1 running" in line and "s left" in line
+    assert stream.getvalue().startswith("\r  study: 3/10 done")
