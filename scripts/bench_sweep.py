@@ -66,6 +66,7 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=2, help="runs per worker count, alternating; the best is reported")
     ap.add_argument("--json", help="also write the numbers here")
     ap.add_argument("--set", action="append", default=[], help="passed to kickocp sweep (--set method.N=20)")
+    ap.add_argument("--figure", help="also draw the 1-worker study's curve to this PNG (docs/figures/study_cost_a.png)")
     args = ap.parse_args(argv)
     extra = [a for s in args.set for a in ("--set", s)]
     runs = {1: [], 2: []}
@@ -73,6 +74,14 @@ def main(argv=None):
         for k in range(args.repeat):
             for workers in (1, 2):
                 runs[workers].append(run_study(args.vary, workers, Path(tmp) / f"w{workers}-{k}", extra))
+        if args.figure:
+            from kickocp.studies import table
+            from kickocp.studies.plot import curve_figure
+            from kickocp.viz.style import save
+
+            study = Path(tmp) / "w1-0"
+            key = args.vary.split("=", 1)[0]
+            save(curve_figure(table.read_study(study), table.read_csv(study), key), Path(args.figure), "png")
     best = {w: {"study_s": min(r["study_s"] for r in rs), "wall_s": min(r["wall_s"] for r in rs), "rows": rs[0]["rows"]}
             for w, rs in runs.items()}
     rows1, rows2 = best[1]["rows"], best[2]["rows"]

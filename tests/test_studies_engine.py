@@ -206,6 +206,8 @@ def test_cli_sweep_plot_and_errors(tmp_path):
     assert main([*args, "--vary", "cost.a=1:2"]) == 2
     assert main([*args, "--vary", "cost.a=1,2", "--workers", "0"]) == 2
     assert main([*args]) == 2  # nothing to vary
+    assert main([*args, "--vary", "cost.a=1,2", "--scheduler", "no-port"]) == 2
+    assert main([*args, "--vary", "cost.a=1,2", "--scheduler", "tcp://127.0.0.1:9", "--workers", "2"]) == 2
     assert main([*args, "--vary", "cost.a=1,2", "--starts", "2"]) == 2  # planar: no starts
 
 
@@ -254,3 +256,17 @@ def test_heatmap_figure_plots_the_table(tmp_path):
     for r in rows:
         i, j = np.unravel_index(r["index"], (3, 2))
         assert image[j, i] == r["cost"] and [r["cost.a"], r["cost.b"]] == [[1.0, 2.0, 3.0][i], [0.5, 1.0][j]]
+
+
+@pytest.mark.slow
+def test_starts_run_as_tasks_and_match_the_serial_multistart(client2, tmp_path):
+    from kickocp.starts import multistart
+
+    rh = apply_override(load_config("configs/roundhouse_kick.toml"), "method.N=20")
+    study = sweep(rh, {"cost.a": [1.0, 1.5]}, tmp_path, client=client2, starts=2, seed=3)
+    assert study.solved and [(r["cost.a"], r["start_index"]) for r in study.rows] == [(1.0, 0), (1.0, 1), (1.5, 0), (1.5, 1)]
+    for a in (1.0, 1.5):
+        serial = multistart(apply_override(rh, f"cost.a={a}"), 2, seed=3).summary["starts"]
+        mine = [r for r in study.rows if r["cost.a"] == a]
+        assert [r["cost"] for r in mine] == [e["cost"] for e in serial]  # deterministic by seed, bit for bit
+        assert [r["start"].split(":")[1].split("(")[0].strip() for r in mine] == [e["start"] for e in serial]

@@ -123,3 +123,22 @@ def test_progress_line_counts_and_estimates():
     line = bar.line(1)
     assert "4/10 done (2 from before), 1 failed, 1 running" in line and "s left" in line
     assert stream.getvalue().startswith("\r  study: 3/10 done")
+
+
+def test_docs_quote_the_optima_of_the_study():
+    """docs/studies.md's table of the benchmark study: each quote is a fresh solve, rounded."""
+    from pathlib import Path
+
+    from kickocp import apply_override, solve
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "studies.md").read_text()
+    lines = text[text.index("| cost.a | cost | t1 |"):].splitlines()[2:]
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in lines if line.startswith("|")]
+    assert len(rows) == 3
+    cfg = load_config("configs/planar_front_kick.toml")
+    for a, cost, t1 in rows:
+        result = solve(apply_override(cfg, f"cost.a={a}"))
+        assert result.solved
+        for quote, value in ((cost, result.cost), (t1, result.final_time)):
+            decimals = len(quote.split(".")[1])
+            assert abs(float(quote) - value) <= 0.5 * 10.0 ** -decimals + 1e-12, (a, quote, value)

@@ -51,8 +51,8 @@ def open_client(scheduler: str = "", workers: int = 0):
 
     if scheduler:
         try:
-            return Client(scheduler, timeout="20s"), None
-        except (OSError, TimeoutError) as exc:
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError, ValueError) as exc:  # ValueError: not an address (no port)
             raise ConfigError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
     n = workers or os.cpu_count() or 1
     # processes: CasADi and Ipopt hold the GIL, threads would not run in parallel.
