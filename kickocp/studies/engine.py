@@ -124,7 +124,7 @@ def sweep(config: dict, vary: dict | None = None, out=None, *, workers: int | No
     else:
         cluster = None
     try:
-        info["workers"] = len(client.scheduler_info().get("workers", {}))
+        info["workers"] = len(client.nthreads())  # (scheduler_info() lists only the first few)
         return _run(client, points, grid, parent, folder, info, progress, log)
     finally:
         if own:
@@ -201,7 +201,7 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
         builds = [client.submit(prebuild, p.structure_key, p.structure, workers=[address], pure=False,
                                 key=f"kickocp-build-{p.structure_key[:16]}-{address}-{time.time_ns()}")
                   for p in {by_index[r].structure_key: by_index[r] for r in info["roots"]}.values()
-                  for address in client.scheduler_info().get("workers", {})]
+                  for address in client.nthreads()]
         first = []
         for p in _ready(points, parent, rows, solutions, start_of, submitted):
             first.append(chain_from(p))
