@@ -142,3 +142,22 @@ def test_docs_quote_the_optima_of_the_study():
         for quote, value in ((cost, result.cost), (t1, result.final_time)):
             decimals = len(quote.split(".")[1])
             assert abs(float(quote) - value) <= 0.5 * 10.0 ** -decimals + 1e-12, (a, quote, value)
+
+
+def test_explicit_warm_start_does_not_depend_on_the_solvers_history():
+    """DirectSolver.solve(start=...) from another solver's solution equals the warm re-solve of
+    the solver that found it, bit for bit, whatever the receiving solver solved before."""
+    from kickocp import DirectSolver, apply_override
+
+    cfg = apply_override(load_config("configs/planar_front_kick.toml"), "method.N=20")
+    a, b = DirectSolver(cfg), DirectSolver(cfg)
+    a.solve(cost={"a": 1.2})
+    start = {"x": a.solution.x, "lam_x": a.solution.lam_x, "lam_g": a.solution.lam_g}
+    own = a.solve(cost={"a": 1.3})  # warm from its last solution, which is `start`
+    b.solve(cost={"a": 0.5})  # another history
+    b.solve(cost={"a": 3.0})
+    other = b.solve(start=start, cost={"a": 1.3})
+    assert other.summary["iterations"] == own.summary["iterations"] < 8
+    assert other.cost == own.cost and np.array_equal(other["state"], own["state"])
+    with pytest.raises(ConfigError, match="variables"):
+        DirectSolver(apply_override(cfg, "method.N=10")).solve(start=start)
