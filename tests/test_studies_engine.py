@@ -270,3 +270,34 @@ def test_starts_run_as_tasks_and_match_the_serial_multistart(client2, tmp_path):
         mine = [r for r in study.rows if r["cost.a"] == a]
         assert [r["cost"] for r in mine] == [e["cost"] for e in serial]  # deterministic by seed, bit for bit
         assert [r["start"].split(":")[1].split("(")[0].strip() for r in mine] == [e["start"] for e in serial]
+
+
+@pytest.mark.slow
+def test_ctrl_c_leaves_a_consistent_table(tmp_path):
+    """SIGINT to a running `kickocp sweep`: exit 130, every row of study.csv a point on disk,
+    state "interrupted", and the rerun finishes the study reusing them."""
+    out = tmp_path / "study"
+    cmd = [sys.executable, "-m", "kickocp", "sweep", "--config", "configs/planar_front_kick.toml", "--set", "method.N=30",
+           "--vary", "cost.a=0.5:3.0:200", "--workers", "2", "--out", str(out), "-q"]
+    p = subprocess.Popen(cmd, env=_free_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and p.poll() is None:
+            if (out / "study.csv").is_file() and len((out / "study.csv").read_text().splitlines()) > 2:
+                break
+            time.sleep(0.02)
+        assert p.poll() is None, "the study ended before it could be interrupted"
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 130, err[-2000:]
+    rows = table.read_csv(out)
+    assert 1 <= len(rows) < 200 and table.read_study(out)["state"] == "interrupted"
+    for r in rows:
+        assert r["status"] == "solved" and load(out / r["folder"]).cost == r["cost"]
+    again = sweep(apply_override(load_config("configs/planar_front_kick.toml"), "method.N=30"),
+                  {"cost.a": "0.5:3.0:200"}, out, workers=2)
+    assert again.solved and sum(r["resumed"] for r in again.rows) >= len(rows)
