@@ -161,3 +161,24 @@ def test_explicit_warm_start_does_not_depend_on_the_solvers_history():
     assert other.cost == own.cost and np.array_equal(other["state"], own["state"])
     with pytest.raises(ConfigError, match="variables"):
         DirectSolver(apply_override(cfg, "method.N=10")).solve(start=start)
+
+
+def test_worker_cache_builds_once_per_structure_and_stays_bounded(monkeypatch):
+    from kickocp.studies import worker
+
+    built = []
+
+    class Fake:
+        def __init__(self, structure):
+            built.append(structure["n"])
+
+    import kickocp.solve
+
+    monkeypatch.setattr(kickocp.solve, "DirectSolver", Fake)
+    monkeypatch.setattr(worker, "_SOLVERS", type(worker._SOLVERS)())
+    for n in [1, 2, 1, 1, 2]:
+        worker.cached_solver(f"k{n}", {"n": n})
+    assert built == [1, 2]
+    for n in range(3, 2 + worker.MAX_CACHED):  # one over: the least recently used (k1) goes
+        worker.cached_solver(f"k{n}", {"n": n})
+    assert len(worker._SOLVERS) == worker.MAX_CACHED and "k1" not in worker._SOLVERS and "k2" in worker._SOLVERS

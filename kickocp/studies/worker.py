@@ -16,6 +16,7 @@ from __future__ import annotations
 import threading
 import time
 import traceback
+from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,10 @@ from ..config import ConfigError
 from ..result import Result, _atomic_write
 
 START_FILE = "start.npz"  # a point's NLP primal-dual solution: its children's warm start, after a resume too
-_SOLVERS: dict[str, object] = {}
+# Built solvers a worker keeps, least recently used dropped first: a study over 50 values of
+# method.N should not hold 50 NLPs (tens of MB each at large N) in every worker.
+MAX_CACHED = 8
+_SOLVERS: OrderedDict[str, object] = OrderedDict()
 _LOCK = threading.Lock()  # a DirectSolver is not thread-safe; docs recommend one thread per worker anyway
 
 
@@ -42,8 +46,11 @@ def cached_solver(key: str, structure: dict):
     from ..solve import DirectSolver
 
     if key in _SOLVERS:
+        _SOLVERS.move_to_end(key)
         return _SOLVERS[key], False
     _SOLVERS[key] = DirectSolver(structure)
+    while len(_SOLVERS) > MAX_CACHED:
+        _SOLVERS.popitem(last=False)
     return _SOLVERS[key], True
 
 
