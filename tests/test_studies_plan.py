@@ -172,9 +172,9 @@ def test_worker_cache_builds_once_per_structure_and_stays_bounded(monkeypatch):
         def __init__(self, structure):
             built.append(structure["n"])
 
-    import kickocp.solve
+    import importlib
 
-    monkeypatch.setattr(kickocp.solve, "DirectSolver", Fake)
+    monkeypatch.setattr(importlib.import_module("kickocp.solve"), "DirectSolver", Fake)  # (kickocp.solve is the function)
     monkeypatch.setattr(worker, "_SOLVERS", type(worker._SOLVERS)())
     for n in [1, 2, 1, 1, 2]:
         worker.cached_solver(f"k{n}", {"n": n})
