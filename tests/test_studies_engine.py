@@ -108,29 +108,34 @@ def test_interrupt_leaves_a_consistent_table_and_resumes(cfg, client2, reference
 
 @pytest.mark.slow
 def test_a_killed_worker_loses_no_point(cfg, reference, tmp_path):
+    import threading
+
     client, cluster = open_client(workers=2)
-    killed = []
+    killed, stop = [], threading.Event()
 
-    def kill_a_busy_worker(line):
-        if killed:
-            return
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            busy = [w for w, tasks in client.processing().items() if any("kickocp-chain" in t for t in tasks)]
+    def kill_a_busy_worker():  # beside the study: SIGKILL the first worker seen running a chain
+        while not stop.is_set():
+            busy = {w: [t for t in tasks if "kickocp-chain" in t] for w, tasks in client.processing().items()}
+            busy = {w: tasks for w, tasks in busy.items() if tasks}
             if busy:
-                pids = client.run(os.getpid, workers=busy[:1])
-                os.kill(pids[busy[0]], signal.SIGKILL)  # the nanny restarts it; its task reruns
-                killed.append((busy[0], client.processing()[busy[0]]))
+                victim = sorted(busy)[0]
+                pid = client.run(os.getpid, workers=[victim])[victim]
+                os.kill(pid, signal.SIGKILL)  # the nanny restarts it; its chain reruns
+                killed.append((victim, busy[victim]))
                 return
-            time.sleep(0.005)
+            time.sleep(0.002)
 
+    killer = threading.Thread(target=kill_a_busy_worker, daemon=True)
     try:
-        # One root for 12 points: long chains keep both workers busy when the kill comes.
-        study = sweep(cfg, {"cost.a": "0.5:2.0:12"}, tmp_path, client=client, roots=1, log=kill_a_busy_worker)
+        killer.start()
+        # One root for 12 points: two chains of 5 and 6 points keep both workers busy a while.
+        study = sweep(cfg, {"cost.a": "0.5:2.0:12"}, tmp_path, client=client, roots=1)
     finally:
+        stop.set()
+        killer.join(timeout=30)
         client.close()
         cluster.close()
-    assert killed and killed[0][1], "no worker was running a point when one was to be killed"
+    assert killed, "no worker was running a chain to be killed"
     assert study.solved and len(table.read_csv(tmp_path)) == 12
     same = sweep(cfg, {"cost.a": "0.5:2.0:12"}, tmp_path / "again", workers=1, roots=1)
     assert _costs(study) == _costs(same)
@@ -234,7 +239,7 @@ def test_a_point_that_fails_from_its_start_is_retried_cold(cfg, tmp_path):
     bad = {"x": np.full(nlp.guess.size, 10.0), "lam_x": np.zeros(nlp.guess.size),
            "lam_g": np.full(len(nlp.bounds()["lbg"]), 1e3)}
     task = {"index": 0, "config": p.config, "config_hash": p.config_hash, "structure": p.structure,
-            "structure_key": p.structure_key, "changes": p.changes, "folder": str(tmp_path / "p"), "parent": 7,
+            "structure_key": p.structure_key, "folder": str(tmp_path / "p"), "parent": 7,
             "start": bad}
     out = run_point(task)
     assert out["row"]["status"] == "solved" and out["row"]["start"] == "retried cold"
@@ -301,3 +306,21 @@ def test_ctrl_c_leaves_a_consistent_table(tmp_path):
     again = sweep(apply_override(load_config("configs/planar_front_kick.toml"), "method.N=30"),
                   {"cost.a": "0.5:3.0:200"}, out, workers=2)
     assert again.solved and sum(r["resumed"] for r in again.rows) >= len(rows)
+
+
+def test_mesh_and_bound_sweep_rebuilds_per_mesh_only(cfg, client2, tmp_path):
+    """method.N needs a build per value, bounds.final_time is a re-solve: each point equals a
+    fresh solve of its config (an active horizon bound included)."""
+    study = sweep(cfg, {"method.N": [20, 30], "bounds.final_time": "[0.1,20.0],[0.1,2.3],[0.1,2.2]"}, tmp_path,
+                  client=client2)
+    assert study.solved and len(study.rows) == 6
+    for r in study.rows:
+        point = load(tmp_path / r["folder"])
+        assert point.summary["N"] == r["method.N"] and point.summary["config"]["bounds"]["final_time"] == r["bounds.final_time"]
+        fresh = solve(point.summary["config"])
+        assert abs(fresh.cost - r["cost"]) <= 1e-9 * fresh.cost and abs(fresh.final_time - r["t1"]) <= 1e-6
+    assert min(r["t1"] for r in study.rows if r["bounds.final_time"][1] == 2.2) == pytest.approx(2.2, abs=1e-9)
+    builds = [r for r in study.rows if r["build_time_s"] > 0]
+    # each mesh built once per worker at most, never per point; N = 30 may be cached already
+    # (the reference study's structure on the same workers): then it is not built again
+    assert any(r["method.N"] == 20 for r in builds) and len(builds) <= 2 * 2

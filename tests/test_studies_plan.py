@@ -46,8 +46,8 @@ def test_bad_point_values_fail_before_anything_runs():
 @pytest.mark.parametrize("shape, roots", [((16,), 0), ((16,), 1), ((5, 4), 0), ((3, 3, 3), 2), ((1,), 0), ((7,), 3)])
 def test_forest_spans_the_grid_along_neighbours(shape, roots):
     grid = Grid.product({f"cost.{k}": list(np.arange(n) + 1.0) for k, n in zip(("a", "b", "power_weight"), shape)})
-    chosen = choose_roots(grid, roots)
-    parent = continuation_forest(grid, chosen)
+    chosen, parent = continuation_forest(grid, choose_roots(grid, roots))
+    assert chosen == choose_roots(grid, roots)
     assert len(set(chosen)) == len(chosen) and all(parent[r] is None for r in chosen)
     for i, q in enumerate(parent):
         if q is None:
@@ -61,7 +61,16 @@ def test_forest_spans_the_grid_along_neighbours(shape, roots):
             j = parent[j]
         assert j in chosen
     # fixed by the grid alone: the same forest every time
-    assert continuation_forest(grid, choose_roots(grid, roots)) == parent
+    assert continuation_forest(grid, choose_roots(grid, roots))[1] == parent
+
+
+def test_forest_edges_stay_within_a_structure():
+    grid = Grid.product({"method.N": [20, 30, 40], "cost.a": [1.0, 2.0, 3.0, 4.0, 5.0]})
+    group = [grid.values(i)["method.N"] for i in range(len(grid))]
+    roots, parent = continuation_forest(grid, choose_roots(grid, 1), group)
+    assert sorted(grid.values(r)["method.N"] for r in roots) == [20, 30, 40]  # one root per mesh
+    assert all(q is None or group[q] == group[i] for i, q in enumerate(parent))
+    assert sum(q is None for q in parent) == 3
 
 
 def test_auto_roots_shorten_the_chains():

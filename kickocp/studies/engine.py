@@ -112,7 +112,7 @@ def sweep(config: dict, vary: dict | None = None, out=None, *, workers: int | No
         if base["problem"] != "roundhouse_kick":
             raise ConfigError("--starts applies to the roundhouse kick only (kickocp.starts)")
     points = plan_points(base, grid, sw["starts"], sw["seed"])
-    roots, parent = forest_of(grid, sw["roots"])
+    roots, parent = forest_of(grid, sw["roots"], points)
     folder = Path(out) if out is not None else Path("results") / "study"
     folder.mkdir(parents=True, exist_ok=True)
     info = {"keys": list(grid.keys), "shape": list(grid.shape) if grid.shape else None, "points": len(points),
@@ -160,7 +160,7 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
 
     def task_for(p: Point) -> dict:
         task = {"index": p.index, "config": p.config, "config_hash": p.config_hash, "structure": p.structure,
-                "structure_key": p.structure_key, "changes": p.changes, "folder": str(folder / p.folder_name),
+                "structure_key": p.structure_key, "folder": str(folder / p.folder_name),
                 "parent": None if starts_mode else parent[p.index], "start": start_of.get(p.index),
                 "start_index": p.start_index, "seed": info["seed"]}
         return task
@@ -196,12 +196,13 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
     if starts_mode:
         first = [[p] for p in points if p.index not in rows]
     else:
-        # Every worker builds the roots' structures first, all at once, not one after the other
-        # as points reach it (the futures are kept: a dropped future is cancelled).
+        # With one structure, every worker builds it first, all at once, not one after the other
+        # as points reach it (the futures are kept: a dropped future is cancelled). With several
+        # (a varied N), a worker builds what its points need.
+        structures = {p.structure_key: p for p in points}
         builds = [client.submit(prebuild, p.structure_key, p.structure, workers=[address], pure=False,
                                 key=f"kickocp-build-{p.structure_key[:16]}-{address}-{time.time_ns()}")
-                  for p in {by_index[r].structure_key: by_index[r] for r in info["roots"]}.values()
-                  for address in client.nthreads()]
+                  for p in (structures.values() if len(structures) == 1 else ()) for address in client.nthreads()]
         first = []
         for p in _ready(points, parent, rows, solutions, start_of, submitted):
             first.append(chain_from(p))

@@ -161,19 +161,42 @@ def choose_roots(grid: Grid, roots: int = 0) -> list[int]:
     return out
 
 
-def continuation_forest(grid: Grid, roots: list[int]) -> list[int | None]:
-    """``parent[i]`` of each point (None for a root): breadth-first from all roots at once, the
-    neighbours of a point taken in a fixed order, so every point hangs off a closest root."""
+def continuation_forest(grid: Grid, roots: list[int], group: list | None = None) -> tuple[list[int], list[int | None]]:
+    """``(roots, parent)``: ``parent[i]`` of each point (None for a root), breadth-first from all
+    roots at once, the neighbours of a point taken in a fixed order, so every point hangs off a
+    closest root. Edges join points of the same ``group`` only (the same problem structure: a
+    solution of N = 20 cannot start N = 30); a group the roots do not reach gets its own root,
+    the middle one of its points."""
+    group = group or [0] * len(grid)
     parent: list[int | None] = [None] * len(grid)
     seen = [False] * len(grid)
-    queue = deque()
+    roots = list(roots)
+
+    def grow(queue):
+        while queue:
+            i = queue.popleft()
+            for j in grid.neighbours(i):
+                if not seen[j] and group[j] == group[i]:
+                    seen[j], parent[j] = True, i
+                    queue.append(j)
+
     for r in roots:
         seen[r] = True
-        queue.append(r)
-    while queue:
-        i = queue.popleft()
-        for j in grid.neighbours(i):
-            if not seen[j]:
-                seen[j], parent[j] = True, i
-                queue.append(j)
-    return parent
+    grow(deque(roots))
+    for i in range(len(grid)):
+        if seen[i]:
+            continue
+        component, queue = [i], deque([i])  # the unreached component of i (same group)
+        members = {i}
+        while queue:
+            k = queue.popleft()
+            for j in grid.neighbours(k):
+                if j not in members and not seen[j] and group[j] == group[k]:
+                    members.add(j)
+                    component.append(j)
+                    queue.append(j)
+        root = sorted(component)[(len(component) - 1) // 2]
+        roots.append(root)
+        seen[root] = True
+        grow(deque([root]))
+    return roots, parent

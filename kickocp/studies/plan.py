@@ -111,6 +111,7 @@ def _label(values: dict) -> str:
     return ", ".join(f"{k} = {v!r}" for k, v in values.items())
 
 
-def forest_of(grid: Grid, roots: int) -> tuple[list[int], list[int | None]]:
-    chosen = choose_roots(grid, roots)
-    return chosen, continuation_forest(grid, chosen)
+def forest_of(grid: Grid, roots: int, points: list[Point] | None = None) -> tuple[list[int], list[int | None]]:
+    """The continuation forest; its edges stay within one problem structure (points in grid order)."""
+    group = [p.structure_key for p in points] if points and points[0].start_index is None else None
+    return continuation_forest(grid, choose_roots(grid, roots), group)

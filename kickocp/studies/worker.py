@@ -76,23 +76,45 @@ def load_start(folder) -> dict | None:
         return {k: data[k] for k in ("x", "lam_x", "lam_g")}
 
 
+def full_changes(solver, cfg: dict) -> dict:
+    """What sets ``solver`` to ``cfg`` whatever it solved before: every parameter of its problem
+    at ``cfg``'s value (a re-solve keeps the last values of the parameters it is not given; a
+    cached solver may come from another study), and the bounds where they differ (new bounds
+    re-derive the problem: not for nothing)."""
+    from ..solve import BOUND_SECTIONS
+
+    changes: dict[str, dict] = {}
+    for name in solver.problem.parameters.names:
+        section, key = name.split(".", 1)
+        changes.setdefault(section, {})[key] = cfg[section][key]
+    for section in BOUND_SECTIONS:
+        differ = {k: v for k, v in cfg[section].items() if solver.config[section][k] != v}
+        if differ:
+            changes.setdefault(section, {}).update(differ)
+    return changes
+
+
 def _solve_point(task):
     """(result, how, solution): warm from the parent, retried cold if that fails, or cold."""
+    cfg = task["config"]
     with _LOCK:
         try:
             solver, _ = cached_solver(task["structure_key"], task["structure"])
+            changes = full_changes(solver, cfg)
             if task["start"] is not None:
-                result, how = solver.solve(start=task["start"], **task["changes"]), "warm"
+                result, how = solver.solve(start=task["start"], **changes), "warm"
                 if not result.solved:
-                    result, how = solver.solve(warm=False, **task["changes"]), "retried cold"
+                    result, how = solver.solve(warm=False), "retried cold"
             else:
-                result, how = solver.solve(warm=False, **task["changes"]), "cold"
+                result, how = solver.solve(warm=False, **changes), "cold"
         except ConfigError as exc:
             if "needs a new DirectSolver" not in str(exc):
                 raise
             # A change this structure cannot take (a bound that adds a constraint): its own build.
-            solver, _ = cached_solver(task["config_hash"], task["config"])
-            result, how = solver.solve(warm=False), "cold (own build)"
+            solver, _ = cached_solver(task["config_hash"], cfg)
+            result, how = solver.solve(warm=False, **full_changes(solver, cfg)), "cold (own build)"
+        if solver.config != cfg:  # the result must be the point's: a bug otherwise, not a failure
+            raise RuntimeError(f"the worker's solver ended at another config than point {task['index']}'s")
         return result, how, solver.solution
 
 
