@@ -37,8 +37,11 @@ def test_bad_point_values_fail_before_anything_runs():
     base = study_base(load_config("configs/planar_front_kick.toml"))
     with pytest.raises(ConfigError, match="study point 1 .*cost.a.*non-negative"):
         plan_points(base, Grid.product({"cost.a": [1.0, -1.0]}))
-    with pytest.raises(ConfigError, match="roundhouse kick only"):  # a value no planar problem takes
+    with pytest.raises(ConfigError, match="does not apply to problem 'planar_front_kick'"):  # a roundhouse key
         plan_points(base, Grid.product({"target.hip_angle": [3.0]}))
+    with pytest.raises(ConfigError, match="not a config key of problem 'planar_front_kick'"):
+        parse_values("target.hip_angle", "1,2", "planar_front_kick")
+    assert parse_values("target.hip_angle", "1,2", "roundhouse_kick") == [1.0, 2.0]
     with pytest.raises(ConfigError, match="indirect"):
         plan_points(resolve({"method": {"name": "indirect"}}), Grid.product({"cost.a": [1.0]}))
 

@@ -20,7 +20,7 @@ def run_sweep(args, cfg) -> int:
             raise ConfigError(f"--{name} must be at least {1 if name == 'workers' else 0} (got {value})")
     if args.scheduler is not None and args.workers is not None:
         raise ConfigError("--workers sizes a local cluster; with --scheduler the cluster has its own workers")
-    vary = parse_vary(args.vary) if args.vary else None
+    vary = parse_vary(args.vary, cfg["problem"]) if args.vary else None
     out = Path(args.out) if args.out else Path("results") / f"{Path(args.config).stem}-study"
     show = not args.quiet and sys.stderr.isatty()
     study = sweep(cfg, vary, out, workers=args.workers, scheduler=args.scheduler, starts=args.starts,

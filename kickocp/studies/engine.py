@@ -100,8 +100,8 @@ def sweep(config: dict, vary: dict | None = None, out=None, *, workers: int | No
     if isinstance(vary, dict):
         from .grid import parse_values
 
-        vary = {k: parse_values(k, v) for k, v in vary.items()}
-    grid = grid_of(sw, vary)
+        vary = {k: parse_values(k, v, cfg["problem"]) for k, v in vary.items()}
+    grid = grid_of(sw, vary, cfg["problem"])
     if not grid.keys:
         raise ConfigError("nothing to vary: give --vary SECTION.KEY=VALUES or a [sweep] vary table")
     base = study_base(cfg)

@@ -16,23 +16,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import SCHEMA, ConfigError, Key
+from ..config import DEFAULT_PROBLEM, ConfigError, Key, schema_for
 
 MAX_POINTS = 100_000  # far above any study a cluster runs in a day; a typo (1:2:1e9) stops here
 POINTS_PER_ROOT = 8   # "auto" roots: one cold solve per this many points (see docs/studies.md)
 
 
-def schema_key(dotted: str) -> Key:
-    """The schema entry of ``section.key``; a ConfigError naming the key if there is none."""
-    node = SCHEMA
+def schema_key(dotted: str, problem: str | None = None) -> Key:
+    """The schema entry of ``section.key`` for ``problem``'s configs; a ConfigError naming the
+    key if there is none."""
+    if dotted.split(".")[0] == "sweep":
+        raise ConfigError(f"--vary {dotted}: a study cannot vary its own [sweep] settings")
+    if dotted == "problem":
+        raise ConfigError("--vary problem: a study solves one problem (the families' keys differ)")
+    node = schema_for(problem or DEFAULT_PROBLEM)
     for part in dotted.split("."):
         if not isinstance(node, dict) or part not in node:
-            raise ConfigError(f"--vary {dotted}: not a config key")
+            raise ConfigError(f"--vary {dotted}: not a config key of problem {problem or DEFAULT_PROBLEM!r}")
         node = node[part]
     if isinstance(node, dict):
         raise ConfigError(f"--vary {dotted}: a section, not a key")
-    if dotted.split(".")[0] == "sweep":
-        raise ConfigError(f"--vary {dotted}: a study cannot vary its own [sweep] settings")
     return node
 
 
@@ -43,9 +46,9 @@ def _scalar(text: str):
         return text.strip()  # a bare word is a string (method.name=collocation,ms), as for --set
 
 
-def parse_values(dotted: str, spec) -> list:
+def parse_values(dotted: str, spec, problem: str | None = None) -> list:
     """``lo:hi:n`` (n values, linspace), ``v1,v2,...``, or a list (from a config file)."""
-    key = schema_key(dotted)
+    key = schema_key(dotted, problem)
     if isinstance(spec, list):
         values = list(spec)
     elif isinstance(spec, str) and spec.count(":") == 2 and "," not in spec:
@@ -79,7 +82,7 @@ def parse_values(dotted: str, spec) -> list:
     return values
 
 
-def parse_vary(assignments: list[str]) -> dict[str, list]:
+def parse_vary(assignments: list[str], problem: str | None = None) -> dict[str, list]:
     """``["cost.a=0.5:2:4", ...]`` -> ``{"cost.a": [0.5, 1.0, 1.5, 2.0], ...}`` (order kept)."""
     axes: dict[str, list] = {}
     for assignment in assignments:
@@ -88,7 +91,7 @@ def parse_vary(assignments: list[str]) -> dict[str, list]:
         dotted, spec = (p.strip() for p in assignment.split("=", 1))
         if dotted in axes:
             raise ConfigError(f"--vary {dotted} given twice")
-        axes[dotted] = parse_values(dotted, spec)
+        axes[dotted] = parse_values(dotted, spec, problem)
     return axes
 
 
@@ -112,9 +115,9 @@ class Grid:
         return cls(tuple(axes), tuple(itertools.product(*axes.values())), tuple(len(v) for v in axes.values()))
 
     @classmethod
-    def listed(cls, keys: list[str], points: list[list]) -> "Grid":
+    def listed(cls, keys: list[str], points: list[list], problem: str | None = None) -> "Grid":
         for dotted in keys:
-            schema_key(dotted)
+            schema_key(dotted, problem)
         for p in points:
             if len(p) != len(keys):
                 raise ConfigError(f"sweep.points: each point has one value per key of sweep.keys ({len(keys)}), got {p!r}")

@@ -15,7 +15,7 @@ import hashlib
 import json
 from dataclasses import dataclass
 
-from ..config import SCHEMA, ConfigError, resolve, with_values
+from ..config import ConfigError, resolve, schema_for, with_values
 from .grid import Grid, choose_roots, continuation_forest, parse_values
 
 RESOLVED_BY_BOUNDS = ("bounds", "path")  # DirectSolver takes these sections as new NLP bounds
@@ -40,7 +40,8 @@ def resolvable_keys(cfg: dict) -> set[str]:
     from ..kicks import build_problem
 
     names = set(build_problem(cfg).parameters.names)
-    return names | {f"{section}.{key}" for section in RESOLVED_BY_BOUNDS for key in SCHEMA[section]}
+    schema = schema_for(cfg["problem"])
+    return names | {f"{section}.{key}" for section in RESOLVED_BY_BOUNDS for key in schema.get(section, {})}
 
 
 @dataclass
@@ -68,7 +69,7 @@ def study_base(config: dict) -> dict:
     return base
 
 
-def grid_of(sweep: dict, vary: dict | None) -> Grid:
+def grid_of(sweep: dict, vary: dict | None, problem: str | None = None) -> Grid:
     """The grid of ``--vary`` (given) or of the config's ``[sweep]`` section."""
     if vary:
         return Grid.product(vary)
@@ -78,8 +79,8 @@ def grid_of(sweep: dict, vary: dict | None) -> Grid:
         pts = sweep["points"]
         if set(pts) != {"keys", "values"} or not isinstance(pts["keys"], list) or not isinstance(pts["values"], list):
             raise ConfigError("sweep.points is a table of keys = [\"section.key\", ...] and values = [[...], ...]")
-        return Grid.listed(pts["keys"], pts["values"])
-    return Grid.product({dotted: parse_values(dotted, spec) for dotted, spec in sweep["vary"].items()})
+        return Grid.listed(pts["keys"], pts["values"], problem)
+    return Grid.product({dotted: parse_values(dotted, spec, problem) for dotted, spec in sweep["vary"].items()})
 
 
 def plan_points(base: dict, grid: Grid, starts: int = 0, seed: int = 0) -> list[Point]:

@@ -88,7 +88,7 @@ def full_changes(solver, cfg: dict) -> dict:
         section, key = name.split(".", 1)
         changes.setdefault(section, {})[key] = cfg[section][key]
     for section in BOUND_SECTIONS:
-        differ = {k: v for k, v in cfg[section].items() if solver.config[section][k] != v}
+        differ = {k: v for k, v in cfg.get(section, {}).items() if solver.config[section][k] != v}
         if differ:
             changes.setdefault(section, {}).update(differ)
     return changes
