@@ -324,3 +324,19 @@ def test_mesh_and_bound_sweep_rebuilds_per_mesh_only(cfg, client2, tmp_path):
     # each mesh built once per worker at most, never per point; N = 30 may be cached already
     # (the reference study's structure on the same workers): then it is not built again
     assert any(r["method.N"] == 20 for r in builds) and len(builds) <= 2 * 2
+
+
+@pytest.mark.slow
+def test_bench_sweep_script_runs(tmp_path):
+    """scripts/bench_sweep.py end to end on a tiny study: it checks the script, never the speed."""
+    import json
+
+    js = tmp_path / "b.json"
+    p = subprocess.run([sys.executable, "scripts/bench_sweep.py", "--vary", "cost.a=1,1.5,2", "--set", "method.N=10",
+                        "--repeat", "1", "--json", str(js), "--figure", str(tmp_path / "c.png")],
+                       capture_output=True, text=True, env=_free_env(), timeout=600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    report = json.loads(js.read_text())
+    assert report["solved"] == 3 and report["costs_identical_1_vs_2_workers"]
+    assert report["iterations_per_point_continuation"] < report["iterations_per_point_cold"]
+    assert (tmp_path / "c.png").stat().st_size > 1000 and "speed-up" in p.stdout
