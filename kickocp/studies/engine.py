@@ -56,10 +56,12 @@ def open_client(scheduler: str = "", workers: int = 0):
             raise ConfigError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
     n = workers or os.cpu_count() or 1
     # processes: CasADi and Ipopt hold the GIL, threads would not run in parallel.
-    # Loopback only; each worker imports kickocp (CasADi: a third of a second) as it starts,
-    # not in its first task.
+    # Loopback only, the scheduler's HTTP endpoints (it has them without a dashboard) on a free
+    # port rather than 8787 (taken by any other cluster); each worker imports kickocp (CasADi: a
+    # third of a second) as it starts, not in its first task.
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           host="127.0.0.1", silence_logs=logging.ERROR, preload=["kickocp.studies.worker"])
+                           host="127.0.0.1", scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                           silence_logs=logging.ERROR, preload=["kickocp.studies.worker"])
     return Client(cluster), cluster
 
 
