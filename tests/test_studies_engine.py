@@ -151,12 +151,13 @@ def _free_env():
 @pytest.mark.slow
 def test_external_scheduler_and_two_workers_give_the_local_table(cfg, reference, tmp_path):
     """`dask scheduler` and two `dask worker` processes on 127.0.0.1 (random ports), always stopped."""
-    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    dask = [sys.executable, "-m", "dask"]  # the `dask` command of this interpreter
+    loopback = ["--host", "127.0.0.1", "--no-dashboard", "--dashboard-address", "127.0.0.1:0"]  # HTTP endpoints too
     scheduler_file = tmp_path / "scheduler.json"
     procs = []
     env = _free_env()
     try:
-        procs.append(subprocess.Popen([*dask, "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+        procs.append(subprocess.Popen([*dask, "scheduler", *loopback, "--port", "0",
                                        "--scheduler-file", str(scheduler_file)], env=env, start_new_session=True,
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         deadline = time.monotonic() + 60
@@ -168,9 +169,8 @@ def test_external_scheduler_and_two_workers_give_the_local_table(cfg, reference,
         address = json.loads(scheduler_file.read_text())["address"]
         assert address.startswith("tcp://127.0.0.1:")
         for name in ("w1", "w2"):
-            procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
-                                           "--nthreads", "1", "--nworkers", "1", "--host", "127.0.0.1",
-                                           "--no-dashboard", "--name", name], env=env, start_new_session=True,
+            procs.append(subprocess.Popen([*dask, "worker", address, *loopback, "--nthreads", "1", "--nworkers", "1",
+                                           "--name", name], env=env, start_new_session=True,
                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         from distributed import Client
 
