@@ -11,10 +11,13 @@ Public API::
     first, second = solver.solve(), solver.solve(cost={"a": 1.1})
     study = kickocp.sweep(cfg, {"cost.a": "0.5:2.0:16"}, out="results/a")  # on Dask; study.csv
 
-Layers, each in its own module: :mod:`kickocp.lie` (rotors, exp/Cayley, right-trivialized
-derivatives), :mod:`kickocp.models` (mechanics), :mod:`kickocp.problem` and
-:mod:`kickocp.kicks` (optimal-control problems), :mod:`kickocp.transcriptions` (NLPs),
-:mod:`kickocp.solve` (Ipopt and diagnostics), :mod:`kickocp.result`, :mod:`kickocp.cli`.
+Layers, low to high, each importing only those below (tests/test_structure.py checks it):
+:mod:`kickocp.schema` and :mod:`kickocp.lie`, :mod:`kickocp.models` (mechanics),
+:mod:`kickocp.problem`, :mod:`kickocp.integrators`, :mod:`kickocp.nlp`,
+:mod:`kickocp.transcriptions` (NLPs), :mod:`kickocp.kicks` (problem families),
+:mod:`kickocp.config`, :mod:`kickocp.result`, :mod:`kickocp.solve` (the direct method),
+:mod:`kickocp.indirect`, :mod:`kickocp.simulate`, :mod:`kickocp.methods` (``method.name`` ->
+solver), :mod:`kickocp.starts`, :mod:`kickocp.report`, :mod:`kickocp.viz`, :mod:`kickocp.cli`.
 """
 
 from ._version import __version__  # noqa: E402
