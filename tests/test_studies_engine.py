@@ -81,6 +81,10 @@ def test_resume_skips_solved_points_and_reruns_the_rest(cfg, client2, reference,
     rerun = [r["folder"] for r in again.rows if not r["resumed"]]
     assert sorted(rerun) == sorted(victims)
     assert _costs(again) == _costs(reference)
+    # a grown grid finds the solved points at their old indices (folders named by config hash)
+    grown = sweep(cfg, {"cost.a": [0.2] + list(np.linspace(0.5, 2.0, 6))}, tmp_path, client=client2)
+    assert [r["resumed"] for r in grown.rows] == [False] + [True] * 6 and _costs(grown)[1:] == _costs(reference)
+    assert grown.rows[1]["folder"] == first.rows[0]["folder"] and grown.rows[1]["index"] == 1
     # a changed config is a different study point: nothing is reused for it
     changed = sweep(apply_override(cfg, "cost.b=0.6"), VARY, tmp_path, client=client2)
     assert not any(r["resumed"] for r in changed.rows)

@@ -65,22 +65,38 @@ def open_client(scheduler: str = "", workers: int = 0):
     return Client(cluster), cluster
 
 
-def _resumed(point: Point, folder: Path) -> tuple[dict, dict | None] | None:
-    """The row and warm start of a point solved earlier for the same resolved config, or None."""
-    where = folder / point.folder_name
-    try:
-        result = load(where)
-    except (OSError, ValueError):
-        return None
-    study = result.summary.get("study", {})
-    if not result.solved or study.get("config_hash") != point.config_hash:
-        return None
-    start = load_start(where) if point.start_index is None else None
-    if point.start_index is None and start is None:
-        return None
-    from .worker import summary_row
+def _earlier(folder: Path) -> dict[str, list[str]]:
+    """Point folders already in ``folder`` by the part of their name after the index (the config
+    hash): a grown or reordered grid finds its points at their old indices."""
+    out: dict[str, list[str]] = {}
+    if folder.is_dir():
+        for entry in sorted(os.scandir(folder), key=lambda e: e.name):
+            if entry.is_dir() and entry.name.startswith("p") and "-" in entry.name:
+                out.setdefault(entry.name.split("-", 1)[1], []).append(entry.name)
+    return out
 
-    return {"index": point.index, **summary_row(result.summary)}, start
+
+def _resumed(point: Point, folder: Path, earlier: dict[str, list[str]]) -> tuple[dict, dict | None] | None:
+    """The row (its ``folder`` included) and warm start of a point solved earlier for the same
+    resolved config, or None."""
+    tail = point.folder_name.split("-", 1)[1]
+    names = [point.folder_name] + [n for n in earlier.get(tail, []) if n != point.folder_name]
+    for name in names:
+        where = folder / name
+        try:
+            result = load(where)
+        except (OSError, ValueError):
+            continue
+        study = result.summary.get("study", {})
+        if not result.solved or study.get("config_hash") != point.config_hash:
+            continue
+        start = load_start(where) if point.start_index is None else None
+        if point.start_index is None and start is None:
+            continue
+        from .worker import summary_row
+
+        return {"index": point.index, **summary_row(result.summary), "folder": name}, start
+    return None
 
 
 def sweep(config: dict, vary: dict | None = None, out=None, *, workers: int | None = None, scheduler: str | None = None,
@@ -142,10 +158,11 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
     rows: dict[int, dict] = {}
     solutions: dict[int, dict | None] = {}  # grid index -> warm start its children use
     starts_mode = info["starts"] > 0
+    earlier = _earlier(folder)
     for p in points:
-        old = _resumed(p, folder)
+        old = _resumed(p, folder, earlier)
         if old is not None:
-            rows[p.index] = {**old[0], "resumed": True, "folder": p.folder_name, **_values_of(p)}
+            rows[p.index] = {**old[0], "resumed": True, **_values_of(p)}
             solutions[p.index] = old[1]
     bar = StudyProgress(len(points), skipped=len(rows), force=show is True, stream=None)
     if show is False:
@@ -248,9 +265,9 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
         # Points a cancelled chain finished are on disk: the table lists them too.
         for p in points:
             if p.index not in rows:
-                old = _resumed(p, folder)
+                old = _resumed(p, folder, {})
                 if old is not None:
-                    rows[p.index] = {**old[0], "resumed": False, "folder": p.folder_name, **_values_of(p)}
+                    rows[p.index] = {**old[0], "resumed": False, **_values_of(p)}
         info["solved"] = sum(r["status"] == "solved" for r in rows.values())
         table.write_csv(folder, info["keys"], list(rows.values()))
         table.write_parquet(folder, info["keys"], list(rows.values()))
