@@ -194,3 +194,17 @@ def test_worker_cache_builds_once_per_structure_and_stays_bounded(monkeypatch):
     for n in range(3, 2 + worker.MAX_CACHED):  # one over: the least recently used (k1) goes
         worker.cached_solver(f"k{n}", {"n": n})
     assert len(worker._SOLVERS) == worker.MAX_CACHED and "k1" not in worker._SOLVERS and "k2" in worker._SOLVERS
+
+
+def test_headline_figures_join_the_row_and_the_curve():
+    from kickocp.studies.plot import curve_figure
+    from kickocp.studies.worker import summary_row
+
+    s = {"status": "solved", "cost": -9.0, "final_time": 0.5, "toe_speed_at_target": 9.0, "toe_speed_mps": 9.0,
+         "speedy": True, "N": 60}
+    row = summary_row(s)
+    assert row["toe_speed_at_target"] == 9.0 and row["toe_speed_mps"] == 9.0 and "speedy" not in row and "N" not in row
+    rows = [{**summary_row({**s, "toe_speed_mps": v}), "index": i, "time": 0.1 * i} for i, v in enumerate([8.0, 9.5])]
+    fig = curve_figure({"keys": ["time"]}, rows, "time")
+    assert fig.axes[0].get_ylabel() == "toe speed at the target [m/s]"  # the headline first
+    assert list(fig.axes[1].lines[0].get_ydata()) == [8.0, 9.5]  # then the other speed

@@ -24,7 +24,8 @@ def is_study(folder) -> bool:
 
 
 def _quantities(rows) -> list[str]:
-    present = [q for q in QUANTITIES if any(isinstance(r.get(q), (int, float)) for r in rows)]
+    named = list(QUANTITIES) + sorted({c for r in rows for c in r if "speed" in c and c not in QUANTITIES})
+    present = [q for q in named if any(isinstance(r.get(q), (int, float)) for r in rows)]
     headline = [q for q in present if q not in ("cost", "t1")]
     return headline + [q for q in ("cost", "t1") if q in present]
 

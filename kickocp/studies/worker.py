@@ -162,9 +162,9 @@ def summary_row(s: dict) -> dict:
            "build_time_s": s.get("build_time_s"), "boundary_residual": s.get("boundary_residual"),
            "max_defect": s.get("max_defect"), "start": study.get("start", ""), "worker": study.get("worker", ""),
            "parent": study.get("parent"), "config_hash": study.get("config_hash", "")}
-    for key in HEADLINE_KEYS:
-        if isinstance(s.get(key), (int, float)) and not isinstance(s.get(key), bool):
-            row[key] = float(s[key])
+    for key, value in s.items():  # the named ones, and any other scalar "...speed..." figure
+        if (key in HEADLINE_KEYS or "speed" in key) and isinstance(value, (int, float)) and not isinstance(value, bool):
+            row[key] = float(value)
     return row
 
 
