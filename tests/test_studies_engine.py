@@ -212,6 +212,12 @@ def test_cli_sweep_plot_and_errors(tmp_path):
     assert main([*args, "--vary", "cost.a=1,2", "--vary", "cost.b=0.5,1", "--workers", "1", "--plot"]) == 0
     assert (out / "study.csv").is_file() and (out / "figures" / "study_heatmap_cost.png").is_file()
     assert main(["plot", str(out), "--format", "svg"]) == 0 and (out / "figures" / "study_heatmap_cost.svg").is_file()
+    toml = tmp_path / "study.toml"  # the grid from the config's [sweep] section
+    toml.write_text((Path("configs/planar_front_kick.toml").read_text()
+                     + '\n[sweep]\nvary = { "cost.a" = "1:2:2" }\nworkers = 1\n'))
+    assert main(["sweep", "--config", str(toml), "--set", "method.N=20", "--out", str(tmp_path / "c"), "-q"]) == 0
+    assert [r["cost.a"] for r in table.read_csv(tmp_path / "c")] == [1.0, 2.0]
+    assert table.read_study(tmp_path / "c")["workers"] == 1
     assert main([*args, "--vary", "cost.a=1:2"]) == 2
     assert main([*args, "--vary", "cost.a=1,2", "--workers", "0"]) == 2
     assert main([*args]) == 2  # nothing to vary
