@@ -10,6 +10,24 @@ from ..config import ConfigError
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
+def add_sweep_parser(sub) -> None:
+    """The ``kickocp sweep`` subcommand's arguments (kickocp.cli adds it)."""
+    sweep = sub.add_parser("sweep", help="a study: solve a grid of configs on Dask, continuation from neighbours")
+    sweep.add_argument("--config", required=True, help="TOML config file (a [sweep] section may define the grid)")
+    sweep.add_argument("--vary", action="append", default=[], metavar="SECTION.KEY=VALUES",
+                       help="an axis of the grid: lo:hi:n (n values) or v1,v2,... e.g. --vary cost.a=0.5:2.0:16 (repeatable)")
+    sweep.add_argument("--out", default=None, help="study folder (default: results/<config name>-study)")
+    sweep.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                       help="override any config key of every point, e.g. --set method.N=40 (repeatable)")
+    sweep.add_argument("--workers", type=int, help="worker processes of the local Dask cluster (default: one per core)")
+    sweep.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on this running Dask scheduler instead")
+    sweep.add_argument("--starts", type=int, metavar="K", help="roundhouse kick: solve each point from K deterministic starts")
+    sweep.add_argument("--seed", type=int, help="seed of the starts (default 0)")
+    sweep.add_argument("--roots", type=int, help="cold-solved roots of the continuation forest (default: one per 8 points)")
+    sweep.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    sweep.add_argument("--plot", action="store_true", help="then draw the study's figure to <out>/figures/")
+
+
 def run_sweep(args, cfg) -> int:
     from .engine import sweep
     from .grid import parse_vary
