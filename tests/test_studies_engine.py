@@ -350,3 +350,26 @@ def test_bench_sweep_script_runs(tmp_path):
     assert report["solved"] == 3 and report["costs_identical_1_vs_2_workers"]
     assert report["iterations_per_point_continuation"] < report["iterations_per_point_cold"]
     assert (tmp_path / "c.png").stat().st_size > 1000 and "speed-up" in p.stdout
+
+
+def test_a_task_that_dies_is_an_error_row_not_a_crash(cfg, tmp_path, monkeypatch):
+    """A task that raises outside the point's own solve (its worker lost its disk, or
+    KilledWorker) is recorded as error rows of its points; the rest of the study goes on."""
+    from distributed import Client, LocalCluster
+
+    from kickocp.studies import engine
+
+    original = engine.run_chain
+
+    def broken_chain(chain):
+        if any(t["index"] == 0 for t in chain["points"]):
+            raise OSError("the worker lost its disk")
+        return original(chain)
+
+    monkeypatch.setattr(engine, "run_chain", broken_chain)
+    with LocalCluster(n_workers=1, processes=False, threads_per_worker=1, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        study = sweep(cfg, {"cost.a": "0.5:2.0:6"}, tmp_path, client=client, roots=1)
+    status = {r["index"]: r["status"] for r in study.rows}
+    assert status[0] == "error" and "OSError: the worker lost its disk" in study.rows[0]["message"]
+    assert sum(s == "solved" for s in status.values()) >= 3 and not study.solved

@@ -233,7 +233,12 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
         bar.update(running)
         for fut in ac:
             indices = futures.pop(fut)
-            outs = fut.result()
+            try:
+                outs = fut.result()
+            except Exception as exc:  # the task itself died (KilledWorker: its workers kept dying at it)
+                message = f"{type(exc).__name__}: {exc}"[:500]
+                outs = [{"row": {"index": i, "status": "error", "message": message, "worker": "", "parent": parent[i]
+                                 if not starts_mode else None}, "solution": None} for i in indices]
             outs = outs if isinstance(outs, list) else [outs]
             for i, out in zip(indices, outs):
                 running -= 1
