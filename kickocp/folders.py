@@ -137,7 +137,9 @@ def default_folder(config_path, cfg: dict, tag: str, extras: dict, root=RESULTS)
     from .config import load_config
 
     stem = Path(config_path).stem
-    folder = run_folder(stem, tag, {"config": cfg, **extras}, root)
+    # How a study would run it ([sweep], kickocp.studies) is no part of what a run computes.
+    computed = {k: v for k, v in cfg.items() if k != "sweep"}
+    folder = run_folder(stem, tag, {"config": computed, **extras}, root)
     as_written = not extras and digest(cfg) == digest(load_config(config_path))
     return folder, (Path(root) / stem if as_written else None)
 
