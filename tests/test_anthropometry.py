@@ -84,7 +84,7 @@ def test_non_physical_segments_are_refused():
     with pytest.raises(ValueError):
         Segment(1.0, 1.0, 1.5, (1.0, 1.0, 0.1))  # CoM beyond the segment
     with pytest.raises(ValueError):
-        Segment(1.0, 1.0, 0.5, (1.0, 0.1, 0.1))  # not a rigid body's principal moments
+        Segment(1.0, 1.0, 0.5, (1.0, 0.1, 0.1)).check_rigid()  # not a rigid body's principal moments
     with pytest.raises(ValueError):
         athlete_leg("other", 70.0, 1.75)
     assert math.isfinite(athlete_leg("female", 50.0, 1.5)[1].inertia[0])

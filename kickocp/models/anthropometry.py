@@ -57,9 +57,15 @@ class Segment:
             raise ValueError(f"segment CoM {self.com} must lie on the segment [0, {self.length}]")
         if len(self.inertia) != 3 or not all(i >= 0 for i in self.inertia):
             raise ValueError(f"segment inertias must be three non-negative numbers (got {self.inertia})")
-        a, b, c = self.inertia  # principal moments of a body obey the triangle inequalities
-        if a > b + c + 1e-12 * (a + b + c) or b > a + c + 1e-12 * (a + b + c) or c > a + b + 1e-12 * (a + b + c):
+
+    def check_rigid(self) -> "Segment":
+        """Principal moments of a rigid body obey the triangle inequalities (the thesis's thin rods
+        with a free axial radius need not: only measured segments are held to it)."""
+        a, b, c = self.inertia
+        slack = 1e-12 * (a + b + c)
+        if a > b + c + slack or b > a + c + slack or c > a + b + slack:
             raise ValueError(f"segment inertias {self.inertia} violate the triangle inequality of a rigid body")
+        return self
 
     @classmethod
     def thin_rod(cls, length: float, mass: float, radius: float) -> "Segment":
@@ -110,7 +116,7 @@ def athlete_leg(sex: str = "male", body_mass: float = 70.0, stature: float = 1.7
     if unknown:
         raise ValueError(f"no segment {sorted(unknown)} to override (segments: {', '.join(DE_LEVA_SEGMENTS)})")
     thigh, shank, foot = (de_leva_segment(sex, n, stature, body_mass, overrides.get(n)) for n in DE_LEVA_SEGMENTS)
-    return thigh, combine_in_line(shank, foot)
+    return thigh.check_rigid(), combine_in_line(shank.check_rigid(), foot.check_rigid()).check_rigid()
 
 
 # --- joint strength (SPEC §7; Anderson et al. 2007) ------------------------------------------

@@ -1,9 +1,12 @@
 """The two-limb leg both kicks share: limb geometry, inertias and energies from rotors.
 
 Both limbs hang along -e3 when their rotors are the identity. The thigh turns about the hip
-(rotor ``w_α``), the shank about the knee relative to the thigh (rotor ``w_β``). Positions
-(SPEC §3): knee ``R_α(r1)``, shank centre of mass ``R_α(r1 + R_β(r2/2))``, foot
-``R_α(r1 + R_β(r2))``, with ``r1 = -l1 e3`` and ``r2 = -2 l2 e3``.
+(rotor ``w_α``), the shank about the knee relative to the thigh (rotor ``w_β``). Each limb is a
+general rigid :class:`~kickocp.models.anthropometry.Segment` (length L, mass, CoM c from its
+proximal joint, principal inertias about the CoM about body e1, e2, e3). Positions (SPEC §3):
+knee ``R_α(r1)``, shank centre of mass ``R_α(r1 + R_β(c2))``, foot (the toe, the distal end)
+``R_α(r1 + R_β(r2))``, with ``r1 = -L1 e3``, ``r2 = -L2 e3``, ``c2 = -c2 e3``. The thesis's leg
+(:class:`LegParameters`) is the instance with thin rods (CoM at mid-length, ``m L²/12`` across).
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import casadi as ca
 
 from .. import lie
 from ._mechanics import HamiltonianModel
+from .anthropometry import Segment
 
 TORQUE_CONVENTIONS = ("joint", "thesis")
 
@@ -37,16 +41,56 @@ class LegParameters:
             raise ValueError(f"leg parameter g must be non-negative (got {self.g})")
 
     @property
+    def thigh(self) -> Segment:
+        return Segment.thin_rod(self.l1, self.m1, self.radius)
+
+    @property
+    def distal(self) -> Segment:
+        return Segment.thin_rod(2 * self.l2, self.m2, self.radius)
+
+    @property
     def thigh_inertia(self) -> ca.DM:
         """Body-frame inertia of the thigh about the hip: thin rod across, cylinder along."""
-        transverse = self.m1 * self.l1**2 / 3
-        return ca.diag(ca.DM([transverse, transverse, self.m1 * self.radius**2 / 2]))
+        return _thigh_inertia(self.thigh)
 
     @property
     def shank_inertia(self) -> ca.DM:
         """Body-frame inertia of the shank about its centre of mass."""
-        transverse = self.m2 * self.l2**2 / 3
-        return ca.diag(ca.DM([transverse, transverse, self.m2 * self.radius**2 / 2]))
+        return ca.diag(ca.DM(list(self.distal.inertia)))
+
+
+@dataclass(frozen=True)
+class SegmentParameters:
+    """A leg of two general segments: the thigh (hip -> knee) and the distal segment (knee -> toe)."""
+
+    thigh: Segment
+    distal: Segment
+    g: float = 9.81
+
+    def __post_init__(self):
+        if not self.g >= 0:
+            raise ValueError(f"leg parameter g must be non-negative (got {self.g})")
+
+    @property
+    def m1(self) -> float:
+        return self.thigh.mass
+
+    @property
+    def m2(self) -> float:
+        return self.distal.mass
+
+    @property
+    def thigh_inertia(self) -> ca.DM:
+        return _thigh_inertia(self.thigh)
+
+    @property
+    def shank_inertia(self) -> ca.DM:
+        return ca.diag(ca.DM(list(self.distal.inertia)))
+
+
+def _thigh_inertia(thigh: Segment) -> ca.DM:
+    """About the hip (the thigh's fixed point), so its kinetic energy is ½ ωᵀ I ω alone."""
+    return ca.diag(ca.DM(list(thigh.inertia_about_proximal())))
 
 
 class Leg:
@@ -59,12 +103,15 @@ class Leg:
     expression graphs).
     """
 
-    def __init__(self, params: LegParameters, planar: bool = False):
+    def __init__(self, params: LegParameters | SegmentParameters, planar: bool = False):
         self.params = params
         self.planar = planar
         down = ca.DM([0.0, -1.0]) if planar else ca.DM([0.0, 0.0, -1.0])
-        self.r1 = params.l1 * down
-        self.r2 = 2 * params.l2 * down
+        thigh, distal = params.thigh, params.distal
+        self.r1 = thigh.length * down
+        self.r2 = distal.length * down
+        self.c1 = thigh.com * down
+        self.c2 = distal.com * down
         self._rotate = lie.crotate if planar else lie.rotate
         self._compose = lie.cmul if planar else lie.qmul
 
@@ -72,12 +119,13 @@ class Leg:
         return self._rotate(hip_rotor, self.r1)
 
     def thigh_com(self, hip_rotor, knee_rotor=None):
-        return self._rotate(hip_rotor, self.r1 / 2)
+        return self._rotate(hip_rotor, self.c1)
 
     def shank_com(self, hip_rotor, knee_rotor):
-        return self._rotate(hip_rotor, self.r1 + self._rotate(knee_rotor, self.r2 / 2))
+        return self._rotate(hip_rotor, self.r1 + self._rotate(knee_rotor, self.c2))
 
     def foot(self, hip_rotor, knee_rotor):
+        """The distal end of the distal segment (the toe of an athlete's pointed foot)."""
         return self._rotate(hip_rotor, self.r1 + self._rotate(knee_rotor, self.r2))
 
     def potential(self, hip_rotor, knee_rotor):
@@ -123,7 +171,7 @@ class LegModel(HamiltonianModel):
 
     plane_leg = False  # True: the Leg works on unit complex rotors in the kick's plane
 
-    def __init__(self, params: LegParameters | None = None, torque_convention: str = "joint"):
+    def __init__(self, params: LegParameters | SegmentParameters | None = None, torque_convention: str = "joint"):
         if torque_convention not in TORQUE_CONVENTIONS:
             raise ValueError(f"torque_convention must be one of {TORQUE_CONVENTIONS} (got {torque_convention!r})")
         self.params = params or LegParameters()
