@@ -3,7 +3,7 @@
 An :class:`OptimalControlProblem` is: dynamics ``ẋ = f(x, u)``, a running cost ``l(x, u)``
 integrated over the free horizon ``[0, t1]``, a terminal cost ``φ(x(t1))``, boundary sets for the
 start and the end, bounds on states, controls and ``t1``, and optional path constraints
-``c_lb ≤ c(x) ≤ c_ub``. Every function is a named :class:`casadi.Function`, so transcriptions and
+``c_lb ≤ c(x) ≤ c_ub`` or mixed ``c_lb ≤ c(x, u) ≤ c_ub`` (a torque limit that falls with joint speed). Every function is a named :class:`casadi.Function`, so transcriptions and
 solvers use them without knowing what they describe.
 """
 
@@ -138,9 +138,51 @@ class Box:
 
 @dataclass(frozen=True)
 class PathConstraint:
-    function: ca.Function  # x -> c(x)
+    """``bounds.lower ≤ c ≤ bounds.upper`` along the path, ``c = function(x)`` or, for a mixed
+    state-control constraint, ``c = function(x, u)``.
+
+    A transcription places a state constraint at the nodes, and a mixed one wherever it evaluates
+    the dynamics with a control (collocation points; the nodes of multiple shooting with the
+    control of the interval they start, and end).
+    """
+
+    function: ca.Function  # x -> c(x), or (x, u) -> c(x, u)
     bounds: Box
     names: tuple[str, ...]
+
+    def __post_init__(self):
+        if self.function.n_in() not in (1, 2):
+            raise ValueError(f"path constraint {'+'.join(self.names)}: a function of x or of (x, u), not of "
+                             f"{self.function.n_in()} inputs")
+        if self.bounds.lower.size != self.function.size1_out(0):
+            raise ValueError(f"path constraint {'+'.join(self.names)}: {self.bounds.lower.size} bounds for "
+                             f"{self.function.size1_out(0)} values")
+
+    @property
+    def mixed(self) -> bool:
+        """True for a function of ``(x, u)``."""
+        return self.function.n_in() == 2
+
+    @property
+    def label(self) -> str:
+        return f"path:{'+'.join(self.names)}"
+
+    def values(self, states, controls=None) -> np.ndarray:
+        """``c`` at samples (rows of ``states`` and, for a mixed constraint, of ``controls``)."""
+        states = np.atleast_2d(np.asarray(states, float))
+        n = states.shape[0]
+        if self.mixed:
+            if controls is None:
+                raise ValueError(f"{self.label} depends on the controls: give them")
+            out = self.function.map(n)(states.T, np.atleast_2d(np.asarray(controls, float)).T)
+        else:
+            out = self.function.map(n)(states.T)
+        return np.asarray(out).T
+
+    def violation(self, states, controls=None) -> np.ndarray:
+        """Per sample and component, how far ``c`` is outside its bounds (0 inside)."""
+        c = self.values(states, controls)
+        return np.maximum(np.maximum(c - self.bounds.upper, self.bounds.lower - c), 0.0)
 
 
 @dataclass
@@ -195,6 +237,14 @@ class OptimalControlProblem:
         taken = [i for b in self.rotor_blocks for i in range(b, b + 4)]
         if len(set(taken)) != len(taken):
             raise ValueError(f"rotor blocks {self.rotor_blocks} overlap")
+
+    @property
+    def state_path_constraints(self) -> list[PathConstraint]:
+        return [pc for pc in self.path_constraints if not pc.mixed]
+
+    @property
+    def mixed_path_constraints(self) -> list[PathConstraint]:
+        return [pc for pc in self.path_constraints if pc.mixed]
 
     def with_parameters(self, name: str) -> ca.Function:
         """The function ``name`` (``"running_cost"``, ``"terminal_cost"``, ``"terminal_residual"``)

@@ -174,7 +174,7 @@ def bound_violation(problem: OptimalControlProblem, t, x, u) -> tuple[float, str
         for i, name in enumerate(names):
             if over[:, i].size and over[:, i].max() > worst:
                 worst, what = float(over[:, i].max()), f"the bound on {name}"
-    for pc in problem.path_constraints:
+    for pc in problem.state_path_constraints:  # (pmp_system refuses mixed ones)
         c = np.asarray(pc.function.map(len(t))(x.T)).T[inside]
         over = np.maximum(c - pc.bounds.upper, pc.bounds.lower - c)
         if over.size and over.max() > worst:

@@ -183,6 +183,9 @@ def initial_point(problem: OptimalControlProblem) -> np.ndarray:
 
 def pmp_system(problem: OptimalControlProblem, space=None) -> PMPSystem:
     """Build the extremal flow of ``problem``; refuse if 𝓗 is not quadratic in u (convex)."""
+    if problem.mixed_path_constraints:
+        raise PMPRefused(f"indirect method: {problem.name} has mixed state-control constraints "
+                         f"({', '.join(pc.label for pc in problem.mixed_path_constraints)}); no closed-form control on their arcs")
     space = space or state_space_for(problem)
     nx, nu = problem.nx, problem.nu
     x, lam, u = ca.SX.sym("x", nx), ca.SX.sym("lam", space.costate_size), ca.SX.sym("u", nu)

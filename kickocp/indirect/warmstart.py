@@ -161,7 +161,7 @@ def check_interior_activity(problem: OptimalControlProblem, result: Result, mult
             else:
                 continue
             _refuse_if(active & where, times, f"the bound on {name}", problem.name)
-    for pc in problem.path_constraints:
+    for pc in problem.state_path_constraints:  # (pmp_system refuses mixed ones)
         key = f"multiplier:path:{'+'.join(pc.names)}"
         if key in a:
             active = np.abs(np.asarray(a[key])) > mult_tol

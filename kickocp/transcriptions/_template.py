@@ -66,9 +66,9 @@ class Transcription(ABC):
         nlp.constrain("initial", problem.initial.residual(X[:, 0]), stages=at([0]))
         if problem.terminal.size:
             nlp.constrain("terminal", problem.with_parameters("terminal_residual")(X[:, -1], P), stages=at([N]))
-        for pc in problem.path_constraints:
+        for pc in problem.state_path_constraints:  # mixed ones: where add_dynamics has the controls
             values = pc.function.map(N + 1)(X)
-            nlp.constrain(f"path:{'+'.join(pc.names)}", values, pc.bounds.lower, pc.bounds.upper, stages=at(range(N + 1)))
+            nlp.constrain(pc.label, values, pc.bounds.lower, pc.bounds.upper, stages=at(range(N + 1)))
         for tc in problem.terminal_constraints:
             nlp.constrain(f"terminal:{'+'.join(tc.names)}", tc.function(X[:, -1]), tc.bounds.lower, tc.bounds.upper,
                           stages=at([N]))
@@ -80,6 +80,23 @@ class Transcription(ABC):
         ``P`` is the NLP parameter vector of ``problem.parameters``, for
         ``problem.with_parameters("running_cost")``.
         """
+
+    @staticmethod
+    def add_mixed_constraints(nlp: NLP, problem: OptimalControlProblem, point: ca.Function, N: int, args,
+                              suffix: str = "", stages=None):
+        """Each mixed path constraint ``c(x, u)`` at the points ``point`` gives per interval.
+
+        ``point(*interval args) -> (states, controls)`` (nx x m, nu x m) maps one interval's
+        variables to its m evaluation points; declared through ``nlp.stages`` so the NLP's
+        derivatives stay interval by interval (kickocp.derivatives).
+        """
+        for pc in problem.mixed_path_constraints:
+            ins = [ca.SX.sym(point.name_in(i), point.sparsity_in(i)) for i in range(point.n_in())]
+            xs, us = point(*ins)
+            values = ca.horzcat(*[pc.function(xs[:, j], us[:, j]) for j in range(xs.shape[1])])
+            fn = ca.Function(f"mixed_{'_'.join(pc.names)}", ins, [values])
+            (c,) = nlp.stages(fn, N, *args)
+            nlp.constrain(pc.label + suffix, c, pc.bounds.lower, pc.bounds.upper, stages=stages)
 
     @abstractmethod
     def control_basis(self) -> ca.Function:

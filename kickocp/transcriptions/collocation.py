@@ -88,7 +88,13 @@ class Collocation(Transcription):
         defects, X_next, cost = nlp.stages(self._interval(problem), self.N, X[:, :-1], Xc, U_points, h, P)
         nlp.constrain("collocation", defects)
         nlp.equal("continuity", X[:, 1:], X_next)  # X[k+1] == Z_k D
+        self.add_mixed_constraints(nlp, problem, self._points(problem), self.N, (X[:, :-1], Xc, U_points))
         return ca.sum2(cost)
+
+    def _points(self, problem) -> ca.Function:
+        """An interval's collocation points: where the dynamics, and so mixed constraints, are evaluated."""
+        x0, Xc, Uc = ca.SX.sym("x0", problem.nx), ca.SX.sym("Xc", problem.nx, self.degree), ca.SX.sym("Uc", problem.nu, self.degree)
+        return ca.Function("collocation_points", [x0, Xc, Uc], [Xc, Uc])
 
     def control_basis(self):
         return lagrange_basis(self.tau if self.controls == "points" else [0.0])

@@ -187,7 +187,16 @@ class LieCollocation(_GroupPreserving, Collocation):
         defects, X_next, cost = nlp.stages(self._interval(problem), self.N, X[:, :-1], Zc, U, h, P)
         nlp.constrain("collocation", defects)
         nlp.equal("continuity", X[:, 1:], X_next)
+        self.add_mixed_constraints(nlp, problem, self._points(problem), self.N, (X[:, :-1], Zc, U))
         return ca.sum2(cost)
+
+    def _points(self, problem) -> ca.Function:
+        """Collocation points as full states ``q_k ⊗ exp(ξ)``, for mixed constraints."""
+        chart, d = self.chart, self.degree
+        x0, Zc, Uc = ca.SX.sym("x0", problem.nx), ca.SX.sym("Zc", chart.nz, d), ca.SX.sym("Uc", problem.nu, d)
+        base = chart.base_of(x0)
+        return ca.Function("lie_collocation_points", [x0, Zc, Uc],
+                           [ca.horzcat(*[chart.state_of(base, Zc[:, j]) for j in range(d)]), Uc])
 
     def _local_bounds(self, problem):
         """Exponential coordinates are unbounded; the other components keep their bounds."""

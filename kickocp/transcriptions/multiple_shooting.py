@@ -33,7 +33,15 @@ class MultipleShooting(Transcription):
                          problem.guess.control_at(s_controls).T)
         X_next, cost = nlp.stages(self.interval_map(problem), self.N, X[:, :-1], U, h, P)
         nlp.equal("continuity", X[:, 1:], X_next)  # X[k+1] == F(X[k], U[k])
+        # A mixed constraint at both ends of each interval, with the interval's (constant) control.
+        self.add_mixed_constraints(nlp, problem, self.node_point(problem), self.N, (X[:, :-1], U))
+        self.add_mixed_constraints(nlp, problem, self.node_point(problem), self.N, (X[:, 1:], U), suffix="@end")
         return ca.sum2(cost)
+
+    @staticmethod
+    def node_point(problem) -> ca.Function:
+        x, u = ca.SX.sym("x", problem.nx), ca.SX.sym("u", problem.nu)
+        return ca.Function("node_point", [x, u], [x, u])
 
     def control_basis(self):
         return lagrange_basis([0.0])

@@ -53,6 +53,9 @@ class StagewiseMultipleShooting(MultipleShooting):
         # Gap-closing rows of stage k, in the order of the stage's state (x, then t1): +1 on x_{k+1}.
         nlp.equal("continuity", X[:, 1:], X_next, stages=intervals)
         nlp.equal("final_time_continuity", T[:, 1:], T[:, :-1], stages=intervals)
+        # Mixed constraints of stage k may see (x_k, u_k) only, so they sit at the start of each
+        # interval (x_{k+1} with u_k would couple two stages): N points to MultipleShooting's 2N.
+        self.add_mixed_constraints(nlp, problem, self.node_point(problem), N, (X[:, :-1], U), stages=intervals)
         self.add_node_constraints(nlp, problem, X, P)
         nlp.minimize(ca.sum2(cost) + problem.with_parameters("terminal_cost")(X[:, -1], P))
         return nlp

@@ -1,0 +1,83 @@
+"""Mixed state-control path constraints c(x, u) <= 0 in every transcription.
+
+The planar thesis kick with ``hip_torque + 0.3 hip_rate <= 1.1`` (active near the start, where
+the unconstrained optimum's hip torque peaks at 1.33): each transcription must place it where
+it evaluates the dynamics, hold it there (checked here from the returned trajectory, not from the
+NLP's constraint values) and pay for it (the cost rises above the unconstrained optimum's).
+"""
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from kickocp.config import load_config, with_values
+from kickocp.kicks import build_problem
+from kickocp.problem import Box, PathConstraint
+from kickocp.solve import solve
+
+LIMIT, SLOPE = 1.1, 0.3
+
+
+def _config(solver="ipopt", **method):
+    cfg = load_config("configs/planar_front_kick.toml")
+    return with_values(cfg, {"method": {"N": 20, **method}, "solver": {"name": solver}})
+
+
+def _with_limit(problem):
+    x, u = ca.SX.sym("x", problem.nx), ca.SX.sym("u", problem.nu)
+    hip_rate = problem.outputs["velocities"](x)[0]
+    fn = ca.Function("hip_limit", [x, u], [u[0] + SLOPE * hip_rate], ["x", "u"], ["c"])
+    pc = PathConstraint(fn, Box([-np.inf], [LIMIT]), ("hip_limit",))
+    return dataclasses.replace(problem, path_constraints=[*problem.path_constraints, pc]), pc
+
+
+@pytest.fixture(scope="module")
+def unconstrained_cost():
+    return solve(_config()).summary["cost"]
+
+
+VARIANTS = {
+    "radau": dict(name="collocation"),
+    "legendre": dict(name="collocation", scheme="legendre"),
+    "intervals": dict(name="collocation", controls="intervals"),
+    "ms": dict(name="ms"),
+    "ms_stagewise": dict(name="ms", layout="stagewise"),
+    "fatrop": dict(name="ms", solver="fatrop"),
+}
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_mixed_constraint_holds_where_the_dynamics_is_evaluated(variant, unconstrained_cost):
+    cfg = _config(**VARIANTS[variant])
+    problem, pc = _with_limit(build_problem(cfg))
+    result = solve(cfg, problem=problem)
+    assert result.summary["status"] == "solved"
+    assert result.summary["cost"] > unconstrained_cost + 1e-4  # the constraint bites
+    a, N = result.arrays, cfg["method"]["N"]
+    x, u = np.asarray(a["state"]), np.asarray(a["control"])
+    if cfg["method"]["name"] == "ms":
+        points = [(x[:-1], u)] + ([] if variant in ("ms_stagewise", "fatrop") else [(x[1:], u)])
+    elif variant == "radau":  # the last Radau point of interval k is node k + 1
+        points = [(x[1:], u.reshape(N, 3, -1)[:, -1])]
+    elif variant == "intervals":  # one control per interval, Radau points again end at the node
+        points = [(x[1:], u)]
+    else:  # Legendre points are interior: compare the multiplier block's shape instead
+        points = []
+        assert np.asarray(a["multiplier:path:hip_limit"]).shape == (1, 3 * N)
+    worst = max((float(pc.values(xs, us).max()) for xs, us in points), default=None)
+    if worst is not None:
+        assert worst <= LIMIT + 1e-7
+        assert worst >= LIMIT - 1e-3  # active: the test could fail
+    assert np.max(np.abs(a["multiplier:path:hip_limit"])) > 1e-6
+
+
+def test_mixed_constraint_values_and_violation_of_samples():
+    problem, pc = _with_limit(build_problem(_config()))
+    x = np.zeros((3, problem.nx))
+    u = np.array([[1.0, 0.0], [1.2, 0.0], [0.0, 5.0]])
+    assert np.allclose(pc.values(x, u).ravel(), [1.0, 1.2, 0.0])
+    assert np.allclose(pc.violation(x, u).ravel(), [0.0, 0.1, 0.0])
+    with pytest.raises(ValueError, match="controls"):
+        pc.values(x)
