@@ -293,3 +293,12 @@ def apply_override(config: dict, assignment: str) -> dict:
     merged = copy.deepcopy(config)
     _merge("", SCHEMA, tree, merged)
     return merged
+
+
+# The athlete kicks' sections (SPEC §7) live in their own module; merged here so that one
+# validator reads every config.
+from .athlete_schema import ATHLETE_PROBLEMS, ATHLETE_SCHEMA  # noqa: E402
+
+PROBLEMS = PROBLEMS + ATHLETE_PROBLEMS
+SCHEMA["problem"] = Key("str", "planar_front_kick", _one_of(*PROBLEMS), "which kick")
+SCHEMA.update(ATHLETE_SCHEMA)

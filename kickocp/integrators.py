@@ -63,8 +63,9 @@ class ReferenceIntegrator:
         self.nx, self.nu, self.d = dynamics.size1_in(0), dynamics.size1_in(1), basis.size1_out(0)
         self._by_count: dict[int, ca.Function] = {}
 
-    def _integrator(self, count: int) -> ca.Function:
-        if count not in self._by_count:
+    def _integrator(self, count: int, grid: tuple[float, ...] | None = None) -> ca.Function:
+        """``count`` stacked intervals over s in [0, 1]; with ``grid``, the states at those s."""
+        if (count, grid) not in self._by_count:
             nx, nu, d = self.nx, self.nu, self.d
             x, s = ca.SX.sym("x", nx), ca.SX.sym("s")
             h, coeffs = ca.SX.sym("h"), ca.SX.sym("U", nu, d)
@@ -79,8 +80,8 @@ class ReferenceIntegrator:
             # stacked system, 3-4x faster than BDF here for the same defects (to 1e-10).
             opts = {"abstol": self.tol, "reltol": self.tol, "max_num_steps": 100000,
                     "linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"}
-            self._by_count[count] = ca.integrator("reference", "cvodes", ode, 0.0, 1.0, opts)
-        return self._by_count[count]
+            self._by_count[(count, grid)] = ca.integrator("reference", "cvodes", ode, 0.0, list(grid) if grid else 1.0, opts)
+        return self._by_count[(count, grid)]
 
     def intervals(self, x0, coeffs, h) -> np.ndarray:
         """End states of intervals starting at ``x0[k]`` (count x nx) with controls ``coeffs[k]``."""
@@ -91,6 +92,20 @@ class ReferenceIntegrator:
         p = np.concatenate([h, np.stack([c.ravel(order="F") for c in coeffs], axis=1).ravel(order="F")])
         out = self._integrator(count)(x0=np.concatenate([x0.T.ravel(order="F"), [0.0]]), p=p)
         return np.asarray(out["xf"]).ravel()[:-1].reshape(count, self.nx)
+
+    def samples(self, x0, coeffs, h, grid) -> tuple[np.ndarray, np.ndarray]:
+        """States and controls of every interval at the normalised times ``grid`` (in (0, 1]):
+        arrays (count, len(grid), nx) and (count, len(grid), nu)."""
+        x0 = np.atleast_2d(np.asarray(x0, float))
+        coeffs = np.asarray(coeffs, float).reshape(len(x0), self.nu, self.d)
+        count, grid = len(x0), tuple(float(g) for g in grid)
+        h = np.broadcast_to(np.asarray(h, float), (count,))
+        p = np.concatenate([h, np.stack([c.ravel(order="F") for c in coeffs], axis=1).ravel(order="F")])
+        out = np.asarray(self._integrator(count, grid)(x0=np.concatenate([x0.T.ravel(order="F"), [0.0]]), p=p)["xf"])
+        states = out[:-1].reshape(count, self.nx, len(grid)).transpose(0, 2, 1)  # rows: vec(X), X nx x count
+        basis = np.column_stack([np.asarray(self.basis(g)).ravel() for g in grid])  # d x len(grid)
+        controls = np.einsum("kud,dg->kgu", coeffs, basis)
+        return states, controls
 
     def interval(self, x0, coeffs, h) -> np.ndarray:
         return self.intervals(np.asarray(x0, float)[None, :], np.asarray(coeffs, float)[None], h)[0]

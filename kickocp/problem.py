@@ -10,6 +10,7 @@ solvers use them without knowing what they describe.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import casadi as ca
 import numpy as np
@@ -227,6 +228,8 @@ class OptimalControlProblem:
     # Start indices of the state blocks that are unit quaternions (rotors). Group-preserving
     # transcriptions keep these on the unit sphere; nothing else about them is assumed.
     rotor_blocks: tuple[int, ...] = ()
+    # Figures of a trajectory for the summary (arrays of the result -> dict), if the problem has any.
+    report: Callable[[dict], dict] | None = None
 
     def __post_init__(self):
         if not self.final_time.lower[0] > 0:

@@ -117,6 +117,8 @@ class Result:
                 + (f"   max unit-norm error {s['max_unit_norm_error']:.2e}" if "max_unit_norm_error" in s else ""),
                 f"  iterations {s['iterations']}   build {s['build_time_s']:.2f} s   solve {s['solve_time_s']:.2f} s",
             ]
+            if "kick" in s:
+                lines += kick_lines(s["kick"])
             if "coarse_start" in s:
                 c = s["coarse_start"]
                 lines.append(f"  started from its N = {c['N']} solution ({c['iterations']} iterations; included in the times)"
@@ -184,3 +186,14 @@ def load(directory) -> Result:
                 raise ResultFileError(f"{directory / TRAJECTORY}: {name} has {len(arrays[name])} rows, "
                                       f"{grid} has {len(arrays[grid])}")
     return Result(_unjson(summary), arrays)
+
+
+def kick_lines(k: dict) -> list[str]:
+    """The athlete kicks' figures (summary key ``kick``), for the printed summary."""
+    along = f" ({k['toe_speed_along_strike']:.3f} along the strike)" if "toe_speed_along_strike" in k else ""
+    use = "  ".join(f"{name} {value:.2f}" for name, value in k["limit_use"].items())
+    return [f"  toe {k['toe_speed_at_target']:.3f} m/s at the target{along} at t = {k['time_of_impact']:.4f} s;"
+            f" peak {k['peak_toe_speed']:.3f} m/s",
+            f"  peak hip speed {k['peak_hip_speed']:.2f} rad/s, knee extension {k['peak_knee_extension_speed']:.2f} rad/s;"
+            f" knee at impact {k['knee_extension_at_impact_percent']:.1f} % of full extension",
+            f"  peak use of the torque limits: {use}"]

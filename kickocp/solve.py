@@ -42,9 +42,7 @@ def make_transcription(method: dict, problem: OptimalControlProblem | None = Non
             return (StagewiseLieMultipleShooting if on_group else StagewiseMultipleShooting)(method["N"], method["substeps"])
         return (LieMultipleShooting if on_group else MultipleShooting)(method["N"], method["substeps"])
     if on_group:
-        if method["controls"] != "points":
-            raise ConfigError("method.controls = 'intervals' is not available for problems on SO(3)")
-        return LieCollocation(method["N"], method["scheme"], method["degree"])
+        return LieCollocation(method["N"], method["scheme"], method["degree"], method["controls"])
     return Collocation(method["N"], method["scheme"], method["degree"], method["controls"])
 
 
@@ -411,6 +409,8 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
         "control_names": np.array(problem.control_names),
         **outputs,
     }
+    if problem.report is not None:  # a problem's own figures (the athlete kicks: toe speed, limit use)
+        summary["kick"] = problem.report(arrays)
     for name in solution.nlp.constraints:
         arrays[f"multiplier:{name}"] = solution.multiplier(name)
     for name, block in solution.nlp.variables.items():  # multipliers of the variable bounds

@@ -59,18 +59,28 @@ def test_mixed_constraint_holds_where_the_dynamics_is_evaluated(variant, unconst
     x, u = np.asarray(a["state"]), np.asarray(a["control"])
     if cfg["method"]["name"] == "ms":
         points = [(x[:-1], u)] + ([] if variant in ("ms_stagewise", "fatrop") else [(x[1:], u)])
-    elif variant == "radau":  # the last Radau point of interval k is node k + 1
-        points = [(x[1:], u.reshape(N, 3, -1)[:, -1])]
-    elif variant == "intervals":  # one control per interval, Radau points again end at the node
-        points = [(x[1:], u)]
-    else:  # Legendre points are interior: compare the multiplier block's shape instead
-        points = []
-        assert np.asarray(a["multiplier:path:hip_limit"]).shape == (1, 3 * N)
+    elif variant == "radau":  # the last Radau point of interval k is node k + 1; s = 0 is node k
+        coeffs = np.asarray(a["interval_controls"])  # (N, nu, 3) at the Radau points
+        radau = np.array([0.155051025721682, 0.644948974278318, 1.0])
+        at_zero = np.array([np.prod([(0 - r) / (radau[j] - r) for r in radau if r != radau[j]]) for j in range(3)])
+        points = [(x[1:], u.reshape(N, 3, -1)[:, -1]), (x[:-1], coeffs @ at_zero)]
+        assert np.asarray(a["multiplier:path:hip_limit"]).shape == (1, 4 * N)
+    elif variant == "intervals":  # one control per interval, at both of its nodes
+        points = [(x[1:], u), (x[:-1], u)]
+    else:  # Legendre: the start node, 3 interior points and the end
+        points = [(x[:-1], np.asarray(a["interval_controls"]) @ _legendre_basis(0.0)),
+                  (x[1:], np.asarray(a["interval_controls"]) @ _legendre_basis(1.0))]
+        assert np.asarray(a["multiplier:path:hip_limit"]).shape == (1, 5 * N)
     worst = max((float(pc.values(xs, us).max()) for xs, us in points), default=None)
     if worst is not None:
         assert worst <= LIMIT + 1e-7
         assert worst >= LIMIT - 1e-3  # active: the test could fail
     assert np.max(np.abs(a["multiplier:path:hip_limit"])) > 1e-6
+
+
+def _legendre_basis(s):
+    tau = np.polynomial.legendre.leggauss(3)[0] / 2 + 0.5
+    return np.array([np.prod([(s - r) / (tau[j] - r) for r in tau if r != tau[j]]) for j in range(3)])
 
 
 def test_mixed_constraint_values_and_violation_of_samples():

@@ -11,13 +11,17 @@ from __future__ import annotations
 from ..config import ConfigError
 from ..models import HamiltonianModel
 from ..problem import OptimalControlProblem
+from .athlete import athlete_kick
+from .athlete_limits import build_model as build_athlete_model
 from .front import build_model as build_planar_model
 from .front import planar_front_kick
 from .roundhouse import build_model as build_roundhouse_model
 from .roundhouse import roundhouse_kick
 
-PROBLEMS = {"planar_front_kick": planar_front_kick, "roundhouse_kick": roundhouse_kick}
-MODELS = {"planar_front_kick": build_planar_model, "roundhouse_kick": build_roundhouse_model}
+PROBLEMS = {"planar_front_kick": planar_front_kick, "roundhouse_kick": roundhouse_kick,
+            "athlete_front_kick": athlete_kick, "athlete_roundhouse_kick": athlete_kick}
+MODELS = {"planar_front_kick": build_planar_model, "roundhouse_kick": build_roundhouse_model,
+          "athlete_front_kick": build_athlete_model, "athlete_roundhouse_kick": build_athlete_model}
 
 
 def _registered(registry: dict, cfg: dict, what: str):

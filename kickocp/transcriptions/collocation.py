@@ -92,9 +92,21 @@ class Collocation(Transcription):
         return ca.sum2(cost)
 
     def _points(self, problem) -> ca.Function:
-        """An interval's collocation points: where the dynamics, and so mixed constraints, are evaluated."""
+        """Where an interval's mixed constraints are enforced: its start node, its collocation points
+        and (Legendre) its end, each state with the interval's control polynomial there. The ends
+        matter for a constraint in a control: between the points the polynomial is all there is."""
         x0, Xc, Uc = ca.SX.sym("x0", problem.nx), ca.SX.sym("Xc", problem.nx, self.degree), ca.SX.sym("Uc", problem.nu, self.degree)
-        return ca.Function("collocation_points", [x0, Xc, Uc], [Xc, Uc])
+        return ca.Function("collocation_points", [x0, Xc, Uc], self._with_ends(x0, Xc, ca.horzcat(x0, Xc), Uc))
+
+    def _with_ends(self, x0, Xc, Z, Uc):
+        """States and controls at s = 0, the points and (if no point is at s = 1) the end."""
+        basis = self.control_basis()
+        control_at = lambda s: ca.mtimes(Uc, basis(s)) if self.controls == "points" else Uc[:, 0]  # noqa: E731
+        states, controls = [x0, Xc], [control_at(0.0), Uc]
+        if self.tau[-1] < 1 - 1e-12:
+            states.append(ca.mtimes(Z, self.D))
+            controls.append(control_at(1.0))
+        return [ca.horzcat(*states), ca.horzcat(*controls)]
 
     def control_basis(self):
         return lagrange_basis(self.tau if self.controls == "points" else [0.0])

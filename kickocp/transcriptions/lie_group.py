@@ -178,25 +178,31 @@ class LieCollocation(_GroupPreserving, Collocation):
         chart, d = self.chart, self.degree
         s_points, s_nodes = self.control_times(), np.linspace(0.0, 1.0, self.N + 1)
         nodes = chart.normalized(problem.guess.state_at(s_nodes))
-        points = chart.normalized(problem.guess.state_at(s_points))
+        points = chart.normalized(problem.guess.state_at(self.point_times()))
         z_guess = np.vstack([chart.local(nodes[k], points[k * d : (k + 1) * d]) for k in range(self.N)])
         lower, upper = self._local_bounds(problem)
         Zc = nlp.variable("collocation_state", chart.nz, self.N * d, lower, upper, z_guess.T)
-        U = nlp.variable("control", problem.nu, self.N * d, problem.control_bounds.lower, problem.control_bounds.upper,
+        U = nlp.variable("control", problem.nu, len(s_points), problem.control_bounds.lower, problem.control_bounds.upper,
                          problem.guess.control_at(s_points).T)
-        defects, X_next, cost = nlp.stages(self._interval(problem), self.N, X[:, :-1], Zc, U, h, P)
+        # One control per interval (controls = "intervals") is that control at each collocation point.
+        U_points = U if self.controls == "points" else ca.reshape(ca.repmat(U, d, 1), problem.nu, self.N * d)
+        defects, X_next, cost = nlp.stages(self._interval(problem), self.N, X[:, :-1], Zc, U_points, h, P)
         nlp.constrain("collocation", defects)
         nlp.equal("continuity", X[:, 1:], X_next)
-        self.add_mixed_constraints(nlp, problem, self._points(problem), self.N, (X[:, :-1], Zc, U))
+        self.add_mixed_constraints(nlp, problem, self._points(problem), self.N, (X[:, :-1], Zc, U_points))
         return ca.sum2(cost)
 
     def _points(self, problem) -> ca.Function:
-        """Collocation points as full states ``q_k ⊗ exp(ξ)``, for mixed constraints."""
+        """Collocation._points with the points as full states ``q_k ⊗ exp(ξ)``."""
         chart, d = self.chart, self.degree
         x0, Zc, Uc = ca.SX.sym("x0", problem.nx), ca.SX.sym("Zc", chart.nz, d), ca.SX.sym("Uc", problem.nu, d)
         base = chart.base_of(x0)
-        return ca.Function("lie_collocation_points", [x0, Zc, Uc],
-                           [ca.horzcat(*[chart.state_of(base, Zc[:, j]) for j in range(d)]), Uc])
+        Xc = ca.horzcat(*[chart.state_of(base, Zc[:, j]) for j in range(d)])
+        Z = ca.horzcat(chart.start_of(x0), Zc)
+        states, controls = self._with_ends(x0, Xc, Z, Uc)
+        if self.tau[-1] < 1 - 1e-12:  # the end, from local coordinates to a state
+            states = ca.horzcat(states[:, :-1], chart.state_of(base, ca.mtimes(Z, self.D)))
+        return ca.Function("lie_collocation_points", [x0, Zc, Uc], [states, controls])
 
     def _local_bounds(self, problem):
         """Exponential coordinates are unbounded; the other components keep their bounds."""
@@ -213,4 +219,5 @@ class LieCollocation(_GroupPreserving, Collocation):
         return np.vstack([nodes.T, points.T])
 
     def describe(self):
-        return f"{self.scheme} collocation on the group (exp chart), degree {self.degree}, N={self.N}"
+        held = "" if self.controls == "points" else ", piecewise-constant controls"
+        return f"{self.scheme} collocation on the group (exp chart), degree {self.degree}{held}, N={self.N}"

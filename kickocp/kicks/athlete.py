@@ -1,0 +1,157 @@
+"""Athlete kicks (SPEC §7): a human leg in SI units, strength limits, the toe at a target.
+
+Two problems share this module: ``athlete_front_kick`` (the planar model) and
+``athlete_roundhouse_kick`` (SO(3) x SO(2)). Both start at rest, hanging, and end with the toe
+(the distal end of the shank-and-pointed-foot segment) at ``kick.target`` at a free t1 within
+``kick.final_time``. Objectives (``kick.objective``), each plus ``ε ∫ Σ (τ_i/T0_i)² dt``:
+
+* ``max_speed``: ``-|v_toe(t1)|``, or ``-v_toe(t1)·d`` with a strike direction d;
+* ``min_time``: ``t1`` (``|v_toe(t1)| ≥ kick.min_speed``, or ``v·d ≥``, if that is positive);
+* ``time_effort``: the thesis's ``∫ 1 + ½ Σ (τ_i/T0_i)² dt`` in SI units (torques over T0).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import casadi as ca
+import numpy as np
+
+from ..problem import BoundarySet, Box, OptimalControlProblem, Parameters, PathConstraint
+from .athlete_guess import athlete_guess
+from .athlete_limits import (build_model, effort_scales, joints_of, limit_use, strength_limits, torque_box,
+                             torque_velocity_constraint)
+from .front import model_outputs
+
+SPEED_FLOOR = 1e-12  # |v| as sqrt(v·v + floor): differentiable at rest (the guess), 1e-12 m/s off
+
+
+def toe_functions(model):
+    """World position and velocity of the toe as named functions of the state."""
+    x = ca.SX.sym("x", model.nx)
+    q = x[: model.nq]
+    _, toe = model.world_points(q)
+    qdot = model.configuration_rate(q, model.velocities(x))
+    velocity = ca.mtimes(ca.jacobian(toe, q), qdot)
+    return (ca.Function("toe_position", [x], [toe], ["x"], ["p"]),
+            ca.Function("toe_velocity", [x], [velocity], ["x"], ["v"]))
+
+
+def strike_direction(cfg) -> np.ndarray | None:
+    d = cfg["kick"]["strike_direction"]
+    return None if not d else np.asarray(d, float) / np.linalg.norm(d)
+
+
+def athlete_kick(cfg: dict) -> OptimalControlProblem:
+    from ..config import ConfigError
+
+    planar = cfg["problem"] == "athlete_front_kick"
+    k = cfg["kick"]
+    if planar and abs(k["target"][1]) > 0:
+        raise ConfigError("kick.target: the planar front kick moves in the e1-e3 plane; its target needs e2 = 0")
+    model = build_model(cfg)
+    joints, limits = joints_of(cfg["problem"]), strength_limits(cfg)
+    x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
+    toe_position, toe_velocity = toe_functions(model)
+    P = Parameters({"kick.target": list(k["target"]), "kick.effort_weight": k["effort_weight"]})
+    scales = ca.DM(effort_scales(joints, limits))
+    effort = ca.sumsqr(u / scales)
+    objective = k["objective"]
+    running_expr = (1 + effort / 2) if objective == "time_effort" else (P["kick.effort_weight"] * effort
+                                                                          + (1 if objective == "min_time" else 0))
+    running, running_p = P.function("running_cost", [x, u], running_expr, ["x", "u"], ["l"])
+    v_end = toe_velocity(x)
+    d = strike_direction(cfg)
+    speed = ca.dot(v_end, ca.DM(d)) if d is not None else ca.sqrt(ca.dot(v_end, v_end) + SPEED_FLOOR)
+    phi = -speed if objective == "max_speed" else ca.DM(0)
+    terminal_cost, terminal_cost_p = P.function("terminal_cost", [x], phi, ["x"], ["phi"])
+    end, end_p = P.function("terminal_set", [x], toe_position(x) - P["kick.target"], ["x"], ["residual"])
+    target_text = ", ".join(f"{c:g}" for c in k["target"])
+    terminal = BoundarySet(end, f"toe at ({target_text}) m from the hip", free=tuple(model.momentum_names), parametric=end_p)
+    terminal_constraints = []
+    if objective == "min_time" and k["min_speed"] > 0:
+        fn = ca.Function("impact_speed", [x], [speed], ["x"], ["c"])
+        terminal_constraints.append(PathConstraint(fn, Box([k["min_speed"]], [np.inf]), ("impact_speed",)))
+
+    a = cfg["athlete"]
+    path = torque_velocity_constraint(model, joints, limits)
+    if planar:
+        state_bounds = Box([a["hip_range"][0], a["knee_range"][0], -np.inf, -np.inf],
+                           [a["hip_range"][1], a["knee_range"][1], np.inf, np.inf])
+        start = np.zeros(model.nx)
+    else:
+        lo, hi = np.full(model.nx, -np.inf), np.full(model.nx, np.inf)
+        lo[4], hi[4] = a["knee_range"]
+        state_bounds = Box(lo, hi)
+        start = np.zeros(model.nx)
+        start[0] = 1.0
+        # The thigh axis -R e3 at most thigh_cone from hanging (-e3): (R e3)·e3 = 1 - 2(qx² + qy²).
+        cone = ca.Function("thigh_cone", [x], [1 - 2 * (x[1] ** 2 + x[2] ** 2)], ["x"], ["c"])
+        path.append(PathConstraint(cone, Box([math.cos(a["thigh_cone"])], [np.inf]), ("thigh_cone",)))
+    for name, value in zip(model.state_names, start):
+        i = model.state_names.index(name)
+        if not state_bounds.lower[i] <= value <= state_bounds.upper[i]:
+            raise ConfigError(f"the anatomical range of {name} excludes the hanging start {name} = {value:g}")
+
+    outputs = {**model_outputs(model), "toe_position": toe_position, "toe_velocity": toe_velocity}
+    problem = OptimalControlProblem(
+        name=cfg["problem"],
+        dynamics=model.dynamics,
+        running_cost=running,
+        terminal_cost=terminal_cost,
+        initial=BoundarySet.point(start, model.state_names),
+        terminal=terminal,
+        state_names=model.state_names,
+        control_names=model.control_names,
+        final_time=Box([k["final_time"][0]], [k["final_time"][1]]),
+        state_bounds=state_bounds,
+        control_bounds=torque_box(joints, limits, model.nu),
+        guess=athlete_guess(model, cfg),
+        path_constraints=path,
+        terminal_constraints=terminal_constraints,
+        outputs=outputs,
+        parameters=P,
+        parametric={"running_cost": running_p, "terminal_cost": terminal_cost_p},
+        rotor_blocks=getattr(model, "rotor_blocks", ()),
+    )
+    problem.report = functools.partial(kick_report, cfg, model, problem)
+    return problem
+
+
+def kick_report(cfg, model, problem, arrays, per_interval: int = 20) -> dict:
+    """SPEC §7's figures of a trajectory (summary key ``kick``): speeds, times, limit use.
+
+    Peaks and limit use are read off the trajectory at a fine sampling (each interval
+    re-integrated from its node with its own controls, :mod:`kickocp.sampling`), not only at the
+    points where the transcription enforced the limits.
+    """
+    from ..sampling import dense_trajectory
+    from ..solve import make_transcription
+
+    transcription = make_transcription(cfg["method"], problem, cfg["solver"])
+    t, state, control = dense_trajectory(problem, transcription, arrays, per_interval)
+    if model.nq == 5:  # CVODES between nodes keeps |w| = 1 to its tolerance; rounding removed
+        state[:, :4] /= np.linalg.norm(state[:, :4], axis=1, keepdims=True)
+    toe_position, toe_velocity = toe_functions(model)
+    v = np.asarray(toe_velocity.map(len(t))(state.T)).T
+    rates = np.asarray(model.velocities.map(len(t))(state.T)).T
+    speed = np.linalg.norm(v, axis=1)
+    nodes = np.asarray(arrays["state"], float)
+    v_end = np.asarray(toe_velocity(nodes[-1])).ravel()
+    d = strike_direction(cfg)
+    knee_end = float(nodes[-1, model.nq - 1])
+    hip_speed = np.linalg.norm(rates[:, : model.nv - 1], axis=1)
+    return {
+        "toe_speed_at_target": float(np.linalg.norm(v_end)),
+        **({"toe_speed_along_strike": float(v_end @ d)} if d is not None else {}),
+        "peak_toe_speed": float(speed.max()),
+        "time_of_peak_toe_speed": float(t[int(np.argmax(speed))]),
+        "time_of_impact": float(np.asarray(arrays["t"])[-1]),
+        "peak_hip_speed": float(hip_speed.max()),
+        "peak_knee_extension_speed": float(rates[:, -1].max()),
+        "knee_angle_at_impact": knee_end,
+        "knee_extension_at_impact_percent": float(100 * (math.pi - abs(knee_end)) / math.pi),
+        "limit_use": limit_use(joints_of(cfg["problem"]), strength_limits(cfg), state, control, rates),
+        "samples_per_interval": per_interval,
+    }

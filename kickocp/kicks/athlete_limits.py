@@ -1,0 +1,130 @@
+"""The athlete's leg and strength from config (SPEC §7): segments, joint directions, limits.
+
+Each joint component of the torque is a pair of directions (positive, negative), each with its
+own isometric limit T0 = c M g H and linear torque-velocity decline to zero at ω_max (Anderson
+et al. 2007). For a direction with sign s (τ_s = s τ, ω_s = s ω, ω the matching joint speed):
+
+* isometric: ``τ_s ≤ T0``: a plain control bound (the box ``-T0⁻ ≤ τ ≤ T0⁺``), enforced exactly;
+* torque-velocity: ``τ_s / T0 + ω_s / ω_max ≤ 1``: a mixed state-control path constraint,
+  dimensionless (divided by T0) so that every row has the same scale.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..config import ConfigError
+from ..models import PlanarFrontKick, RoundhouseKick, SegmentParameters
+from ..models.anthropometry import STRENGTH, JointLimit, athlete_leg, isometric_torque
+from ..problem import Box, PathConstraint
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One torque component: its control and velocity index, its two directions' names."""
+
+    name: str
+    control: int
+    velocity: int
+    positive: str
+    negative: str
+
+
+#: Planar: γ (hip, + flexion) and μ (knee, + extension) with the joint rates α̇, β̇ (SPEC §7).
+PLANAR_JOINTS = (Joint("hip", 0, 0, "hip_flexion", "hip_extension"),
+                 Joint("knee", 1, 1, "knee_extension", "knee_flexion"))
+#: Roundhouse: hip torque in the thigh frame, about e1 abduction (+), e2 flexion (+), e3 internal
+#: rotation (+), each with the matching body angular velocity component (SPEC §7); the knee as planar.
+ROUNDHOUSE_JOINTS = (Joint("hip_e1", 0, 0, "hip_abduction", "hip_adduction"),
+                     Joint("hip_e2", 1, 1, "hip_flexion", "hip_extension"),
+                     Joint("hip_e3", 2, 2, "hip_internal_rotation", "hip_external_rotation"),
+                     Joint("knee", 3, 3, "knee_extension", "knee_flexion"))
+
+
+def joints_of(problem_name: str) -> tuple[Joint, ...]:
+    return PLANAR_JOINTS if problem_name == "athlete_front_kick" else ROUNDHOUSE_JOINTS
+
+
+def segment_parameters(cfg: dict) -> SegmentParameters:
+    a = cfg["athlete"]
+    overrides = {name: {k: v for k, v in a[name].items() if v} for name in ("thigh", "shank", "foot")}
+    try:
+        thigh, distal = athlete_leg(a["sex"], a["mass"], a["stature"], overrides)
+    except ValueError as exc:
+        raise ConfigError(f"[athlete] segments: {exc}") from None
+    return SegmentParameters(thigh, distal, a["g"])
+
+
+def build_model(cfg: dict):
+    cls = PlanarFrontKick if cfg["problem"] == "athlete_front_kick" else RoundhouseKick
+    model = cls(segment_parameters(cfg), "joint")
+    model.name = cfg["problem"]
+    return model
+
+
+def strength_limits(cfg: dict) -> dict[str, JointLimit]:
+    """Per joint direction: T0 from c (config, or SPEC §7's for the sex) and ω_max; the switches."""
+    a, s = cfg["athlete"], cfg["strength"]
+    column = 0 if a["sex"] == "male" else 1
+    out = {}
+    for name, row in STRENGTH.items():
+        c = s[name]["c"] or row[column]
+        out[name] = JointLimit(isometric_torque(c, a["mass"], a["stature"], a["g"] or 9.81), s[name]["omega_max"],
+                               s["isometric"], s["velocity"])
+    return out
+
+
+def torque_box(joints, limits, nu: int) -> Box:
+    """The isometric limits as control bounds (infinite where switched off)."""
+    lower, upper = np.full(nu, -np.inf), np.full(nu, np.inf)
+    for j in joints:
+        if limits[j.positive].isometric:
+            upper[j.control] = limits[j.positive].T0
+        if limits[j.negative].isometric:
+            lower[j.control] = -limits[j.negative].T0
+    return Box(lower, upper)
+
+
+def velocity_terms(joints, limits, x, u, velocity):
+    """``(names, τ_s/T0 + ω_s/ω_max)`` of every direction (the torque-velocity rows, ≤ 1)."""
+    names, rows = [], []
+    for j in joints:
+        for sign, direction in ((1.0, j.positive), (-1.0, j.negative)):
+            lim = limits[direction]
+            names.append(direction)
+            rows.append(sign * u[j.control] / lim.T0 + sign * velocity[j.velocity] / lim.omega_max)
+    return names, rows
+
+
+def torque_velocity_constraint(model, joints, limits) -> list[PathConstraint]:
+    """``τ_s / T0 + ω_s / ω_max ≤ 1`` per direction, where switched on."""
+    x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
+    names, rows = velocity_terms(joints, limits, x, u, model.velocities(x))
+    kept = [(n, r) for n, r in zip(names, rows) if limits[n].velocity]
+    if not kept:
+        return []
+    fn = ca.Function("torque_velocity", [x, u], [ca.vertcat(*[r for _, r in kept])], ["x", "u"], ["c"])
+    return [PathConstraint(fn, Box(np.full(len(kept), -np.inf), np.ones(len(kept))), ("torque_velocity",))]
+
+
+def limit_use(joints, limits, state, control, velocities) -> dict[str, float]:
+    """Per direction, the peak over the samples of ``max(τ_s/T0, τ_s/T0 + ω_s/ω_max)``: the
+    fraction of the limit envelope used (1 = on the limit), with the switched-on limits."""
+    out = {}
+    for j in joints:
+        for sign, direction in ((1.0, j.positive), (-1.0, j.negative)):
+            lim = limits[direction]
+            tau = sign * np.asarray(control)[:, j.control] / lim.T0
+            terms = [tau] if lim.isometric or not lim.velocity else []
+            if lim.velocity:
+                terms.append(tau + sign * np.asarray(velocities)[:, j.velocity] / lim.omega_max)
+            out[direction] = float(np.max(np.maximum.reduce(terms)))
+    return out
+
+
+def effort_scales(joints, limits) -> np.ndarray:
+    """T0 of each component's positive direction (SPEC §7's effort normalisation)."""
+    return np.array([limits[j.positive].T0 for j in sorted(joints, key=lambda j: j.control)])
