@@ -8,6 +8,7 @@ import time
 import numpy as np
 
 from . import __version__
+from .athlete_schema import ATHLETE_PROBLEMS
 from .config import ConfigError, resolve, with_values
 from .integrators import ReferenceIntegrator
 from .kicks import build_problem
@@ -310,6 +311,10 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
             raise ConfigError("an explicit initial guess (--init torus, --starts) does not apply to --method indirect; "
                               "solve directly from it first and pass that result with --init RESULT_DIR")
         return solve_indirect(cfg, init=init, problem=problem)
+    if cfg["problem"] in ATHLETE_PROBLEMS and cfg["kick"]["start"] == "auto" and init is None and guess is None and problem is None:
+        from .athlete_starts import solve_athlete  # several starts, the best kept (docs/athlete.md)
+
+        return solve_athlete(cfg, progress)
     method = cfg["method"]
     coarse_N = method["refine_from"]
     # (Not with jit: the coarse NLP would be compiled too, for seconds, to save milliseconds.)

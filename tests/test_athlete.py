@@ -1,0 +1,147 @@
+"""The athlete kicks (SPEC §7): config checks, conventions, the default solve, limits on the saved
+trajectory at a fine sampling, and agreement of collocation and multiple shooting."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from kickocp.config import ConfigError, load_config, with_values
+from kickocp.kicks import build_model, build_problem
+from kickocp.result import load
+from kickocp.solve import solve
+
+CONFIGS = ["athlete_front_kick", "athlete_front_kick_min_time", "athlete_roundhouse_kick", "athlete_roundhouse_kick_min_time"]
+M, H, G = 70.0, 1.75, 9.81
+#: SPEC §7's table, written out here: c (male), ω_max per direction.
+SPEC_LIMITS = {"hip_flexion": (0.113, 8.9), "hip_extension": (0.161, 6.5), "knee_extension": (0.163, 20.0),
+               "knee_flexion": (0.087, 26.6), "hip_abduction": (0.075, 8.9), "hip_adduction": (0.075, 8.9),
+               "hip_internal_rotation": (0.042, 8.9), "hip_external_rotation": (0.042, 8.9)}
+#: (control = velocity index, positive direction, negative direction)
+PLANAR = [(0, "hip_flexion", "hip_extension"), (1, "knee_extension", "knee_flexion")]
+ROUNDHOUSE = [(0, "hip_abduction", "hip_adduction"), (1, "hip_flexion", "hip_extension"),
+              (2, "hip_internal_rotation", "hip_external_rotation"), (3, "knee_extension", "knee_flexion")]
+
+
+def cfg_of(name, **changes):
+    return with_values(load_config(f"configs/{name}.toml"), changes)
+
+
+def test_every_shipped_athlete_config_builds_with_the_reference_athlete():
+    for name in CONFIGS:
+        cfg = cfg_of(name)
+        assert (cfg["athlete"]["mass"], cfg["athlete"]["stature"], cfg["athlete"]["sex"]) == (M, H, "male")
+        problem = build_problem(cfg)
+        assert problem.mixed_path_constraints, name
+        hip_flexion_T0 = problem.control_bounds.upper[0 if "front" in name else 1]
+        assert hip_flexion_T0 == pytest.approx(0.113 * M * G * H, rel=1e-12)
+
+
+@pytest.mark.parametrize("changes,match", [
+    ({"kick": {"target": [-1.0, 0.2, 0.1]}}, "e2 = 0"),
+    ({"athlete": {"sex": "other"}}, "sex"),
+    ({"athlete": {"mass": 5.0}}, "mass"),
+    ({"athlete": {"hip_range": [0.1, 2.6]}}, "hanging start"),
+    ({"kick": {"objective": "fastest"}}, "objective"),
+    ({"strength": {"knee_flexion": {"omega_max": 0.0}}}, "omega_max"),
+    ({"athlete": {"thigh": {"radii": [0.1, 0.1, 0.5]}}}, "triangle"),
+])
+def test_bad_athlete_input_is_one_line(changes, match):
+    with pytest.raises(ConfigError, match=match):
+        build_problem(cfg_of("athlete_front_kick", **changes))
+
+
+def _knee_after(cfg, torque_index, sign=1.0, dt=1e-3):
+    """Knee displacement from rest after a short push of one hip torque component (explicit
+    Euler; the knee, not the toe: the shank lags behind a pushed thigh)."""
+    model, problem = build_model(cfg), build_problem(cfg)
+    x = -np.asarray(problem.initial.residual(np.zeros(model.nx))).ravel()  # the start state
+    u = np.zeros(model.nu)
+    u[torque_index] = sign * 50.0
+    knee = lambda x: np.asarray(model.world_points(x[: model.nq])[0]).ravel()  # noqa: E731
+    p0 = knee(x)
+    for _ in range(50):
+        x = x + dt * np.asarray(model.dynamics(x, u)).ravel()
+    return knee(x) - p0
+
+
+def test_torque_signs_follow_spec_7():
+    planar = cfg_of("athlete_front_kick")
+    assert _knee_after(planar, 0)[0] < 0  # hip flexion: the knee goes forward (-e1)
+    round_ = cfg_of("athlete_roundhouse_kick")
+    assert _knee_after(round_, 1)[0] < 0  # about e2: flexion, forward
+    assert _knee_after(round_, 0)[1] > 0  # about e1: abduction, to the right (lateral for the right leg)
+    # Knee extension from a flexed knee swings the toe forward: push a flexed leg.
+    model, problem = build_model(planar), build_problem(planar)
+    x = np.array([0.0, -1.0, 0.0, 0.0])
+    v = np.asarray(model.dynamics(x, [0.0, 50.0])).ravel()
+    assert v[3] > np.asarray(model.dynamics(x, [0.0, 0.0])).ravel()[3]  # positive μ drives β̇ up: extension
+
+
+def _reintegrated_limit_use(directory, joints, samples=30):
+    """max over a fine re-integration of τ_s/T0 + ω_s/ω_max and τ_s/T0, from trajectory.npz alone
+    (with scipy, the controls piecewise constant as saved, T0 from SPEC §7's c M g H)."""
+    result = load(directory)
+    cfg = result.summary["config"]
+    model = build_model(cfg)
+    with np.load(Path(directory) / "trajectory.npz") as a:
+        t, state, u = a["t"], a["state"], a["interval_controls"][:, :, 0]
+    joints = PLANAR if model.nq == 2 else ROUNDHOUSE
+    worst = -np.inf
+    for k in range(len(t) - 1):
+        f = lambda _, x: np.asarray(model.dynamics(x, u[k])).ravel()  # noqa: E731
+        sol = solve_ivp(f, (t[k], t[k + 1]), state[k], rtol=1e-10, atol=1e-10, t_eval=np.linspace(t[k], t[k + 1], samples))
+        for x in sol.y.T:
+            w = np.asarray(model.velocities(x)).ravel()
+            for i, pos, neg in joints:
+                for sign, name in ((1, pos), (-1, neg)):
+                    c, omega_max = SPEC_LIMITS[name]
+                    T0 = c * M * G * H
+                    worst = max(worst, sign * u[k, i] / T0 + sign * w[i] / omega_max, sign * u[k, i] / T0)
+    return worst
+
+
+@pytest.fixture(scope="module")
+def front_kick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("front")
+    result = solve(cfg_of("athlete_front_kick"))
+    result.save(out)
+    return result, out
+
+
+def test_default_front_kick_solves_with_the_summary_keys(front_kick):
+    result, _ = front_kick
+    assert result.solved
+    k = result.summary["kick"]
+    for key in ("toe_speed_at_target", "peak_toe_speed", "time_of_impact", "peak_hip_speed", "peak_knee_extension_speed",
+                "knee_extension_at_impact_percent", "limit_use"):
+        assert key in k
+    assert set(k["limit_use"]) == {"hip_flexion", "hip_extension", "knee_extension", "knee_flexion"}
+    assert k["time_of_impact"] == pytest.approx(result.final_time)
+    assert result.summary["best_start"] and len(result.summary["local_optima"]) >= 1
+    # the toe on the target, from the saved positions
+    toe = np.asarray(result.arrays["toe_position"])[-1]
+    assert np.allclose(toe, [-1.0, 0.0, 0.1], atol=1e-8)
+    assert 10 < k["toe_speed_at_target"] < 20
+
+
+def test_torque_limits_hold_on_the_saved_front_kick_at_a_fine_sampling(front_kick):
+    _, out = front_kick
+    worst = _reintegrated_limit_use(out, PLANAR)
+    # The limits are enforced at both ends and the collocation points of every interval; in
+    # between the joint speed is smooth, so the excess is O(h²): measured 1.1e-3 at N = 40.
+    assert 0.999 <= worst <= 1 + 2e-3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", CONFIGS)
+def test_collocation_and_multiple_shooting_agree_on_each_optimum(name, tmp_path):
+    col = solve(cfg_of(name))
+    ms = solve(cfg_of(name, method={"name": "ms"}), init=col)  # the same optimum, by the other transcription
+    assert col.solved and ms.solved
+    assert ms.cost == pytest.approx(col.cost, rel=1e-3)
+    assert ms.final_time == pytest.approx(col.final_time, rel=1e-3)
+    ms.save(tmp_path)
+    assert _reintegrated_limit_use(tmp_path, None) <= 1 + 1e-2  # ms holds them at the nodes only
