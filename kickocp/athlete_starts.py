@@ -8,8 +8,7 @@ optimum on all of them; this set does:
 * ``guess``: the plain swing to the target pose (:func:`kickocp.kicks.athlete_guess.athlete_guess`);
 * ``from min_time`` (max_speed only): the min_time problem solved from that guess, its optimum the
   start of the max_speed problem (a trajectory that reaches the target, with t1 inside the budget);
-* ``quick swing``, ``short chamber`` and ``deep wind-up``: the plain swing with a short guessed t1,
-  one with a shallow knee chamber, and one with a deep chamber and a hip backswing.
+* ``quick swing``: the plain swing with a short guessed t1 (0.3 s): the roundhouse's best optimum.
 
 The best solved result is returned; every start's outcome is in its summary (``starts``), the
 distinct optima in ``local_optima`` and the whole strategy's time in ``strategy_time_s``.
@@ -26,8 +25,10 @@ from .result import Result
 from .starts import distinct_optima
 
 #: (name, chamber, backswing, t1 of the guess; None: the objective's default)
-WIND_UPS = (("guess", 1.2, 0.0, None), ("quick swing", 1.2, 0.0, 0.3), ("short chamber", 0.3, 0.0, 0.3),
-            ("deep wind-up", 2.0, 0.5, 0.3))
+WIND_UPS = (("guess", 1.2, 0.0, None), ("quick swing", 1.2, 0.0, 0.3))
+#: Measured and dropped (never the best on the shipped configs, scripts/athlete_starts.py): a
+#: shallow chamber (0.3 rad, t1 0.3 s) and a deep wind-up (2.0 rad chamber, 0.5 rad backswing).
+MORE_WIND_UPS = (("short chamber", 0.3, 0.0, 0.3), ("deep wind-up", 2.0, 0.5, 0.3))
 
 
 def _entry(name, result: Result) -> dict:

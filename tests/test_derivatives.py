@@ -19,6 +19,11 @@ CASES = [
     ("roundhouse_kick.toml", {"name": "collocation"}),
     ("planar_front_kick.toml", {"name": "ms", "layout": "stagewise"}),  # fatrop's layout, t1 a state per node
     ("roundhouse_kick.toml", {"name": "ms", "substeps": 1, "layout": "stagewise"}),
+    # mixed state-control constraints (the torque-velocity limits) in each layout
+    ("athlete_front_kick.toml", {"name": "collocation", "controls": "points"}),
+    ("athlete_front_kick.toml", {"name": "ms", "substeps": 1}),
+    ("athlete_roundhouse_kick.toml", {"name": "collocation"}),
+    ("athlete_roundhouse_kick.toml", {"name": "ms", "substeps": 1, "layout": "stagewise"}),
 ]
 
 
