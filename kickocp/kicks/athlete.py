@@ -89,8 +89,7 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
         # The thigh axis -R e3 at most thigh_cone from hanging (-e3): (R e3)·e3 = 1 - 2(qx² + qy²).
         cone = ca.Function("thigh_cone", [x], [1 - 2 * (x[1] ** 2 + x[2] ** 2)], ["x"], ["c"])
         path.append(PathConstraint(cone, Box([math.cos(a["thigh_cone"])], [np.inf]), ("thigh_cone",)))
-    for name, value in zip(model.state_names, start):
-        i = model.state_names.index(name)
+    for i, (name, value) in enumerate(zip(model.state_names, start)):
         if not state_bounds.lower[i] <= value <= state_bounds.upper[i]:
             raise ConfigError(f"the anatomical range of {name} excludes the hanging start {name} = {value:g}")
 
