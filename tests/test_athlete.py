@@ -145,3 +145,23 @@ def test_collocation_and_multiple_shooting_agree_on_each_optimum(name, tmp_path)
     assert ms.final_time == pytest.approx(col.final_time, rel=1e-3)
     ms.save(tmp_path)
     assert _reintegrated_limit_use(tmp_path, None) <= 1 + 1e-2  # ms holds them at the nodes only
+
+
+def test_athlete_figures_plot_the_kick_inside_its_envelope(front_kick):
+    from kickocp.viz.athlete import envelope_figure, toe_speed_figure
+
+    result, _ = front_kick
+    fig = toe_speed_figure(result)
+    speed = fig.axes[0].lines[0].get_ydata()
+    assert np.allclose(speed, np.linalg.norm(result.arrays["toe_velocity"], axis=1))
+    fig = envelope_figure(result)
+    for ax, (i, pos, neg) in zip(fig.axes, PLANAR):
+        upper, lower, kick = ax.lines[:3]
+        w, tau = kick.get_xdata(), kick.get_ydata()
+        cp, wp = SPEC_LIMITS[pos]
+        cn, wn = SPEC_LIMITS[neg]
+        T0p, T0n = cp * M * G * H, cn * M * G * H
+        # at the torque samples (the nodes, piecewise-constant torques) the limits hold to the solver's tolerance
+        assert np.all(tau <= T0p * np.minimum(1, 1 - w / wp) + 1e-6 * T0p)
+        assert np.all(tau >= -T0n * np.minimum(1, 1 + w / wn) - 1e-6 * T0n)
+        assert np.max(tau - T0p * np.minimum(1, 1 - w / wp)) > -1e-3 * T0p  # on the limit somewhere

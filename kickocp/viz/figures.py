@@ -203,6 +203,10 @@ def figures_for(result):
         out.append(("fig3_6_kick3d_eq3_1", lambda: kick3d_figure(torus_map(result))))
     else:
         out.append(("fig3_6_kick3d", lambda: kick3d_figure(track_from_result(result))))
+    if "kick" in result.summary:  # an athlete kick (SPEC §7)
+        from .athlete import envelope_figure, toe_speed_figure
+
+        out += [("toe_speed", lambda: toe_speed_figure(result)), ("torque_envelopes", lambda: envelope_figure(result))]
     return out
 
 
