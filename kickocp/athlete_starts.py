@@ -22,8 +22,10 @@ from .config import with_values
 from .kicks import build_model, build_problem
 from .kicks.athlete_guess import athlete_guess
 from .result import Result
+from .solve import guess_from_result, solve
 from .starts import distinct_optima
 
+ATHLETE_FAMILIES = ("athlete_front_kick", "athlete_roundhouse_kick")
 #: (name, chamber, backswing, t1 of the guess; None: the objective's default)
 WIND_UPS = (("guess", 1.2, 0.0, None), ("quick swing", 1.2, 0.0, 0.3))
 #: Measured and dropped (never the best on the shipped configs, scripts/athlete_starts.py): a
@@ -41,8 +43,6 @@ def _entry(name, result: Result) -> dict:
 
 def solve_athlete(cfg: dict, progress: bool = False, log=None) -> Result:
     """Solve ``cfg`` (an athlete kick) from every start of the strategy; the cheapest solved result."""
-    from .solve import guess_from_result, solve
-
     t0 = time.perf_counter()
     plain = with_values(cfg, {"kick": {"start": "guess"}})
     problem, model = build_problem(plain), build_model(plain)

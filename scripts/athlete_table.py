@@ -14,7 +14,7 @@ import re
 from pathlib import Path
 
 from kickocp.config import load_config
-from kickocp.solve import solve
+from kickocp import solve
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ("athlete_front_kick", "athlete_front_kick_min_time", "athlete_roundhouse_kick", "athlete_roundhouse_kick_min_time")

@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 from kickocp.config import ConfigError, load_config, with_values
 from kickocp.kicks import build_model, build_problem
 from kickocp.result import load
-from kickocp.solve import solve
+from kickocp import solve
 
 CONFIGS = ["athlete_front_kick", "athlete_front_kick_min_time", "athlete_roundhouse_kick", "athlete_roundhouse_kick_min_time"]
 M, H, G = 70.0, 1.75, 9.81
@@ -45,8 +45,8 @@ def test_every_shipped_athlete_config_builds_with_the_reference_athlete():
     ({"athlete": {"mass": 5.0}}, "mass"),
     ({"athlete": {"hip_range": [0.1, 2.6]}}, "hanging start"),
     ({"kick": {"objective": "fastest"}}, "objective"),
-    ({"strength": {"knee_flexion": {"omega_max": 0.0}}}, "omega_max"),
-    ({"athlete": {"thigh": {"radii": [0.1, 0.1, 0.5]}}}, "triangle"),
+    ({"strength": {"knee_flexion_omega_max": 0.0}}, "omega_max"),
+    ({"athlete": {"thigh_radii": [0.1, 0.1, 0.5]}}, "triangle"),
 ])
 def test_bad_athlete_input_is_one_line(changes, match):
     with pytest.raises(ConfigError, match=match):

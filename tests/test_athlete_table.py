@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from kickocp.config import load_config
-from kickocp.solve import solve
+from kickocp import solve
 
 ROOT = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- athlete-table: scripts/athlete_table.py -->", "<!-- /athlete-table -->"

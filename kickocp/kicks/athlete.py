@@ -18,11 +18,14 @@ import math
 import casadi as ca
 import numpy as np
 
+from ..schema import ConfigError
 from ..problem import BoundarySet, Box, OptimalControlProblem, Parameters, PathConstraint
 from .athlete_guess import athlete_guess
 from .athlete_limits import (build_model, effort_scales, joints_of, limit_use, strength_limits, torque_box,
                              torque_velocity_constraint)
-from .front import model_outputs
+from ._family import Family
+from .athlete_sections import SECTIONS
+from .library import model_outputs
 
 SPEED_FLOOR = 1e-12  # |v| as sqrt(v·v + floor): differentiable at rest (the guess), 1e-12 m/s off
 
@@ -44,8 +47,6 @@ def strike_direction(cfg) -> np.ndarray | None:
 
 
 def athlete_kick(cfg: dict) -> OptimalControlProblem:
-    from ..config import ConfigError
-
     planar = cfg["problem"] == "athlete_front_kick"
     k = cfg["kick"]
     if planar and abs(k["target"][1]) > 0:
@@ -122,11 +123,11 @@ def kick_report(cfg, model, problem, arrays, per_interval: int = 20) -> dict:
     """SPEC §7's figures of a trajectory (summary key ``kick``): speeds, times, limit use.
 
     Peaks and limit use are read off the trajectory at a fine sampling (each interval
-    re-integrated from its node with its own controls, :mod:`kickocp.sampling`), not only at the
+    re-integrated from its node with its own controls, :mod:`kickocp.transcriptions._sampling`), not only at the
     points where the transcription enforced the limits.
     """
-    from ..sampling import dense_trajectory
-    from ..solve import make_transcription
+    from ..transcriptions import make_transcription
+    from ..transcriptions._sampling import dense_trajectory
 
     transcription = make_transcription(cfg["method"], problem, cfg["solver"])
     t, state, control = dense_trajectory(problem, transcription, arrays, per_interval)
@@ -154,3 +155,11 @@ def kick_report(cfg, model, problem, arrays, per_interval: int = 20) -> dict:
         "limit_use": limit_use(joints_of(cfg["problem"]), strength_limits(cfg), state, control, rates),
         "samples_per_interval": per_interval,
     }
+
+
+FAMILIES = (
+    Family("athlete_front_kick", SECTIONS, athlete_kick, build_model,
+           "SPEC §7: a human leg (de Leva), strength limits, the planar kick's toe at a target"),
+    Family("athlete_roundhouse_kick", SECTIONS, athlete_kick, build_model,
+           "SPEC §7: a human leg (de Leva), strength limits, the roundhouse's toe at a target"),
+)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..config import ConfigError
+from ..schema import ConfigError
 from ..models import PlanarFrontKick, RoundhouseKick, SegmentParameters
 from ..models.anthropometry import STRENGTH, JointLimit, athlete_leg, isometric_torque
 from ..problem import Box, PathConstraint
@@ -50,7 +50,8 @@ def joints_of(problem_name: str) -> tuple[Joint, ...]:
 
 def segment_parameters(cfg: dict) -> SegmentParameters:
     a = cfg["athlete"]
-    overrides = {name: {k: v for k, v in a[name].items() if v} for name in ("thigh", "shank", "foot")}
+    overrides = {name: {k: a[f"{name}_{k}"] for k in ("length", "mass", "com_fraction", "radii") if a[f"{name}_{k}"]}
+                 for name in ("thigh", "shank", "foot")}
     try:
         thigh, distal = athlete_leg(a["sex"], a["mass"], a["stature"], overrides)
     except ValueError as exc:
@@ -71,8 +72,8 @@ def strength_limits(cfg: dict) -> dict[str, JointLimit]:
     column = 0 if a["sex"] == "male" else 1
     out = {}
     for name, row in STRENGTH.items():
-        c = s[name]["c"] or row[column]
-        out[name] = JointLimit(isometric_torque(c, a["mass"], a["stature"], a["g"] or 9.81), s[name]["omega_max"],
+        c = s[f"{name}_c"] or row[column]
+        out[name] = JointLimit(isometric_torque(c, a["mass"], a["stature"], a["g"] or 9.81), s[f"{name}_omega_max"],
                                s["isometric"], s["velocity"])
     return out
 

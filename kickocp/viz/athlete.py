@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .figures import _status_note, control_series
-from .style import COLORS, CYCLE, LABELS, new_figure, styled
+from .style import COLORS, CYCLE, LABELS, control_series, new_figure, styled
+from .style import status_note as _status_note
 
 
 def is_athlete_result(result) -> bool:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .integrators import ReferenceIntegrator
+from ..integrators import ReferenceIntegrator
 
 
 def dense_trajectory(problem, transcription, arrays, per_interval: int = 20):
