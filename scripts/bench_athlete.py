@@ -1,0 +1,66 @@
+"""The athlete kicks' default solve against a plain CasADi Opti script, whole processes, one run.
+
+    python scripts/bench_athlete.py [--repeat 3]
+
+Planar max_speed (N = 40): ``python -m kickocp solve --config configs/athlete_front_kick.toml``
+(the default start strategy) against scripts/peers/opti_athlete_planar.py (the same discrete
+problem: Radau-3, one torque per interval, the limits at the same points) from its two plain
+guesses. The roundhouse configs: the kickocp default only (no Opti peer written yet). Prints a
+Markdown table (best wall time of the repeats, the cost and the iterations of the last run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+ENV = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+CONFIGS = ("athlete_front_kick", "athlete_front_kick_min_time", "athlete_roundhouse_kick", "athlete_roundhouse_kick_min_time")
+
+
+def timed(cmd, repeat):
+    best, out = float("inf"), None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = subprocess.run(cmd, capture_output=True, text=True, env=ENV, cwd=ROOT)
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def kickocp_row(name, repeat):
+    with tempfile.TemporaryDirectory() as tmp:
+        wall, _ = timed([sys.executable, "-m", "kickocp", "solve", "--config", f"configs/{name}.toml", "-q", "--out", tmp], repeat)
+        s = json.loads((Path(tmp) / "summary.json").read_text())
+    iterations = sum(e["iterations"] for e in s.get("starts", [])) or s["iterations"]
+    return {"tool": "kickocp solve (default)", "config": name, "wall_s": wall, "cost": s["cost"], "status": s["status"],
+            "iterations": iterations}
+
+
+def opti_row(guess, repeat):
+    wall, out = timed([sys.executable, "scripts/peers/opti_athlete_planar.py", "40", "--guess", guess], repeat)
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    return {"tool": f"plain Opti ({guess} guess)", "config": "athlete_front_kick", "wall_s": wall, "cost": r["cost"],
+            "status": r["status"], "iterations": r["iterations"]}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=3)
+    a = ap.parse_args(argv)
+    rows = [kickocp_row("athlete_front_kick", a.repeat), opti_row("rest", a.repeat), opti_row("line", a.repeat)]
+    rows += [kickocp_row(name, 1) for name in CONFIGS[1:]]
+    print("| config | tool | wall time (s, whole process) | cost | status | Ipopt iterations (all starts) |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for r in rows:
+        print(f"| {r['config']} | {r['tool']} | {r['wall_s']:.2f} | {r['cost']:.8f} | {r['status']} | {r['iterations']} |")
+
+
+if __name__ == "__main__":
+    main()
