@@ -235,7 +235,15 @@ def main(argv=None) -> int:
     parser.add_argument("--repeat", type=int, default=5, help="end-to-end runs per tool (best is kept)")
     parser.add_argument("--note", default="", help="a sentence on the conditions of the run, printed under the title")
     parser.add_argument("--fatrop", action="store_true", help="add the multiple-shooting rows solved by fatrop")
+    parser.add_argument("--athlete", action="store_true",
+                        help="only the athlete kicks against a plain CasADi Opti script (scripts/bench_athlete.py)")
     args = parser.parse_args(argv)
+    if args.athlete:
+        sys.path.insert(0, str(ROOT / "scripts"))
+        from bench_athlete import main as athlete_main
+
+        athlete_main(["--repeat", str(min(args.repeat, 3))])
+        return 0
     Ns = [6, 12] if args.quick else [30, 60, 120, 240, 480]
     repeat = 1 if args.quick else args.repeat
     rockit = have_rockit()

@@ -39,10 +39,19 @@ def _check(printed: str, value: float):
     assert round(value, decimals) == pytest.approx(float(printed), abs=0.51 * 10**-decimals), (printed, value)
 
 
+def speed_rows() -> dict[str, str]:
+    """The costs docs/athlete.md's speed table quotes for kickocp's default solve, by config."""
+    text = (ROOT / "docs" / "athlete.md").read_text()
+    body = text[text.index("## Speed (measured)"):].split("\n## ")[0]
+    rows = [[c.strip() for c in line.strip().strip("|").split("|")] for line in body.splitlines() if line.startswith("| athlete")]
+    return {r[0]: r[3] for r in rows if r[1] == "kickocp solve (default)"}
+
+
 def _verify(name):
     row = doc_rows()[name]
     result = solve(load_config(ROOT / "configs" / f"{name}.toml"))
     assert result.solved
+    _check(speed_rows()[name], result.cost)
     k = result.summary["kick"]
     assert row[1] == result.summary["config"]["kick"]["objective"]
     for printed, value in zip(row[2:], [k["toe_speed_at_target"], k.get("toe_speed_along_strike", 0.0), k["peak_toe_speed"],
