@@ -21,9 +21,8 @@ import time
 from .config import with_values
 from .kicks import build_model, build_problem
 from .kicks.athlete_guess import athlete_guess
-from .result import Result
+from .result import Result, distinct_optima
 from .solve import guess_from_result, solve
-from .starts import distinct_optima
 
 ATHLETE_FAMILIES = ("athlete_front_kick", "athlete_roundhouse_kick")
 #: (name, chamber, backswing, t1 of the guess; None: the objective's default)

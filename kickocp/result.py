@@ -98,40 +98,6 @@ class Result:
         _atomic_write(directory / SUMMARY, lambda fh: fh.write(text.encode()))
         return directory
 
-    def short_summary(self) -> str:
-        s = self.summary
-        lines = [
-            f"{s['problem']} by {s['method_description']}: {s['status'].upper()}"
-            + ("" if self.solved else f" ({s['message']})"),
-            f"  cost {s['cost']:.10g}   final time t1 = {s['final_time']:.6g}",
-        ]
-        if "shooting_residual" in s:  # the indirect method
-            lines += [
-                f"  boundary residual {s['boundary_residual']:.2e}   shooting residual {s['shooting_residual']:.2e}"
-                f"   max |H| {s['max_hamiltonian']:.2e}"
-                + (f"   max unit-norm error {s['max_unit_norm_error']:.2e}" if "max_unit_norm_error" in s else ""),
-                f"  direct cost {s['direct_cost']:.10g}   Newton iterations {s['newton_iterations']}"
-                f"   solve {s['solve_time_s']:.2f} s",
-            ]
-        else:
-            lines += [
-                f"  boundary residual {s['boundary_residual']:.2e}   max defect {s['max_defect']:.2e}"
-                + (f"   max unit-norm error {s['max_unit_norm_error']:.2e}" if "max_unit_norm_error" in s else ""),
-                f"  iterations {s['iterations']}   build {s['build_time_s']:.2f} s   solve {s['solve_time_s']:.2f} s",
-            ]
-            if "kick" in s:
-                lines += kick_lines(s["kick"])
-            if "coarse_start" in s:
-                c = s["coarse_start"]
-                lines.append(f"  started from its N = {c['N']} solution ({c['iterations']} iterations; included in the times)"
-                             if c.get("status", "solved") == "solved" else
-                             f"  its N = {c['N']} coarse start failed ({c['iterations']} iterations, included in the times): solved from the guess")
-        if "local_optima" in s:
-            lines.append(f"  {len(s['starts'])} starts, best {s['best_start']!r}; distinct optima (cost, t1, final knee rate):")
-            lines += [f"    {o['cost']:.10g}  {o['final_time']:.6g}  {o['final_knee_rate']:.6g}  from {', '.join(o['starts'])}"
-                      for o in s["local_optima"]]
-        return "\n".join(lines)
-
 
 def _unjson(value):
     if isinstance(value, dict):
@@ -192,12 +158,15 @@ def load(directory) -> Result:
     return Result(summary, arrays)
 
 
-def kick_lines(k: dict) -> list[str]:
-    """The athlete kicks' figures (summary key ``kick``), for the printed summary."""
-    along = f" ({k['toe_speed_along_strike']:.3f} along the strike)" if "toe_speed_along_strike" in k else ""
-    use = "  ".join(f"{name} {value:.2f}" for name, value in k["limit_use"].items())
-    return [f"  toe {k['toe_speed_at_target']:.3f} m/s at the target{along} at t = {k['time_of_impact']:.4f} s;"
-            f" peak {k['peak_toe_speed']:.3f} m/s",
-            f"  peak hip speed {k['peak_hip_speed']:.2f} rad/s, knee extension {k['peak_knee_extension_speed']:.2f} rad/s;"
-            f" knee at impact {k['knee_extension_at_impact_percent']:.1f} % of full extension",
-            f"  peak use of the torque limits: {use}"]
+def distinct_optima(entries: list[dict], rel: float = 1e-6) -> list[dict]:
+    """Solved starts grouped by cost and t1 (equal to ``rel``), cheapest first."""
+    optima: list[dict] = []
+    for e in sorted((e for e in entries if e["status"] == "solved"), key=lambda e: e["cost"]):
+        for o in optima:
+            if abs(o["cost"] - e["cost"]) <= rel * abs(o["cost"]) and abs(o["final_time"] - e["final_time"]) <= 1e-4 * o["final_time"]:
+                o["starts"].append(e["start"])
+                break
+        else:
+            optima.append({"cost": e["cost"], "final_time": e["final_time"], "final_knee_rate": e["final_knee_rate"],
+                           "starts": [e["start"]]})
+    return optima

@@ -9,7 +9,6 @@
 
 from __future__ import annotations
 
-import copy
 import math
 
 import numpy as np
@@ -19,8 +18,8 @@ from .config import ConfigError, for_problem, resolve
 from .kicks import build_problem
 from .kicks.roundhouse import build_model, lift_guess, torus_map
 from .problem import InitialGuess
-from .result import Result
-from .solve import solve
+from .result import Result, distinct_optima
+from .methods import solve
 
 
 def planar_config(cfg: dict) -> dict:
@@ -81,23 +80,10 @@ def start_guesses(cfg: dict, K: int, seed: int = 0):
     return named[:K]
 
 
-def distinct_optima(entries: list[dict], rel: float = 1e-6) -> list[dict]:
-    """Solved starts grouped by cost and t1 (equal to ``rel``), cheapest first."""
-    optima: list[dict] = []
-    for e in sorted((e for e in entries if e["status"] == "solved"), key=lambda e: e["cost"]):
-        for o in optima:
-            if abs(o["cost"] - e["cost"]) <= rel * abs(o["cost"]) and abs(o["final_time"] - e["final_time"]) <= 1e-4 * o["final_time"]:
-                o["starts"].append(e["start"])
-                break
-        else:
-            optima.append({"cost": e["cost"], "final_time": e["final_time"], "final_knee_rate": e["final_knee_rate"],
-                           "starts": [e["start"]]})
-    return optima
-
-
 def multistart(cfg: dict, K: int, seed: int = 0, log=None) -> Result:
     """Solve from K deterministic starts; return the cheapest solved result (or the first one
-    if none solved) with ``starts`` and ``local_optima`` added to its summary."""
+    if none solved) with ``starts`` and ``local_optima`` added to its summary. ``log(name,
+    result)`` is called after each start (the CLI prints :func:`kickocp.report.start_line`)."""
     if int(K) != K or K < 1:
         raise ConfigError(f"--starts must be a positive integer (got {K})")
     cfg = resolve(cfg)
@@ -110,7 +96,7 @@ def multistart(cfg: dict, K: int, seed: int = 0, log=None) -> Result:
                         "solve_time_s": result.summary["solve_time_s"]})
         results.append(result)
         if log:
-            log(f"  start {name}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")
+            log(name, result)
     solved = [i for i, r in enumerate(results) if r.solved]
     # The earliest start among those within rounding of the cheapest (ties are the same optimum).
     cheapest = min((results[i].cost for i in solved), default=None)
