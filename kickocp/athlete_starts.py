@@ -6,7 +6,7 @@ shipped configs (scripts/athlete_starts.py, docs/athlete.md), no single guess re
 optimum on all of them; this set does:
 
 * ``guess``: the plain swing to the target pose (:func:`kickocp.kicks.athlete_guess.athlete_guess`);
-* ``from min_time`` (max_speed only): the min_time problem solved from that guess, its optimum the
+* ``min_time optimum`` (max_speed only): the min_time problem solved from that guess, its optimum the
   start of the max_speed problem (a trajectory that reaches the target, with t1 inside the budget);
 * ``quick swing``: the plain swing with a short guessed t1 (0.3 s): the roundhouse's best optimum.
 
@@ -58,7 +58,7 @@ def solve_athlete(cfg: dict, progress: bool = False, log=None) -> Result:
     if plain["kick"]["objective"] == "max_speed":
         soonest = attempt("min_time", with_values(plain, {"kick": {"objective": "min_time"}}), athlete_guess(model, plain))
         if soonest.solved:
-            runs.append(("from min_time", attempt("from min_time", plain, guess_from_result(soonest))))
+            runs.append(("min_time optimum", attempt("min_time optimum", plain, guess_from_result(soonest))))
     entries = [_entry(name, r) for name, r in runs]
     solved = [i for i, (_, r) in enumerate(runs) if r.solved]
     cheapest = min((runs[i][1].cost for i in solved), default=None)
