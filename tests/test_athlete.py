@@ -131,8 +131,8 @@ def test_torque_limits_hold_on_the_saved_front_kick_at_a_fine_sampling(front_kic
     _, out = front_kick
     worst = _reintegrated_limit_use(out, PLANAR)
     # The limits are enforced at both ends and the collocation points of every interval; in
-    # between the joint speed is smooth, so the excess is O(h²): measured 1.1e-3 at N = 40.
-    assert 0.999 <= worst <= 1 + 2e-3
+    # between the joint speed is smooth, so the excess is O(h²): measured 1.8e-4 at N = 40.
+    assert 0.999 <= worst <= 1 + 1e-3
 
 
 @pytest.mark.slow
@@ -165,3 +165,19 @@ def test_athlete_figures_plot_the_kick_inside_its_envelope(front_kick):
         assert np.all(tau <= T0p * np.minimum(1, 1 - w / wp) + 1e-6 * T0p)
         assert np.all(tau >= -T0n * np.minimum(1, 1 + w / wn) - 1e-6 * T0n)
         assert np.max(tau - T0p * np.minimum(1, 1 - w / wp)) > -1e-3 * T0p  # on the limit somewhere
+
+
+def test_time_effort_objective_is_t1_plus_the_normalised_effort():
+    result = solve(cfg_of("athlete_front_kick", kick={"objective": "time_effort", "start": "guess"}))
+    assert result.solved
+    t, u = np.asarray(result.arrays["t"]), np.asarray(result.arrays["interval_controls"])[:, :, 0]
+    T0 = np.array([SPEC_LIMITS["hip_flexion"][0], SPEC_LIMITS["knee_extension"][0]]) * M * G * H
+    effort = 0.5 * np.sum(np.diff(t)[:, None] * (u / T0) ** 2)  # piecewise-constant torques
+    assert result.cost == pytest.approx(result.final_time + effort, rel=1e-9)
+    assert np.allclose(result.arrays["toe_position"][-1], [-1.0, 0.0, 0.1], atol=1e-8)
+
+
+def test_gravity_does_not_change_the_measured_strength():
+    a = build_problem(cfg_of("athlete_front_kick")).control_bounds.upper
+    b = build_problem(cfg_of("athlete_front_kick", athlete={"g": 1.62})).control_bounds.upper
+    assert np.array_equal(a, b)

@@ -73,7 +73,8 @@ def strength_limits(cfg: dict) -> dict[str, JointLimit]:
     out = {}
     for name, row in STRENGTH.items():
         c = s[f"{name}_c"] or row[column]
-        out[name] = JointLimit(isometric_torque(c, a["mass"], a["stature"], a["g"] or 9.81), s[f"{name}_omega_max"],
+        # Anderson's T0 = c M g H is a measured strength with g = 9.81: not changed by athlete.g.
+        out[name] = JointLimit(isometric_torque(c, a["mass"], a["stature"]), s[f"{name}_omega_max"],
                                s["isometric"], s["velocity"])
     return out
 
