@@ -1,6 +1,6 @@
 """Curves of the planar athlete kick (docs/athlete.md): max_speed against the time budget, and
 min_time against the target's distance (the target moved along the ray from the hip through
-SPEC §7's target). Each point is a default solve (``kickocp.solve``, the auto start).
+docs/model.md §7's target). Each point is a default solve (``kickocp.solve``, the auto start).
 
     python scripts/athlete_curves.py [--out docs/img]
 """

@@ -1,4 +1,4 @@
-"""Regenerate the table of computed athlete-kick figures in docs/athlete.md (SPEC §7).
+"""Regenerate the table of computed athlete-kick figures in docs/athlete.md (docs/model.md §7).
 
 Solves the four shipped athlete configs by their default (``kickocp solve``) and prints the
 Markdown table; ``--write`` replaces the table between the markers in docs/athlete.md.
@@ -36,7 +36,7 @@ def cells(name: str) -> list[str]:
 
 
 def comparison(rows: dict[str, list[str]]) -> str:
-    """The computed figures (cells of the table above, by config) beside SPEC §7's published ones."""
+    """The computed figures (cells of the table above, by config) beside docs/model.md §7's published ones."""
     front, front_t = rows["athlete_front_kick"], rows["athlete_front_kick_min_time"]
     rh, rh_t = rows["athlete_roundhouse_kick"], rows["athlete_roundhouse_kick_min_time"]
     slower = 100 * (1 - float(front[2]) / float(rh[3]))

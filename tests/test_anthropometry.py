@@ -1,4 +1,4 @@
-"""de Leva segments scaled to an athlete (SPEC §7): check values, scaling, female table, combination."""
+"""de Leva segments scaled to an athlete (docs/model.md §7): check values, scaling, female table, combination."""
 
 import math
 

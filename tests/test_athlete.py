@@ -1,4 +1,4 @@
-"""The athlete kicks (SPEC §7): config checks, conventions, the default solve, limits on the saved
+"""The athlete kicks (docs/model.md §7): config checks, conventions, the default solve, limits on the saved
 trajectory at a fine sampling, and agreement of collocation and multiple shooting."""
 
 import math
@@ -15,7 +15,7 @@ from kickocp import solve
 
 CONFIGS = ["athlete_front_kick", "athlete_front_kick_min_time", "athlete_roundhouse_kick", "athlete_roundhouse_kick_min_time"]
 M, H, G = 70.0, 1.75, 9.81
-#: SPEC §7's table, written out here: c (male), ω_max per direction.
+#: docs/model.md §7's table, written out here: c (male), ω_max per direction.
 SPEC_LIMITS = {"hip_flexion": (0.113, 8.9), "hip_extension": (0.161, 6.5), "knee_extension": (0.163, 20.0),
                "knee_flexion": (0.087, 26.6), "hip_abduction": (0.075, 8.9), "hip_adduction": (0.075, 8.9),
                "hip_internal_rotation": (0.042, 8.9), "hip_external_rotation": (0.042, 8.9)}
@@ -82,7 +82,7 @@ def test_torque_signs_follow_spec_7():
 
 def _reintegrated_limit_use(directory, joints, samples=30):
     """max over a fine re-integration of τ_s/T0 + ω_s/ω_max and τ_s/T0, from trajectory.npz alone
-    (with scipy, the controls piecewise constant as saved, T0 from SPEC §7's c M g H)."""
+    (with scipy, the controls piecewise constant as saved, T0 from docs/model.md §7's c M g H)."""
     result = load(directory)
     cfg = result.summary["config"]
     model = build_model(cfg)

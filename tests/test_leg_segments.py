@@ -1,4 +1,4 @@
-"""General segments in the leg models (SPEC §7), each checked against numpy formulas written here.
+"""General segments in the leg models (docs/model.md §7), each checked against numpy formulas written here.
 
 * the thesis's thin-rod leg (LegParameters) is the general leg with thin-rod segments, to 1e-12;
 * planar G and V of a general two-segment leg against their closed form (CoM c, inertia about CoM);

@@ -1,4 +1,4 @@
-"""Athlete kicks (SPEC §7): a human leg in SI units, strength limits, the toe at a target.
+"""Athlete kicks (docs/model.md §7): a human leg in SI units, strength limits, the toe at a target.
 
 Two problems share this module: ``athlete_front_kick`` (the planar model) and
 ``athlete_roundhouse_kick`` (SO(3) x SO(2)). Both start at rest, hanging, and end with the toe
@@ -120,7 +120,7 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
 
 
 def kick_report(cfg, model, problem, arrays, per_interval: int = 20) -> dict:
-    """SPEC §7's figures of a trajectory (summary key ``kick``): speeds, times, limit use.
+    """docs/model.md §7's figures of a trajectory (summary key ``kick``): speeds, times, limit use.
 
     Peaks and limit use are read off the trajectory at a fine sampling (each interval
     re-integrated from its node with its own controls, :mod:`kickocp.transcriptions._sampling`), not only at the
@@ -159,7 +159,7 @@ def kick_report(cfg, model, problem, arrays, per_interval: int = 20) -> dict:
 
 FAMILIES = (
     Family("athlete_front_kick", SECTIONS, athlete_kick, build_model,
-           "SPEC §7: a human leg (de Leva), strength limits, the planar kick's toe at a target"),
+           "docs/model.md §7: a human leg (de Leva), strength limits, the planar kick's toe at a target"),
     Family("athlete_roundhouse_kick", SECTIONS, athlete_kick, build_model,
-           "SPEC §7: a human leg (de Leva), strength limits, the roundhouse's toe at a target"),
+           "docs/model.md §7: a human leg (de Leva), strength limits, the roundhouse's toe at a target"),
 )

@@ -1,4 +1,4 @@
-"""The athlete's leg and strength from config (SPEC §7): segments, joint directions, limits.
+"""The athlete's leg and strength from config (docs/model.md §7): segments, joint directions, limits.
 
 Each joint component of the torque is a pair of directions (positive, negative), each with its
 own isometric limit T0 = c M g H and linear torque-velocity decline to zero at ω_max (Anderson
@@ -33,11 +33,11 @@ class Joint:
     negative: str
 
 
-#: Planar: γ (hip, + flexion) and μ (knee, + extension) with the joint rates α̇, β̇ (SPEC §7).
+#: Planar: γ (hip, + flexion) and μ (knee, + extension) with the joint rates α̇, β̇ (docs/model.md §7).
 PLANAR_JOINTS = (Joint("hip", 0, 0, "hip_flexion", "hip_extension"),
                  Joint("knee", 1, 1, "knee_extension", "knee_flexion"))
 #: Roundhouse: hip torque in the thigh frame, about e1 abduction (+), e2 flexion (+), e3 internal
-#: rotation (+), each with the matching body angular velocity component (SPEC §7); the knee as planar.
+#: rotation (+), each with the matching body angular velocity component (docs/model.md §7); the knee as planar.
 ROUNDHOUSE_JOINTS = (Joint("hip_e1", 0, 0, "hip_abduction", "hip_adduction"),
                      Joint("hip_e2", 1, 1, "hip_flexion", "hip_extension"),
                      Joint("hip_e3", 2, 2, "hip_internal_rotation", "hip_external_rotation"),
@@ -67,7 +67,7 @@ def build_model(cfg: dict):
 
 
 def strength_limits(cfg: dict) -> dict[str, JointLimit]:
-    """Per joint direction: T0 from c (config, or SPEC §7's for the sex) and ω_max; the switches."""
+    """Per joint direction: T0 from c (config, or docs/model.md §7's for the sex) and ω_max; the switches."""
     a, s = cfg["athlete"], cfg["strength"]
     column = 0 if a["sex"] == "male" else 1
     out = {}
@@ -128,5 +128,5 @@ def limit_use(joints, limits, state, control, velocities) -> dict[str, float]:
 
 
 def effort_scales(joints, limits) -> np.ndarray:
-    """T0 of each component's positive direction (SPEC §7's effort normalisation)."""
+    """T0 of each component's positive direction (docs/model.md §7's effort normalisation)."""
     return np.array([limits[j.positive].T0 for j in sorted(joints, key=lambda j: j.control)])

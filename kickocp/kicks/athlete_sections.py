@@ -1,8 +1,8 @@
-"""Config sections of the athlete kick families (SPEC §7): [athlete], [strength], [kick].
+"""Config sections of the athlete kick families (docs/model.md §7): [athlete], [strength], [kick].
 
 Flat keys: ``athlete.thigh_mass``, ``strength.knee_extension_omega_max``. A value of 0 (or an
 empty list) for a segment override or a strength coefficient means "the
-SPEC §7 value for this athlete" (de Leva 1996 for the segments, Anderson et al. 2007 for c).
+docs/model.md §7 value for this athlete" (de Leva 1996 for the segments, Anderson et al. 2007 for c).
 """
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ import math
 from ..schema import Key, non_negative, one_of, ordered, positive, positive_lower
 
 OBJECTIVES = ("max_speed", "min_time", "time_effort")
-#: Joint directions of SPEC §7's strength table (the roundhouse uses all, the planar kick the first four).
+#: Joint directions of docs/model.md §7's strength table (the roundhouse uses all, the planar kick the first four).
 DIRECTIONS = ("hip_flexion", "hip_extension", "knee_extension", "knee_flexion", "hip_abduction", "hip_adduction",
               "hip_internal_rotation", "hip_external_rotation")
-#: SPEC §7's ω_max per direction (rad/s).
+#: docs/model.md §7's ω_max per direction (rad/s).
 OMEGA_MAX = {"hip_flexion": 8.9, "hip_extension": 6.5, "knee_extension": 20.0, "knee_flexion": 26.6,
              "hip_abduction": 8.9, "hip_adduction": 8.9, "hip_internal_rotation": 8.9, "hip_external_rotation": 8.9}
 
@@ -51,7 +51,7 @@ def _segment_overrides(name: str) -> dict:
 
 def _strength(name: str) -> dict:
     return {
-        f"{name}_c": Key("float", 0.0, non_negative, f"{name}: T0 = c M g H (0: SPEC §7's c for the athlete's sex)"),
+        f"{name}_c": Key("float", 0.0, non_negative, f"{name}: T0 = c M g H (0: docs/model.md §7's c for the athlete's sex)"),
         f"{name}_omega_max": Key("float", OMEGA_MAX[name], positive, f"{name}: joint speed where the concentric torque vanishes (rad/s)"),
     }
 

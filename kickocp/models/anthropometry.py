@@ -1,4 +1,4 @@
-"""A human leg's two segments from body mass and stature (SPEC §7; de Leva 1996, Table 4).
+"""A human leg's two segments from body mass and stature (docs/model.md §7; de Leva 1996, Table 4).
 
 de Leva gives, per segment and sex, the mass as a fraction of body mass, the length at a
 reference stature (scaled here by stature over that reference), the centre of mass from the
@@ -108,7 +108,7 @@ def combine_in_line(proximal: Segment, distal: Segment) -> Segment:
 
 def athlete_leg(sex: str = "male", body_mass: float = 70.0, stature: float = 1.75,
                 overrides: dict[str, dict] | None = None) -> tuple[Segment, Segment]:
-    """``(thigh, distal)``: the thigh, and the shank with the pointed foot in line (SPEC §7)."""
+    """``(thigh, distal)``: the thigh, and the shank with the pointed foot in line (docs/model.md §7)."""
     if not body_mass > 0 or not stature > 0:
         raise ValueError(f"body mass and stature must be positive (got {body_mass}, {stature})")
     overrides = overrides or {}
@@ -119,7 +119,7 @@ def athlete_leg(sex: str = "male", body_mass: float = 70.0, stature: float = 1.7
     return thigh.check_rigid(), combine_in_line(shank.check_rigid(), foot.check_rigid()).check_rigid()
 
 
-# --- joint strength (SPEC §7; Anderson et al. 2007) ------------------------------------------
+# --- joint strength (docs/model.md §7; Anderson et al. 2007) ------------------------------------------
 #: Per joint direction: c (male), c (female), ω_max (rad/s). T0 = c M g H.
 STRENGTH = {
     "hip_flexion": (0.113, 0.1812, 8.9),

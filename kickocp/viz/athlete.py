@@ -1,4 +1,4 @@
-"""Figures of the athlete kicks (SPEC §7): toe speed over time, torques against their limits.
+"""Figures of the athlete kicks (docs/model.md §7): toe speed over time, torques against their limits.
 
 * :func:`toe_speed_figure`: |v_toe| (and, with a strike direction, v·d) over time, the impact at t1;
 * :func:`envelope_figure`: each joint component's (ω, τ) path at the torque samples inside its

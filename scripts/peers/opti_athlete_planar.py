@@ -1,4 +1,4 @@
-"""A plain CasADi Opti script of the planar athlete max_speed problem (SPEC §7), for the benchmark.
+"""A plain CasADi Opti script of the planar athlete max_speed problem (docs/model.md §7), for the benchmark.
 
 What a user writes without kickocp: Radau-3 collocation with one torque per interval, the same
 model equations (kickocp's CasADi dynamics, toe position and velocity), the same limits, target,
