@@ -181,3 +181,18 @@ def test_gravity_does_not_change_the_measured_strength():
     a = build_problem(cfg_of("athlete_front_kick")).control_bounds.upper
     b = build_problem(cfg_of("athlete_front_kick", athlete={"g": 1.62})).control_bounds.upper
     assert np.array_equal(a, b)
+
+
+def test_report_of_an_iterate_cvodes_cannot_integrate_falls_back_to_the_nodes(front_kick, monkeypatch):
+    import kickocp.transcriptions._sampling as sampling
+
+    result, _ = front_kick
+    problem = build_problem(result.summary["config"])
+
+    def diverged(*args, **kwargs):
+        raise RuntimeError("CVODES: too much work")
+
+    monkeypatch.setattr(sampling, "dense_trajectory", diverged)
+    k = problem.report(result.arrays)
+    assert k["samples_per_interval"] == 0
+    assert k["toe_speed_at_target"] == pytest.approx(result.summary["kick"]["toe_speed_at_target"], rel=1e-12)

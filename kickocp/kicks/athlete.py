@@ -130,7 +130,13 @@ def kick_report(cfg, model, problem, arrays, per_interval: int = 20) -> dict:
     from ..transcriptions._sampling import dense_trajectory
 
     transcription = make_transcription(cfg["method"], problem, cfg["solver"])
-    t, state, control = dense_trajectory(problem, transcription, arrays, per_interval)
+    try:
+        t, state, control = dense_trajectory(problem, transcription, arrays, per_interval)
+    except RuntimeError:  # a diverged failed iterate CVODES cannot integrate: the nodes alone
+        t, state, per_interval = np.asarray(arrays["t"], float), np.asarray(arrays["state"], float), 0
+        basis = transcription.control_basis()
+        coeffs = np.asarray(arrays["interval_controls"], float)
+        control = np.vstack([coeffs @ np.asarray(basis(0.0)).ravel(), coeffs[-1] @ np.asarray(basis(1.0)).ravel()])
     if model.nq == 5:  # CVODES between nodes keeps |w| = 1 to its tolerance; rounding removed
         state[:, :4] /= np.linalg.norm(state[:, :4], axis=1, keepdims=True)
     toe_position, toe_velocity = toe_functions(model)
