@@ -196,3 +196,18 @@ def test_report_of_an_iterate_cvodes_cannot_integrate_falls_back_to_the_nodes(fr
     k = problem.report(result.arrays)
     assert k["samples_per_interval"] == 0
     assert k["toe_speed_at_target"] == pytest.approx(result.summary["kick"]["toe_speed_at_target"], rel=1e-12)
+
+
+def test_animation_limbs_have_the_athletes_proportions(front_kick):
+    from kickocp.viz.kinematics import track_from_result
+    from kickocp.viz.scene import kick_commands
+
+    result, _ = front_kick
+    track = track_from_result(result)
+    # de Leva's longitudinal radii: I3 = m (0.149 L)² for the thigh, a solid cylinder has m r²/2
+    L = 0.4222 * H / 1.741
+    assert track.radii[0] == pytest.approx(np.sqrt(2) * 0.149 * L, rel=1e-12)
+    assert track.thigh_length == pytest.approx(L, rel=1e-9)
+    thigh = next(c for c in kick_commands(track) if c.get("path", "").endswith("/thigh") and "target" not in c["path"])
+    (geometry,) = thigh["object"]["geometries"]
+    assert geometry["radiusTop"] == pytest.approx(track.radii[0]) and geometry["height"] == pytest.approx(L, rel=1e-9)

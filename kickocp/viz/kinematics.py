@@ -24,6 +24,9 @@ class LegTrack:
     knee: np.ndarray
     foot: np.ndarray
     label: str = ""
+    #: Limb radii (thigh, shank) where the result knows its segments (the athlete kicks); None:
+    #: the scene's default thickness.
+    radii: tuple[float, float] | None = None
 
     @property
     def thigh_length(self) -> float:
@@ -46,7 +49,19 @@ def track_from_result(result) -> LegTrack:
     t = np.asarray(result["t"], dtype=float)
     knee = np.asarray(result["knee_position"], dtype=float).reshape(len(t), 3)
     foot = np.asarray(result["foot_position"], dtype=float).reshape(len(t), 3)
-    return LegTrack(t, np.zeros_like(knee), knee, foot, result.summary.get("problem", ""))
+    return LegTrack(t, np.zeros_like(knee), knee, foot, result.summary.get("problem", ""), limb_radii(result))
+
+
+def limb_radii(result) -> tuple[float, float] | None:
+    """An athlete kick's limbs as solid cylinders of their segments' mass and axial inertia,
+    ``I3 = m r²/2``: thigh and shank-with-foot at the athlete's proportions."""
+    cfg = result.summary.get("config") or {}
+    if "athlete" not in cfg:
+        return None
+    from ..kicks.athlete_limits import segment_parameters
+
+    p = segment_parameters(cfg)
+    return tuple(float(np.sqrt(2 * s.inertia[2] / s.mass)) for s in (p.thigh, p.distal))
 
 
 def is_planar_result(result) -> bool:

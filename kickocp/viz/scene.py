@@ -50,9 +50,9 @@ def _quat_matrix(q) -> np.ndarray:
     return m
 
 
-def _limb_object(length: float, color: int, opacity: float = 1.0) -> dict:
+def _limb_object(length: float, color: int, opacity: float = 1.0, radius: float = LIMB_RADIUS) -> dict:
     """A cylinder from the group's origin along its local -e3 (the rest direction)."""
-    cylinder = g.Mesh(g.Cylinder(length, LIMB_RADIUS), g.MeshPhongMaterial(color=color, opacity=opacity))
+    cylinder = g.Mesh(g.Cylinder(length, radius), g.MeshPhongMaterial(color=color, opacity=opacity))
     lowered = cylinder.lower()
     # three.js cylinders lie along local y: turn y onto -e3 (a quarter turn about e1) and
     # shift the centre to -length/2 e3. three.js reads matrices column-major.
@@ -60,6 +60,10 @@ def _limb_object(length: float, color: int, opacity: float = 1.0) -> dict:
     offset[:3, :3] = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]
     lowered["object"]["matrix"] = list(offset.T.flatten())
     return lowered
+
+
+def _radius(track: LegTrack, limb: int) -> float:
+    return LIMB_RADIUS if getattr(track, "radii", None) is None else track.radii[limb]
 
 
 def _set_object(name: str, obj) -> dict:
@@ -121,9 +125,9 @@ def _static_pose(name: str, track: LegTrack, k: int, color: int, opacity: float)
     shank = _quat_matrix(shank_q)
     shank[:3, 3] = track.knee[k]
     return [
-        _set_object(f"{name}/thigh", _limb_object(track.thigh_length, color, opacity)),
+        _set_object(f"{name}/thigh", _limb_object(track.thigh_length, color, opacity, _radius(track, 0))),
         SetTransform(thigh, _path(f"{name}/thigh")).lower(),
-        _set_object(f"{name}/shank", _limb_object(track.shank_length, color, opacity)),
+        _set_object(f"{name}/shank", _limb_object(track.shank_length, color, opacity, _radius(track, 1))),
         SetTransform(shank, _path(f"{name}/shank")).lower(),
         _set_object(f"{name}/foot", _sphere(FOOT_RADIUS, color, opacity)),
         SetTransform(_translation(track.foot[k]), _path(f"{name}/foot")).lower(),
@@ -202,8 +206,8 @@ def kick_commands(track: LegTrack, speed: float = 1.0, hold: float = 0.5) -> lis
         *_environment(track),
         _set_object("hip", _sphere(JOINT_RADIUS, COLORS["joint"])),
         SetTransform(_translation(track.hip[0]), _path("hip")).lower(),
-        _set_object("thigh", _limb_object(track.thigh_length, COLORS["thigh"])),
-        _set_object("shank", _limb_object(track.shank_length, COLORS["shank"])),
+        _set_object("thigh", _limb_object(track.thigh_length, COLORS["thigh"], radius=_radius(track, 0))),
+        _set_object("shank", _limb_object(track.shank_length, COLORS["shank"], radius=_radius(track, 1))),
         _set_object("knee", _sphere(JOINT_RADIUS, COLORS["joint"])),
         _set_object("foot", _sphere(FOOT_RADIUS, COLORS["foot"])),
         _set_object("path", path),
