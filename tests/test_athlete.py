@@ -208,6 +208,7 @@ def test_animation_limbs_have_the_athletes_proportions(front_kick):
     L = 0.4222 * H / 1.741
     assert track.radii[0] == pytest.approx(np.sqrt(2) * 0.149 * L, rel=1e-12)
     assert track.thigh_length == pytest.approx(L, rel=1e-9)
+    assert (round(100 * track.radii[0], 1), round(100 * track.radii[1], 1)) == (8.9, 6.0)  # docs/athlete.md
     thigh = next(c for c in kick_commands(track) if c.get("path", "").endswith("/thigh") and "target" not in c["path"])
     (geometry,) = thigh["object"]["geometries"]
     assert geometry["radiusTop"] == pytest.approx(track.radii[0]) and geometry["height"] == pytest.approx(L, rel=1e-9)
