@@ -75,3 +75,46 @@ def test_front_kick_rows(name):
 @pytest.mark.parametrize("name", ["athlete_roundhouse_kick", "athlete_roundhouse_kick_min_time"])
 def test_roundhouse_rows(name):
     _verify(name)
+
+
+def optima_costs(config_label: str) -> list[float]:
+    """The costs docs/athlete.md's local-optima table lists for one config and transcription."""
+    text = (ROOT / "docs" / "athlete.md").read_text()
+    body = text[text.index("## Start strategy and the local optima"):].split("\n## ")[0]
+    costs = []
+    for line in body.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("|") and cells[0] == config_label:
+            costs += [float(c.replace("−", "-")) for c in cells[1].split(",")]
+    return costs
+
+
+def _optimum_from(name, rounding, **guess):
+    from kickocp.config import with_values
+    from kickocp.kicks import build_model
+    from kickocp.kicks.athlete_guess import athlete_guess
+    from kickocp.solve import guess_from_result
+    from kickocp.solve import solve as solve_direct
+
+    cfg = with_values(load_config(ROOT / "configs" / f"{name}.toml"), {"kick": {"start": "guess"}})
+    model = build_model(cfg)
+    if guess.pop("from_min_time", False):
+        first = solve_direct(with_values(cfg, {"kick": {"objective": "min_time"}}), guess=athlete_guess(model, cfg))
+        r = solve_direct(cfg, guess=guess_from_result(first))
+    else:
+        r = solve_direct(cfg, guess=athlete_guess(model, cfg, **guess))
+    assert r.solved
+    return round(r.cost, rounding)
+
+
+def test_front_kick_optima_of_the_doc():
+    quoted = optima_costs("front max_speed, collocation")
+    assert sorted(quoted) == sorted([_optimum_from("athlete_front_kick", 6, from_min_time=True),
+                                     _optimum_from("athlete_front_kick", 6)])
+
+
+@pytest.mark.slow
+def test_roundhouse_optima_of_the_doc():
+    quoted = optima_costs("roundhouse max_speed, collocation")
+    assert sorted(quoted) == sorted([_optimum_from("athlete_roundhouse_kick", 6, t1=0.3),
+                                     _optimum_from("athlete_roundhouse_kick", 6)])
