@@ -3,9 +3,10 @@
     python scripts/bench_athlete.py [--repeat 3]
 
 Planar max_speed (N = 40): ``python -m kickocp solve --config configs/athlete_front_kick.toml``
-(the default start strategy) against scripts/peers/opti_athlete_planar.py (the same discrete
+(the default start strategy) against scripts/peers/opti_athlete.py (the same discrete
 problem: Radau-3, one torque per interval, the limits at the same points) from its two plain
-guesses. The roundhouse configs: the kickocp default only (no Opti peer written yet). Prints a
+guesses; the roundhouse max_speed likewise (the plain script collocates the quaternion as four
+numbers, unit at the nodes); the min_time configs: the kickocp default only. Prints a
 Markdown table (best wall time of the repeats, the cost and the iterations of the last run).
 """
 
@@ -43,10 +44,11 @@ def kickocp_row(name, repeat):
             "iterations": iterations}
 
 
-def opti_row(guess, repeat):
-    wall, out = timed([sys.executable, "scripts/peers/opti_athlete_planar.py", "40", "--guess", guess], repeat)
+def opti_row(guess, repeat, roundhouse=False):
+    cmd = [sys.executable, "scripts/peers/opti_athlete.py", "40", "--guess", guess] + (["--roundhouse"] if roundhouse else [])
+    wall, out = timed(cmd, repeat)
     r = json.loads(out.stdout.strip().splitlines()[-1])
-    return {"tool": f"plain Opti ({guess} guess)", "config": "athlete_front_kick", "wall_s": wall, "cost": r["cost"],
+    return {"tool": f"plain Opti ({guess} guess)", "config": r["problem"], "wall_s": wall, "cost": r["cost"],
             "status": r["status"], "iterations": r["iterations"]}
 
 
@@ -55,7 +57,9 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     a = ap.parse_args(argv)
     rows = [kickocp_row("athlete_front_kick", a.repeat), opti_row("rest", a.repeat), opti_row("line", a.repeat)]
-    rows += [kickocp_row(name, 1) for name in CONFIGS[1:]]
+    rows += [kickocp_row(name, 1) for name in CONFIGS[1:3]]
+    rows += [opti_row("rest", 1, roundhouse=True), opti_row("line", 1, roundhouse=True)]
+    rows += [kickocp_row(CONFIGS[3], 1)]
     print("| config | tool | wall time (s, whole process) | cost | status | Ipopt iterations (all starts) |")
     print("| --- | --- | --- | --- | --- | --- |")
     for r in rows:
