@@ -159,3 +159,17 @@ def load(directory) -> Result:
     summary = _unjson(summary)
     summary["config"] = from_saved(summary["config"])  # earlier layouts' keys of other problems dropped
     return Result(summary, arrays)
+
+
+def distinct_optima(entries: list[dict], rel: float = 1e-6) -> list[dict]:
+    """Solved starts grouped by cost and t1 (equal to ``rel``), cheapest first."""
+    optima: list[dict] = []
+    for e in sorted((e for e in entries if e["status"] == "solved"), key=lambda e: e["cost"]):
+        for o in optima:
+            if abs(o["cost"] - e["cost"]) <= rel * abs(o["cost"]) and abs(o["final_time"] - e["final_time"]) <= 1e-4 * o["final_time"]:
+                o["starts"].append(e["start"])
+                break
+        else:
+            optima.append({"cost": e["cost"], "final_time": e["final_time"], "final_knee_rate": e["final_knee_rate"],
+                           "starts": [e["start"]]})
+    return optima

@@ -27,7 +27,7 @@ LAYERS = [
     ("result", ["kickocp.result", "kickocp.folders"]),  # the Result data class, its files and folders
     ("direct", ["kickocp.solve"]),                     # the direct method
     ("indirect", ["kickocp.indirect"]),                # shooting, warm-started by the direct method
-    ("simulation", ["kickocp.simulate"]),
+    ("simulation", ["kickocp.simulate", "kickocp.athlete_starts"]),  # athlete_starts: the athlete kicks' default start
     ("methods", ["kickocp.methods"]),                  # method.name -> solve function
     ("starts", ["kickocp.starts"]),                    # initial guesses that need solves (torus map, multi-start)
     ("report", ["kickocp.report"]),                    # every printed summary

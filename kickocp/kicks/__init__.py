@@ -15,10 +15,10 @@ from __future__ import annotations
 from ..models import HamiltonianModel
 from ..problem import OptimalControlProblem
 from ..schema import ConfigError
-from . import planar, roundhouse
+from . import athlete, planar, roundhouse
 from ._family import Family
 
-PROBLEMS: dict[str, Family] = {family.name: family for family in (planar.FAMILY, roundhouse.FAMILY)}
+PROBLEMS: dict[str, Family] = {family.name: family for family in (planar.FAMILY, roundhouse.FAMILY, *athlete.FAMILIES)}
 
 
 def family(name: str) -> Family:

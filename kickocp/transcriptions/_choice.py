@@ -37,7 +37,5 @@ def make_transcription(method: dict, problem: OptimalControlProblem | None = Non
             return (StagewiseLieMultipleShooting if on_group else StagewiseMultipleShooting)(method["N"], method["substeps"])
         return (LieMultipleShooting if on_group else MultipleShooting)(method["N"], method["substeps"])
     if on_group:
-        if method["controls"] != "points":
-            raise ConfigError("method.controls = 'intervals' is not available for problems on SO(3)")
-        return LieCollocation(method["N"], method["scheme"], method["degree"])
+        return LieCollocation(method["N"], method["scheme"], method["degree"], method["controls"])
     return Collocation(method["N"], method["scheme"], method["degree"], method["controls"])

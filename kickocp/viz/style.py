@@ -9,6 +9,8 @@ from __future__ import annotations
 from contextlib import contextmanager
 from functools import wraps
 
+import numpy as np
+
 RC = {
     "font.size": 10, "axes.titlesize": 11, "axes.labelsize": 10, "legend.fontsize": 9,
     "axes.grid": True, "grid.alpha": 0.3, "grid.linewidth": 0.6,
@@ -62,3 +64,21 @@ def save(fig, path, fmt: str, dpi: float | None = None):
         metadata = {"Software": None} if fmt == "png" else ({"Creator": None, "Producer": None, "CreationDate": None} if fmt == "pdf" else {"Date": None})
         fig.savefig(buffer, format=fmt, metadata=metadata, dpi=dpi or RC["savefig.dpi"])
     return write_bytes(path, buffer.getvalue())
+
+
+def status_note(fig, result):
+    """A red title on a figure of an unconverged result."""
+    if result.summary.get("status") not in ("solved", "simulated"):
+        fig.suptitle(f"solver status: {result.summary.get('status')} (not a converged solution)", color="#c62828")
+
+
+def control_series(result):
+    """Times and values of each control as the transcription holds them.
+
+    Collocation results hold controls at the collocation points (plotted as lines); a result
+    with one control per interval is piecewise constant (plotted as steps).
+    """
+    t, tc = np.asarray(result["t"]), np.asarray(result["t_control"])
+    u = np.asarray(result["control"]).reshape(len(tc), -1)
+    steps = len(tc) == len(t) - 1
+    return tc, u, steps
