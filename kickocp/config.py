@@ -88,6 +88,15 @@ SCHEMA: dict[str, Any] = {
         "max_escapes": Key("int", 3, _non_negative, "saddle escapes before giving up (0: none)"),
         "escape_step": Key("float", 0.3, _positive, "escape step: largest change of any variable along the negative-curvature direction"),
     },
+    "sweep": {  # kickocp sweep (docs/studies.md); a solve ignores this section
+        "vary": Key("table", {}, None, "key -> 'lo:hi:n', 'v1,v2,...' or a list: the grid's axes"),
+        "points": Key("table", {}, None, "instead of a grid: keys = [...], values = [[...], ...]"),
+        "roots": Key("int", 0, _non_negative, "cold-solved roots of the continuation forest (0: one per 8 points)"),
+        "workers": Key("int", 0, _non_negative, "worker processes of the local cluster (0: one per core)"),
+        "scheduler": Key("str", "", None, "tcp://HOST:PORT of a running Dask scheduler ('': a local cluster)"),
+        "starts": Key("int", 0, _non_negative, "K > 0: solve each point from K deterministic starts (kickocp.starts)"),
+        "seed": Key("int", 0, _non_negative, "seed of the starts' perturbations"),
+    },
     "solver": {
         "name": Key("str", "ipopt", _one_of(*SOLVERS), "NLP solver: ipopt, or fatrop (multiple shooting only)"),
         "max_iter": Key("int", 1000, _positive),

@@ -46,7 +46,7 @@ def escape_saddles(solver, result: Result, log=None) -> Result:
         trials = []
         for sign in (1, -1):
             start = np.clip(solution.x + sign * alpha * d, bounds["lbx"], bounds["ubx"])
-            trial = solver.solve(start=start)
+            trial = solver.solve(cold_start=start)
             solve_time += trial.summary["solve_time_s"]
             trials.append((trial, solver.solution, solver.certificate, sign))
             if log:

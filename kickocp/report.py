@@ -23,9 +23,22 @@ def summary_text(result: Result) -> str:
         lines = _headline(result) + _direct_lines(s)
     if "verdict" in s.get("second_order", {}):
         lines += _second_order_lines(s)
+    if "kick" in s:  # an athlete kick's figures (docs/model.md §7)
+        lines += kick_lines(s["kick"])
     if "local_optima" in s:
         lines += _multistart_lines(s)
     return "\n".join(lines)
+
+
+def kick_lines(k: dict) -> list[str]:
+    """The athlete kicks' figures (summary key ``kick``), for the printed summary."""
+    along = f" ({k['toe_speed_along_strike']:.3f} along the strike)" if "toe_speed_along_strike" in k else ""
+    use = "  ".join(f"{name} {value:.2f}" for name, value in k["limit_use"].items())
+    return [f"  toe {k['toe_speed_at_target']:.3f} m/s at the target{along} at t = {k['time_of_impact']:.4f} s;"
+            f" peak {k['peak_toe_speed']:.3f} m/s",
+            f"  peak hip speed {k['peak_hip_speed']:.2f} rad/s, knee extension {k['peak_knee_extension_speed']:.2f} rad/s;"
+            f" knee at impact {k['knee_extension_at_impact_percent']:.1f} % of full extension",
+            f"  peak use of the torque limits: {use}"]
 
 
 def _headline(result: Result) -> list[str]:

@@ -154,6 +154,7 @@ class DirectSolver:
         self._bounds = self.nlp.bounds()
         self._given_problem = problem is not None
         self._last: NLPSolution | None = None
+        self.solution: NLPSolution | None = None
         self._reference: ReferenceIntegrator | None = None
         self._certifier = None  # kickocp.verify.Certifier, built on the first solve
         self.certificate = None  # the last solve's second-order certificate
@@ -235,12 +236,24 @@ class DirectSolver:
             setattr(self.problem, name, getattr(problem, name))
         return nlp.bounds()
 
-    def solve(self, warm: bool = True, start: np.ndarray | None = None, **changes) -> Result:
-        """Solve; keyword sections (``cost={"a": 1.1}``) change parameters first. ``start``: a
-        cold solve from these NLP variables (the saddle escape, :mod:`kickocp.escape`)."""
+    def solve(self, warm: bool = True, start: dict | None = None, cold_start: np.ndarray | None = None,
+              **changes) -> Result:
+        """Solve; keyword sections (``cost={"a": 1.1}``) change parameters first.
+
+        ``start`` (``{"x": ..., "lam_x": ..., "lam_g": ...}``, an earlier ``self.solution``'s
+        arrays, perhaps another solver's of the same structure) warm-starts from exactly that
+        primal-dual point instead of this solver's last solution: a re-solve that does not depend
+        on what the solver solved before (kickocp.studies' continuation relies on it).
+        ``cold_start``: a cold solve from these NLP variables (the saddle escape, kickocp.escape)."""
         self._apply(changes)
-        if start is not None:
-            solver, start = self._cold, {"x0": start}
+        if cold_start is not None:
+            solver, start = self._cold, {"x0": cold_start}
+        elif start is not None and self._warm is not None:
+            solver = self._warm
+            start = {"x0": np.asarray(start["x"], float), "lam_x0": np.asarray(start["lam_x"], float),
+                     "lam_g0": np.asarray(start["lam_g"], float)}
+            if start["x0"].shape != self.nlp.guess.shape:
+                raise ConfigError(f"the warm start has {start['x0'].size} variables, this NLP {self.nlp.guess.size}")
         elif warm and self._last is not None and self._warm is not None:
             solver, start = self._warm, {"x0": self._last.x, "lam_x0": self._last.lam_x, "lam_g0": self._last.lam_g}
         else:
@@ -252,7 +265,7 @@ class DirectSolver:
             self._monitor.finish()
         solution = NLPSolution(self.nlp, np.asarray(out["x"]).ravel(), np.asarray(out["lam_x"]).ravel(),
                                np.asarray(out["lam_g"]).ravel(), float(out["f"]), solver.stats())
-        self.solution = solution  # the last solve's, converged or not (the second-order check reads it)
+        self.solution = solution  # the last solve's primal-dual point, converged or not
         if converged(solution.stats):
             self._last = solution
         traj = self.transcription.trajectory(solution)
@@ -401,6 +414,8 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
         "control_names": np.array(problem.control_names),
         **outputs,
     }
+    if problem.report is not None:  # a problem's own figures (the athlete kicks: toe speed, limit use)
+        summary["kick"] = problem.report(arrays)
     for name in solution.nlp.constraints:
         arrays[f"multiplier:{name}"] = solution.multiplier(name)
     for name, block in solution.nlp.variables.items():  # multipliers of the variable bounds

@@ -18,7 +18,7 @@ from .config import ConfigError, for_problem, resolve
 from .kicks import build_problem
 from .kicks.roundhouse import build_model, lift_guess, torus_map
 from .problem import InitialGuess
-from .result import Result
+from .result import Result, distinct_optima
 from .methods import solve
 
 
@@ -80,24 +80,10 @@ def start_guesses(cfg: dict, K: int, seed: int = 0):
     return named[:K]
 
 
-def distinct_optima(entries: list[dict], rel: float = 1e-6) -> list[dict]:
-    """Solved starts grouped by cost and t1 (equal to ``rel``), cheapest first."""
-    optima: list[dict] = []
-    for e in sorted((e for e in entries if e["status"] == "solved"), key=lambda e: e["cost"]):
-        for o in optima:
-            if abs(o["cost"] - e["cost"]) <= rel * abs(o["cost"]) and abs(o["final_time"] - e["final_time"]) <= 1e-4 * o["final_time"]:
-                o["starts"].append(e["start"])
-                break
-        else:
-            optima.append({"cost": e["cost"], "final_time": e["final_time"], "final_knee_rate": e["final_knee_rate"],
-                           "knee_rate_at_bound": e.get("knee_rate_at_bound", False), "starts": [e["start"]]})
-    return optima
-
-
 def knee_rate_at_bound(cfg: dict, rate: float) -> bool:
     """n(t1) on its bound n(t1) >= 0 (kickocp.kicks.front.knee_rate_at_the_end) to the
     verification's tolerance: Ipopt relaxes the bound by 1e-8, so a verified rate may be -1e-8."""
-    hard_straight = cfg["terminal"]["mode"] == "hard" and cfg["bounds"]["knee_angle"][1] == 0.0
+    hard_straight = cfg.get("terminal", {}).get("mode") == "hard" and cfg.get("bounds", {}).get("knee_angle", [0, 1])[1] == 0.0
     return bool(hard_straight and abs(rate) <= cfg["verify"]["constraint_tol"])
 
 

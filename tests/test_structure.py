@@ -28,11 +28,12 @@ LAYERS = [
     ("verification", ["kickocp.second_order", "kickocp.verify", "kickocp.escape"]),  # what "solved" is checked against
     ("direct", ["kickocp.solve"]),                     # the direct method
     ("indirect", ["kickocp.indirect"]),                # shooting, warm-started by the direct method
-    ("simulation", ["kickocp.simulate"]),
+    ("simulation", ["kickocp.simulate", "kickocp.athlete_starts"]),  # athlete_starts: the athlete kicks' default start
     ("methods", ["kickocp.methods"]),                  # method.name -> solve function
     ("starts", ["kickocp.starts"]),                    # initial guesses that need solves (torus map, multi-start)
     ("report", ["kickocp.report"]),                    # every printed summary
     ("viz", ["kickocp.viz"]),
+    ("studies", ["kickocp.studies"]),                  # sweeps and multi-starts on Dask (drives the solvers, draws with viz)
     ("cli", ["kickocp.cli", "kickocp.__main__"]),
     ("api", ["kickocp"]),                              # the package's __init__: the public API
 ]
