@@ -195,21 +195,16 @@ def certificate(derivatives: LagrangianDerivatives, x, p, lam_g, lam_x, bounds: 
     if determining is not None and not np.all(rows[np.asarray(determining)]):
         dependent = determining = None  # the split needs its rows active (equalities)
     Z, licq, redundant = tangent_basis(J, rows, fixed, dependent, determining)
-    if Z.shape[1]:
-        r, c, v = _triplets(ca.DM(derivatives._hess(x, p, 1.0, lam_g)))
-        off = r != c  # the full Hessian from its upper triangle
-        S = Z.T @ _sparse_times((np.r_[r, c[off]], np.r_[c, r[off]], np.r_[v, v[off]]), x.size, Z)
-        S = (S + S.T) / 2
-        # Z is not orthonormal: the eigenvalues of the reduced Hessian in an orthonormal basis
-        # of the same space are those of L⁻¹ S L⁻ᵀ, L L ᵀ = Zᵀ Z.
-        L = np.linalg.cholesky(Z.T @ Z)
-        W = np.linalg.solve(L, np.linalg.solve(L, S).T).T
-        W = (W + W.T) / 2
-        eigenvalues = np.linalg.eigvalsh(W)  # the vectors only for a saddle (below): 3x cheaper
-        scale = max(float(np.max(np.abs(eigenvalues))), 1e-300)
-    else:
-        eigenvalues, scale = np.zeros(0), 1.0
+    eigenvalues, L, W, scale = _reduced(derivatives, x, p, lam_g, Z)
     tol = curvature_tol * scale
+    if np.any(eigenvalues < -tol) and (weak_g.any() or weak_x.any()):
+        # Negative curvature on the space that leaves the weakly active constraints free need not
+        # be a saddle (those constraints may forbid the direction): imposed too, no negative
+        # curvature left means second order decides nothing -> degenerate.
+        Zw, _, _ = tangent_basis(J, rows | weak_g, fixed | weak_x, dependent, determining)
+        ew, _, _, sw = _reduced(derivatives, x, p, lam_g, Zw)
+        if not np.any(ew < -curvature_tol * sw):
+            eigenvalues = np.where(eigenvalues < -tol, 0.0, eigenvalues)  # reported as zero curvature
     negative = int(np.sum(eigenvalues < -tol))
     smallest = float(eigenvalues[0]) if eigenvalues.size else float("inf")
     if negative:
@@ -224,6 +219,26 @@ def certificate(derivatives: LagrangianDerivatives, x, p, lam_g, lam_x, bounds: 
         direction /= np.linalg.norm(direction)
     return Certificate(verdict, smallest, negative, int(Z.shape[1]), int(rows.sum()), int(fixed.sum()),
                        int(weak_g.sum() + weak_x.sum()), bool(licq), redundant, tol, time.perf_counter() - t0, direction)
+
+
+def _reduced(derivatives, x, p, lam_g, Z):
+    """Eigenvalues of the reduced Hessian on span(Z) (ascending), its factors, and their scale."""
+    L = W = None
+    if Z.shape[1]:
+        r, c, v = _triplets(ca.DM(derivatives._hess(x, p, 1.0, lam_g)))
+        off = r != c  # the full Hessian from its upper triangle
+        S = Z.T @ _sparse_times((np.r_[r, c[off]], np.r_[c, r[off]], np.r_[v, v[off]]), x.size, Z)
+        S = (S + S.T) / 2
+        # Z is not orthonormal: the eigenvalues of the reduced Hessian in an orthonormal basis
+        # of the same space are those of L⁻¹ S L⁻ᵀ, L L ᵀ = Zᵀ Z.
+        L = np.linalg.cholesky(Z.T @ Z)
+        W = np.linalg.solve(L, np.linalg.solve(L, S).T).T
+        W = (W + W.T) / 2
+        eigenvalues = np.linalg.eigvalsh(W)  # the vectors only for a saddle (below): 3x cheaper
+        scale = max(float(np.max(np.abs(eigenvalues))), 1e-300)
+    else:
+        eigenvalues, scale = np.zeros(0), 1.0
+    return eigenvalues, L, W, scale
 
 
 # The transcription template's names (kickocp.transcriptions._template): node and collocation

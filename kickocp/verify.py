@@ -75,11 +75,13 @@ class Verifier:
         rate = ca.vertcat(h * problem.dynamics(z[:nx], ca.mtimes(U, basis(z[nx]))), 1)
         ode = ca.Function("sampled_rate", [z, ca.vertcat(ca.vec(U), h)], [rate])
         step = rk4_step(ode, None, RK4_STEPS)
-        zk, out = ca.vertcat(x0, 0), []
-        for _ in range(SAMPLES):
+        zk, out, controls = ca.vertcat(x0, 0), [], []
+        for j in range(1, SAMPLES + 1):
             zk = step(zk, ca.vertcat(ca.vec(U), h), 1.0 / SAMPLES, v)[0]
             out.append(zk[:nx])
-        return ca.Function("between_nodes", [x0, U, h], [ca.horzcat(*out[:-1])]).map(self.N)
+            controls.append(ca.mtimes(U, basis(j / SAMPLES)))
+        # states and controls at the samples (path constraints may be c(x) or c(x, u))
+        return ca.Function("between_nodes", [x0, U, h], [ca.horzcat(*out[:-1]), ca.horzcat(*controls[:-1])]).map(self.N)
 
     def cost(self, x, p) -> float:
         return float(self._fg(x, p)[0])
@@ -98,14 +100,15 @@ class Verifier:
         coeffs = np.asarray(traj.interval_controls, float)  # (N, nu, d)
         U = np.hstack([c for c in coeffs])
         h = traj.final_time / self.N
-        states = np.asarray(self._sampler(traj.state[:-1].T, U, h))  # nx x (N (SAMPLES - 1))
+        states, controls = (np.asarray(a) for a in self._sampler(traj.state[:-1].T, U, h))  # (nx | nu) x N (SAMPLES - 1)
         worst = 0.0
         sb = self.problem.state_bounds
         if self._state_rows.size:
             i = self._state_rows
             worst = max(worst, _violation(states[i], sb.lower[i][:, None], sb.upper[i][:, None]))
         for fn, box in self._path:
-            values = np.asarray(fn.map(states.shape[1])(states))
+            args = (states, controls) if fn.n_in() == 2 else (states,)
+            values = np.asarray(fn.map(states.shape[1])(*args))
             worst = max(worst, _violation(values, box.lower[:, None], box.upper[:, None]))
         return worst
 
