@@ -1,0 +1,170 @@
+"""kickocp's states and torques in OpenSim's coordinates, and back (docs/opensim.md derives it).
+
+kickocp: a group factor is an SO(2) angle or an SO(3) rotor (unit quaternion, scalar first,
+Hamilton: a rotation by θ about â is ``(cos θ/2, sin θ/2 â)``); velocities are body rates
+(``q̇ = ½ q ⊗ (0, e)``), the state carries the momenta ``π = G v``. Both kicks' rotors are
+rotations of kickocp's world frame: the planar kick's angles turn about e2 (``R_y(α)``, the
+same as the quaternion ``(cos α/2, 0, sin α/2, 0)``; its plane coordinate ``h = -e1`` is only
+how the plane is drawn).
+
+OpenSim, checked by experiment in OpenSim 4.6 (tests/test_opensim_export.py re-checks it):
+a ``PinJoint`` turns about the joint frames' common Z axis, its coordinate is the angle and its
+speed the angle's rate. A ``BallJoint``'s three coordinates are body-fixed X-Y-Z angles,
+``R = R_x(a) R_y(b) R_z(c)`` (the child frame in the parent frame), and its three speeds are
+*not* their rates: they are the components of the child's angular velocity relative to the
+parent, expressed in the parent frame, ``u = R e``. So the generalized forces conjugate to
+the speeds are the hip torque in the parent (pelvis) frame, ``R τ`` (power ``τ·e = (Rτ)·u``).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..models import HamiltonianModel
+from ..simulate import configuration_blocks
+
+# OpenSim's ground is Y-up (its GUI's convention). kickocp's world (e3 up; the planar kick moves
+# toward -e1 in the e1-e3 plane) sits in it rotated: X = -x, Y = z, Z = y. The planar kick then
+# is in OpenSim's sagittal X-Y plane, kicking toward +X, its hinges about +Z.
+GROUND_FROM_WORLD = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
+
+
+def rx(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def ry(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def rz(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def matrix_from_xyz(angles) -> np.ndarray:
+    """``R_x(a) R_y(b) R_z(c)``: OpenSim's body-fixed X-Y-Z angles (joint frames, BallJoint)."""
+    a, b, c = angles
+    return rx(a) @ ry(b) @ rz(c)
+
+
+def xyz_from_matrix(R) -> np.ndarray:
+    """Inverse of :func:`matrix_from_xyz` with ``b`` in [-π/2, π/2] (singular at ``|b| = π/2``)."""
+    b = np.arcsin(np.clip(R[0, 2], -1.0, 1.0))
+    return np.array([np.arctan2(-R[1, 2], R[2, 2]), b, np.arctan2(-R[0, 1], R[0, 0])])
+
+
+def matrix_from_quaternion(q) -> np.ndarray:
+    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def quaternion_from_matrix(R, near=None) -> np.ndarray:
+    """The unit quaternion of ``R`` (Shepperd's branch choice), the sign nearest ``near``."""
+    trace = np.trace(R)
+    k = int(np.argmax([trace, R[0, 0], R[1, 1], R[2, 2]]))
+    if k == 0:
+        s = 2 * np.sqrt(1 + trace)
+        q = np.array([s / 4, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s])
+    else:
+        i, j, l = (k - 1, k % 3, (k + 1) % 3)
+        s = 2 * np.sqrt(1 + R[i, i] - R[j, j] - R[l, l])
+        q = np.empty(4)
+        q[0] = (R[l, j] - R[j, l]) / s
+        q[1 + i] = s / 4
+        q[1 + j] = (R[j, i] + R[i, j]) / s
+        q[1 + l] = (R[l, i] + R[i, l]) / s
+    q /= np.linalg.norm(q)
+    if near is not None and np.dot(q, near) < 0:
+        q = -q
+    return q
+
+
+class CoordinateMap:
+    """States, velocities and generalized forces of ``model`` in OpenSim's coordinates.
+
+    One OpenSim joint per group factor, in order: an SO(2) factor is a PinJoint (one
+    coordinate), an SO(3) factor a BallJoint (three). ``coordinate_names`` name them.
+    """
+
+    def __init__(self, model: HamiltonianModel, joint_names=("hip", "knee")):
+        self.model = model
+        self.blocks = configuration_blocks(model)
+        if len(joint_names) != len(self.blocks):
+            raise ValueError(f"{model.name} has {len(self.blocks)} joints, got names {joint_names}")
+        self.joints = []  # (joint name, kind, coordinate names)
+        for name, block in zip(joint_names, self.blocks):
+            coords = (f"{name}_angle",) if block.kind == "angle" else tuple(f"{name}_r{a}" for a in "xyz")
+            self.joints.append((name, "pin" if block.kind == "angle" else "ball", coords))
+        self.coordinate_names = tuple(c for _, _, coords in self.joints for c in coords)
+        x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
+        self._force = ca.Function("generalized_force", [x, u], [model.generalized_force(x[: model.nq], u)])
+
+    def _rotations(self, q):
+        """The rotation matrix of each SO(3) factor at configuration ``q`` (one sample)."""
+        return [matrix_from_quaternion(q[b.slice]) for b in self.blocks if b.kind == "rotor"]
+
+    def _body_to_opensim(self, q, vectors):
+        """Body-frame algebra components (rates, torques) of every factor -> OpenSim's speeds'
+        components: unchanged on a pin, rotated into the parent frame (``R v``) on a ball."""
+        out, start = [], 0
+        for b in self.blocks:
+            if b.kind == "angle":
+                out.append(vectors[start : start + 1])
+                start += 1
+            else:
+                out.append(matrix_from_quaternion(q[b.slice]) @ vectors[start : start + 3])
+                start += 3
+        return np.concatenate(out)
+
+    def to_opensim(self, states) -> tuple[np.ndarray, np.ndarray]:
+        """``(coordinates, speeds)`` per sample (rows) for kickocp states (rows). Ball angles are
+        unwrapped along the samples (continuous in time, the same rotations)."""
+        states = np.atleast_2d(np.asarray(states, float))
+        velocities = np.asarray(self.model.velocities.map(len(states))(states.T)).T
+        coords, speeds = [], []
+        for x, v in zip(states, velocities):
+            q = x[: self.model.nq]
+            row = [[q[b.start]] if b.kind == "angle" else xyz_from_matrix(matrix_from_quaternion(q[b.slice]))
+                   for b in self.blocks]
+            coords.append(np.concatenate(row))
+            speeds.append(self._body_to_opensim(q, v))
+        return np.unwrap(np.array(coords), axis=0), np.array(speeds)
+
+    def from_opensim(self, coordinates, speeds, near=None) -> np.ndarray:
+        """kickocp states for OpenSim coordinates and speeds (rows); quaternion signs nearest
+        the rows of ``near`` (kickocp states), else continuous from the first sample's w >= 0."""
+        coordinates, speeds = np.atleast_2d(coordinates), np.atleast_2d(speeds)
+        states, previous = [], None
+        for i, (c, u) in enumerate(zip(coordinates, speeds)):
+            q, v, ci = [], [], 0
+            for b in self.blocks:
+                if b.kind == "angle":
+                    q.append(c[ci : ci + 1])
+                    v.append(u[ci : ci + 1])
+                    ci += 1
+                else:
+                    R = matrix_from_xyz(c[ci : ci + 3])
+                    ref = near[i][b.slice] if near is not None else (previous[b.slice] if previous is not None
+                                                                      else np.array([1.0, 0, 0, 0]))
+                    q.append(quaternion_from_matrix(R, ref))
+                    v.append(R.T @ u[ci : ci + 3])
+                    ci += 3
+            q, v = np.concatenate(q), np.concatenate(v)
+            previous = q
+            momenta = np.asarray(self.model.momenta(q, v)).ravel()
+            states.append(np.concatenate([q, momenta]))
+        return np.array(states)
+
+    def generalized_forces(self, states, controls) -> np.ndarray:
+        """The forces conjugate to OpenSim's speeds for kickocp's torques ``controls`` at
+        ``states`` (rows): the model's generalized forces (its torque convention applied),
+        a ball joint's rotated into its parent frame."""
+        states, controls = np.atleast_2d(states), np.atleast_2d(controls)
+        return np.array([self._body_to_opensim(x[: self.model.nq], np.asarray(self._force(x, u)).ravel())
+                         for x, u in zip(states, controls)])

@@ -1,0 +1,152 @@
+"""A kickocp result as an OpenSim model and motion: ``leg.osim``, ``kinematics.mot``,
+``controls.sto``, ``markers.trc`` (docs/opensim.md).
+
+The model is unit-free like kickocp's: the thesis kicks are in thesis units (g = 0.98, unit
+lengths and masses); OpenSim reads every number as SI, which changes nothing in the mechanics.
+OpenSim itself runs in a separate process (:mod:`kickocp.export.opensim_worker` says why).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..config import ConfigError, resolve
+from ..kicks import build_model
+from ..result import Result
+from .coordinates import GROUND_FROM_WORLD, CoordinateMap, xyz_from_matrix
+from .files import atomic_path_write, write_storage, write_trc
+from .segments import leg_segments
+from .trajectory import Motion, uniform_motion
+
+MODEL, KINEMATICS, CONTROLS, MARKERS = "leg.osim", "kinematics.mot", "controls.sto", "markers.trc"
+# Each segment hangs along -e3 of its body frame; the knee hinge (and the planar hip) is e2.
+# A PinJoint turns about its frames' Z: frames rotated by R_x(-π/2) put that Z on e2.
+HINGE_FRAME = (-math.pi / 2, 0.0, 0.0)
+CYLINDER_FRAME = (math.pi / 2, 0.0, 0.0)  # an OpenSim Cylinder's axis is its frame's Y: put it on e3
+WORKER = Path(__file__).with_name("opensim_worker.py")
+
+
+def opensim_available() -> bool:
+    return importlib.util.find_spec("opensim") is not None
+
+
+def run_worker(command: str, **request) -> dict:
+    """One request to OpenSim in its own process (a JSON answer); its error as a RuntimeError."""
+    if not opensim_available():
+        raise ConfigError("export --opensim needs the opensim package: pip install 'kickocp[opensim]'")
+    proc = subprocess.run([sys.executable, str(WORKER)], input=json.dumps({"command": command, **request}),
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"OpenSim {command} failed: {proc.stderr.strip()[-2000:]}")
+    return json.loads(proc.stdout[proc.stdout.index("{"):])  # OpenSim may print its own lines first
+
+
+@dataclass
+class Export:
+    directory: Path
+    files: dict[str, Path]
+    motion: Motion
+    coordinates: np.ndarray  # OpenSim coordinates on the motion's grid
+    speeds: np.ndarray
+    forces: np.ndarray  # generalized forces conjugate to the speeds (= the actuators' controls)
+    coordinate_map: CoordinateMap
+
+
+def actuator_name(coordinate: str) -> str:
+    return f"{coordinate}_torque"
+
+
+def _control_ranges(cfg: dict, cmap: CoordinateMap) -> list[tuple[float, float]]:
+    """The actuators' control ranges from the result's torque bounds.
+
+    Exact where an actuator's force is one of kickocp's torques; otherwise the smallest simple
+    range holding every admissible force: the thesis convention's hip force γ - μ by interval
+    arithmetic, and a ball joint's parent-frame components by the norm of the thigh-frame box
+    (a box is not a box in a rotating frame).
+    """
+    b, thesis = cfg["bounds"], cfg["model"]["torque_convention"] == "thesis"
+    hip, knee = [tuple(map(float, b[k])) for k in ("hip_torque", "knee_torque")]
+    ranges = []
+    for name, kind, coords in cmap.joints:
+        if name == "knee":
+            ranges.append(knee)
+        elif kind == "pin":
+            ranges.append((hip[0] - knee[1], hip[1] - knee[0]) if thesis else hip)
+        else:
+            bound = math.sqrt(3) * max(abs(hip[0]), abs(hip[1])) + (max(abs(knee[0]), abs(knee[1])) if thesis else 0)
+            ranges += [(-bound, bound)] * 3
+    return ranges
+
+
+def model_spec(cfg: dict, cmap: CoordinateMap, coordinate_spans=None) -> dict:
+    """Everything the OpenSim model of the leg of ``cfg`` is built from (plain numbers)."""
+    model = build_model(cfg)
+    thigh, shank = leg_segments(model.params)
+    spans = coordinate_spans or {}
+    (hip, hip_kind, hip_coords), (knee, _, knee_coords) = cmap.joints
+
+    def ranges(coords):  # informational (not clamped): at least one turn each way, and the motion
+        return [(min(float(spans.get(c, (0, 0))[0]), -2 * math.pi), max(float(spans.get(c, (0, 0))[1]), 2 * math.pi))
+                for c in coords]
+
+    return {
+        "name": f"kickocp_{cfg['problem']}",
+        "credits": "kickocp export. Unit-free: the numbers are kickocp's (thesis units for the thesis kicks, "
+                   "g = 0.98); OpenSim reads them as SI.",
+        "gravity": [0.0, -float(model.params.g), 0.0],
+        # The pelvis frame is kickocp's world frame; ground is Y-up (coordinates.GROUND_FROM_WORLD).
+        "world_orientation": xyz_from_matrix(GROUND_FROM_WORLD).tolist(),
+        "cylinder_orientation": list(CYLINDER_FRAME),
+        "segments": [{"name": s.name, "mass": float(s.mass), "com": s.com.tolist(), "inertia": s.inertia.tolist(),
+                      "length": float(s.length), "radius": float(s.radius)} for s in (thigh, shank)],
+        "joints": [
+            # ball: parent the world frame, child the thigh's body frame, R = R_x R_y R_z
+            {"name": hip, "kind": hip_kind, "parent": "pelvis", "child": "thigh", "parent_location": [0.0, 0.0, 0.0],
+             "orientation": [0.0, 0.0, 0.0] if hip_kind == "ball" else list(HINGE_FRAME),
+             "coordinates": list(hip_coords), "ranges": ranges(hip_coords)},
+            {"name": knee, "kind": "pin", "parent": "thigh", "child": "shank",
+             "parent_location": [0.0, 0.0, -float(thigh.length)], "orientation": list(HINGE_FRAME),
+             "coordinates": list(knee_coords), "ranges": ranges(knee_coords)},
+        ],
+        "markers": [["knee", "thigh", [0.0, 0.0, -float(thigh.length)]], ["toe", "shank", [0.0, 0.0, -float(shank.length)]]],
+        "actuators": [{"name": actuator_name(c), "coordinate": c, "range": list(r)}
+                      for c, r in zip(cmap.coordinate_names, _control_ranges(cfg, cmap))],
+    }
+
+
+def write_model(spec: dict, path) -> Path:
+    return atomic_path_write(Path(path), lambda tmp: run_worker("build", **{**spec, "path": str(tmp)}))
+
+
+def to_opensim(result: Result, directory, max_step: float = 2e-3) -> Export:
+    """Write the four files of ``result`` into ``directory`` (each atomically) and return what
+    was written with the arrays behind it."""
+    if not opensim_available():  # before any work
+        raise ConfigError("export --opensim needs the opensim package: pip install 'kickocp[opensim]'")
+    cfg = resolve(result.config)
+    if not np.all(np.isfinite(result["state"])):
+        raise ConfigError("export: the result has non-finite states (a diverged iterate): nothing to export")
+    model = build_model(cfg)
+    cmap = CoordinateMap(model)
+    motion = uniform_motion(result, model, max_step)
+    coords, speeds = cmap.to_opensim(motion.state)
+    forces = cmap.generalized_forces(motion.state, motion.control)
+    spans = {n: (coords[:, i].min(), coords[:, i].max()) for i, n in enumerate(cmap.coordinate_names)}
+    directory = Path(directory)
+    files = {
+        "model": write_model(model_spec(cfg, cmap, spans), directory / MODEL),
+        "kinematics": write_storage(directory / KINEMATICS, "kinematics", motion.t, list(cmap.coordinate_names), coords),
+        "controls": write_storage(directory / CONTROLS, "controls", motion.t,
+                                  [actuator_name(n) for n in cmap.coordinate_names], forces),
+        "markers": write_trc(directory / MARKERS, motion.t,
+                             {"knee": motion.knee @ GROUND_FROM_WORLD.T, "toe": motion.toe @ GROUND_FROM_WORLD.T}),
+    }
+    return Export(directory, files, motion, coords, speeds, forces, cmap)

@@ -1,0 +1,41 @@
+"""The leg's segments as rigid bodies: what an exporter needs and nothing else.
+
+This is the one place that reads the leg's mass distribution (today :class:`LegParameters`:
+thin rods with cylinder axial inertias, SPEC §3). Every body is described in its own frame:
+origin at the joint it turns about (hip for the thigh, knee for the distal segment), axes the
+kickocp body frame (the segment hangs along -e3 at the identity rotor, the knee hinge is e2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..models.leg import LegParameters
+
+
+@dataclass(frozen=True)
+class Segment:
+    name: str
+    mass: float
+    length: float  # joint to distal end, along -e3 of the body frame
+    com: np.ndarray  # centre of mass in the body frame (from the joint)
+    inertia: np.ndarray  # principal moments about the centre of mass, on the body axes e1, e2, e3
+    radius: float  # display only
+
+
+def leg_segments(params: LegParameters) -> tuple[Segment, Segment]:
+    """Thigh and distal segment (shank with foot) of ``params``.
+
+    The thigh's inertia in kickocp is about the hip (m l1²/3 across); about its centre of mass
+    (l1/2 down) that is m l1²/12. The shank's is already about its centre of mass (l2 below the
+    knee, length 2 l2: m (2 l2)²/12 = m l2²/3). The axial moments are m r²/2 for both.
+    """
+    p = params
+    hip_inertia = np.diag(np.asarray(p.thigh_inertia, float))
+    thigh_com = np.array([0.0, 0.0, -p.l1 / 2])
+    thigh_central = hip_inertia - p.m1 * (p.l1 / 2) ** 2 * np.array([1.0, 1.0, 0.0])  # parallel axes
+    shank_central = np.diag(np.asarray(p.shank_inertia, float))
+    return (Segment("thigh", p.m1, p.l1, thigh_com, thigh_central, p.radius),
+            Segment("shank", p.m2, 2 * p.l2, np.array([0.0, 0.0, -p.l2]), shank_central, p.radius))

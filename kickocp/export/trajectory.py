@@ -1,0 +1,62 @@
+"""A result's motion on a uniform time grid: the solved torques integrated accurately.
+
+Interpolating the nodes would put the interpolation's error into OpenSim's finite-difference
+accelerations. Instead the result's own controls (the transcription's control polynomials, or an
+indirect result's samples) are integrated from its initial state by 6th-order Gauss–Legendre on a
+grid that subdivides every interval into equal steps (:func:`kickocp.simulate.simulate`), so the
+samples are an accurate solution of the dynamics for the torques written next to them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import ConfigError
+from ..models import HamiltonianModel
+from ..result import Result
+from ..simulate import ReplayedTorque, simulate
+
+
+@dataclass
+class Motion:
+    t: np.ndarray
+    state: np.ndarray  # (n, nx) kickocp states
+    control: np.ndarray  # (n, nu) kickocp torques; at a node the mean of both sides (see below)
+    knee: np.ndarray  # (n, 3) world positions
+    toe: np.ndarray
+    node_indices: list[int]
+
+
+def uniform_motion(result: Result, model: HamiltonianModel, max_step: float = 2e-3) -> Motion:
+    """The motion of ``result`` sampled every ``h / ceil(h / max_step)`` (``h`` its node spacing).
+
+    The torques of a direct result jump at the nodes. At a node the sample is the mean of the
+    two one-sided values: a piecewise-linear interpolation of the samples (what OpenSim's
+    PrescribedController replays) then carries the right impulse across the jump, and its error
+    in the final state is second order in the step instead of first (docs/opensim.md measures it).
+    """
+    t_nodes = np.asarray(result["t"], float)
+    spacing = np.diff(t_nodes)
+    if len(t_nodes) < 2 or not np.allclose(spacing, spacing[0], rtol=1e-9, atol=0):
+        raise ConfigError("export needs a result on a uniform time grid (every kickocp solve has one)")
+    h = float(spacing[0])
+    substeps = max(1, math.ceil(h / max_step * (1 - 1e-12)))
+    torque = ReplayedTorque.from_result(result)
+    sim = simulate(model, result["state"][0], torque, float(t_nodes[-1]), h / substeps, "gauss6")
+    if sim.failure:
+        raise ConfigError(f"export: integrating the result's torques failed ({sim.failure})")
+    torque_fn = torque.function()
+    control = np.zeros((len(sim.t), model.nu))
+    hits = np.zeros(len(sim.t))
+    for (t0, t1, p), i0, i1 in zip(torque.segments(), sim.node_indices[:-1], sim.node_indices[1:]):
+        times = np.linspace(t0, t1, i1 - i0 + 1)
+        control[i0 : i1 + 1] += np.asarray(torque_fn.map(len(times))(times, p)).T
+        hits[i0 : i1 + 1] += 1
+    control /= hits[:, None]  # interior nodes are the end of one segment and the start of the next
+    points = [model.world_points(x[: model.nq]) for x in sim.state]
+    knee = np.array([np.asarray(k, float).ravel() for k, _ in points])
+    toe = np.array([np.asarray(f, float).ravel() for _, f in points])
+    return Motion(sim.t, sim.state, control, knee, toe, list(sim.node_indices))
