@@ -85,14 +85,32 @@ def quaternion_from_matrix(R, near=None) -> np.ndarray:
     return q
 
 
+def xyz_rate_matrix(angles) -> np.ndarray:
+    """``J`` with the body rate ``e = J (ȧ, ḃ, ċ)`` for ``R = R_x(a) R_y(b) R_z(c)``:
+    ``Rᵀ Ṙ`` collects ``ȧ R_z(c)ᵀ R_y(b)ᵀ e1 + ḃ R_z(c)ᵀ e2 + ċ e3``; ``det J = cos b``."""
+    _, b, c = angles
+    Rz, Ry = rz(c), ry(b)
+    return np.column_stack([Rz.T @ Ry.T @ [1.0, 0, 0], Rz.T @ [0, 1.0, 0], [0, 0, 1.0]])
+
+
+# How an SO(3) factor is exported: "gimbal" a CustomJoint of body-fixed X, Y, Z rotations (speeds
+# are the angles' rates: what OpenSim's InverseDynamicsTool assumes of every coordinate), or
+# "ball" a BallJoint (speeds are the parent-frame angular velocity; its coordinates' rates are not
+# its speeds, so OpenSim's inverse dynamics cannot be used on it: docs/opensim.md).
+ROTOR_JOINTS = ("gimbal", "ball")
+
+
 class CoordinateMap:
     """States, velocities and generalized forces of ``model`` in OpenSim's coordinates.
 
     One OpenSim joint per group factor, in order: an SO(2) factor is a PinJoint (one
-    coordinate), an SO(3) factor a BallJoint (three). ``coordinate_names`` name them.
+    coordinate), an SO(3) factor a ``rotor_joint`` (three, the X-Y-Z angles of its rotation).
+    ``coordinate_names`` name them.
     """
 
-    def __init__(self, model: HamiltonianModel, joint_names=("hip", "knee")):
+    def __init__(self, model: HamiltonianModel, joint_names=("hip", "knee"), rotor_joint: str = "gimbal"):
+        if rotor_joint not in ROTOR_JOINTS:
+            raise ValueError(f"rotor_joint must be one of {ROTOR_JOINTS} (got {rotor_joint!r})")
         self.model = model
         self.blocks = configuration_blocks(model)
         if len(joint_names) != len(self.blocks):
@@ -100,31 +118,38 @@ class CoordinateMap:
         self.joints = []  # (joint name, kind, coordinate names)
         for name, block in zip(joint_names, self.blocks):
             coords = (f"{name}_angle",) if block.kind == "angle" else tuple(f"{name}_r{a}" for a in "xyz")
-            self.joints.append((name, "pin" if block.kind == "angle" else "ball", coords))
+            self.joints.append((name, "pin" if block.kind == "angle" else rotor_joint, coords))
+        self.kinds = [kind for _, kind, _ in self.joints]
         self.coordinate_names = tuple(c for _, _, coords in self.joints for c in coords)
         x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
         self._force = ca.Function("generalized_force", [x, u], [model.generalized_force(x[: model.nq], u)])
 
-    def _rotations(self, q):
-        """The rotation matrix of each SO(3) factor at configuration ``q`` (one sample)."""
-        return [matrix_from_quaternion(q[b.slice]) for b in self.blocks if b.kind == "rotor"]
-
-    def _body_to_opensim(self, q, vectors):
-        """Body-frame algebra components (rates, torques) of every factor -> OpenSim's speeds'
-        components: unchanged on a pin, rotated into the parent frame (``R v``) on a ball."""
+    def _per_factor(self, q, vectors, ball, gimbal):
+        """Apply ``ball(R, v)`` or ``gimbal(angles, v)`` to each SO(3) factor's 3 components."""
         out, start = [], 0
-        for b in self.blocks:
+        for b, kind in zip(self.blocks, self.kinds):
             if b.kind == "angle":
                 out.append(vectors[start : start + 1])
                 start += 1
-            else:
-                out.append(matrix_from_quaternion(q[b.slice]) @ vectors[start : start + 3])
-                start += 3
+                continue
+            R = matrix_from_quaternion(q[b.slice])
+            v = vectors[start : start + 3]
+            out.append(ball(R, v) if kind == "ball" else gimbal(xyz_from_matrix(R), v))
+            start += 3
         return np.concatenate(out)
 
+    def speeds_of(self, q, velocity) -> np.ndarray:
+        """OpenSim's speeds for kickocp's body velocities: ball ``R e``, gimbal ``J⁻¹ e``."""
+        return self._per_factor(q, velocity, lambda R, e: R @ e, lambda c, e: np.linalg.solve(xyz_rate_matrix(c), e))
+
+    def forces_of(self, q, force) -> np.ndarray:
+        """The forces conjugate to OpenSim's speeds for kickocp's generalized forces (conjugate
+        to the body velocities): equal power, so ball ``R τ``, gimbal ``Jᵀ τ``."""
+        return self._per_factor(q, force, lambda R, f: R @ f, lambda c, f: xyz_rate_matrix(c).T @ f)
+
     def to_opensim(self, states) -> tuple[np.ndarray, np.ndarray]:
-        """``(coordinates, speeds)`` per sample (rows) for kickocp states (rows). Ball angles are
-        unwrapped along the samples (continuous in time, the same rotations)."""
+        """``(coordinates, speeds)`` per sample (rows) for kickocp states (rows). Rotor angles
+        are unwrapped along the samples (continuous in time, the same rotations)."""
         states = np.atleast_2d(np.asarray(states, float))
         velocities = np.asarray(self.model.velocities.map(len(states))(states.T)).T
         coords, speeds = [], []
@@ -133,7 +158,7 @@ class CoordinateMap:
             row = [[q[b.start]] if b.kind == "angle" else xyz_from_matrix(matrix_from_quaternion(q[b.slice]))
                    for b in self.blocks]
             coords.append(np.concatenate(row))
-            speeds.append(self._body_to_opensim(q, v))
+            speeds.append(self.speeds_of(q, v))
         return np.unwrap(np.array(coords), axis=0), np.array(speeds)
 
     def from_opensim(self, coordinates, speeds, near=None) -> np.ndarray:
@@ -143,18 +168,19 @@ class CoordinateMap:
         states, previous = [], None
         for i, (c, u) in enumerate(zip(coordinates, speeds)):
             q, v, ci = [], [], 0
-            for b in self.blocks:
+            for b, kind in zip(self.blocks, self.kinds):
                 if b.kind == "angle":
                     q.append(c[ci : ci + 1])
                     v.append(u[ci : ci + 1])
                     ci += 1
-                else:
-                    R = matrix_from_xyz(c[ci : ci + 3])
-                    ref = near[i][b.slice] if near is not None else (previous[b.slice] if previous is not None
-                                                                      else np.array([1.0, 0, 0, 0]))
-                    q.append(quaternion_from_matrix(R, ref))
-                    v.append(R.T @ u[ci : ci + 3])
-                    ci += 3
+                    continue
+                angles = c[ci : ci + 3]
+                R = matrix_from_xyz(angles)
+                ref = near[i][b.slice] if near is not None else (previous[b.slice] if previous is not None
+                                                                  else np.array([1.0, 0, 0, 0]))
+                q.append(quaternion_from_matrix(R, ref))
+                v.append(R.T @ u[ci : ci + 3] if kind == "ball" else xyz_rate_matrix(angles) @ u[ci : ci + 3])
+                ci += 3
             q, v = np.concatenate(q), np.concatenate(v)
             previous = q
             momenta = np.asarray(self.model.momenta(q, v)).ravel()
@@ -164,7 +190,13 @@ class CoordinateMap:
     def generalized_forces(self, states, controls) -> np.ndarray:
         """The forces conjugate to OpenSim's speeds for kickocp's torques ``controls`` at
         ``states`` (rows): the model's generalized forces (its torque convention applied),
-        a ball joint's rotated into its parent frame."""
+        mapped by :meth:`forces_of`."""
         states, controls = np.atleast_2d(states), np.atleast_2d(controls)
-        return np.array([self._body_to_opensim(x[: self.model.nq], np.asarray(self._force(x, u)).ravel())
+        return np.array([self.forces_of(x[: self.model.nq], np.asarray(self._force(x, u)).ravel())
                          for x, u in zip(states, controls)])
+
+    def speed_matrix(self, q) -> np.ndarray:
+        """``P`` with kickocp's body velocities ``v = P u`` for OpenSim's speeds ``u``."""
+        n = self.model.nv
+        return np.column_stack([self._per_factor(q, np.eye(n)[:, k], lambda R, u: R.T @ u,
+                                                 lambda c, u: xyz_rate_matrix(c) @ u) for k in range(n)])

@@ -69,8 +69,8 @@ def _control_ranges(cfg: dict, cmap: CoordinateMap) -> list[tuple[float, float]]
 
     Exact where an actuator's force is one of kickocp's torques; otherwise the smallest simple
     range holding every admissible force: the thesis convention's hip force γ - μ by interval
-    arithmetic, and a ball joint's parent-frame components by the norm of the thigh-frame box
-    (a box is not a box in a rotating frame).
+    arithmetic, and an SO(3) hip's components by the norm of the thigh-frame box (a box is not a
+    box in a rotating frame).
     """
     b, thesis = cfg["bounds"], cfg["model"]["torque_convention"] == "thesis"
     hip, knee = [tuple(map(float, b[k])) for k in ("hip_torque", "knee_torque")]
@@ -80,7 +80,7 @@ def _control_ranges(cfg: dict, cmap: CoordinateMap) -> list[tuple[float, float]]
             ranges.append(knee)
         elif kind == "pin":
             ranges.append((hip[0] - knee[1], hip[1] - knee[0]) if thesis else hip)
-        else:
+        else:  # R τ or Jᵀ τ: each component is τ on a unit vector, at most |τ|
             bound = math.sqrt(3) * max(abs(hip[0]), abs(hip[1])) + (max(abs(knee[0]), abs(knee[1])) if thesis else 0)
             ranges += [(-bound, bound)] * 3
     return ranges
@@ -108,9 +108,9 @@ def model_spec(cfg: dict, cmap: CoordinateMap, coordinate_spans=None) -> dict:
         "segments": [{"name": s.name, "mass": float(s.mass), "com": s.com.tolist(), "inertia": s.inertia.tolist(),
                       "length": float(s.length), "radius": float(s.radius)} for s in (thigh, shank)],
         "joints": [
-            # ball: parent the world frame, child the thigh's body frame, R = R_x R_y R_z
+            # ball or gimbal: parent the world frame, child the thigh's body frame, R = R_x R_y R_z
             {"name": hip, "kind": hip_kind, "parent": "pelvis", "child": "thigh", "parent_location": [0.0, 0.0, 0.0],
-             "orientation": [0.0, 0.0, 0.0] if hip_kind == "ball" else list(HINGE_FRAME),
+             "orientation": list(HINGE_FRAME) if hip_kind == "pin" else [0.0, 0.0, 0.0],
              "coordinates": list(hip_coords), "ranges": ranges(hip_coords)},
             {"name": knee, "kind": "pin", "parent": "thigh", "child": "shank",
              "parent_location": [0.0, 0.0, -float(thigh.length)], "orientation": list(HINGE_FRAME),
@@ -126,16 +126,17 @@ def write_model(spec: dict, path) -> Path:
     return atomic_path_write(Path(path), lambda tmp: run_worker("build", **{**spec, "path": str(tmp)}))
 
 
-def to_opensim(result: Result, directory, max_step: float = 2e-3) -> Export:
+def to_opensim(result: Result, directory, max_step: float = 2e-3, rotor_joint: str = "gimbal") -> Export:
     """Write the four files of ``result`` into ``directory`` (each atomically) and return what
-    was written with the arrays behind it."""
+    was written with the arrays behind it. ``max_step``: the largest sample spacing;
+    ``rotor_joint``: how the roundhouse hip is exported (:data:`~.coordinates.ROTOR_JOINTS`)."""
     if not opensim_available():  # before any work
         raise ConfigError("export --opensim needs the opensim package: pip install 'kickocp[opensim]'")
     cfg = resolve(result.config)
     if not np.all(np.isfinite(result["state"])):
         raise ConfigError("export: the result has non-finite states (a diverged iterate): nothing to export")
     model = build_model(cfg)
-    cmap = CoordinateMap(model)
+    cmap = CoordinateMap(model, rotor_joint=rotor_joint)
     motion = uniform_motion(result, model, max_step)
     coords, speeds = cmap.to_opensim(motion.state)
     forces = cmap.generalized_forces(motion.state, motion.control)

@@ -49,14 +49,15 @@ def build(spec: dict) -> dict:
         body.addComponent(frame)
         frame.attachGeometry(osim.Cylinder(seg["radius"], seg["length"] / 2))
     for j in spec["joints"]:
-        kind = osim.BallJoint if j["kind"] == "ball" else osim.PinJoint
-        joint = kind(j["name"], bodies[j["parent"]], _vec(osim, j["parent_location"]), _vec(osim, j["orientation"]),
-                     bodies[j["child"]], osim.Vec3(0), _vec(osim, j["orientation"]))
-        for i, (name, (lo, hi)) in enumerate(zip(j["coordinates"], j["ranges"])):
-            c = joint.upd_coordinates(i)
-            c.setName(name)
-            c.setRangeMin(lo)
-            c.setRangeMax(hi)
+        frames = (bodies[j["parent"]], _vec(osim, j["parent_location"]), _vec(osim, j["orientation"]),
+                  bodies[j["child"]], osim.Vec3(0), _vec(osim, j["orientation"]))
+        if j["kind"] == "gimbal":
+            joint = osim.CustomJoint(j["name"], *frames, _xyz_rotations(osim, j["coordinates"]))
+        else:
+            joint = (osim.BallJoint if j["kind"] == "ball" else osim.PinJoint)(j["name"], *frames)
+        if j["kind"] != "gimbal":  # a CustomJoint's coordinates are named by its transform
+            for i, name in enumerate(j["coordinates"]):
+                joint.upd_coordinates(i).setName(name)
         m.addJoint(joint)
     for name, body, location in spec["markers"]:
         m.addMarker(osim.Marker(name, bodies[body], _vec(osim, location)))
@@ -67,9 +68,29 @@ def build(spec: dict) -> dict:
         act.setMinControl(a["range"][0])
         act.setMaxControl(a["range"][1])
         m.addForce(act)
+    m.finalizeFromProperties()
+    for j in spec["joints"]:
+        for name, (lo, hi) in zip(j["coordinates"], j["ranges"]):
+            coordinate = m.updCoordinateSet().get(name)
+            coordinate.setRangeMin(lo)
+            coordinate.setRangeMax(hi)
     m.finalizeConnections()
     m.printToXML(spec["path"])
     return {"path": spec["path"]}
+
+
+def _xyz_rotations(osim, names):
+    """Three rotations about X, then the new Y, then the newer Z (each coordinate the angle,
+    through the identity function), no translation."""
+    transform = osim.SpatialTransform()
+    for i, (name, axis) in enumerate(zip(names, ([1, 0, 0], [0, 1, 0], [0, 0, 1]))):
+        rotation = transform.updTransformAxis(i)
+        coordinates = osim.ArrayStr()
+        coordinates.append(name)
+        rotation.setCoordinateNames(coordinates)
+        rotation.setAxis(_vec(osim, axis))
+        rotation.set_function(osim.LinearFunction(1.0, 0.0))
+    return transform
 
 
 def _load(path):
@@ -169,7 +190,10 @@ def forward(request: dict) -> dict:
         controls.getDataColumn(actuator.getName(), column)
         values = [column.get(k) for k in range(column.getSize())]
         controller.addActuator(actuator)
-        controller.prescribeControlForActuator(actuator.getName(), osim.PiecewiseLinearFunction(len(t), t, values))
+        function = osim.PiecewiseLinearFunction()
+        for tk, value in zip(t, values):
+            function.addPoint(tk, value)
+        controller.prescribeControlForActuator(actuator.getName(), function)
     model.addController(controller)
     state = model.initSystem()
     _set(model, state, request["coordinates"], request["speeds"])

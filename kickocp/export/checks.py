@@ -1,0 +1,106 @@
+"""OpenSim's own mechanics on an exported kick, against kickocp's (docs/opensim.md).
+
+Each check asks OpenSim (in its own process) and compares with kickocp's numbers:
+:func:`model_agreement` the kinematics, mass properties and speed convention at given states,
+:func:`inverse_dynamics_agreement` OpenSim's InverseDynamicsTool on the exported motion against
+the exported torques, :func:`forward_agreement` OpenSim's Manager driven by the exported
+controls against kickocp's final state.
+"""
+
+from __future__ import annotations
+
+import tempfile
+
+import numpy as np
+
+from ..models import HamiltonianModel
+from .coordinates import GROUND_FROM_WORLD, CoordinateMap
+from .files import read_storage
+from .opensim import Export, run_worker
+
+
+def _world(model: HamiltonianModel, point) -> np.ndarray:
+    """A Leg point in world coordinates (the planar Leg works in the plane's (h, z) = (-x, z))."""
+    p = np.asarray(point, float).ravel()
+    return np.array([-p[0], 0.0, p[1]]) if model.plane_leg else p
+
+
+def kickocp_mass_properties(model: HamiltonianModel, q) -> tuple[float, np.ndarray]:
+    """Total mass and centre of mass (world) of the leg at configuration ``q``, from kickocp's Leg."""
+    w, p = model.rotors(q), model.params
+    com = (p.m1 * _world(model, model.leg.thigh_com(w[0])) + p.m2 * _world(model, model.leg.shank_com(*w))) / (p.m1 + p.m2)
+    return p.m1 + p.m2, com
+
+
+def model_agreement(export: Export, states) -> dict:
+    """Largest differences between OpenSim and kickocp at ``states`` (kickocp states, rows)."""
+    cmap, model = export.coordinate_map, export.coordinate_map.model
+    states = np.atleast_2d(states)
+    coords, speeds = cmap.to_opensim(states)
+    got = run_worker("inspect", model=str(export.files["model"]), coordinates=coords.tolist(), speeds=speeds.tolist())
+    C = GROUND_FROM_WORLD
+    out = {"knee": 0.0, "toe": 0.0, "total_mass": 0.0, "com": 0.0, "mass_matrix": 0.0, "thigh_rotation": 0.0,
+           "thigh_angular_velocity": 0.0, "round_trip": 0.0}
+    back = cmap.from_opensim(coords, speeds, near=states)
+    out["round_trip"] = float(np.max(np.abs(back - states)))
+    velocities = np.asarray(model.velocities.map(len(states))(states.T)).T
+    for k, x in enumerate(states):
+        q = x[: model.nq]
+        knee, toe = (np.asarray(p, float).ravel() for p in model.world_points(q))
+        out["knee"] = max(out["knee"], np.max(np.abs(np.array(got["markers"]["knee"][k]) - C @ knee)))
+        out["toe"] = max(out["toe"], np.max(np.abs(np.array(got["markers"]["toe"][k]) - C @ toe)))
+        mass, com = kickocp_mass_properties(model, q)
+        out["total_mass"] = max(out["total_mass"], abs(got["total_mass"][k] - mass))
+        out["com"] = max(out["com"], np.max(np.abs(np.array(got["com"][k]) - C @ com)))
+        P = cmap.speed_matrix(q)
+        G = np.asarray(model.metric(q), float)
+        out["mass_matrix"] = max(out["mass_matrix"], np.max(np.abs(np.array(got["mass_matrix"][k]) - P.T @ G @ P)))
+        # The thigh's orientation and angular velocity: kickocp's rotor and body rate, seen in ground.
+        w = model.rotors(q)[0]
+        R = np.column_stack([_world(model, model.leg._rotate(w, e)) for e in
+                             ([[1.0, 0.0], [0.0, 1.0]] if model.plane_leg else np.eye(3))])
+        if model.plane_leg:  # the plane's two directions are world -e1 and e3; e2 is the hinge
+            R = np.column_stack([-R[:, 0], [0.0, 1.0, 0.0], R[:, 1]])
+        out["thigh_rotation"] = max(out["thigh_rotation"], np.max(np.abs(np.array(got["rotation"]["thigh"][k]) - C @ R)))
+        e = np.array([0.0, velocities[k][0], 0.0]) if model.plane_leg else velocities[k][:3]
+        out["thigh_angular_velocity"] = max(out["thigh_angular_velocity"],
+                                            np.max(np.abs(np.array(got["omega"]["thigh"][k]) - C @ R @ e)))
+    out["coordinate_names"] = got["coordinate_names"]
+    return out
+
+
+def inverse_dynamics_agreement(export: Export, skip: int = 10) -> dict:
+    """OpenSim's inverse dynamics of the exported motion against the exported generalized forces,
+    ``skip`` samples left out at each end (the splines' end effects)."""
+    t = export.motion.t
+    with tempfile.TemporaryDirectory() as out_dir:
+        got = run_worker("inverse_dynamics", model=str(export.files["model"]), kinematics=str(export.files["kinematics"]),
+                         start=float(t[0]), end=float(t[-1]), out_dir=out_dir)
+    names = export.coordinate_map.coordinate_names
+    columns = [got["labels"].index(f"{n}_moment") for n in names]
+    forces = np.array(got["forces"])[:, columns]
+    times = np.array(got["t"])
+    index = np.clip(np.searchsorted(t, times), 1, len(t) - 1)  # OpenSim may drop an end sample
+    index = np.where(np.abs(t[index - 1] - times) < np.abs(t[index] - times), index - 1, index)
+    if np.max(np.abs(t[index] - times)) > 1e-3 * (t[1] - t[0]):  # OpenSim writes 8 digits
+        raise RuntimeError("OpenSim's inverse dynamics is not on the exported grid")
+    inner = (index >= skip) & (index < len(t) - skip)
+    error = forces[inner] - export.forces[index[inner]]
+    peak = float(np.max(np.abs(export.forces)))
+    rms = np.sqrt(np.mean(error**2, axis=0))
+    return {"rms_error": rms.tolist(), "max_error": np.max(np.abs(error), axis=0).tolist(), "peak": peak,
+            "relative_rms": float(np.max(rms) / peak), "opensim": forces, "t": times, "samples": len(t), "skip": skip}
+
+
+def forward_agreement(export: Export, final_state, accuracy: float = 1e-10) -> dict:
+    """OpenSim's forward simulation under the exported controls (piecewise linear between the
+    samples) from the exported start, against kickocp's ``final_state``."""
+    cmap = export.coordinate_map
+    got = run_worker("forward", model=str(export.files["model"]), controls=str(export.files["controls"]),
+                     coordinates=export.coordinates[0].tolist(), speeds=export.speeds[0].tolist(), accuracy=accuracy)
+    state = cmap.from_opensim(np.array([got["coordinates"]]), np.array([got["speeds"]]), near=np.atleast_2d(final_state))[0]
+    coords, speeds = cmap.to_opensim(np.atleast_2d(final_state))
+    return {"t": got["t"], "state": state, "state_error": float(np.max(np.abs(state - final_state))),
+            "coordinate_error": float(np.max(np.abs(np.array(got["coordinates"]) - coords[0]
+                                                    - 2 * np.pi * np.round((np.array(got["coordinates"]) - coords[0]) / (2 * np.pi))))),
+            "speed_error": float(np.max(np.abs(np.array(got["speeds"]) - speeds[0])))}
