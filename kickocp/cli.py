@@ -58,6 +58,15 @@ def _parser() -> argparse.ArgumentParser:
     animate.add_argument("--speed", type=float, default=1.0, help="playback speed (0.5 = half speed)")
     animate.add_argument("--html", metavar="FILE", help="write a self-contained offline page instead of serving")
 
+    export = sub.add_parser("export", help="write a result as an OpenSim model and motion (docs/opensim.md)")
+    export.add_argument("result", metavar="RESULT_DIR", help="folder written by kickocp solve")
+    export.add_argument("--opensim", required=True, metavar="DIR", help="folder for leg.osim, kinematics.mot, "
+                        "controls.sto, markers.trc")
+    export.add_argument("--step", type=float, default=2e-3, help="largest sample spacing (default 0.002)")
+    export.add_argument("--hip-joint", choices=["gimbal", "ball"], default="gimbal",
+                        help="roundhouse hip as a CustomJoint of X-Y-Z rotations (default; OpenSim's inverse "
+                             "dynamics works on it) or a BallJoint")
+
     plot = sub.add_parser("plot", help="thesis chapter 3 figures of one or more results")
     plot.add_argument("results", metavar="RESULT_DIR", nargs="+", help="folders written by kickocp solve")
     plot.add_argument("--out", help="figure folder (default: <first RESULT_DIR>/figures)")
@@ -208,6 +217,21 @@ def _plot(args) -> int:
     return EXIT_OK
 
 
+def _export(args) -> int:
+    if not 0 < args.step < math.inf:
+        raise _BadInput(f"--step must be positive and finite (got {args.step})")
+    from .export import to_opensim
+
+    try:
+        written = to_opensim(_load_result(args.result, "result"), args.opensim, args.step, args.hip_joint)
+    except OSError as exc:
+        raise _BadInput(f"cannot write to {args.opensim}: {exc}") from None
+    motion = written.motion
+    print(f"written {', '.join(p.name for p in written.files.values())} to {args.opensim}/ "
+          f"({len(motion.t)} samples every {motion.t[1] - motion.t[0]:.4g}, t in [0, {motion.t[-1]:.6g}])")
+    return EXIT_OK
+
+
 def _solve_roundhouse_starts(args, cfg):
     """``--init torus`` and ``--starts K``: guesses that only the roundhouse kick has."""
     from .starts import GuessFailed, multistart, torus_guess
@@ -250,7 +274,8 @@ def main(argv=None) -> int:
     from .config import ConfigError
 
     try:
-        return {"solve": _solve, "simulate": _simulate, "animate": _animate, "plot": _plot}[args.command](args)
+        return {"solve": _solve, "simulate": _simulate, "animate": _animate, "plot": _plot,
+                "export": _export}[args.command](args)
     except (ConfigError, _BadInput) as exc:  # bad input only: any other error is a bug and shows its traceback
         print(f"kickocp: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

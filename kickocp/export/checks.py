@@ -14,6 +14,7 @@ import tempfile
 import numpy as np
 
 from ..models import HamiltonianModel
+from ..simulate import ReplayedTorque, simulate
 from .coordinates import GROUND_FROM_WORLD, CoordinateMap
 from .files import read_storage
 from .opensim import Export, run_worker
@@ -69,6 +70,17 @@ def model_agreement(export: Export, states) -> dict:
     return out
 
 
+def interpolation_error(export: Export) -> dict:
+    """kickocp's own prediction of what replaying the samples costs: its torques, piecewise
+    linear between the exported samples, integrated accurately (Gauss–Legendre 6 on the samples'
+    grid), against the motion's final state. OpenSim interpolates the generalized forces
+    instead, the same quantity on a pin hip and of the same second order on a rotor hip."""
+    motion, model = export.motion, export.coordinate_map.model
+    torque = ReplayedTorque.from_samples(motion.t, motion.control)
+    sim = simulate(model, motion.state[0], torque, float(motion.t[-1]), float(motion.t[1] - motion.t[0]), "gauss6")
+    return {"state": sim.state[-1], "state_error": float(np.max(np.abs(sim.state[-1] - motion.state[-1])))}
+
+
 def inverse_dynamics_agreement(export: Export, skip: int = 10) -> dict:
     """OpenSim's inverse dynamics of the exported motion against the exported generalized forces,
     ``skip`` samples left out at each end (the splines' end effects)."""
@@ -92,9 +104,10 @@ def inverse_dynamics_agreement(export: Export, skip: int = 10) -> dict:
             "relative_rms": float(np.max(rms) / peak), "opensim": forces, "t": times, "samples": len(t), "skip": skip}
 
 
-def forward_agreement(export: Export, final_state, accuracy: float = 1e-10) -> dict:
+def forward_agreement(export: Export, final_state, accuracy: float = 1e-12) -> dict:
     """OpenSim's forward simulation under the exported controls (piecewise linear between the
-    samples) from the exported start, against kickocp's ``final_state``."""
+    samples) from the exported start, against kickocp's ``final_state``. (At accuracy 1e-10
+    OpenSim's own integration error, 1e-7 here, shows beside the interpolation's.)"""
     cmap = export.coordinate_map
     got = run_worker("forward", model=str(export.files["model"]), controls=str(export.files["controls"]),
                      coordinates=export.coordinates[0].tolist(), speeds=export.speeds[0].tolist(), accuracy=accuracy)
