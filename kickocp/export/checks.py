@@ -67,6 +67,7 @@ def model_agreement(export: Export, states) -> dict:
         out["thigh_angular_velocity"] = max(out["thigh_angular_velocity"],
                                             np.max(np.abs(np.array(got["omega"]["thigh"][k]) - C @ R @ e)))
     out["coordinate_names"] = got["coordinate_names"]
+    out["markers"] = {name: np.array(path) @ C for name, path in got["markers"].items()}  # back to kickocp's world
     return out
 
 

@@ -148,7 +148,7 @@ class CoordinateMap:
         return self._per_factor(q, force, lambda R, f: R @ f, lambda c, f: xyz_rate_matrix(c).T @ f)
 
     def to_opensim(self, states) -> tuple[np.ndarray, np.ndarray]:
-        """``(coordinates, speeds)`` per sample (rows) for kickocp states (rows). Rotor angles
+        """``(coordinates, speeds)`` per sample (rows) for kickocp states (rows). A rotor's angles
         are unwrapped along the samples (continuous in time, the same rotations)."""
         states = np.atleast_2d(np.asarray(states, float))
         velocities = np.asarray(self.model.velocities.map(len(states))(states.T)).T
@@ -159,7 +159,13 @@ class CoordinateMap:
                    for b in self.blocks]
             coords.append(np.concatenate(row))
             speeds.append(self.speeds_of(q, v))
-        return np.unwrap(np.array(coords), axis=0), np.array(speeds)
+        coords = np.array(coords)
+        ci = 0
+        for b in self.blocks:  # kickocp's own angles are continuous already: left as they are
+            if b.kind == "rotor":
+                coords[:, ci : ci + 3] = np.unwrap(coords[:, ci : ci + 3], axis=0)
+            ci += 1 if b.kind == "angle" else 3
+        return coords, np.array(speeds)
 
     def from_opensim(self, coordinates, speeds, near=None) -> np.ndarray:
         """kickocp states for OpenSim coordinates and speeds (rows); quaternion signs nearest

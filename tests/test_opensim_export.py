@@ -1,0 +1,203 @@
+"""The OpenSim export: the coordinate mapping (against scipy and finite differences), and the
+exported model and motion checked by OpenSim's own mechanics (skipped without opensim).
+
+OpenSim runs in its own process (kickocp/export/opensim_worker.py says why); the results are
+small-N solves of the shipped configs, solved once per session.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from kickocp import load, load_config, solve
+from kickocp.config import apply_override
+from kickocp.export.coordinates import (GROUND_FROM_WORLD, CoordinateMap, matrix_from_quaternion, matrix_from_xyz,
+                                        quaternion_from_matrix, xyz_from_matrix, xyz_rate_matrix)
+from kickocp.export.opensim import opensim_available
+from kickocp.kicks import build_model
+
+needs_opensim = pytest.mark.skipif(not opensim_available(), reason="opensim is not installed (pip install '.[opensim]')")
+
+
+def _config(name, N):
+    cfg = apply_override(load_config(f"configs/{name}.toml"), f"method.N={N}")
+    return apply_override(cfg, "method.refine_from=0") if name == "roundhouse_kick" else cfg
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    out = {}
+    for name, N in (("planar_front_kick", 30), ("roundhouse_kick", 30)):
+        result = solve(_config(name, N))
+        assert result.solved
+        out[name] = load(result.save(tmp_path_factory.mktemp(name)))
+    return out
+
+
+def _random_states(model, rng, n=20):
+    q = rng.normal(size=(n, model.nq))
+    if model.nq == 5:
+        q[:, :4] /= np.linalg.norm(q[:, :4], axis=1, keepdims=True)
+    return np.hstack([q, rng.normal(size=(n, model.nv))])
+
+
+# --- the mapping, without OpenSim -----------------------------------------------------------------
+def test_xyz_angles_are_scipy_intrinsic_xyz(rng):
+    for _ in range(50):
+        angles = rng.uniform(-3, 3, 3) * np.array([1, 0.5, 1])
+        R = matrix_from_xyz(angles)
+        assert np.allclose(R, Rotation.from_euler("XYZ", angles).as_matrix(), atol=1e-14)
+        assert np.allclose(matrix_from_xyz(xyz_from_matrix(R)), R, atol=1e-13)
+
+
+def test_quaternion_matrix_round_trip_against_scipy(rng):
+    for _ in range(50):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        R = matrix_from_quaternion(q)
+        assert np.allclose(R, Rotation.from_quat(np.roll(q, -1)).as_matrix(), atol=1e-14)
+        assert np.allclose(quaternion_from_matrix(R, near=q), q, atol=1e-14)
+
+
+def test_rate_matrix_is_the_body_rate_of_the_angles(rng):
+    """e = J ċ against Rᵀ Ṙ by central differences."""
+    h = 1e-6
+    for _ in range(20):
+        c, cdot = rng.uniform(-1.2, 1.2, 3), rng.normal(size=3)
+        Rdot = (matrix_from_xyz(c + h * cdot) - matrix_from_xyz(c - h * cdot)) / (2 * h)
+        W = matrix_from_xyz(c).T @ Rdot
+        assert np.allclose([W[2, 1], W[0, 2], W[1, 0]], xyz_rate_matrix(c) @ cdot, atol=1e-8)
+
+
+def test_ground_is_y_up_and_a_rotation():
+    assert np.allclose(GROUND_FROM_WORLD @ GROUND_FROM_WORLD.T, np.eye(3)) and np.isclose(np.linalg.det(GROUND_FROM_WORLD), 1)
+    assert np.allclose(GROUND_FROM_WORLD @ [0, 0, 1], [0, 1, 0])  # kickocp's up is OpenSim's Y
+
+
+@pytest.mark.parametrize("problem", ["planar_front_kick", "roundhouse_kick"])
+@pytest.mark.parametrize("rotor_joint", ["gimbal", "ball"])
+def test_states_round_trip_and_power_is_kept(problem, rotor_joint, rng):
+    cfg = _config(problem, 10)
+    model = build_model(cfg)
+    cmap = CoordinateMap(model, rotor_joint=rotor_joint)
+    states = _random_states(model, rng)
+    coords, speeds = cmap.to_opensim(states)
+    back = cmap.from_opensim(coords, speeds, near=states)
+    assert np.max(np.abs(back - states)) < 1e-12
+    # forces conjugate to the speeds: the same power as kickocp's torques on its body rates
+    controls = rng.normal(size=(len(states), model.nu))
+    forces = cmap.generalized_forces(states, controls)
+    power = np.asarray(model.power.map(len(states))(states.T, controls.T)).ravel()
+    assert np.allclose(np.sum(forces * speeds, axis=1), power, rtol=1e-12, atol=1e-12)
+
+
+# --- OpenSim's own mechanics on the exported files ----------------------------------------------------
+def _export(results, problem, tmp_path, **kw):
+    from kickocp.export import to_opensim
+
+    return to_opensim(results[problem], tmp_path / problem, **kw)
+
+
+@needs_opensim
+@pytest.mark.parametrize("problem,rotor_joint", [("planar_front_kick", "gimbal"), ("roundhouse_kick", "gimbal"),
+                                                 ("roundhouse_kick", "ball")])
+def test_opensim_model_matches_kickocp(results, problem, rotor_joint, tmp_path, rng):
+    """Positions of knee and toe, total mass, centre of mass, mass matrix, the thigh's rotation and
+    angular velocity (the joints' conventions, measured in OpenSim) at the result's nodes and at
+    random states, to 1e-12."""
+    from kickocp.export.checks import model_agreement
+
+    export = _export(results, problem, tmp_path, rotor_joint=rotor_joint)
+    result = results[problem]
+    nodes = result["state"].copy()
+    if problem == "roundhouse_kick":  # the solved rotors are unit to 1e-13; OpenSim normalises
+        nodes[:, :4] /= np.linalg.norm(nodes[:, :4], axis=1, keepdims=True)
+    for states in (nodes, _random_states(export.coordinate_map.model, rng)):
+        got = model_agreement(export, states)
+        for key in ("knee", "toe", "total_mass", "com", "mass_matrix", "thigh_rotation", "thigh_angular_velocity",
+                    "round_trip"):
+            assert got[key] < 1e-12, (key, got[key])
+    got = model_agreement(export, nodes)
+    assert np.max(np.abs(got["markers"]["knee"] - result["knee_position"])) < 1e-12
+    assert np.max(np.abs(got["markers"]["toe"] - result["foot_position"])) < 1e-12
+
+
+@needs_opensim
+@pytest.mark.parametrize("problem", ["planar_front_kick", "roundhouse_kick"])
+def test_opensim_inverse_dynamics_recovers_the_torques(results, problem, tmp_path):
+    from kickocp.export.checks import inverse_dynamics_agreement
+
+    got = inverse_dynamics_agreement(_export(results, problem, tmp_path))
+    assert got["relative_rms"] < 0.01, got["rms_error"]
+
+
+@needs_opensim
+def test_opensim_inverse_dynamics_misreads_a_ball_joint(results, tmp_path):
+    """Why the roundhouse hip is a CustomJoint: on a BallJoint OpenSim's inverse dynamics takes the
+    angles' rates for the speeds, and misses the torques by more than their size."""
+    from kickocp.export.checks import inverse_dynamics_agreement
+
+    got = inverse_dynamics_agreement(_export(results, "roundhouse_kick", tmp_path, rotor_joint="ball"))
+    assert got["relative_rms"] > 0.5
+
+
+@needs_opensim
+@pytest.mark.parametrize("problem", ["planar_front_kick", "roundhouse_kick"])
+def test_opensim_forward_simulation_reaches_the_final_state(results, problem, tmp_path):
+    """Driven by the exported controls (piecewise linear), OpenSim ends where kickocp's motion
+    ends, within twice kickocp's own prediction of the interpolation error, which is second order:
+    halving the spacing divides the miss by about 4."""
+    from kickocp.export.checks import forward_agreement, interpolation_error
+
+    misses = []
+    for step in (8e-3, 4e-3):
+        export = _export(results, problem, tmp_path / str(step), max_step=step)
+        predicted = interpolation_error(export)["state_error"]
+        got = forward_agreement(export, export.motion.state[-1])
+        assert got["state_error"] < 2 * predicted, (got["state_error"], predicted)
+        misses.append(got["state_error"])
+    # N = 30: h = t1/30 = 0.08 (planar) or 0.07, so the steps are h/10 or h/9 and h/20 or h/18:
+    # the spacing halves and a second-order miss falls by 4
+    assert 3.0 < misses[0] / misses[1] < 5.0, misses
+
+
+@needs_opensim
+def test_export_cli_writes_the_four_files(results, tmp_path):
+    from kickocp.cli import main
+    from kickocp.export.files import read_storage
+
+    source = results["roundhouse_kick"].save(tmp_path / "kick")
+    assert main(["export", str(source), "--opensim", str(tmp_path / "out")]) == 0
+    names = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert names == ["controls.sto", "kinematics.mot", "leg.osim", "markers.trc"]  # no temporary files left
+    labels, data = read_storage(tmp_path / "out" / "kinematics.mot")
+    assert labels == ["time", "hip_rx", "hip_ry", "hip_rz", "knee_angle"]
+    assert "inDegrees=no" in (tmp_path / "out" / "kinematics.mot").read_text()
+    assert np.allclose(np.diff(data[:, 0]), data[1, 0], rtol=1e-9)  # a uniform grid
+    assert abs(data[-1, 0] - results["roundhouse_kick"].final_time) < 1e-12
+
+
+def test_export_without_opensim_is_one_line(results, tmp_path, monkeypatch, capsys):
+    from kickocp import cli
+    from kickocp.export import opensim as export_opensim
+
+    monkeypatch.setattr(export_opensim, "opensim_available", lambda: False)
+    source = results["planar_front_kick"].save(tmp_path / "kick")
+    assert cli.main(["export", str(source), "--opensim", str(tmp_path / "out")]) == 2
+    assert "pip install 'kickocp[opensim]'" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_worker_imports_no_casadi():
+    """The worker must not load casadi (OpenSim's bundled libcasadi clashes with it)."""
+    from kickocp.export.opensim import WORKER
+
+    code = ("import runpy, sys; sys.argv = ['w']; sys.modules['opensim'] = None\n"
+            f"runpy.run_path({str(WORKER)!r}, run_name='not_main'); print('casadi' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
