@@ -154,16 +154,16 @@ def test_opensim_forward_simulation_reaches_the_final_state(results, problem, tm
     halving the spacing divides the miss by about 4."""
     from kickocp.export.checks import forward_agreement, interpolation_error
 
-    misses = []
+    misses, spacings = [], []
     for step in (8e-3, 4e-3):
         export = _export(results, problem, tmp_path / str(step), max_step=step)
         predicted = interpolation_error(export)["state_error"]
         got = forward_agreement(export, export.motion.state[-1])
         assert got["state_error"] < 2 * predicted, (got["state_error"], predicted)
         misses.append(got["state_error"])
-    # N = 30: h = t1/30 = 0.08 (planar) or 0.07, so the steps are h/10 or h/9 and h/20 or h/18:
-    # the spacing halves and a second-order miss falls by 4
-    assert 3.0 < misses[0] / misses[1] < 5.0, misses
+        spacings.append(export.motion.t[1] - export.motion.t[0])
+    second_order = (spacings[0] / spacings[1]) ** 2  # about 3.6: the spacings are about 0.0075 and 0.004
+    assert 0.8 * second_order < misses[0] / misses[1] < 1.25 * second_order, (misses, spacings)
 
 
 @needs_opensim

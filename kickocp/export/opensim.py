@@ -32,6 +32,7 @@ MODEL, KINEMATICS, CONTROLS, MARKERS = "leg.osim", "kinematics.mot", "controls.s
 HINGE_FRAME = (-math.pi / 2, 0.0, 0.0)
 CYLINDER_FRAME = (math.pi / 2, 0.0, 0.0)  # an OpenSim Cylinder's axis is its frame's Y: put it on e3
 WORKER = Path(__file__).with_name("opensim_worker.py")
+GIMBAL_LOCK = 1e-3  # smallest |cos| of the middle X-Y-Z angle (the rate map's determinant) accepted
 
 
 def opensim_available() -> bool:
@@ -140,6 +141,10 @@ def to_opensim(result: Result, directory, max_step: float = 2e-3, rotor_joint: s
     motion = uniform_motion(result, model, max_step)
     coords, speeds = cmap.to_opensim(motion.state)
     forces = cmap.generalized_forces(motion.state, motion.control)
+    for (name, kind, names), start in zip(cmap.joints, np.cumsum([0] + [len(j[2]) for j in cmap.joints])):
+        if kind != "pin" and np.min(np.abs(np.cos(coords[:, start + 1]))) < GIMBAL_LOCK:
+            raise ConfigError(f"export: the {name} passes within {GIMBAL_LOCK:g} of the X-Y-Z angles' singularity "
+                              f"({names[1]} = ±π/2), where OpenSim's coordinates cannot follow it")
     spans = {n: (coords[:, i].min(), coords[:, i].max()) for i, n in enumerate(cmap.coordinate_names)}
     directory = Path(directory)
     files = {
