@@ -201,3 +201,43 @@ def test_worker_imports_no_casadi():
             f"runpy.run_path({str(WORKER)!r}, run_name='not_main'); print('casadi' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
+
+
+def _cells(text: str) -> list[str]:
+    return [c.strip() for line in text.splitlines() if line.startswith("|") and "---" not in line
+            for c in line.strip().strip("|").split("|")]
+
+
+def _same(doc: str, new: str) -> bool:
+    """A doc cell against its regenerated value: the same print, or both at rounding level
+    (below 1e-12, where the last bits differ between machines), or within 1 % (3 digits)."""
+    if doc == new:
+        return True
+    try:
+        a, b = float(doc.split()[0]), float(new.split()[0])
+    except ValueError:
+        return False
+    return (abs(a) < 1e-12 and abs(b) < 1e-12) or abs(a - b) <= 0.01 * abs(b)
+
+
+@needs_opensim
+@pytest.mark.slow
+def test_doc_numbers_are_the_measured_ones():
+    """docs/opensim.md's tables are what scripts/opensim_agreement.py prints (about 2 minutes)."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("opensim_agreement", root / "scripts" / "opensim_agreement.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    doc = (root / "docs" / "opensim.md").read_text()
+    block = doc.split("<!-- opensim-agreement -->")[1].split("<!-- /opensim-agreement -->")[0]
+    rows = script.measure()
+    doc_cells, new_cells = _cells(block), _cells(script.tables(rows))
+    assert len(doc_cells) == len(new_cells)
+    mismatched = [(d, n) for d, n in zip(doc_cells, new_cells) if not _same(d, n)]
+    assert not mismatched, mismatched
+    for r in rows.values():  # what the prose says of the tables
+        assert r["id"]["gimbal"]["relative_rms"] < 0.01 and r["id"].get("ball", {"relative_rms": 1})["relative_rms"] > 0.5
+        assert all(f["opensim"] < 2 * f["predicted"] for f in r["forward"])

@@ -108,7 +108,7 @@ def inverse_dynamics_agreement(export: Export, skip: int = 10) -> dict:
 def forward_agreement(export: Export, final_state, accuracy: float = 1e-12) -> dict:
     """OpenSim's forward simulation under the exported controls (piecewise linear between the
     samples) from the exported start, against kickocp's ``final_state``. (At accuracy 1e-10
-    OpenSim's own integration error, 1e-7 here, shows beside the interpolation's.)"""
+    OpenSim's own integration error shows beside the interpolation's.)"""
     cmap = export.coordinate_map
     got = run_worker("forward", model=str(export.files["model"]), controls=str(export.files["controls"]),
                      coordinates=export.coordinates[0].tolist(), speeds=export.speeds[0].tolist(), accuracy=accuracy)
