@@ -32,7 +32,7 @@ def _config(name, N):
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
     out = {}
-    for name, N in (("planar_front_kick", 30), ("roundhouse_kick", 30)):
+    for name, N in (("planar_front_kick", 30), ("roundhouse_kick", 30), ("planar_front_kick_thesis", 30)):
         result = solve(_config(name, N))
         assert result.solved
         out[name] = load(result.save(tmp_path_factory.mktemp(name)))
@@ -128,8 +128,9 @@ def test_opensim_model_matches_kickocp(results, problem, rotor_joint, tmp_path, 
 
 
 @needs_opensim
-@pytest.mark.parametrize("problem", ["planar_front_kick", "roundhouse_kick"])
+@pytest.mark.parametrize("problem", ["planar_front_kick", "roundhouse_kick", "planar_front_kick_thesis"])
 def test_opensim_inverse_dynamics_recovers_the_torques(results, problem, tmp_path):
+    """The thesis torque convention too: its actuators carry the generalized forces (γ - μ, μ)."""
     from kickocp.export.checks import inverse_dynamics_agreement
 
     got = inverse_dynamics_agreement(_export(results, problem, tmp_path))
