@@ -117,12 +117,11 @@ def test_opensim_model_matches_kickocp(results, problem, rotor_joint, tmp_path, 
     nodes = result["state"].copy()
     if problem == "roundhouse_kick":  # the solved rotors are unit to 1e-13; OpenSim normalises
         nodes[:, :4] /= np.linalg.norm(nodes[:, :4], axis=1, keepdims=True)
-    for states in (nodes, _random_states(export.coordinate_map.model, rng)):
+    for states in (_random_states(export.coordinate_map.model, rng), nodes):
         got = model_agreement(export, states)
         for key in ("knee", "toe", "total_mass", "com", "mass_matrix", "thigh_rotation", "thigh_angular_velocity",
                     "round_trip"):
             assert got[key] < 1e-12, (key, got[key])
-    got = model_agreement(export, nodes)
     assert np.max(np.abs(got["markers"]["knee"] - result["knee_position"])) < 1e-12
     assert np.max(np.abs(got["markers"]["toe"] - result["foot_position"])) < 1e-12
 

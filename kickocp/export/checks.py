@@ -13,6 +13,7 @@ import tempfile
 
 import numpy as np
 
+from ..kicks.front import model_outputs
 from ..models import HamiltonianModel
 from ..simulate import ReplayedTorque, simulate
 from .coordinates import GROUND_FROM_WORLD, CoordinateMap
@@ -45,9 +46,10 @@ def model_agreement(export: Export, states) -> dict:
     back = cmap.from_opensim(coords, speeds, near=states)
     out["round_trip"] = float(np.max(np.abs(back - states)))
     velocities = np.asarray(model.velocities.map(len(states))(states.T)).T
+    outputs = model_outputs(model)
+    knees, toes = (np.asarray(outputs[name].map(len(states))(states.T)).T for name in ("knee_position", "foot_position"))
     for k, x in enumerate(states):
-        q = x[: model.nq]
-        knee, toe = (np.asarray(p, float).ravel() for p in model.world_points(q))
+        q, knee, toe = x[: model.nq], knees[k], toes[k]
         out["knee"] = max(out["knee"], np.max(np.abs(np.array(got["markers"]["knee"][k]) - C @ knee)))
         out["toe"] = max(out["toe"], np.max(np.abs(np.array(got["markers"]["toe"][k]) - C @ toe)))
         mass, com = kickocp_mass_properties(model, q)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import ConfigError
+from ..kicks.front import model_outputs
 from ..models import HamiltonianModel
 from ..result import Result
 from ..simulate import ReplayedTorque, simulate
@@ -56,7 +57,6 @@ def uniform_motion(result: Result, model: HamiltonianModel, max_step: float = 2e
         control[i0 : i1 + 1] += np.asarray(torque_fn.map(len(times))(times, p)).T
         hits[i0 : i1 + 1] += 1
     control /= hits[:, None]  # interior nodes are the end of one segment and the start of the next
-    points = [model.world_points(x[: model.nq]) for x in sim.state]
-    knee = np.array([np.asarray(k, float).ravel() for k, _ in points])
-    toe = np.array([np.asarray(f, float).ravel() for _, f in points])
+    outputs = model_outputs(model)  # what a result's knee_position and foot_position are
+    knee, toe = (np.asarray(outputs[name].map(len(sim.t))(sim.state.T)).T for name in ("knee_position", "foot_position"))
     return Motion(sim.t, sim.state, control, knee, toe, list(sim.node_indices))
