@@ -180,6 +180,14 @@ def test_export_cli_writes_the_four_files(results, tmp_path):
     assert "inDegrees=no" in (tmp_path / "out" / "kinematics.mot").read_text()
     assert np.allclose(np.diff(data[:, 0]), data[1, 0], rtol=1e-9)  # a uniform grid
     assert abs(data[-1, 0] - results["roundhouse_kick"].final_time) < 1e-12
+    # the markers are the motion's knee and foot positions (kickocp's outputs), every digit
+    from kickocp.config import resolve
+    from kickocp.export.trajectory import uniform_motion
+
+    motion = uniform_motion(results["roundhouse_kick"], build_model(resolve(results["roundhouse_kick"].config)))
+    trc = np.loadtxt(tmp_path / "out" / "markers.trc", skiprows=6)
+    world = trc[:, 2:] @ np.kron(np.eye(2), GROUND_FROM_WORLD)  # ground -> kickocp's world
+    assert np.max(np.abs(world[:, :3] - motion.knee)) < 1e-15 and np.max(np.abs(world[:, 3:] - motion.toe)) < 1e-15
 
 
 def test_export_without_opensim_is_one_line(results, tmp_path, monkeypatch, capsys):
@@ -241,3 +249,46 @@ def test_doc_numbers_are_the_measured_ones():
     for r in rows.values():  # what the prose says of the tables
         assert r["id"]["gimbal"]["relative_rms"] < 0.01 and r["id"].get("ball", {"relative_rms": 1})["relative_rms"] > 0.5
         assert all(f["opensim"] < 2 * f["predicted"] for f in r["forward"])
+
+
+def test_control_ranges_follow_the_torque_bounds():
+    """Exact on pins with joint torques; interval sum for the thesis hip γ - μ; the thigh-frame
+    box's norm bound on each of a rotor hip's three forces (each is τ on a unit vector)."""
+    from kickocp.export.opensim import _control_ranges
+
+    for name, convention, expected in (
+        ("planar_front_kick", "joint", [(-2.0, 3.0), (-1.0, 0.5)]),
+        ("planar_front_kick", "thesis", [(-2.5, 4.0), (-1.0, 0.5)]),
+        ("roundhouse_kick", "joint", [(-3 * 3**0.5, 3 * 3**0.5)] * 3 + [(-1.0, 0.5)]),
+    ):
+        cfg = _config(name, 10)
+        for assignment in ("bounds.hip_torque=[-2.0, 3.0]", "bounds.knee_torque=[-1.0, 0.5]",
+                           f"model.torque_convention='{convention}'"):
+            cfg = apply_override(cfg, assignment)
+        from kickocp.config import resolve
+
+        cfg = resolve(cfg)
+        ranges = _control_ranges(cfg, CoordinateMap(build_model(cfg)))
+        assert np.allclose(ranges, expected), (name, convention, ranges)
+
+
+@needs_opensim
+def test_osim_file_has_the_gravity_bounds_and_bodies(tmp_path):
+    """What leg.osim says, read as XML: gravity, the actuators' control ranges, the bodies' masses."""
+    import xml.etree.ElementTree as ET
+
+    from kickocp.export import to_opensim
+
+    cfg = _config("planar_front_kick", 15)
+    for assignment in ("bounds.hip_torque=[-2.5, 2.5]", "bounds.knee_torque=[-1.0, 1.0]", "model.g=0.5"):
+        cfg = apply_override(cfg, assignment)
+    result = solve(cfg)
+    assert result.solved
+    to_opensim(result, tmp_path)
+    root = ET.parse(tmp_path / "leg.osim").getroot()
+    assert [float(v) for v in root.find(".//gravity").text.split()] == [0.0, -0.5, 0.0]
+    actuators = {a.get("name"): (float(a.find("min_control").text), float(a.find("max_control").text))
+                 for a in root.iter("CoordinateActuator")}
+    assert actuators == {"hip_angle_torque": (-2.5, 2.5), "knee_angle_torque": (-1.0, 1.0)}
+    masses = {b.get("name"): float(b.find("mass").text) for b in root.iter("Body")}
+    assert masses == {"pelvis": 0.0, "thigh": 1.0, "shank": 1.0}
