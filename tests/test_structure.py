@@ -31,6 +31,7 @@ LAYERS = [
     ("methods", ["kickocp.methods"]),                  # method.name -> solve function
     ("report", ["kickocp.report"]),                    # every printed summary
     ("viz", ["kickocp.viz"]),
+    ("export", ["kickocp.export"]),                    # results to other tools (OpenSim)
     ("cli", ["kickocp.cli", "kickocp.__main__"]),
     ("api", ["kickocp"]),                              # the package's __init__: the public API
 ]

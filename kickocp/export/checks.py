@@ -13,7 +13,7 @@ import tempfile
 
 import numpy as np
 
-from ..kicks.front import model_outputs
+from ..kicks.library import model_outputs
 from ..models import HamiltonianModel
 from ..simulate import ReplayedTorque, simulate
 from .coordinates import GROUND_FROM_WORLD, CoordinateMap

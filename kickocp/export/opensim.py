@@ -32,6 +32,7 @@ MODEL, KINEMATICS, CONTROLS, MARKERS = "leg.osim", "kinematics.mot", "controls.s
 HINGE_FRAME = (-math.pi / 2, 0.0, 0.0)
 CYLINDER_FRAME = (math.pi / 2, 0.0, 0.0)  # an OpenSim Cylinder's axis is its frame's Y: put it on e3
 WORKER = Path(__file__).with_name("opensim_worker.py")
+ANSWER = "@@kickocp-opensim-answer@@"  # opensim_worker.ANSWER (the worker is never imported here)
 GIMBAL_LOCK = 1e-3  # smallest |cos| of the middle X-Y-Z angle (the rate map's determinant) accepted
 
 
@@ -47,7 +48,7 @@ def run_worker(command: str, **request) -> dict:
                           capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"OpenSim {command} failed: {proc.stderr.strip()[-2000:]}")
-    return json.loads(proc.stdout[proc.stdout.index("{"):])  # OpenSim may print its own lines first
+    return json.loads(proc.stdout.rsplit(ANSWER, 1)[1])
 
 
 @dataclass

@@ -212,10 +212,16 @@ def forward(request: dict) -> dict:
 COMMANDS = {"build": build, "inspect": inspect, "inverse_dynamics": inverse_dynamics, "forward": forward}
 
 
+ANSWER = "@@kickocp-opensim-answer@@"  # OpenSim prints its own lines on stdout; the answer follows this
+
+
 def main() -> int:
     request = json.load(sys.stdin)
+    import opensim
+
+    opensim.Logger.removeFileSink()  # else every call leaves an opensim.log in the working folder
     answer = COMMANDS[request.pop("command")](request)
-    json.dump(answer, sys.stdout)
+    sys.stdout.write("\n" + ANSWER + json.dumps(answer) + "\n")
     return 0
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import ConfigError
-from ..kicks.front import model_outputs
+from ..kicks.library import model_outputs
 from ..models import HamiltonianModel
 from ..result import Result
 from ..simulate import ReplayedTorque, simulate
