@@ -292,3 +292,29 @@ def test_osim_file_has_the_gravity_bounds_and_bodies(tmp_path):
     assert actuators == {"hip_angle_torque": (-2.5, 2.5), "knee_angle_torque": (-1.0, 1.0)}
     masses = {b.get("name"): float(b.find("mass").text) for b in root.iter("Body")}
     assert masses == {"pelvis": 0.0, "thigh": 1.0, "shank": 1.0}
+
+
+@needs_opensim
+def test_a_simulated_fall_exports_as_it_is(tmp_path):
+    """A ``kickocp simulate`` result (the leg falling without torques) is exported on its own
+    grid: OpenSim's forward simulation ends where it ends, and OpenSim's inverse dynamics finds
+    no torque (to the splines' accuracy)."""
+    from kickocp.export import to_opensim
+    from kickocp.export.checks import forward_agreement, inverse_dynamics_agreement
+    from kickocp.simulate import run
+
+    cfg = apply_override(load_config("configs/uncontrolled_planar.toml"), "simulate.t_end=1.0")
+    export = to_opensim(run(cfg), tmp_path)
+    assert len(export.motion.t) == 201 and not np.any(export.forces)
+    assert forward_agreement(export, export.motion.state[-1])["state_error"] < 1e-9
+    assert max(inverse_dynamics_agreement(export)["max_error"]) < 1e-5
+
+
+def test_export_refuses_bad_spacings(results, tmp_path):
+    from kickocp.config import ConfigError, resolve
+    from kickocp.export.trajectory import uniform_motion
+
+    model = build_model(resolve(results["planar_front_kick"].config))
+    for step in (0.0, -1.0, float("inf"), 1e-9):
+        with pytest.raises(ConfigError):
+            uniform_motion(results["planar_front_kick"], model, step)

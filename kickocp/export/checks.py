@@ -9,6 +9,7 @@ controls against kickocp's final state.
 
 from __future__ import annotations
 
+import math
 import tempfile
 
 import numpy as np
@@ -104,7 +105,7 @@ def inverse_dynamics_agreement(export: Export, skip: int = 10) -> dict:
     peak = float(np.max(np.abs(export.forces)))
     rms = np.sqrt(np.mean(error**2, axis=0))
     return {"rms_error": rms.tolist(), "max_error": np.max(np.abs(error), axis=0).tolist(), "peak": peak,
-            "relative_rms": float(np.max(rms) / peak), "opensim": forces, "t": times, "samples": len(t), "skip": skip}
+            "relative_rms": float(np.max(rms) / peak) if peak > 0 else math.inf, "opensim": forces, "t": times, "samples": len(t), "skip": skip}
 
 
 def forward_agreement(export: Export, final_state, accuracy: float = 1e-12) -> dict:
