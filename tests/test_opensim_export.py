@@ -252,14 +252,15 @@ def test_doc_numbers_are_the_measured_ones():
 
 
 def test_control_ranges_follow_the_torque_bounds():
-    """Exact on pins with joint torques; interval sum for the thesis hip γ - μ; the thigh-frame
-    box's norm bound on each of a rotor hip's three forces (each is τ on a unit vector)."""
+    """Exact on pins with joint torques; interval sum for the thesis hip γ - μ; the largest norm
+    of the generalized hip force over the box on each of a rotor hip's three forces."""
     from kickocp.export.opensim import _control_ranges
 
     for name, convention, expected in (
         ("planar_front_kick", "joint", [(-2.0, 3.0), (-1.0, 0.5)]),
         ("planar_front_kick", "thesis", [(-2.5, 4.0), (-1.0, 0.5)]),
         ("roundhouse_kick", "joint", [(-3 * 3**0.5, 3 * 3**0.5)] * 3 + [(-1.0, 0.5)]),
+        ("roundhouse_kick", "thesis", [(-(2 * 9 + 4**2) ** 0.5, (2 * 9 + 4**2) ** 0.5)] * 3 + [(-1.0, 0.5)]),
     ):
         cfg = _config(name, 10)
         for assignment in ("bounds.hip_torque=[-2.0, 3.0]", "bounds.knee_torque=[-1.0, 0.5]",

@@ -16,10 +16,11 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
 from ..config import ConfigError, resolve
-from ..kicks import build_model
+from ..kicks import build_model, build_problem
 from ..result import Result
 from .coordinates import GROUND_FROM_WORLD, CoordinateMap, xyz_from_matrix
 from .files import atomic_path_write, write_storage, write_trc
@@ -66,25 +67,38 @@ def actuator_name(coordinate: str) -> str:
     return f"{coordinate}_torque"
 
 
-def _control_ranges(cfg: dict, cmap: CoordinateMap) -> list[tuple[float, float]]:
-    """The actuators' control ranges from the result's torque bounds.
+def _interval_product(A: np.ndarray, lower: np.ndarray, upper: np.ndarray):
+    """The exact range of each component of ``A u`` over the box ``lower <= u <= upper``
+    (an infinite bound times a zero coefficient counts as zero)."""
+    with np.errstate(invalid="ignore"):
+        ends = np.stack([A * lower, A * upper])
+    ends = np.nan_to_num(ends, nan=0.0, posinf=np.inf, neginf=-np.inf)
+    return ends.min(axis=0).sum(axis=1), ends.max(axis=0).sum(axis=1)
 
-    Exact where an actuator's force is one of kickocp's torques; otherwise the smallest simple
-    range holding every admissible force: the thesis convention's hip force γ - μ by interval
-    arithmetic, and an SO(3) hip's components by the norm of the thigh-frame box (a box is not a
-    box in a rotating frame).
+
+def _control_ranges(cfg: dict, cmap: CoordinateMap) -> list[tuple[float, float]]:
+    """The actuators' control ranges from the problem's torque bounds (its control box).
+
+    The generalized forces are linear in the torques, F = A u (A: the torque convention), so
+    each pin's range is exact by interval arithmetic (A = I for ``joint`` torques: the bounds
+    themselves). A rotor hip's three forces are R F or Jᵀ F, F on unit vectors, so each is
+    bounded by the largest |F| over the box (a box is not a box in a rotating frame).
     """
-    b, thesis = cfg["bounds"], cfg["model"]["torque_convention"] == "thesis"
-    hip, knee = [tuple(map(float, b[k])) for k in ("hip_torque", "knee_torque")]
-    ranges = []
-    for name, kind, coords in cmap.joints:
-        if name == "knee":
-            ranges.append(knee)
-        elif kind == "pin":
-            ranges.append((hip[0] - knee[1], hip[1] - knee[0]) if thesis else hip)
-        else:  # R τ or Jᵀ τ: each component is τ on a unit vector, at most |τ|
-            bound = math.sqrt(3) * max(abs(hip[0]), abs(hip[1])) + (max(abs(knee[0]), abs(knee[1])) if thesis else 0)
-            ranges += [(-bound, bound)] * 3
+    model = cmap.model
+    box = build_problem(cfg).control_bounds
+    x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
+    A = np.asarray(ca.Function("A", [x], [ca.jacobian(model.generalized_force(x[: model.nq], u), u)])(
+        np.zeros(model.nx)), float)  # linear in u: the same at every state
+    lo, hi = _interval_product(A, box.lower, box.upper)
+    ranges, start = [], 0
+    for _, kind, coords in cmap.joints:
+        k = len(coords)
+        if kind == "pin":
+            ranges.append((float(lo[start]), float(hi[start])))
+        else:
+            bound = float(np.sqrt(np.sum(np.maximum(np.abs(lo[start : start + k]), np.abs(hi[start : start + k])) ** 2)))
+            ranges += [(-bound, bound)] * k
+        start += k
     return ranges
 
 
