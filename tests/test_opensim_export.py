@@ -18,10 +18,11 @@ from kickocp import load, load_config, solve
 from kickocp.config import apply_override
 from kickocp.export.coordinates import (GROUND_FROM_WORLD, CoordinateMap, matrix_from_quaternion, matrix_from_xyz,
                                         quaternion_from_matrix, xyz_from_matrix, xyz_rate_matrix)
-from kickocp.export.opensim import opensim_available
+from kickocp.export.opensim import opensim_importable
 from kickocp.kicks import build_model
 
-needs_opensim = pytest.mark.skipif(not opensim_available(), reason="opensim is not installed (pip install '.[opensim]')")
+needs_opensim = pytest.mark.skipif(not opensim_importable(),
+                                   reason="opensim is not importable (pip install '.[opensim]')")
 
 
 def _config(name, N):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import tempfile
 from pathlib import Path
 
@@ -52,20 +51,12 @@ def read_storage(path) -> tuple[list[str], np.ndarray]:
 
 
 def atomic_path_write(path: Path, write_to) -> Path:
-    """For writers that take a file name (OpenSim's ``printToXML``): a temporary name in the same
-    folder, then a rename over ``path``."""
+    """For writers that take a file name (OpenSim's ``printToXML``): written to a scratch
+    folder, then moved into place atomically like every other file."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+    with tempfile.TemporaryDirectory() as scratch:
+        tmp = Path(scratch) / path.name
         write_to(tmp)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        data = tmp.read_bytes()
+    _atomic_write(path, lambda fh: fh.write(data))
     return path

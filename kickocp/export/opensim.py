@@ -13,7 +13,9 @@ import json
 import math
 import subprocess
 import sys
+import tempfile
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
@@ -38,7 +40,15 @@ GIMBAL_LOCK = 1e-3  # smallest |cos| of the middle X-Y-Z angle (the rate map's d
 
 
 def opensim_available() -> bool:
+    """Whether the opensim package is installed (cheap: nothing is imported)."""
     return importlib.util.find_spec("opensim") is not None
+
+
+@lru_cache(maxsize=1)
+def opensim_importable() -> bool:
+    """Whether opensim imports in a fresh process (not in this one: see the worker's docstring)."""
+    return opensim_available() and subprocess.run([sys.executable, "-c", "import opensim"], capture_output=True,
+                                                  cwd=tempfile.gettempdir()).returncode == 0
 
 
 def run_worker(command: str, **request) -> dict:
