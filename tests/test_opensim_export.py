@@ -286,8 +286,11 @@ def test_osim_file_has_the_gravity_bounds_and_bodies(tmp_path):
         cfg = apply_override(cfg, assignment)
     result = solve(cfg)
     assert result.solved
-    to_opensim(result, tmp_path)
+    export = to_opensim(result, tmp_path)
     root = ET.parse(tmp_path / "leg.osim").getroot()
+    defaults = [(float(c.find("default_value").text), float(c.find("default_speed_value").text))
+                for c in root.iter("Coordinate")]
+    assert np.allclose(defaults, np.column_stack([export.coordinates[0], export.speeds[0]]), rtol=0, atol=1e-15)
     assert [float(v) for v in root.find(".//gravity").text.split()] == [0.0, -0.5, 0.0]
     actuators = {a.get("name"): (float(a.find("min_control").text), float(a.find("max_control").text))
                  for a in root.iter("CoordinateActuator")}

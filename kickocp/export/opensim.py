@@ -112,12 +112,16 @@ def _control_ranges(cfg: dict, cmap: CoordinateMap) -> list[tuple[float, float]]
     return ranges
 
 
-def model_spec(cfg: dict, cmap: CoordinateMap, coordinate_spans=None) -> dict:
-    """Everything the OpenSim model of the leg of ``cfg`` is built from (plain numbers)."""
+def model_spec(cfg: dict, cmap: CoordinateMap, coordinate_spans=None, start=None) -> dict:
+    """Everything the OpenSim model of the leg of ``cfg`` is built from (plain numbers);
+    ``start``: the coordinates' and speeds' default values (zero: the leg hanging at rest)."""
     model = build_model(cfg)
     thigh, shank = leg_segments(model.params)
     spans = coordinate_spans or {}
     (hip, hip_kind, hip_coords), (knee, _, knee_coords) = cmap.joints
+
+    values, speeds = start if start is not None else (np.zeros(len(cmap.coordinate_names)),) * 2
+    defaults = dict(zip(cmap.coordinate_names, zip(map(float, values), map(float, speeds))))
 
     def ranges(coords):  # informational (not clamped): at least one turn each way, and the motion
         return [(min(float(spans.get(c, (0, 0))[0]), -2 * math.pi), max(float(spans.get(c, (0, 0))[1]), 2 * math.pi))
@@ -131,16 +135,18 @@ def model_spec(cfg: dict, cmap: CoordinateMap, coordinate_spans=None) -> dict:
         # The pelvis frame is kickocp's world frame; ground is Y-up (coordinates.GROUND_FROM_WORLD).
         "world_orientation": xyz_from_matrix(GROUND_FROM_WORLD).tolist(),
         "cylinder_orientation": list(CYLINDER_FRAME),
+        "pelvis_radius": float(1.5 * max(s.radius for s in (thigh, shank))),
         "segments": [{"name": s.name, "mass": float(s.mass), "com": s.com.tolist(), "inertia": s.inertia.tolist(),
                       "length": float(s.length), "radius": float(s.radius)} for s in (thigh, shank)],
         "joints": [
             # ball or gimbal: parent the world frame, child the thigh's body frame, R = R_x R_y R_z
             {"name": hip, "kind": hip_kind, "parent": "pelvis", "child": "thigh", "parent_location": [0.0, 0.0, 0.0],
              "orientation": list(HINGE_FRAME) if hip_kind == "pin" else [0.0, 0.0, 0.0],
-             "coordinates": list(hip_coords), "ranges": ranges(hip_coords)},
+             "coordinates": list(hip_coords), "ranges": ranges(hip_coords), "defaults": [defaults[c] for c in hip_coords]},
             {"name": knee, "kind": "pin", "parent": "thigh", "child": "shank",
              "parent_location": [0.0, 0.0, -float(thigh.length)], "orientation": list(HINGE_FRAME),
-             "coordinates": list(knee_coords), "ranges": ranges(knee_coords)},
+             "coordinates": list(knee_coords), "ranges": ranges(knee_coords),
+             "defaults": [defaults[c] for c in knee_coords]},
         ],
         "markers": [["knee", "thigh", [0.0, 0.0, -float(thigh.length)]], ["toe", "shank", [0.0, 0.0, -float(shank.length)]]],
         "actuators": [{"name": actuator_name(c), "coordinate": c, "range": list(r)}
@@ -173,7 +179,7 @@ def to_opensim(result: Result, directory, max_step: float = 2e-3, rotor_joint: s
     spans = {n: (coords[:, i].min(), coords[:, i].max()) for i, n in enumerate(cmap.coordinate_names)}
     directory = Path(directory)
     files = {
-        "model": write_model(model_spec(cfg, cmap, spans), directory / MODEL),
+        "model": write_model(model_spec(cfg, cmap, spans, (coords[0], speeds[0])), directory / MODEL),
         "kinematics": write_storage(directory / KINEMATICS, "kinematics", motion.t, list(cmap.coordinate_names), coords),
         "controls": write_storage(directory / CONTROLS, "controls", motion.t,
                                   [actuator_name(n) for n in cmap.coordinate_names], forces),

@@ -36,6 +36,7 @@ def build(spec: dict) -> dict:
     m.setGravity(_vec(osim, spec["gravity"]))
     pelvis = osim.Body("pelvis", 0.0, osim.Vec3(0), osim.Inertia(0, 0, 0))
     m.addBody(pelvis)
+    pelvis.attachGeometry(osim.Sphere(spec["pelvis_radius"]))
     m.addJoint(osim.WeldJoint("ground_pelvis", m.getGround(), osim.Vec3(0), _vec(osim, spec["world_orientation"]),
                               pelvis, osim.Vec3(0), osim.Vec3(0)))
     bodies = {"pelvis": pelvis}
@@ -70,10 +71,12 @@ def build(spec: dict) -> dict:
         m.addForce(act)
     m.finalizeFromProperties()
     for j in spec["joints"]:
-        for name, (lo, hi) in zip(j["coordinates"], j["ranges"]):
+        for name, (lo, hi), (value, speed) in zip(j["coordinates"], j["ranges"], j["defaults"]):
             coordinate = m.updCoordinateSet().get(name)
             coordinate.setRangeMin(lo)
             coordinate.setRangeMax(hi)
+            coordinate.setDefaultValue(value)  # the kick's start: a forward simulation from the
+            coordinate.setDefaultSpeedValue(speed)  # model's defaults starts where kickocp's does
     m.finalizeConnections()
     m.printToXML(spec["path"])
     return {"path": spec["path"]}
