@@ -323,3 +323,19 @@ def test_export_refuses_bad_spacings(results, tmp_path):
     for step in (0.0, -1.0, float("inf"), 1e-9):
         with pytest.raises(ConfigError):
             uniform_motion(results["planar_front_kick"], model, step)
+
+
+@needs_opensim
+def test_an_indirect_result_exports_on_its_samples(tmp_path):
+    """An indirect result's torques are its samples, piecewise linear: OpenSim's replay of them
+    is exact up to OpenSim's integration, and its inverse dynamics recovers them."""
+    from kickocp.export import to_opensim
+    from kickocp.export.checks import forward_agreement, interpolation_error, inverse_dynamics_agreement
+
+    result = solve(apply_override(_config("planar_front_kick", 30), "method.name='indirect'"))
+    assert result.solved
+    export = to_opensim(result, tmp_path)
+    assert len(export.motion.t) == len(result["t"])  # its samples are finer than the default spacing
+    assert interpolation_error(export)["state_error"] < 1e-12
+    assert forward_agreement(export, export.motion.state[-1])["state_error"] < 1e-7
+    assert inverse_dynamics_agreement(export)["relative_rms"] < 0.01

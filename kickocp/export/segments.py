@@ -22,7 +22,7 @@ class Segment:
     length: float  # joint to distal end, along -e3 of the body frame
     com: np.ndarray  # centre of mass in the body frame (from the joint)
     inertia: np.ndarray  # principal moments about the centre of mass, on the body axes e1, e2, e3
-    radius: float  # display only
+    radius: float  # display only: the solid cylinder of the segment's axial moment, I3 = m r²/2
 
 
 def leg_segments(params: LegParameters) -> tuple[Segment, Segment]:
@@ -37,5 +37,9 @@ def leg_segments(params: LegParameters) -> tuple[Segment, Segment]:
     thigh_com = np.array([0.0, 0.0, -p.l1 / 2])
     thigh_central = hip_inertia - p.m1 * (p.l1 / 2) ** 2 * np.array([1.0, 1.0, 0.0])  # parallel axes
     shank_central = np.diag(np.asarray(p.shank_inertia, float))
-    return (Segment("thigh", p.m1, p.l1, thigh_com, thigh_central, p.radius),
-            Segment("shank", p.m2, 2 * p.l2, np.array([0.0, 0.0, -p.l2]), shank_central, p.radius))
+    return (Segment("thigh", p.m1, p.l1, thigh_com, thigh_central, _radius(p.m1, thigh_central)),
+            Segment("shank", p.m2, 2 * p.l2, np.array([0.0, 0.0, -p.l2]), shank_central, _radius(p.m2, shank_central)))
+
+
+def _radius(mass: float, inertia: np.ndarray) -> float:
+    return float(np.sqrt(2 * inertia[2] / mass))
