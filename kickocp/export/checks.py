@@ -12,8 +12,10 @@ from __future__ import annotations
 import math
 import tempfile
 
+import casadi as ca
 import numpy as np
 
+from .. import lie
 from ..kicks.library import model_outputs
 from ..models import HamiltonianModel
 from ..simulate import ReplayedTorque, simulate
@@ -61,10 +63,11 @@ def model_agreement(export: Export, states) -> dict:
         out["mass_matrix"] = max(out["mass_matrix"], np.max(np.abs(np.array(got["mass_matrix"][k]) - P.T @ G @ P)))
         # The thigh's orientation and angular velocity: kickocp's rotor and body rate, seen in ground.
         w = model.rotors(q)[0]
-        R = np.column_stack([_world(model, model.leg._rotate(w, e)) for e in
-                             ([[1.0, 0.0], [0.0, 1.0]] if model.plane_leg else np.eye(3))])
-        if model.plane_leg:  # the plane's two directions are world -e1 and e3; e2 is the hinge
-            R = np.column_stack([-R[:, 0], [0.0, 1.0, 0.0], R[:, 1]])
+        if model.plane_leg:  # the plane's (h, z) directions are world -e1 and e3; e2 is the hinge
+            h, z = (np.asarray(lie.crotate(w, ca.DM(d)), float).ravel() for d in ([1.0, 0.0], [0.0, 1.0]))
+            R = np.column_stack([_world(model, h) * -1, [0.0, 1.0, 0.0], _world(model, z)])
+        else:
+            R = np.asarray(lie.rotation_matrix(w), float)
         out["thigh_rotation"] = max(out["thigh_rotation"], np.max(np.abs(np.array(got["rotation"]["thigh"][k]) - C @ R)))
         e = np.array([0.0, velocities[k][0], 0.0]) if model.plane_leg else velocities[k][:3]
         out["thigh_angular_velocity"] = max(out["thigh_angular_velocity"],
