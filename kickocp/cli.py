@@ -62,7 +62,8 @@ def _parser() -> argparse.ArgumentParser:
     export.add_argument("result", metavar="RESULT_DIR", help="folder written by kickocp solve")
     export.add_argument("--opensim", required=True, metavar="DIR", help="folder for leg.osim, kinematics.mot, "
                         "controls.sto, markers.trc")
-    export.add_argument("--step", type=float, default=2e-3, help="largest sample spacing (default 0.002)")
+    export.add_argument("--step", type=float, help="largest sample spacing (default 0.002, finer for "
+                        "kicks shorter than 2: at least 1000 samples)")
     export.add_argument("--hip-joint", choices=["gimbal", "ball"], default="gimbal",
                         help="roundhouse hip as a CustomJoint of X-Y-Z rotations (default; OpenSim's inverse "
                              "dynamics works on it) or a BallJoint")
@@ -220,7 +221,7 @@ def _plot(args) -> int:
 
 
 def _export(args) -> int:
-    if not 0 < args.step < math.inf:
+    if args.step is not None and not 0 < args.step < math.inf:
         raise _BadInput(f"--step must be positive and finite (got {args.step})")
     from .export import to_opensim
 

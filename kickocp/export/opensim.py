@@ -158,9 +158,10 @@ def write_model(spec: dict, path) -> Path:
     return atomic_path_write(Path(path), lambda tmp: run_worker("build", **{**spec, "path": str(tmp)}))
 
 
-def to_opensim(result: Result, directory, max_step: float = 2e-3, rotor_joint: str = "gimbal") -> Export:
+def to_opensim(result: Result, directory, max_step: float | None = None, rotor_joint: str = "gimbal") -> Export:
     """Write the four files of ``result`` into ``directory`` (each atomically) and return what
-    was written with the arrays behind it. ``max_step``: the largest sample spacing;
+    was written with the arrays behind it. ``max_step``: the largest sample spacing (default
+    :func:`~.trajectory.default_spacing`: 0.002, or finer for kicks shorter than 2);
     ``rotor_joint``: how the roundhouse hip is exported (:data:`~.coordinates.ROTOR_JOINTS`)."""
     if not opensim_available():  # before any work
         raise ConfigError("export --opensim needs the opensim package: pip install 'kickocp[opensim]'")

@@ -22,6 +22,14 @@ from ..simulate import ReplayedTorque, simulate
 
 
 MAX_SAMPLES = 10**6  # a typo in the spacing would write gigabytes
+# Default spacing: at most 0.002 and at least 1000 samples over the kick. Torques that jump at
+# the nodes (piecewise-constant controls) blur OpenSim's spline accelerations over a few samples
+# around each jump, so its inverse dynamics' RMS error shrinks as the square root of the spacing.
+DEFAULT_SPACING, DEFAULT_SAMPLES = 2e-3, 1000
+
+
+def default_spacing(final_time: float) -> float:
+    return min(DEFAULT_SPACING, final_time / DEFAULT_SAMPLES)
 
 
 @dataclass
@@ -34,8 +42,9 @@ class Motion:
     node_indices: list[int]
 
 
-def uniform_motion(result: Result, model: HamiltonianModel, max_step: float = 2e-3) -> Motion:
-    """The motion of ``result`` sampled every ``h / ceil(h / max_step)`` (``h`` its node spacing);
+def uniform_motion(result: Result, model: HamiltonianModel, max_step: float | None = None) -> Motion:
+    """The motion of ``result`` sampled every ``h / ceil(h / max_step)`` (``h`` its node spacing,
+    ``max_step`` by default :func:`default_spacing`);
     a ``kickocp simulate`` result as it is (it is an accurate integration already).
 
     The torques of a direct result jump at the nodes. At a node the sample is the mean of the
@@ -43,6 +52,8 @@ def uniform_motion(result: Result, model: HamiltonianModel, max_step: float = 2e
     PrescribedController replays) then carries the right impulse across the jump, and its error
     in the final state is second order in the step instead of first (docs/opensim.md measures it).
     """
+    if max_step is None:
+        max_step = default_spacing(float(result["t"][-1]))
     if not 0 < max_step < math.inf:
         raise ConfigError(f"export: the sample spacing must be positive and finite (got {max_step})")
     t_nodes = np.asarray(result["t"], float)
