@@ -339,3 +339,33 @@ def test_an_indirect_result_exports_on_its_samples(tmp_path):
     assert interpolation_error(export)["state_error"] < 1e-12
     assert forward_agreement(export, export.motion.state[-1])["state_error"] < 1e-7
     assert inverse_dynamics_agreement(export)["relative_rms"] < 0.01
+
+
+ATHLETE_KICKS = ("athlete_front_kick", "athlete_roundhouse_kick")
+
+
+@needs_opensim
+@pytest.mark.slow
+@pytest.mark.parametrize("problem", ATHLETE_KICKS)
+def test_athlete_kicks_agree_with_opensim(problem, tmp_path):
+    """The athlete kicks (general segments, torque limits, piecewise-constant torques) where
+    this checkout has them: the model to 1e-12, inverse dynamics below 1 % at the default
+    spacing, the forward miss within twice kickocp's interpolation prediction."""
+    from pathlib import Path
+
+    from kickocp.export import to_opensim
+    from kickocp.export.checks import forward_agreement, interpolation_error, inverse_dynamics_agreement, model_agreement
+
+    config = Path(__file__).resolve().parents[1] / "configs" / f"{problem}.toml"
+    if not config.exists():
+        pytest.skip(f"{config.name} is not in this checkout (the athlete kicks)")
+    result = solve(load_config(config))
+    assert result.solved
+    export = to_opensim(result, tmp_path)
+    nodes = np.array(result["state"], float)
+    if nodes.shape[1] == 9:
+        nodes[:, :4] /= np.linalg.norm(nodes[:, :4], axis=1, keepdims=True)
+    got = model_agreement(export, nodes)
+    assert max(got[k] for k in ("knee", "toe", "total_mass", "com", "mass_matrix", "thigh_rotation")) < 1e-12, got
+    assert inverse_dynamics_agreement(export)["relative_rms"] < 0.01
+    assert forward_agreement(export, export.motion.state[-1])["state_error"] < 2 * interpolation_error(export)["state_error"]
