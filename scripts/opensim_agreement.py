@@ -16,7 +16,6 @@ Prints the Markdown tables of docs/opensim.md (tests/test_opensim_export.py pins
 from __future__ import annotations
 
 import argparse
-import math
 import tempfile
 from pathlib import Path
 

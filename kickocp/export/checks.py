@@ -19,8 +19,7 @@ from .. import lie
 from ..kicks.library import model_outputs
 from ..models import HamiltonianModel
 from ..simulate import ReplayedTorque, simulate
-from .coordinates import GROUND_FROM_WORLD, CoordinateMap
-from .files import read_storage
+from .coordinates import GROUND_FROM_WORLD
 from .opensim import Export, run_worker
 
 

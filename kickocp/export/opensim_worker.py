@@ -3,14 +3,13 @@
 The ``opensim`` wheel bundles its own CasADi library under the same soname as the ``casadi``
 wheel kickocp uses (libcasadi.so.3.7) but of another version, so the two cannot be loaded into
 one process (either import order ends in an undefined-symbol ImportError, measured with
-opensim 4.6 and casadi 3.8.2). Hence this file imports only the standard library, numpy and
-opensim, never kickocp, and is run as a script: a JSON request on stdin, a JSON answer on stdout.
+opensim 4.6 and casadi 3.8.2). Hence this file imports only the standard library and opensim,
+never kickocp, and is run as a script: a JSON request on stdin, a JSON answer on stdout.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 
@@ -18,8 +17,6 @@ import sys
 # shadow the opensim package.
 _HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
-
-import numpy as np  # noqa: E402
 
 
 def _vec(osim, v):
