@@ -87,5 +87,10 @@ def simulation_text(result: Result) -> str:
     return "\n".join(lines)
 
 
-def written_line(folder) -> str:
-    return f"  written to {folder}/"
+def written_line(folder, alias=None, pointed=False) -> str:
+    """Where a run wrote; ``alias``: the short name ``results/<config>`` meant to point there
+    (kickocp.folders), and whether it now does (a foreign folder in its place is left alone)."""
+    line = f"  written to {folder}/" + (f" ({alias} points to it)" if alias is not None and pointed else "")
+    if alias is not None and not pointed:  # never leave the short name silently on another run
+        line += f"\n  {alias} is not a kickocp result or link: left as is, not pointed here"
+    return line
