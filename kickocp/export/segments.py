@@ -1,7 +1,7 @@
 """The leg's segments as rigid bodies: what an exporter needs and nothing else.
 
 This is the one place that reads the leg's mass distribution (today :class:`LegParameters`:
-thin rods with cylinder axial inertias, SPEC §3). Every body is described in its own frame:
+thin rods with cylinder axial inertias, docs/model.md §3). Every body is described in its own frame:
 origin at the joint it turns about (hip for the thigh, knee for the distal segment), axes the
 kickocp body frame (the segment hangs along -e3 at the identity rotor, the knee hinge is e2).
 """
