@@ -43,9 +43,20 @@ def _indirect_lines(s: dict) -> list[str]:
     return [
         f"  boundary residual {s['boundary_residual']:.2e}   shooting residual {s['shooting_residual']:.2e}"
         f"   max |H| {s['max_hamiltonian']:.2e}" + _unit_norm(s),
+        *_conjugate_line(s),
         f"  direct cost {s['direct_cost']:.10g}   Newton iterations {s['newton_iterations']}"
         f"   solve {s['solve_time_s']:.2f} s",
     ]
+
+
+def _conjugate_line(s: dict) -> list[str]:
+    """The first conjugate time (kickocp.indirect.conjugate); absent from older results."""
+    if "conjugate_time" not in s:
+        return []
+    t = s["conjugate_time"]
+    text = (f"{t:.6g}" if t is not None else
+            "not computed" if str(s.get("conjugate_test", "")).startswith("not computed") else "none")
+    return [f"  first conjugate time in (0, t1): {text}"]
 
 
 def _direct_lines(s: dict) -> list[str]:
