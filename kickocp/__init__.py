@@ -9,6 +9,7 @@ Public API::
     again = kickocp.load("results/front")
     solver = kickocp.DirectSolver(cfg)   # built once: re-solve with new weights, warm-started
     first, second = solver.solve(), solver.solve(cost={"a": 1.1})
+    study = kickocp.sweep(cfg, {"cost.a": "0.5:2.0:16"}, out="results/a")  # on Dask; study.csv
 
 Layers, low to high, each importing only those below (tests/test_structure.py checks it):
 :mod:`kickocp.schema` and :mod:`kickocp.lie`, :mod:`kickocp.models` (mechanics),
@@ -24,5 +25,6 @@ from .config import ConfigError, apply_override, load_config, resolve  # noqa: E
 from .result import Result, load  # noqa: E402
 from .solve import DirectSolver  # noqa: E402
 from .methods import solve  # noqa: E402  (after .solve: the function, not the module)
+from .studies import sweep  # noqa: E402  (parameter sweeps on Dask: docs/studies.md)
 
-__all__ = ["ConfigError", "DirectSolver", "Result", "apply_override", "load", "load_config", "resolve", "solve", "__version__"]
+__all__ = ["ConfigError", "DirectSolver", "Result", "apply_override", "load", "load_config", "resolve", "solve", "sweep", "__version__"]

@@ -56,6 +56,10 @@ def _parser() -> argparse.ArgumentParser:
                           help="override any config key, e.g. --set simulate.integrator=rk4 (repeatable)")
     simulate.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
 
+    from .studies.cli import add_sweep_parser
+
+    add_sweep_parser(sub)
+
     animate = sub.add_parser("animate", help="play a result in the browser (meshcat), live or as one HTML file")
     animate.add_argument("result", metavar="RESULT_DIR", help="folder written by kickocp solve")
     animate.add_argument("--speed", type=float, default=1.0, help="playback speed (0.5 = half speed)")
@@ -71,8 +75,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="roundhouse hip as a CustomJoint of X-Y-Z rotations (default; OpenSim's inverse "
                              "dynamics works on it) or a BallJoint")
 
-    plot = sub.add_parser("plot", help="thesis chapter 3 figures of one or more results")
-    plot.add_argument("results", metavar="RESULT_DIR", nargs="+", help="folders written by kickocp solve")
+    plot = sub.add_parser("plot", help="thesis chapter 3 figures of one or more results, or a study's curve or heat map")
+    plot.add_argument("results", metavar="RESULT_DIR", nargs="+", help="folders written by kickocp solve (or one by kickocp sweep)")
     plot.add_argument("--out", help="figure folder (default: <first RESULT_DIR>/figures)")
     plot.add_argument("--format", default="png", help="comma-separated: png,pdf,svg (default png)")
     plot.add_argument("--overlay", action="store_true", help="also overlay all planar results on one torus (Fig. 3.3)")
@@ -225,6 +229,10 @@ def _plot(args) -> int:
     unknown = [f for f in formats if f not in FORMATS]
     if unknown or not formats:
         raise _BadInput(f"--format: unknown {', '.join(unknown) or '(empty)'} (known: {', '.join(FORMATS)})")
+    if len(args.results) == 1 and (Path(args.results[0]) / "study.json").is_file():
+        from .studies.cli import plot_study
+
+        return plot_study(args, formats)
     results = [_load_view(d) for d in args.results]
     names = [Path(os.path.abspath(d)).name for d in args.results]  # a link's own name: results/<config stem>
     out = Path(args.out) if args.out else Path(args.results[0]) / "figures"
@@ -250,6 +258,12 @@ def _export(args) -> int:
     print(f"written {', '.join(p.name for p in written.files.values())} to {args.opensim}/ "
           f"({len(motion.t)} samples every {motion.t[1] - motion.t[0]:.4g}, t in [0, {motion.t[-1]:.6g}])")
     return EXIT_OK
+
+
+def _sweep(args) -> int:
+    from .studies.cli import run_sweep
+
+    return run_sweep(args, _resolve_config(args))
 
 
 def _solve_roundhouse_starts(args, cfg):
@@ -295,7 +309,7 @@ def main(argv=None) -> int:
     from .config import ConfigError
 
     try:
-        return {"solve": _solve, "simulate": _simulate, "animate": _animate, "plot": _plot,
+        return {"solve": _solve, "sweep": _sweep, "simulate": _simulate, "animate": _animate, "plot": _plot,
                 "export": _export}[args.command](args)
     except (ConfigError, _BadInput) as exc:  # bad input only: any other error is a bug and shows its traceback
         print(f"kickocp: error: {exc}", file=sys.stderr)
