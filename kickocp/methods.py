@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from typing import Callable
 
+from .athlete_starts import ATHLETE_FAMILIES, solve_athlete
 from .config import ConfigError, resolve
 from .indirect import solve_indirect
 from .problem import InitialGuess, OptimalControlProblem
@@ -44,4 +45,7 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     not converge still returns a Result, with ``status == "failed"``.
     """
     cfg = resolve(config)  # idempotent: a resolved config resolves to itself
+    if (cfg["problem"] in ATHLETE_FAMILIES and cfg["kick"]["start"] == "auto" and cfg["method"]["name"] in ("collocation", "ms")
+            and init is None and guess is None and problem is None):
+        return solve_athlete(cfg, progress)  # several starts, the best kept (docs/athlete.md)
     return METHODS[cfg["method"]["name"]](cfg, init=init, problem=problem, guess=guess, progress=progress)

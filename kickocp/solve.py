@@ -391,6 +391,8 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
         "control_names": np.array(problem.control_names),
         **outputs,
     }
+    if problem.report is not None:  # a problem's own figures (the athlete kicks: toe speed, limit use)
+        summary["kick"] = problem.report(arrays)
     for name in solution.nlp.constraints:
         arrays[f"multiplier:{name}"] = solution.multiplier(name)
     for name, block in solution.nlp.variables.items():  # multipliers of the variable bounds

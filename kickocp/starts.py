@@ -18,7 +18,7 @@ from .config import ConfigError, for_problem, resolve
 from .kicks import build_problem
 from .kicks.roundhouse import build_model, lift_guess, torus_map
 from .problem import InitialGuess
-from .result import Result
+from .result import Result, distinct_optima
 from .methods import solve
 
 
@@ -78,20 +78,6 @@ def start_guesses(cfg: dict, K: int, seed: int = 0):
         named.append((f"{base_name}~{k}", perturbed(base, rng, amplitude=0.6)))
         k += 1
     return named[:K]
-
-
-def distinct_optima(entries: list[dict], rel: float = 1e-6) -> list[dict]:
-    """Solved starts grouped by cost and t1 (equal to ``rel``), cheapest first."""
-    optima: list[dict] = []
-    for e in sorted((e for e in entries if e["status"] == "solved"), key=lambda e: e["cost"]):
-        for o in optima:
-            if abs(o["cost"] - e["cost"]) <= rel * abs(o["cost"]) and abs(o["final_time"] - e["final_time"]) <= 1e-4 * o["final_time"]:
-                o["starts"].append(e["start"])
-                break
-        else:
-            optima.append({"cost": e["cost"], "final_time": e["final_time"], "final_knee_rate": e["final_knee_rate"],
-                           "starts": [e["start"]]})
-    return optima
 
 
 def multistart(cfg: dict, K: int, seed: int = 0, log=None) -> Result:

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from .kinematics import is_planar_result, planar_angles, torus_map, track_from_result
-from .style import COLORS, CYCLE, LABELS, new_figure, save, styled
+from .style import COLORS, CYCLE, LABELS, control_series, new_figure, save, styled
+from .style import status_note as _status_note
 from .torus import ANGLE_NOTE, draw_curve, draw_torus
 
 FORMATS = ("png", "pdf", "svg")
@@ -24,11 +25,6 @@ def label_of(result, name=None) -> str:
     if s.get("status") != "solved":
         text += f" [{str(s.get('status', '?')).upper()}]"
     return f"{text}: J = {s['cost']:.4g}, $t_1$ = {s['final_time']:.3g} s"
-
-
-def _status_note(fig, result):
-    if result.summary.get("status") not in ("solved", "simulated"):
-        fig.suptitle(f"solver status: {result.summary.get('status')} (not a converged solution)", color="#c62828")
 
 
 @styled
@@ -80,18 +76,6 @@ def hamiltonian_figure(result, title="Hamiltonian along the trajectory (cf. thes
     axes[-1].set_xlabel(LABELS["t"])
     _status_note(fig, result)
     return fig
-
-
-def control_series(result):
-    """Times and values of each control as the transcription holds them.
-
-    Collocation results hold controls at the collocation points (plotted as lines); a result
-    with one control per interval is piecewise constant (plotted as steps).
-    """
-    t, tc = np.asarray(result["t"]), np.asarray(result["t_control"])
-    u = np.asarray(result["control"]).reshape(len(tc), -1)
-    steps = len(tc) == len(t) - 1
-    return tc, u, steps
 
 
 @styled
@@ -218,6 +202,10 @@ def figures_for(result):
         out.append(("fig3_6_kick3d_eq3_1", lambda: kick3d_figure(torus_map(result))))
     else:
         out.append(("fig3_6_kick3d", lambda: kick3d_figure(track_from_result(result))))
+    if "kick" in result.summary:  # an athlete kick (docs/model.md §7)
+        from .athlete import envelope_figure, toe_speed_figure
+
+        out += [("toe_speed", lambda: toe_speed_figure(result)), ("torque_envelopes", lambda: envelope_figure(result))]
     return out
 
 
