@@ -22,7 +22,7 @@ LIMIT, SLOPE = 1.1, 0.3
 
 def _config(solver="ipopt", **method):
     cfg = load_config("configs/planar_front_kick.toml")
-    return with_values(cfg, {"method": {"N": 20, **method}, "solver": {"name": solver}})
+    return with_values(cfg, {"method": {"N": 60, **method}, "solver": {"name": solver}})
 
 
 def _with_limit(problem):
@@ -42,7 +42,9 @@ VARIANTS = {
     "radau": dict(name="collocation"),
     "legendre": dict(name="collocation", scheme="legendre"),
     "intervals": dict(name="collocation", controls="intervals"),
-    "ms": dict(name="ms"),
+    # At N = 20 and 60 plain multiple shooting reaches another local optimum (cost 5.86) whose
+    # hip rate peaks between nodes past the limit (verification: failed); at N = 120 the 4.44 one.
+    "ms": dict(name="ms", N=120),
     "ms_stagewise": dict(name="ms", layout="stagewise"),
     "fatrop": dict(name="ms", solver="fatrop"),
 }

@@ -263,7 +263,7 @@ def test_heatmap_figure_plots_the_table(tmp_path):
     from kickocp.studies.plot import heatmap_figure
 
     out = tmp_path / "h"
-    assert main(["sweep", "--config", "configs/planar_front_kick.toml", "--set", "method.N=20", "--out", str(out), "-q",
+    assert main(["sweep", "--config", "configs/planar_front_kick.toml", "--set", "method.N=30", "--out", str(out), "-q",
                  "--vary", "cost.a=1,2,3", "--vary", "cost.b=0.5,1", "--workers", "1"]) == 0
     info, rows = table.read_study(out), table.read_csv(out)
     image = heatmap_figure(info, rows, info["keys"]).axes[0].images[0].get_array()
