@@ -58,5 +58,8 @@ def test_bench_table_has_its_rows_and_the_costs_kickocp_computes(tmp_path):
     assert resolve["agree"] and resolve["warm_cost"] == pytest.approx(resolve["fresh_cost"], rel=1e-8)
     assert f"(first: {resolve['warm_cost']:.10f} against {resolve['fresh_cost']:.10f})" in out.read_text()
     roundhouse = report["roundhouse"]["kickocp"]
-    assert roundhouse["solved"] and f"| kickocp | {roundhouse['build_time_s']:.2f} |" in out.read_text()
+    # With rockit a table row; without it (CI installs no bench extra) one line for kickocp alone.
+    written = (f"| kickocp | {roundhouse['build_time_s']:.2f} |" if report["roundhouse"].get("rockit")
+               else f"kickocp: build {roundhouse['build_time_s']:.2f} s")
+    assert roundhouse["solved"] and written in out.read_text()
     assert roundhouse["unit_norm_error"] < 1e-12 and roundhouse["threads2_same_cost"]
