@@ -145,7 +145,8 @@ def test_docs_quote_the_optima_of_the_study():
 
     text = (Path(__file__).resolve().parents[1] / "docs" / "studies.md").read_text()
     lines = text[text.index("| cost.a | cost | t1 |"):].splitlines()[2:]
-    rows = [[c.strip() for c in line.strip("|").split("|")] for line in lines if line.startswith("|")]
+    table = lines[:next((i for i, line in enumerate(lines) if not line.startswith("|")), len(lines))]  # that table only
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in table]
     assert len(rows) == 3
     cfg = load_config("configs/planar_front_kick.toml")
     for a, cost, t1 in rows:

@@ -6,6 +6,7 @@ Read from the study folder alone (study.json and study.csv). Failed points are d
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -34,11 +35,33 @@ def _number(v) -> float:
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else math.nan
 
 
+def _as_list(value):
+    """A range as the table holds it (``"[0.05, 0.25]"``, read back from study.csv) as a list."""
+    if isinstance(value, str) and value.startswith("["):
+        try:
+            return json.loads(value)
+        except ValueError:
+            return value
+    return value
+
+
+def _upper_of_ranges(rows, key):
+    """A varied range whose lower end is the same at every point (a time budget [0.05, b]) is
+    drawn against its upper end b, on a numeric axis, rather than as labels."""
+    values = [_as_list(r[key]) for r in rows]
+    if all(isinstance(v, (list, tuple)) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v)
+           for v in values) and len({v[0] for v in values}) == 1:
+        upper = f"{key} upper (lower {values[0][0]:g})"
+        return [{**r, upper: float(v[1])} for r, v in zip(rows, values)], upper
+    return rows, key
+
+
 @styled
 def curve_figure(info, rows, key):
     quantities = _quantities(rows) or ["cost"]
     fig = new_figure(6.0, 1.0 + 2.0 * len(quantities))
     axes = fig.subplots(len(quantities), 1, sharex=True, squeeze=False)[:, 0]
+    rows, key = _upper_of_ranges(rows, key)
     numeric = all(isinstance(r[key], (int, float)) for r in rows)
     order = sorted(rows, key=lambda r: (r[key] if numeric else str(r[key]), r["index"]))
     labels = sorted({str(r[key]) for r in rows}) if not numeric else None

@@ -94,6 +94,32 @@ def full_changes(solver, cfg: dict) -> dict:
     return changes
 
 
+def uses_athlete_starts(cfg: dict) -> bool:
+    """Whether ``kickocp solve`` solves ``cfg`` by the athlete kicks' multi-start strategy
+    (kickocp.athlete_starts): a study's cold points must then do the same, or they stop at a worse
+    local optimum than ``kickocp solve`` of the same config (measured: the front kick at a 0.5045 s
+    budget, -13.10736 from the plain guess against -13.11071 from the strategy; docs/studies.md)."""
+    from ..athlete_starts import ATHLETE_FAMILIES
+
+    return (cfg["problem"] in ATHLETE_FAMILIES and cfg["kick"]["start"] == "auto"
+            and cfg["method"]["name"] in ("collocation", "ms"))
+
+
+def _athlete_cold(cfg: dict):
+    """(result, solution): the athlete strategy's best result (bit for bit ``kickocp solve``'s),
+    and an NLP primal-dual point of it for the point's children: the same optimum re-solved by a
+    solver built from that result's trajectory (a few iterations)."""
+    from ..athlete_starts import solve_athlete
+    from ..solve import DirectSolver
+
+    result = solve_athlete(cfg)
+    if not result.solved:
+        return result, None
+    polish = DirectSolver(cfg, init=result, resolvable=False)
+    polished = polish.solve()
+    return result, polish.solution if polished.solved else None
+
+
 def _solve_point(task):
     """(result, how, solution): warm from the parent, retried cold if that fails, or cold."""
     cfg = task["config"]
@@ -103,8 +129,14 @@ def _solve_point(task):
             changes = full_changes(solver, cfg)
             if task["start"] is not None:
                 result, how = solver.solve(start=task["start"], **changes), "warm"
+                if not result.solved and uses_athlete_starts(cfg):
+                    result, solution = _athlete_cold(cfg)
+                    return result, "retried athlete starts", solution
                 if not result.solved:
                     result, how = solver.solve(warm=False), "retried cold"
+            elif uses_athlete_starts(cfg):  # a root: kickocp solve's start, not the plain guess
+                result, solution = _athlete_cold(cfg)
+                return result, "athlete starts", solution
             else:
                 result, how = solver.solve(warm=False, **changes), "cold"
         except ConfigError as exc:
@@ -151,7 +183,8 @@ def run_chain(chain: dict) -> list[dict]:
 
 
 # Headline figures a problem may put in its summary (athlete kicks: the toe speed at the target).
-HEADLINE_KEYS = ("toe_speed", "toe_speed_at_target", "strike_speed", "max_toe_speed", "peak_toe_speed")
+HEADLINE_KEYS = ("toe_speed", "toe_speed_at_target", "toe_speed_along_strike", "strike_speed", "max_toe_speed",
+                 "peak_toe_speed")
 
 
 def summary_row(s: dict) -> dict:
@@ -162,7 +195,9 @@ def summary_row(s: dict) -> dict:
            "build_time_s": s.get("build_time_s"), "boundary_residual": s.get("boundary_residual"),
            "max_defect": s.get("max_defect"), "start": study.get("start", ""), "worker": study.get("worker", ""),
            "parent": study.get("parent"), "config_hash": study.get("config_hash", "")}
-    for key, value in s.items():  # the named ones, and any other scalar "...speed..." figure
+    kick = s.get("kick", {})  # the athlete kicks keep theirs in the summary's "kick" section: the named ones only
+    figures = {**s, **{k: v for k, v in (kick.items() if isinstance(kick, dict) else ()) if k in HEADLINE_KEYS}}
+    for key, value in figures.items():  # the named ones, and any other scalar "...speed..." figure
         if (key in HEADLINE_KEYS or "speed" in key) and isinstance(value, (int, float)) and not isinstance(value, bool):
             row[key] = float(value)
     return row
