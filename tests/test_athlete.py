@@ -80,6 +80,31 @@ def test_torque_signs_follow_spec_7():
     assert v[3] > np.asarray(model.dynamics(x, [0.0, 0.0])).ravel()[3]  # positive μ drives β̇ up: extension
 
 
+def test_positive_hip_torque_about_the_thigh_axis_is_internal_rotation():
+    """docs/athlete.md: about the thigh's e3, + is internal rotation. Physically, for a right leg
+    hanging with the knee flexed (the foot behind the knee), an internal rotation of the hip turns
+    the thigh's front toward the midline (-e2), so the foot, behind the knee, swings out laterally
+    (+e2): seen from above, the knee-to-foot direction turns counterclockwise about +e3 (up)."""
+    model = build_model(cfg_of("athlete_roundhouse_kick"))
+    x0 = np.zeros(model.nx)
+    x0[0], x0[4] = 1.0, -1.2  # thigh hanging (identity), knee flexed 1.2 rad, at rest
+    points = lambda x: [np.asarray(p).ravel() for p in model.world_points(x[: model.nq])]  # noqa: E731
+    knee0, foot0 = points(x0)
+    assert foot0[0] > 0.5  # the flexed shank puts the foot behind the knee (+e1: forward is -e1)
+    for sign in (1.0, -1.0):
+        x, u = x0.copy(), np.zeros(model.nu)
+        u[2] = sign * 20.0
+        for _ in range(50):  # explicit Euler, 50 ms
+            x = x + 1e-3 * np.asarray(model.dynamics(x, u)).ravel()
+        knee, foot = points(x)
+        before, after = (foot0 - knee0)[:2], (foot - knee)[:2]
+        turn = before[0] * after[1] - before[1] * after[0]  # (before x after) . e3
+        assert sign * turn > 0  # internal (+): counterclockwise seen from above
+        assert sign * (foot - foot0)[1] > 0.02  # the foot swings out laterally (+e2) by centimetres
+        assert abs((foot - foot0)[1]) > 3 * abs((foot - foot0)[0])  # sideways, not forward or back
+        assert sign * np.asarray(model.velocities(x)).ravel()[2] > 0  # and the thigh spins about its e3
+
+
 def _reintegrated_limit_use(directory, joints, samples=30):
     """max over a fine re-integration of τ_s/T0 + ω_s/ω_max and τ_s/T0, from trajectory.npz alone
     (with scipy, the controls piecewise constant as saved, T0 from docs/model.md §7's c M g H)."""
