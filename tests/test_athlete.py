@@ -223,6 +223,39 @@ def test_report_of_an_iterate_cvodes_cannot_integrate_falls_back_to_the_nodes(fr
     assert k["toe_speed_at_target"] == pytest.approx(result.summary["kick"]["toe_speed_at_target"], rel=1e-12)
 
 
+def test_the_pointed_foot_is_drawn_at_the_distal_end(front_kick):
+    """The stick figure and the meshcat scene draw the foot: de Leva's foot length back from the
+    toe along the distal segment, in the scene a box in the shank's group ending at the toe."""
+    from kickocp.viz.figures import kick_diagram
+    from kickocp.viz.kinematics import track_from_result
+    from kickocp.viz.scene import _quat_matrix, kick_commands
+    from kickocp.viz.kinematics import limb_orientations
+
+    result, _ = front_kick
+    track = track_from_result(result)
+    length, side = track.foot_box
+    assert length == pytest.approx(0.2581 * H / 1.741, rel=1e-12)  # de Leva's male foot
+    assert 0.05 < side < 0.12 and length < track.shank_length
+    # the ankle is on the distal segment, the foot's length from the toe
+    np.testing.assert_allclose(np.linalg.norm(track.foot - track.ankle, axis=1), length, rtol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(track.ankle - track.knee, axis=1), track.shank_length - length,
+                               rtol=0, atol=1e-6)
+    fig = kick_diagram(result)
+    assert "pointed foot" in [line.get_label() for line in fig.axes[0].get_lines()]
+    commands = kick_commands(track)
+    box = next(c for c in commands if c.get("path", "") == "/meshcat/kick/shank/pointed_foot")
+    (geometry,) = box["object"]["geometries"]
+    assert (geometry["width"], geometry["height"], geometry["depth"]) == pytest.approx((side, side, length))
+    shank_cylinder = next(c for c in commands if c.get("path", "") == "/meshcat/kick/shank")
+    assert shank_cylinder["object"]["geometries"][0]["height"] == pytest.approx(track.shank_length - length)  # to the ankle
+    # the box's far end, placed by the shank's final pose, is the toe
+    shank = _quat_matrix(limb_orientations(track.knee, track.foot)[-1])
+    shank[:3, 3] = track.knee[-1]
+    offset = np.array(box["object"]["object"]["matrix"]).reshape(4, 4).T
+    far_end = shank @ offset @ np.array([0.0, 0.0, -length / 2, 1.0])
+    np.testing.assert_allclose(far_end[:3], track.foot[-1], rtol=0, atol=1e-6)
+
+
 def test_animation_limbs_have_the_athletes_proportions(front_kick):
     from kickocp.viz.kinematics import track_from_result
     from kickocp.viz.scene import kick_commands

@@ -152,10 +152,16 @@ def kick_diagram(result, poses: int = 9, title="Kick diagram: leg poses at even 
             shade = 0.25 + 0.75 * j / max(len(indices) - 1, 1)
             ax.plot(chain[k] @ h, chain[k] @ v, "-o", color=COLORS["leg"], alpha=shade, markersize=3,
                     linewidth=1.4, label="leg at even times" if j == 0 else None)
+        if track.ankle is not None:  # the athlete's pointed foot: a thick stroke, ankle to toe
+            for j, k in enumerate(indices):
+                shade = 0.25 + 0.75 * j / max(len(indices) - 1, 1)
+                ends = np.stack([track.ankle[k], track.foot[k]])
+                ax.plot(ends @ h, ends @ v, "-", color=COLORS["foot"], alpha=shade, linewidth=4.0,
+                        solid_capstyle="round", label="pointed foot" if j == 0 else None)
         ax.plot(track.foot @ h, track.foot @ v, color=COLORS["foot"], linewidth=1.2, label="foot path")
         ax.set(xlabel=_axis_label(h), ylabel=_axis_label(v), title=name, xlim=xlim, ylim=ylim, aspect="equal")
     # Below the panels, outside every axes: a legend inside one would cover its data.
-    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=2)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=3)
     fig.suptitle(title)
     _status_note(fig, result)
     return fig
@@ -172,6 +178,11 @@ def kick3d_figure(track, poses: int = 9, title="The kick in space (cf. thesis Fi
         shade = 0.25 + 0.75 * j / max(len(indices) - 1, 1)
         ax.plot(chain[k, :, 0], chain[k, :, 1], chain[k, :, 2], "-o", color=COLORS["leg"], alpha=shade,
                 markersize=3, label="leg at even times" if j == 0 else None)
+    if track.ankle is not None:  # the athlete's pointed foot
+        for j, k in enumerate(indices):
+            ends = np.stack([track.ankle[k], track.foot[k]])
+            ax.plot(ends[:, 0], ends[:, 1], ends[:, 2], "-", color=COLORS["foot"], linewidth=4.0,
+                    alpha=0.25 + 0.75 * j / max(len(indices) - 1, 1), label="pointed foot" if j == 0 else None)
     ax.plot(track.foot[:, 0], track.foot[:, 1], track.foot[:, 2], color=COLORS["foot"], label="foot path")
     ax.plot(track.knee[:, 0], track.knee[:, 1], track.knee[:, 2], color=COLORS["knee"], linewidth=1.0, label="knee path")
     points = track.points()
@@ -199,7 +210,8 @@ def figures_for(result):
             ("fig3_4_kick_diagram", lambda: kick_diagram(result)),
             ("fig3_5_torques", lambda: torques_figure(result))]
     if planar:
-        out.append(("fig3_6_kick3d_eq3_1", lambda: kick3d_figure(torus_map(result))))
+        if "model" in result.config:  # Eq. 3.1 lifts the thesis's leg: an athlete's front kick has none
+            out.append(("fig3_6_kick3d_eq3_1", lambda: kick3d_figure(torus_map(result))))
     else:
         out.append(("fig3_6_kick3d", lambda: kick3d_figure(track_from_result(result))))
     if "kick" in result.summary:  # an athlete kick (docs/model.md §7)

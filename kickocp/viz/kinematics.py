@@ -27,6 +27,9 @@ class LegTrack:
     #: Limb radii (thigh, shank) where the result knows its segments (the athlete kicks); None:
     #: the scene's default thickness.
     radii: tuple[float, float] | None = None
+    #: The pointed foot at the distal segment's end (the athlete kicks): (length, side) of a box
+    #: from the ankle to the toe; None: no foot is drawn (the thesis's rods end at the toe).
+    foot_box: tuple[float, float] | None = None
 
     @property
     def thigh_length(self) -> float:
@@ -44,12 +47,22 @@ class LegTrack:
     def points(self) -> np.ndarray:
         return np.vstack([self.hip, self.knee, self.foot])
 
+    @property
+    def ankle(self) -> np.ndarray | None:
+        """Where the pointed foot begins: ``foot_box[0]`` back from the toe along the distal
+        segment (shank and foot in line, docs/athlete.md); None without a foot."""
+        if self.foot_box is None:
+            return None
+        along = self.foot - self.knee
+        return self.foot - self.foot_box[0] * along / np.linalg.norm(along, axis=1, keepdims=True)
+
 
 def track_from_result(result) -> LegTrack:
     t = np.asarray(result["t"], dtype=float)
     knee = np.asarray(result["knee_position"], dtype=float).reshape(len(t), 3)
     foot = np.asarray(result["foot_position"], dtype=float).reshape(len(t), 3)
-    return LegTrack(t, np.zeros_like(knee), knee, foot, result.summary.get("problem", ""), limb_radii(result))
+    return LegTrack(t, np.zeros_like(knee), knee, foot, result.summary.get("problem", ""), limb_radii(result),
+                    foot_box(result))
 
 
 def limb_radii(result) -> tuple[float, float] | None:
@@ -62,6 +75,21 @@ def limb_radii(result) -> tuple[float, float] | None:
 
     p = segment_parameters(cfg)
     return tuple(float(np.sqrt(2 * s.inertia[2] / s.mass)) for s in (p.thigh, p.distal))
+
+
+def foot_box(result) -> tuple[float, float] | None:
+    """An athlete kick's pointed foot as a box: de Leva's foot length (the athlete's, overrides
+    included) along the limb, a square section of side s with the foot's axial inertia,
+    ``I3 = m s²/6`` (the limbs' cylinders are sized the same way)."""
+    cfg = result.summary.get("config") or {}
+    if "athlete" not in cfg:
+        return None
+    from ..models.anthropometry import de_leva_segment
+
+    a = cfg["athlete"]
+    overrides = {k: a[f"foot_{k}"] for k in ("length", "mass", "com_fraction", "radii") if a.get(f"foot_{k}")}
+    foot = de_leva_segment(a["sex"], "foot", a["stature"], a["mass"], overrides)
+    return float(foot.length), float(np.sqrt(6 * foot.inertia[2] / foot.mass))
 
 
 def is_planar_result(result) -> bool:

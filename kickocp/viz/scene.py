@@ -62,6 +62,31 @@ def _limb_object(length: float, color: int, opacity: float = 1.0, radius: float 
     return lowered
 
 
+def _foot_object(track: LegTrack, color: int, opacity: float = 1.0) -> dict:
+    """The pointed foot (athlete kicks) as a box in the shank's group: it ends at the toe,
+    ``foot_box[0]`` long along the limb (local -e3), of square section ``foot_box[1]``."""
+    length, side = track.foot_box
+    lowered = g.Mesh(g.Box([side, side, length]), g.MeshPhongMaterial(color=color, opacity=opacity)).lower()
+    offset = _translation([0.0, 0.0, -(track.shank_length - length / 2)])
+    lowered["object"]["matrix"] = list(offset.T.flatten())  # three.js reads matrices column-major
+    return lowered
+
+
+def _foot_parts(name: str, track: LegTrack, color: int, opacity: float = 1.0) -> list[dict]:
+    """The toe: a ball, small where the pointed foot is drawn (a child of the shank, so the
+    shank's animation moves it)."""
+    if getattr(track, "foot_box", None) is None:
+        return [_set_object(f"{name}foot", _sphere(FOOT_RADIUS, color, opacity))]
+    return [_set_object(f"{name}foot", _sphere(track.foot_box[1] / 2, color, opacity)),
+            _set_object(f"{name}shank/pointed_foot", _foot_object(track, color, opacity))]
+
+
+def _shank_drawn_length(track: LegTrack) -> float:
+    """The shank's cylinder: to the toe, or to the ankle where the pointed foot's box goes on
+    (the foot is thinner than the distal segment's cylinder: inside it, it would not show)."""
+    return track.shank_length - (track.foot_box[0] if getattr(track, "foot_box", None) is not None else 0.0)
+
+
 def _radius(track: LegTrack, limb: int) -> float:
     return LIMB_RADIUS if getattr(track, "radii", None) is None else track.radii[limb]
 
@@ -127,9 +152,9 @@ def _static_pose(name: str, track: LegTrack, k: int, color: int, opacity: float)
     return [
         _set_object(f"{name}/thigh", _limb_object(track.thigh_length, color, opacity, _radius(track, 0))),
         SetTransform(thigh, _path(f"{name}/thigh")).lower(),
-        _set_object(f"{name}/shank", _limb_object(track.shank_length, color, opacity, _radius(track, 1))),
+        _set_object(f"{name}/shank", _limb_object(_shank_drawn_length(track), color, opacity, _radius(track, 1))),
         SetTransform(shank, _path(f"{name}/shank")).lower(),
-        _set_object(f"{name}/foot", _sphere(FOOT_RADIUS, color, opacity)),
+        *_foot_parts(f"{name}/", track, color, opacity),
         SetTransform(_translation(track.foot[k]), _path(f"{name}/foot")).lower(),
     ]
 
@@ -207,9 +232,9 @@ def kick_commands(track: LegTrack, speed: float = 1.0, hold: float = 0.5) -> lis
         _set_object("hip", _sphere(JOINT_RADIUS, COLORS["joint"])),
         SetTransform(_translation(track.hip[0]), _path("hip")).lower(),
         _set_object("thigh", _limb_object(track.thigh_length, COLORS["thigh"], radius=_radius(track, 0))),
-        _set_object("shank", _limb_object(track.shank_length, COLORS["shank"], radius=_radius(track, 1))),
+        _set_object("shank", _limb_object(_shank_drawn_length(track), COLORS["shank"], radius=_radius(track, 1))),
         _set_object("knee", _sphere(JOINT_RADIUS, COLORS["joint"])),
-        _set_object("foot", _sphere(FOOT_RADIUS, COLORS["foot"])),
+        *_foot_parts("", track, COLORS["foot"]),
         _set_object("path", path),
         *segments,
         *_static_pose("target", track, -1, COLORS["target"], 0.25),
