@@ -256,6 +256,18 @@ def test_the_pointed_foot_is_drawn_at_the_distal_end(front_kick):
     np.testing.assert_allclose(far_end[:3], track.foot[-1], rtol=0, atol=1e-6)
 
 
+def test_kickocp_plot_draws_every_figure_of_an_athlete_front_kick(front_kick, tmp_path):
+    """The Eq. 3.1 lift is of the thesis's leg: an athlete's front kick (no [model]) skips it
+    instead of stopping the whole plot with a KeyError."""
+    from kickocp.viz.figures import plot_results
+
+    result, _ = front_kick
+    written = plot_results([result], ["front"], tmp_path, announce=lambda *a: None)
+    stems = {p.stem for p in written}
+    assert {"fig3_4_kick_diagram", "toe_speed", "torque_envelopes"} <= stems
+    assert "fig3_6_kick3d_eq3_1" not in stems and all(p.stat().st_size > 0 for p in written)
+
+
 def test_animation_limbs_have_the_athletes_proportions(front_kick):
     from kickocp.viz.kinematics import track_from_result
     from kickocp.viz.scene import kick_commands
