@@ -55,13 +55,14 @@ def distance_curve(config="athlete_front_kick", distances=DISTANCES):
     return rows
 
 
-def figures(budget, distance, out: Path, title="Planar athlete front kick", name="athlete_curves.png"):
+def figures(budget, distance, out: Path, title="Planar athlete front kick", name="athlete_curves.png",
+            speed_label="toe speed at the target [m/s]"):
     with style():
         fig = new_figure(6.4, 3.4)
         ax1, ax2 = fig.subplots(1, 2)
         b = np.array([r[:3] for r in budget], float)
         ax1.plot(b[:, 0], b[:, 1], "o-", color="#c62828")
-        ax1.set(xlabel="time budget [s]", ylabel="toe speed at the target [m/s]", title="max_speed")
+        ax1.set(xlabel="time budget [s]", ylabel=speed_label, title="max_speed")
         d = np.array([r[:3] for r in distance], float)
         ax2.plot(d[:, 0], d[:, 1], "o-", color="#3b6fb6")
         ax2.set(xlabel="target distance from the hip [m]", ylabel="t1 [s]", title="min_time")
@@ -75,4 +76,5 @@ if __name__ == "__main__":
     ap.add_argument("--kick", choices=sorted(KICKS), default="front")
     a = ap.parse_args()
     config, budgets, distances, title, name = KICKS[a.kick]
-    print(figures(budget_curve(config, budgets), distance_curve(config, distances), Path(a.out), title, name))
+    label = "toe speed along the strike [m/s]" if a.kick == "roundhouse" else "toe speed at the target [m/s]"
+    print(figures(budget_curve(config, budgets), distance_curve(config, distances), Path(a.out), title, name, label))
