@@ -33,6 +33,7 @@ LAYERS = [
     ("report", ["kickocp.report"]),                    # every printed summary
     ("viz", ["kickocp.viz"]),
     ("studies", ["kickocp.studies"]),                  # sweeps and multi-starts on Dask (drives the solvers, draws with viz)
+    ("export", ["kickocp.export"]),                    # results to other tools (OpenSim)
     ("cli", ["kickocp.cli", "kickocp.__main__"]),
     ("api", ["kickocp"]),                              # the package's __init__: the public API
 ]

@@ -1,0 +1,190 @@
+"""A kickocp result as an OpenSim model and motion: ``leg.osim``, ``kinematics.mot``,
+``controls.sto``, ``markers.trc`` (docs/opensim.md).
+
+The model is unit-free like kickocp's: the thesis kicks are in thesis units (g = 0.98, unit
+lengths and masses); OpenSim reads every number as SI, which changes nothing in the mechanics.
+OpenSim itself runs in a separate process (:mod:`kickocp.export.opensim_worker` says why).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from ..config import ConfigError, resolve
+from ..kicks import build_model, build_problem
+from ..result import Result
+from .coordinates import GROUND_FROM_WORLD, CoordinateMap, xyz_from_matrix
+from .files import atomic_path_write, write_storage, write_trc
+from .segments import leg_segments
+from .trajectory import Motion, uniform_motion
+
+MODEL, KINEMATICS, CONTROLS, MARKERS = "leg.osim", "kinematics.mot", "controls.sto", "markers.trc"
+# Each segment hangs along -e3 of its body frame; the knee hinge (and the planar hip) is e2.
+# A PinJoint turns about its frames' Z: frames rotated by R_x(-π/2) put that Z on e2.
+HINGE_FRAME = (-math.pi / 2, 0.0, 0.0)
+CYLINDER_FRAME = (math.pi / 2, 0.0, 0.0)  # an OpenSim Cylinder's axis is its frame's Y: put it on e3
+WORKER = Path(__file__).with_name("opensim_worker.py")
+ANSWER = "@@kickocp-opensim-answer@@"  # opensim_worker.ANSWER (the worker is never imported here)
+GIMBAL_LOCK = 1e-3  # smallest |cos| of the middle X-Y-Z angle (the rate map's determinant) accepted
+
+
+def opensim_available() -> bool:
+    """Whether the opensim package is installed (cheap: nothing is imported)."""
+    return importlib.util.find_spec("opensim") is not None
+
+
+@lru_cache(maxsize=1)
+def opensim_importable() -> bool:
+    """Whether opensim imports in a fresh process (not in this one: see the worker's docstring)."""
+    return opensim_available() and subprocess.run([sys.executable, "-c", "import opensim"], capture_output=True,
+                                                  cwd=tempfile.gettempdir()).returncode == 0
+
+
+def run_worker(command: str, **request) -> dict:
+    """One request to OpenSim in its own process (a JSON answer); its error as a RuntimeError."""
+    if not opensim_available():
+        raise ConfigError("export --opensim needs the opensim package: pip install 'kickocp[opensim]'")
+    proc = subprocess.run([sys.executable, str(WORKER)], input=json.dumps({"command": command, **request}),
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"OpenSim {command} failed: {proc.stderr.strip()[-2000:]}")
+    return json.loads(proc.stdout.rsplit(ANSWER, 1)[1])
+
+
+@dataclass
+class Export:
+    directory: Path
+    files: dict[str, Path]
+    motion: Motion
+    coordinates: np.ndarray  # OpenSim coordinates on the motion's grid
+    speeds: np.ndarray
+    forces: np.ndarray  # generalized forces conjugate to the speeds (= the actuators' controls)
+    coordinate_map: CoordinateMap
+
+
+def actuator_name(coordinate: str) -> str:
+    return f"{coordinate}_torque"
+
+
+def _interval_product(A: np.ndarray, lower: np.ndarray, upper: np.ndarray):
+    """The exact range of each component of ``A u`` over the box ``lower <= u <= upper``
+    (an infinite bound times a zero coefficient counts as zero)."""
+    with np.errstate(invalid="ignore"):
+        ends = np.stack([A * lower, A * upper])
+    ends = np.nan_to_num(ends, nan=0.0, posinf=np.inf, neginf=-np.inf)
+    return ends.min(axis=0).sum(axis=1), ends.max(axis=0).sum(axis=1)
+
+
+def _control_ranges(cfg: dict, cmap: CoordinateMap) -> list[tuple[float, float]]:
+    """The actuators' control ranges from the problem's torque bounds (its control box).
+
+    The generalized forces are linear in the torques, F = A u (A: the torque convention), so
+    each pin's range is exact by interval arithmetic (A = I for ``joint`` torques: the bounds
+    themselves). A rotor hip's three forces are R F or Jᵀ F, F on unit vectors, so each is
+    bounded by the largest |F| over the box (a box is not a box in a rotating frame).
+    """
+    model = cmap.model
+    box = build_problem(cfg).control_bounds
+    x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
+    A = np.asarray(ca.Function("A", [x], [ca.jacobian(model.generalized_force(x[: model.nq], u), u)])(
+        np.zeros(model.nx)), float)  # linear in u: the same at every state
+    lo, hi = _interval_product(A, box.lower, box.upper)
+    ranges, start = [], 0
+    for _, kind, coords in cmap.joints:
+        k = len(coords)
+        if kind == "pin":
+            ranges.append((float(lo[start]), float(hi[start])))
+        else:
+            bound = float(np.sqrt(np.sum(np.maximum(np.abs(lo[start : start + k]), np.abs(hi[start : start + k])) ** 2)))
+            ranges += [(-bound, bound)] * k
+        start += k
+    return ranges
+
+
+def model_spec(cfg: dict, cmap: CoordinateMap, coordinate_spans=None, start=None) -> dict:
+    """Everything the OpenSim model of the leg of ``cfg`` is built from (plain numbers);
+    ``start``: the coordinates' and speeds' default values (zero: the leg hanging at rest)."""
+    model = build_model(cfg)
+    thigh, shank = leg_segments(model.params)
+    spans = coordinate_spans or {}
+    (hip, hip_kind, hip_coords), (knee, _, knee_coords) = cmap.joints
+
+    values, speeds = start if start is not None else (np.zeros(len(cmap.coordinate_names)),) * 2
+    defaults = dict(zip(cmap.coordinate_names, zip(map(float, values), map(float, speeds))))
+
+    def ranges(coords):  # informational (not clamped): at least one turn each way, and the motion
+        return [(min(float(spans.get(c, (0, 0))[0]), -2 * math.pi), max(float(spans.get(c, (0, 0))[1]), 2 * math.pi))
+                for c in coords]
+
+    return {
+        "name": f"kickocp_{cfg['problem']}",
+        "credits": "kickocp export. Unit-free: the numbers are kickocp's (thesis units for the thesis kicks, "
+                   "g = 0.98); OpenSim reads them as SI.",
+        "gravity": [0.0, -float(model.params.g), 0.0],
+        # The pelvis frame is kickocp's world frame; ground is Y-up (coordinates.GROUND_FROM_WORLD).
+        "world_orientation": xyz_from_matrix(GROUND_FROM_WORLD).tolist(),
+        "cylinder_orientation": list(CYLINDER_FRAME),
+        "pelvis_radius": float(1.5 * max(s.radius for s in (thigh, shank))),
+        "segments": [{"name": s.name, "mass": float(s.mass), "com": s.com.tolist(), "inertia": s.inertia.tolist(),
+                      "length": float(s.length), "radius": float(s.radius)} for s in (thigh, shank)],
+        "joints": [
+            # ball or gimbal: parent the world frame, child the thigh's body frame, R = R_x R_y R_z
+            {"name": hip, "kind": hip_kind, "parent": "pelvis", "child": "thigh", "parent_location": [0.0, 0.0, 0.0],
+             "orientation": list(HINGE_FRAME) if hip_kind == "pin" else [0.0, 0.0, 0.0],
+             "coordinates": list(hip_coords), "ranges": ranges(hip_coords), "defaults": [defaults[c] for c in hip_coords]},
+            {"name": knee, "kind": "pin", "parent": "thigh", "child": "shank",
+             "parent_location": [0.0, 0.0, -float(thigh.length)], "orientation": list(HINGE_FRAME),
+             "coordinates": list(knee_coords), "ranges": ranges(knee_coords),
+             "defaults": [defaults[c] for c in knee_coords]},
+        ],
+        "markers": [["knee", "thigh", [0.0, 0.0, -float(thigh.length)]], ["toe", "shank", [0.0, 0.0, -float(shank.length)]]],
+        "actuators": [{"name": actuator_name(c), "coordinate": c, "range": list(r)}
+                      for c, r in zip(cmap.coordinate_names, _control_ranges(cfg, cmap))],
+    }
+
+
+def write_model(spec: dict, path) -> Path:
+    return atomic_path_write(Path(path), lambda tmp: run_worker("build", **{**spec, "path": str(tmp)}))
+
+
+def to_opensim(result: Result, directory, max_step: float | None = None, rotor_joint: str = "gimbal") -> Export:
+    """Write the four files of ``result`` into ``directory`` (each atomically) and return what
+    was written with the arrays behind it. ``max_step``: the largest sample spacing (default
+    :func:`~.trajectory.default_spacing`: 0.002, or finer for kicks shorter than 2);
+    ``rotor_joint``: how the roundhouse hip is exported (:data:`~.coordinates.ROTOR_JOINTS`)."""
+    if not opensim_available():  # before any work
+        raise ConfigError("export --opensim needs the opensim package: pip install 'kickocp[opensim]'")
+    cfg = resolve(result.config)
+    if not np.all(np.isfinite(result["state"])):
+        raise ConfigError("export: the result has non-finite states (a diverged iterate): nothing to export")
+    model = build_model(cfg)
+    cmap = CoordinateMap(model, rotor_joint=rotor_joint)
+    motion = uniform_motion(result, model, max_step)
+    coords, speeds = cmap.to_opensim(motion.state)
+    forces = cmap.generalized_forces(motion.state, motion.control)
+    for (name, kind, names), start in zip(cmap.joints, np.cumsum([0] + [len(j[2]) for j in cmap.joints])):
+        if kind != "pin" and np.min(np.abs(np.cos(coords[:, start + 1]))) < GIMBAL_LOCK:
+            raise ConfigError(f"export: the {name} passes within {GIMBAL_LOCK:g} of the X-Y-Z angles' singularity "
+                              f"({names[1]} = ±π/2), where OpenSim's coordinates cannot follow it")
+    spans = {n: (coords[:, i].min(), coords[:, i].max()) for i, n in enumerate(cmap.coordinate_names)}
+    directory = Path(directory)
+    files = {
+        "model": write_model(model_spec(cfg, cmap, spans, (coords[0], speeds[0])), directory / MODEL),
+        "kinematics": write_storage(directory / KINEMATICS, "kinematics", motion.t, list(cmap.coordinate_names), coords),
+        "controls": write_storage(directory / CONTROLS, "controls", motion.t,
+                                  [actuator_name(n) for n in cmap.coordinate_names], forces),
+        "markers": write_trc(directory / MARKERS, motion.t,
+                             {"knee": motion.knee @ GROUND_FROM_WORLD.T, "toe": motion.toe @ GROUND_FROM_WORLD.T}),
+    }
+    return Export(directory, files, motion, coords, speeds, forces, cmap)
