@@ -80,6 +80,31 @@ def test_torque_signs_follow_spec_7():
     assert v[3] > np.asarray(model.dynamics(x, [0.0, 0.0])).ravel()[3]  # positive μ drives β̇ up: extension
 
 
+def test_positive_hip_torque_about_the_thigh_axis_is_internal_rotation():
+    """docs/athlete.md: about the thigh's e3, + is internal rotation. Physically, for a right leg
+    hanging with the knee flexed (the foot behind the knee), an internal rotation of the hip turns
+    the thigh's front toward the midline (-e2), so the foot, behind the knee, swings out laterally
+    (+e2): seen from above, the knee-to-foot direction turns counterclockwise about +e3 (up)."""
+    model = build_model(cfg_of("athlete_roundhouse_kick"))
+    x0 = np.zeros(model.nx)
+    x0[0], x0[4] = 1.0, -1.2  # thigh hanging (identity), knee flexed 1.2 rad, at rest
+    points = lambda x: [np.asarray(p).ravel() for p in model.world_points(x[: model.nq])]  # noqa: E731
+    knee0, foot0 = points(x0)
+    assert foot0[0] > 0.5  # the flexed shank puts the foot behind the knee (+e1: forward is -e1)
+    for sign in (1.0, -1.0):
+        x, u = x0.copy(), np.zeros(model.nu)
+        u[2] = sign * 20.0
+        for _ in range(50):  # explicit Euler, 50 ms
+            x = x + 1e-3 * np.asarray(model.dynamics(x, u)).ravel()
+        knee, foot = points(x)
+        before, after = (foot0 - knee0)[:2], (foot - knee)[:2]
+        turn = before[0] * after[1] - before[1] * after[0]  # (before x after) . e3
+        assert sign * turn > 0  # internal (+): counterclockwise seen from above
+        assert sign * (foot - foot0)[1] > 0.02  # the foot swings out laterally (+e2) by centimetres
+        assert abs((foot - foot0)[1]) > 3 * abs((foot - foot0)[0])  # sideways, not forward or back
+        assert sign * np.asarray(model.velocities(x)).ravel()[2] > 0  # and the thigh spins about its e3
+
+
 def _reintegrated_limit_use(directory, joints, samples=30):
     """max over a fine re-integration of τ_s/T0 + ω_s/ω_max and τ_s/T0, from trajectory.npz alone
     (with scipy, the controls piecewise constant as saved, T0 from docs/model.md §7's c M g H)."""
@@ -196,6 +221,51 @@ def test_report_of_an_iterate_cvodes_cannot_integrate_falls_back_to_the_nodes(fr
     k = problem.report(result.arrays)
     assert k["samples_per_interval"] == 0
     assert k["toe_speed_at_target"] == pytest.approx(result.summary["kick"]["toe_speed_at_target"], rel=1e-12)
+
+
+def test_the_pointed_foot_is_drawn_at_the_distal_end(front_kick):
+    """The stick figure and the meshcat scene draw the foot: de Leva's foot length back from the
+    toe along the distal segment, in the scene a box in the shank's group ending at the toe."""
+    from kickocp.viz.figures import kick_diagram
+    from kickocp.viz.kinematics import track_from_result
+    from kickocp.viz.scene import _quat_matrix, kick_commands
+    from kickocp.viz.kinematics import limb_orientations
+
+    result, _ = front_kick
+    track = track_from_result(result)
+    length, side = track.foot_box
+    assert length == pytest.approx(0.2581 * H / 1.741, rel=1e-12)  # de Leva's male foot
+    assert 0.05 < side < 0.12 and length < track.shank_length
+    # the ankle is on the distal segment, the foot's length from the toe
+    np.testing.assert_allclose(np.linalg.norm(track.foot - track.ankle, axis=1), length, rtol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(track.ankle - track.knee, axis=1), track.shank_length - length,
+                               rtol=0, atol=1e-6)
+    fig = kick_diagram(result)
+    assert "pointed foot" in [line.get_label() for line in fig.axes[0].get_lines()]
+    commands = kick_commands(track)
+    box = next(c for c in commands if c.get("path", "") == "/meshcat/kick/shank/pointed_foot")
+    (geometry,) = box["object"]["geometries"]
+    assert (geometry["width"], geometry["height"], geometry["depth"]) == pytest.approx((side, side, length))
+    shank_cylinder = next(c for c in commands if c.get("path", "") == "/meshcat/kick/shank")
+    assert shank_cylinder["object"]["geometries"][0]["height"] == pytest.approx(track.shank_length - length)  # to the ankle
+    # the box's far end, placed by the shank's final pose, is the toe
+    shank = _quat_matrix(limb_orientations(track.knee, track.foot)[-1])
+    shank[:3, 3] = track.knee[-1]
+    offset = np.array(box["object"]["object"]["matrix"]).reshape(4, 4).T
+    far_end = shank @ offset @ np.array([0.0, 0.0, -length / 2, 1.0])
+    np.testing.assert_allclose(far_end[:3], track.foot[-1], rtol=0, atol=1e-6)
+
+
+def test_kickocp_plot_draws_every_figure_of_an_athlete_front_kick(front_kick, tmp_path):
+    """The Eq. 3.1 lift is of the thesis's leg: an athlete's front kick (no [model]) skips it
+    instead of stopping the whole plot with a KeyError."""
+    from kickocp.viz.figures import plot_results
+
+    result, _ = front_kick
+    written = plot_results([result], ["front"], tmp_path, announce=lambda *a: None)
+    stems = {p.stem for p in written}
+    assert {"fig3_4_kick_diagram", "toe_speed", "torque_envelopes"} <= stems
+    assert "fig3_6_kick3d_eq3_1" not in stems and all(p.stat().st_size > 0 for p in written)
 
 
 def test_animation_limbs_have_the_athletes_proportions(front_kick):
