@@ -342,7 +342,7 @@ def test_bench_sweep_script_runs(tmp_path):
     import json
 
     js = tmp_path / "b.json"
-    p = subprocess.run([sys.executable, "scripts/bench_sweep.py", "--vary", "cost.a=1,1.5,2", "--set", "method.N=10",
+    p = subprocess.run([sys.executable, "scripts/bench_sweep.py", "--vary", "cost.a=1,1.5,2", "--set", "method.N=30",
                         "--repeat", "1", "--json", str(js), "--figure", str(tmp_path / "c.png")],
                        capture_output=True, text=True, env=_free_env(), timeout=600)
     assert p.returncode == 0, p.stderr[-2000:]

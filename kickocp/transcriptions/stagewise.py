@@ -55,14 +55,16 @@ class StagewiseMultipleShooting(MultipleShooting):
         nlp.equal("final_time_continuity", T[:, 1:], T[:, :-1], stages=intervals)
         # Mixed constraints of stage k may see (x_k, u_k) only. At the interval's start they take
         # x_k; at its end they take the integrator's end state F(x_k, u_k) instead of the variable
-        # x_{k+1} (equal at a solution, and a function of stage k alone; ``X_next`` of ``nlp.stages`` is
-        # a stand-in, so F is evaluated here again, only where there are mixed constraints): the same 2N points as
-        # MultipleShooting. At the start alone, the end of each interval went unconstrained and
+        # x_{k+1} (equal at a solution, and a function of stage k alone, staged like the intervals):
+        # the same 2N points as MultipleShooting. At the start alone, the end of each interval went unconstrained and
         # the limit was exceeded between nodes by O(h) (0.12 at N = 20, 0.04 at N = 60).
         self.add_mixed_constraints(nlp, problem, self.node_point(problem), N, (X[:, :-1], U), stages=intervals)
         if problem.mixed_path_constraints:
-            X_end = self.interval_map(problem).map(N)(X[:, :-1], U, T[:, :-1] / N, P)[0]
-            self.add_mixed_constraints(nlp, problem, self.node_point(problem), N, (X_end, U), suffix="@end", stages=intervals)
+            F = self.interval_map(problem)  # (x_k, u_k, h, p) -> (x_{k+1}, cost)
+            ins = [ca.MX.sym(F.name_in(i), F.sparsity_in(i)) for i in range(F.n_in())]
+            end_point = ca.Function("end_point", ins, [F(*ins)[0], ins[1]], F.name_in(), ["x_end", "u_end"])
+            self.add_mixed_constraints(nlp, problem, end_point, N, (X[:, :-1], U, T[:, :-1] / N, P), suffix="@end",
+                                       stages=intervals)
         self.add_node_constraints(nlp, problem, X, P)
         nlp.minimize(ca.sum2(cost) + problem.with_parameters("terminal_cost")(X[:, -1], P))
         return nlp
