@@ -14,6 +14,7 @@ import importlib.util
 from pathlib import Path
 
 import pytest
+from test_doc_numbers import table_rows
 
 from kickocp.config import apply_override, load_config
 from kickocp.simulate import run
@@ -24,15 +25,8 @@ ROUNDING = 1e-12
 
 
 def table_after(heading: str) -> list[list[str]]:
-    """Cells of the first Markdown table after ``heading`` (header and rule dropped)."""
-    lines = SIMULATE_MD[SIMULATE_MD.index(heading):].splitlines()
-    first = next(i for i, line in enumerate(lines) if line.startswith("|"))
-    rows = []
-    for line in lines[first:]:
-        if not line.startswith("|"):
-            break
-        rows.append([c.strip() for c in line.strip().strip("|").split("|")])
-    return rows[2:]
+    """Cells of the first Markdown table of docs/simulate.md after ``heading`` (header and rule dropped)."""
+    return table_rows(SIMULATE_MD, heading)
 
 
 def same_to_print(computed: float, printed: str) -> bool:
