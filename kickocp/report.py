@@ -21,13 +21,45 @@ def summary_text(result: Result) -> str:
         lines = _headline(result) + _indirect_lines(s)
     else:
         lines = _headline(result) + _direct_lines(s)
+    lines += _warm_start_line(s)
+    # A failed result: its failure and diagnostics only. The last iterate of a solver that did not
+    # converge has no figures to report and no second-order verdict (its multipliers are not a
+    # KKT point's); a converged solve that failed verification keeps the certificate, a diagnostic.
+    verified_only = str(s.get("message", "")).startswith("verification failed")
+    if not result.solved and not verified_only:
+        return "\n".join(lines + _failed_starts_line(s))
     if "verdict" in s.get("second_order", {}):
         lines += _second_order_lines(s)
+    if not result.solved:
+        return "\n".join(lines + _failed_starts_line(s))
     if "kick" in s:  # an athlete kick's figures (docs/model.md §7)
         lines += kick_lines(s["kick"])
-    if "local_optima" in s:
+    if s.get("local_optima"):
         lines += _multistart_lines(s)
     return "\n".join(lines)
+
+
+def _si(s: dict) -> bool:
+    """Whether the problem is in SI units (the athlete kicks); the thesis's kicks are dimensionless."""
+    return str(s.get("problem", "")).startswith("athlete_")
+
+
+def _warm_start_line(s: dict) -> list[str]:
+    """How ``--init`` started the solve (kickocp.solve: ``warm_start``)."""
+    how = s.get("warm_start")
+    if how is None:
+        return []
+    return [{"primal-dual": "  started from the --init result's primal and dual solution (same NLP)",
+             "primal": "  started from the --init result's trajectory (another NLP: its multipliers do not apply)",
+             "primal after primal-dual failed": "  started from the --init result's trajectory"
+             " (its primal-dual solution did not converge here)"}.get(how, f"  started from --init: {how}")]
+
+
+def _failed_starts_line(s: dict) -> list[str]:
+    starts = s.get("starts")
+    if not starts:
+        return []
+    return [f"  {len(starts)} starts, none solved ({'; '.join(e['start'] + ': ' + e['status'] for e in starts)})"]
 
 
 def kick_lines(k: dict) -> list[str]:
@@ -38,7 +70,7 @@ def kick_lines(k: dict) -> list[str]:
             f" peak {k['peak_toe_speed']:.3f} m/s",
             f"  peak hip speed {k['peak_hip_speed']:.2f} rad/s, knee extension {k['peak_knee_extension_speed']:.2f} rad/s;"
             f" knee at impact {k['knee_extension_at_impact_percent']:.1f} % of full extension",
-            f"  peak use of the torque limits: {use}"]
+            f"  peak use of the torque limits (1 = on the limit): {use}"]
 
 
 def _headline(result: Result) -> list[str]:
@@ -46,7 +78,8 @@ def _headline(result: Result) -> list[str]:
     return [
         f"{s['problem']} by {s['method_description']}: {s['status'].upper()}"
         + ("" if result.solved else f" ({s['message']})"),
-        f"  cost {s['cost']:.10g}   final time t1 = {s['final_time']:.6g}",
+        ("  " if result.solved else "  last iterate: ")
+        + f"cost {s['cost']:.10g}   final time t1 = {s['final_time']:.6g}" + (" s" if _si(s) else ""),
     ]
 
 
@@ -88,7 +121,9 @@ def _direct_lines(s: dict) -> list[str]:
 
 
 def _multistart_lines(s: dict) -> list[str]:
-    lines = [f"  {len(s['starts'])} starts, best {s['best_start']!r}; distinct optima (cost, t1, final knee rate):"]
+    units = (" [s]", " [rad/s]") if _si(s) else ("", "")
+    lines = [f"  {len(s['starts'])} starts, best {s['best_start']!r}; distinct optima"
+             f" (cost, t1{units[0]}, final knee rate{units[1]}):"]
     # A rate on its bound n(t1) >= 0 to the verification's tolerance (Ipopt returns -1e-8) is
     # listed as on it, marked; summary.json keeps the value.
     lines += [f"    {o['cost']:.10g}  {o['final_time']:.6g}  "
@@ -99,13 +134,20 @@ def _multistart_lines(s: dict) -> list[str]:
     return lines
 
 
+#: What a verdict that is no plain "strict local minimum" means, printed with it (docs/direct.md).
+VERDICT_MEANINGS = {"degenerate": "not a saddle, but the cost is flat to second order along some feasible"
+                                  " direction, so a strict minimum is not certified"}
+
+
 def _second_order_lines(s: dict) -> list[str]:
     """The second-order certificate (kickocp.second_order) and the saddles escaped (kickocp.escape)."""
     so = s["second_order"]
+    meaning = VERDICT_MEANINGS.get(so["verdict"], "")
     if "min_eigenvalue" not in so:
-        lines = [f"  second order: {so['verdict']}"]
+        lines = [f"  second order: {so['verdict']}" + (f" ({meaning})" if meaning else "")]
     else:
-        lines = [f"  second order: {so['verdict']} (min reduced-Hessian eigenvalue {so['min_eigenvalue']:.3g},"
+        lines = [f"  second order: {so['verdict']} ({meaning + ': ' if meaning else ''}"
+                 f"min reduced-Hessian eigenvalue {so['min_eigenvalue']:.3g},"
                  f" {so['negative_directions']} negative directions, {so['time_s']:.2f} s)"]
     lines += [f"  escaped a saddle at cost {e['cost']:.10g} (t1 = {e['final_time']:.6g}, eigenvalue {e['min_eigenvalue']:.3g}):"
               f" step {e['step']:g} x {e['sign']:+d}, re-solved to cost {e['reached_cost']:.10g}"

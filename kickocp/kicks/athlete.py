@@ -21,6 +21,7 @@ import numpy as np
 from ..schema import ConfigError
 from ..problem import BoundarySet, Box, OptimalControlProblem, Parameters, PathConstraint
 from .athlete_guess import athlete_guess
+from .athlete_reach import check_reach
 from .athlete_limits import (build_model, effort_scales, joints_of, limit_use, strength_limits, torque_box,
                              torque_velocity_constraint)
 from ._family import Family
@@ -51,6 +52,7 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
     k = cfg["kick"]
     if planar and abs(k["target"][1]) > 0:
         raise ConfigError("kick.target: the planar front kick moves in the e1-e3 plane; its target needs e2 = 0")
+    check_reach(cfg)  # an unreachable target: refused here, before any solve
     model = build_model(cfg)
     joints, limits = joints_of(cfg["problem"]), strength_limits(cfg)
     x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)

@@ -113,8 +113,9 @@ def torque_velocity_constraint(model, joints, limits) -> list[PathConstraint]:
 
 
 def limit_use(joints, limits, state, control, velocities) -> dict[str, float]:
-    """Per direction, the peak over the samples of ``max(τ_s/T0, τ_s/T0 + ω_s/ω_max)``: the
-    fraction of the limit envelope used (1 = on the limit), with the switched-on limits."""
+    """Per direction, the peak over the samples of ``max(0, τ_s/T0, τ_s/T0 + ω_s/ω_max)``: the
+    fraction of the limit envelope used (1 = on the limit, 0 = never pushed toward it), with the
+    switched-on limits."""
     out = {}
     for j in joints:
         for sign, direction in ((1.0, j.positive), (-1.0, j.negative)):
@@ -123,7 +124,9 @@ def limit_use(joints, limits, state, control, velocities) -> dict[str, float]:
             terms = [tau] if lim.isometric or not lim.velocity else []
             if lim.velocity:
                 terms.append(tau + sign * np.asarray(velocities)[:, j.velocity] / lim.omega_max)
-            out[direction] = float(np.max(np.maximum.reduce(terms)))
+            # At least 0: a direction whose torque only ever pushed the other way (the front kick's hip
+            # extension: flexing throughout) used none of its limit; the rows alone read negative there.
+            out[direction] = max(0.0, float(np.max(np.maximum.reduce(terms))))
     return out
 
 
