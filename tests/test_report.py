@@ -37,7 +37,7 @@ CASES = {
 
 EXPECTED = {
     'direct': 'planar_front_kick by radau collocation, degree 3, N=60: SOLVED\n  cost 4.023222746   final time t1 = 2.42091\n  boundary residual 1.65e-24   max defect 3.09e-07\n  iterations 14   build 0.05 s   solve 0.05 s',
-    'direct_failed_group': 'roundhouse_kick by radau collocation, degree 3, N=60: FAILED (Maximum_Iterations_Exceeded)\n  cost 4.023222746   final time t1 = 2.42091\n  boundary residual 1.65e-24   max defect 3.09e-07   max unit-norm error 1.08e-13\n  iterations 14   build 0.05 s   solve 0.05 s',
+    'direct_failed_group': 'roundhouse_kick by radau collocation, degree 3, N=60: FAILED (Maximum_Iterations_Exceeded)\n  last iterate: cost 4.023222746   final time t1 = 2.42091\n  boundary residual 1.65e-24   max defect 3.09e-07   max unit-norm error 1.08e-13\n  iterations 14   build 0.05 s   solve 0.05 s',
     'coarse_solved': 'planar_front_kick by radau collocation, degree 3, N=60: SOLVED\n  cost 4.023222746   final time t1 = 2.42091\n  boundary residual 1.65e-24   max defect 3.09e-07\n  iterations 14   build 0.05 s   solve 0.05 s\n  started from its N = 15 solution (19 iterations; included in the times)',
     'coarse_failed': 'planar_front_kick by radau collocation, degree 3, N=60: SOLVED\n  cost 4.023222746   final time t1 = 2.42091\n  boundary residual 1.65e-24   max defect 3.09e-07\n  iterations 14   build 0.05 s   solve 0.05 s\n  its N = 15 coarse start failed (1000 iterations, included in the times): solved from the guess',
     'indirect': 'planar_front_kick by indirect single shooting: SOLVED\n  cost 4.023222746   final time t1 = 2.42091\n  boundary residual 1.65e-24   shooting residual 6.46e-13   max |H| 4.63e-13   max unit-norm error 2.00e-15\n  direct cost 4.023222747   Newton iterations 2   solve 0.05 s',
@@ -55,3 +55,46 @@ def test_summary_text_is_unchanged(kind):
 def test_start_line():
     r = Result({**CASES["direct"], "status": "failed"}, {})
     assert start_line("twist+1", r) == "  start twist+1: failed cost 4.023222746 t1 2.42091"
+
+
+# --- an athlete kick's summary: units, the degenerate verdict explained, a failure without figures ---
+ATHLETE = {**BASE, "problem": "athlete_front_kick", "method_description": "radau collocation, degree 3, N=40",
+           "cost": -13.11071434, "final_time": 0.426543,
+           "second_order": {"verdict": "degenerate", "min_eigenvalue": 0.0, "negative_directions": 0, "time_s": 0.08},
+           "kick": {"toe_speed_at_target": 13.111, "time_of_impact": 0.4265, "peak_toe_speed": 13.25, "peak_hip_speed": 8.71,
+                    "peak_knee_extension_speed": 19.81, "knee_extension_at_impact_percent": 69.9,
+                    "limit_use": {"hip_flexion": 1.0, "hip_extension": 0.0}},
+           "starts": [{"start": "guess", "status": "solved"}, {"start": "min_time optimum", "status": "solved"}],
+           "best_start": "min_time optimum",
+           "local_optima": [{"cost": -13.11071434, "final_time": 0.426543, "final_knee_rate": 19.8106,
+                             "starts": ["min_time optimum"]}]}
+
+
+def test_athlete_summary_has_units_and_explains_degenerate():
+    text = summary_text(Result(ATHLETE, {}))
+    assert "final time t1 = 0.426543 s\n" in text
+    assert "second order: degenerate (not a saddle, but the cost is flat to second order along some feasible direction" in text
+    assert "distinct optima (cost, t1 [s], final knee rate [rad/s]):\n    -13.11071434  0.426543  19.8106" in text
+    assert "peak use of the torque limits (1 = on the limit): hip_flexion 1.00  hip_extension 0.00" in text
+
+
+def test_a_failed_result_prints_no_figures_and_no_verdict():
+    failed = {**ATHLETE, "status": "failed", "message": "Infeasible_Problem_Detected",
+              "second_order": {"verdict": "strict local minimum", "min_eigenvalue": math.inf, "negative_directions": 0,
+                               "time_s": 0.1},
+              "starts": [{"start": "guess", "status": "failed"}, {"start": "quick swing", "status": "failed"}],
+              "local_optima": []}
+    assert summary_text(Result(failed, {})) == (
+        "athlete_front_kick by radau collocation, degree 3, N=40: FAILED (Infeasible_Problem_Detected)\n"
+        "  last iterate: cost -13.11071434   final time t1 = 0.426543 s\n"
+        "  boundary residual 1.65e-24   max defect 3.09e-07\n"
+        "  iterations 14   build 0.05 s   solve 0.05 s\n"
+        "  2 starts, none solved (guess: failed; quick swing: failed)")
+
+
+def test_a_verification_failure_keeps_its_certificate_but_no_figures():
+    saddle = {**ATHLETE, "status": "failed", "message": "verification failed: second order: saddle",
+              "second_order": {"verdict": "saddle", "min_eigenvalue": -0.5, "negative_directions": 1, "time_s": 0.1}}
+    text = summary_text(Result(saddle, {}))
+    assert "second order: saddle (min reduced-Hessian eigenvalue -0.5, 1 negative directions" in text
+    assert "toe" not in text and "distinct optima" not in text
