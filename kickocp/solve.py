@@ -316,8 +316,38 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
         else:  # the fine mesh starts from the guess, as without the coarse start
             fine = DirectSolver(cfg, None, problem, progress, resolvable=False)
         return _with_coarse_start(_escaped(fine, fine.solve()), coarse)
+    if init is not None and guess is None:
+        return _escaped(*_solve_from_init(cfg, init, problem, progress))
     solver = DirectSolver(cfg, init, problem, progress, resolvable=False, guess=guess)
     return _escaped(solver, solver.solve())
+
+
+def primal_dual_start(init: Result, nlp) -> dict | None:
+    """The NLP primal-dual point of ``init`` for ``nlp``, if ``init`` solved an NLP of the same
+    structure (the same blocks, the same shapes: the same problem, method and N): its primal
+    values are the guess ``nlp`` was built from (the init's own trajectory), its multipliers
+    those trajectory.npz stores for every block. None otherwise (another N or method)."""
+    lam_x, lam_g = np.zeros(nlp.guess.size), np.zeros(len(nlp.bounds()["lbg"]))
+    for prefix, blocks, vector in (("bound_multiplier", nlp.variables, lam_x), ("multiplier", nlp.constraints, lam_g)):
+        for name, block in blocks.items():
+            saved = init.arrays.get(f"{prefix}:{name}")
+            if saved is None or np.shape(saved) != block.shape or not np.all(np.isfinite(saved)):
+                return None
+            vector[block.index] = np.asarray(saved, float).ravel(order="F")
+    return {"x": nlp.guess.copy(), "lam_x": lam_x, "lam_g": lam_g}
+
+
+def _solve_from_init(cfg, init, problem, progress):
+    """``--init`` of a result of the same NLP: a primal-dual warm start (planar kick: 3 iterations,
+    12 from its trajectory alone); otherwise, or if that does not converge, from its trajectory."""
+    solver = DirectSolver(cfg, init, problem, progress, resolvable=True)
+    start = primal_dual_start(init, solver.nlp) if init.summary.get("problem") == solver.problem.name else None
+    result = solver.solve(start=start) if start is not None else solver.solve(warm=False)
+    how = "primal-dual" if start is not None else "primal"
+    if start is not None and not result.solved:  # the warm start's small barrier can stall where a cold one does not
+        result, how = solver.solve(warm=False), "primal after primal-dual failed"
+    result.summary["warm_start"] = how
+    return solver, result
 
 
 def _escaped(solver: "DirectSolver", result: Result) -> Result:
