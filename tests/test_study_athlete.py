@@ -1,5 +1,5 @@
 """The shipped athlete study (configs/study_athlete_time_budget.toml, docs/studies.md): its grid is
-the issue's, and its table is the one the docs print, each point the optimum ``kickocp solve``
+the documented one (12 budgets from 0.25 to 0.6 s), and its table is the one the docs print, each point the optimum ``kickocp solve``
 reaches for the same config (the athlete start strategy, not a worse local optimum of the plain guess)."""
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ def doc_table() -> list[list[str]]:
     return rows
 
 
-def test_the_study_is_the_issues_grid_over_the_front_kick():
+def test_the_study_is_the_documented_grid_over_the_front_kick():
     cfg = load_config(CONFIG)
     budgets = parse_values("kick.final_time", cfg["sweep"]["vary"]["kick.final_time"], cfg["problem"])
     assert [b[0] for b in budgets] == [0.05] * 12
@@ -84,7 +84,7 @@ def test_a_range_axis_is_drawn_against_its_upper_end_and_kick_figures_are_column
 
     rows = [{"index": 0, "k": "[0.05, 0.25]"}, {"index": 1, "k": [0.05, 0.6]}]
     out, key = _upper_of_ranges(rows, "k")
-    assert key == "k upper (lower 0.05)" and [r[key] for r in out] == [0.25, 0.6]
+    assert key == "k upper b (lower 0.05)" and [r[key] for r in out] == [0.25, 0.6]
     mixed = [{"index": 0, "k": [0.05, 0.25]}, {"index": 1, "k": [0.1, 0.6]}]  # no common lower end: labels
     assert _upper_of_ranges(mixed, "k") == (mixed, "k")
     row = summary_row({"status": "solved", "kick": {"toe_speed_at_target": 13.1, "peak_hip_speed": 8.7,

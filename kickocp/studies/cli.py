@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from ..config import ConfigError
+from . import table
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -44,25 +45,76 @@ def run_sweep(args, cfg) -> int:
     study = sweep(cfg, vary, out, workers=args.workers, scheduler=args.scheduler, starts=args.starts,
                   seed=args.seed, roots=args.roots, progress=show)
     info, rows = study.info, study.rows
-    solved = sum(r["status"] == "solved" for r in rows)
+    counts = {kind: sum(table.outcome(r) == kind for r in rows) for kind in ("solved", "infeasible", "failed", "error")}
+    not_run = info["points"] - len(rows)
+    why = explain_infeasible(cfg, info["keys"], rows) if counts["infeasible"] else {}
     if not args.quiet:
-        resumed = sum(bool(r.get("resumed")) for r in rows)
-        warm = sum(r.get("start") == "warm" for r in rows)
-        retried = sum(r.get("start") == "retried cold" for r in rows)
-        print(f"study over {', '.join(info['keys'])}: {solved}/{info['points']} solved"
-              f" ({warm} warm from a neighbour, {retried} retried cold, {resumed} from an earlier run)"
-              f" on {info['workers']} workers in {info['elapsed_s']:.2f} s")
-        for r in rows:
-            if r["status"] != "solved":
-                print(f"  point {r['index']} {r['status']}: {r.get('message', '')}")
+        for line in summary_lines(info, rows, counts, not_run, why):
+            print(line)
         print(f"  written to {out}/ (study.csv{', study.parquet' if (out / 'study.parquet').is_file() else ''})")
     if args.plot:
         from .plot import study_figures
 
         written = study_figures(out)
         if not args.quiet:
-            print(f"{len(written)} figure files written to {out / 'figures'}/")
-    return EXIT_OK if solved == info["points"] else EXIT_FAILED
+            print(f"{_files(len(written))} written to {out / 'figures'}/")
+    # A study has done its job when every point ran to a verdict (an infeasible point is one);
+    # exit 1 for points that errored or did not run.
+    return EXIT_OK if counts["error"] == 0 and not_run == 0 else EXIT_FAILED
+
+
+def _files(n: int) -> str:
+    return f"{n} figure file{'' if n == 1 else 's'}"
+
+
+def summary_lines(info, rows, counts, not_run, why) -> list[str]:
+    """The printed account of a study: every point counted once, by what became of it and how it started."""
+    resumed = sum(bool(r.get("resumed")) for r in rows)
+    fresh = [r for r in rows if not r.get("resumed")]
+    warm = sum(r.get("start") == "warm" for r in fresh)
+    retried = sum(str(r.get("start", "")).startswith("retried") for r in fresh)
+    cold = len(fresh) - warm - retried
+    verdicts = ", ".join(f"{counts[k]} {k}" for k in ("infeasible", "failed", "error") if counts[k])
+    lines = [f"study over {', '.join(info['keys'])}: {counts['solved']}/{info['points']} solved"
+             + (f", {verdicts}" if verdicts else "") + (f", {not_run} not run" if not_run else "")
+             + f" on {info['workers']} workers in {info['elapsed_s']:.2f} s",
+             f"  of the {info['points']} points: {resumed} reused from an earlier run of this study (not solved again),"
+             f" {len(fresh)} run now: {warm} warm-started from a neighbour's solution, {retried} retried after a"
+             f" failed warm start, {cold} from a cold start"]
+    for r in rows:
+        kind = table.outcome(r)
+        if kind == "infeasible":
+            lines.append(f"  point {r['index']} infeasible: {why.get(r['index'], r.get('message', ''))}")
+        elif kind != "solved":
+            lines.append(f"  point {r['index']} {kind}: {r.get('message', '')}")
+    return lines
+
+
+def explain_infeasible(cfg, keys, rows) -> dict[int, str]:
+    """Why the infeasible points are: for an athlete kick's time budget (``kick.final_time``), the
+    budget against the soonest arrival (its min_time optimum, solved here once). Otherwise Ipopt's word."""
+    if list(keys) != ["kick.final_time"] or cfg["problem"] not in ("athlete_front_kick", "athlete_roundhouse_kick"):
+        return {}
+    from ..athlete_starts import solve_athlete
+    from ..config import with_values
+
+    widest = max(float(_as_range(r["kick.final_time"])[1]) for r in rows)
+    soonest = solve_athlete(with_values(cfg, {"kick": {"objective": "min_time", "final_time": [cfg["kick"]["final_time"][0], widest]}}))
+    if not soonest.solved:
+        return {}
+    t_min, out = soonest.final_time, {}
+    for r in rows:
+        budget = float(_as_range(r["kick.final_time"])[1])
+        if table.outcome(r) == "infeasible" and budget < t_min:
+            out[r["index"]] = (f"budget t1 <= {budget:.4g} s below the min time {t_min:.4g} s"
+                               " (the soonest arrival at the target, min_time)")
+    return out
+
+
+def _as_range(value):
+    import json
+
+    return json.loads(value) if isinstance(value, str) else value
 
 
 def plot_study(args, formats) -> int:
@@ -74,5 +126,5 @@ def plot_study(args, formats) -> int:
         written = study_figures(folder, out, formats, args.dpi)
     except (OSError, ValueError, KeyError) as exc:
         raise ConfigError(f"cannot plot study {folder}: {exc}") from None
-    print(f"{len(written)} figure files written to {out}/")
+    print(f"{_files(len(written))} written to {out}/")
     return EXIT_OK

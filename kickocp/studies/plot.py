@@ -1,7 +1,8 @@
 """The figure of a study: a curve against one varied key, a heat map over two.
 
-Read from the study folder alone (study.json and study.csv). Failed points are drawn as such
-(red crosses on a curve, hatched cells in a heat map), never interpolated over.
+Read from the study folder alone (study.json and study.csv). Points without a solution are
+drawn as such, never interpolated over and never among the data: on a curve a vertical line at
+their x through every panel (dotted: infeasible, dashed: failed or errored), in a heat map a cross.
 """
 
 from __future__ import annotations
@@ -51,9 +52,31 @@ def _upper_of_ranges(rows, key):
     values = [_as_list(r[key]) for r in rows]
     if all(isinstance(v, (list, tuple)) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v)
            for v in values) and len({v[0] for v in values}) == 1:
-        upper = f"{key} upper (lower {values[0][0]:g})"
+        upper = RANGE_LABELS.get(key, "{key} upper b (lower {lower:g})").format(key=key, lower=values[0][0])
         return [{**r, upper: float(v[1])} for r, v in zip(rows, values)], upper
     return rows, key
+
+
+#: Axis labels of a range drawn against its upper end b (``{lower}``: the fixed lower end).
+RANGE_LABELS = {"kick.final_time": "time budget $t_1 \\leq b$ [s]   (kick.final_time = [{lower:g}, b])",
+                "bounds.final_time": "upper bound b of $t_1$   (bounds.final_time = [{lower:g}, b])"}
+# A panel spans at least this fraction of its values' magnitude: a 0.2 % change is not drawn as a cliff.
+MIN_RELATIVE_SPAN = 0.02
+
+
+def _honest_limits(ax, ys):
+    """Widen the y axis to MIN_RELATIVE_SPAN of the values' magnitude where they vary less, and
+    say the relative change in the panel."""
+    ys = ys[np.isfinite(ys)]
+    if ys.size < 2 or not (np.all(ys > 0) or np.all(ys < 0)):
+        return
+    lo, hi, mid = float(ys.min()), float(ys.max()), float(np.mean(ys))
+    spread = (hi - lo) / abs(mid)
+    if spread < MIN_RELATIVE_SPAN:
+        half = MIN_RELATIVE_SPAN * abs(mid) / 2
+        ax.set_ylim((lo + hi) / 2 - half, (lo + hi) / 2 + half)
+    ax.text(0.01, 0.97, f"range {100 * spread:.2g} % of the mean", transform=ax.transAxes, fontsize=8,
+            color="0.35", va="top", ha="left")
 
 
 @styled
@@ -67,6 +90,7 @@ def curve_figure(info, rows, key):
     labels = sorted({str(r[key]) for r in rows}) if not numeric else None
     xs = np.array([r[key] if numeric else labels.index(str(r[key])) for r in order], float)
     solved = np.array([r["status"] == "solved" for r in order])
+    kinds = np.array([table.outcome(r) for r in order])
     for ax, q, color in zip(axes, quantities, CYCLE):
         ys = np.array([_number(r.get(q)) for r in order])
         if info.get("starts"):  # every start a dot; the best per value joined
@@ -79,16 +103,20 @@ def curve_figure(info, rows, key):
             ax.plot(bx, [best[x] for x in bx], "-", color=color, label="best start (by cost)")
         else:
             ax.plot(xs[solved], ys[solved], "o-", ms=3.5, color=color, label="solved")
-        if (~solved).any():
-            ax.plot(xs[~solved], np.full((~solved).sum(), np.nanmin(ys[solved]) if solved.any() else 0.0), "x",
-                    color=COLORS["foot"], ms=7, label="failed")
+        _honest_limits(ax, ys[solved])
+        for kind, style, label in (("infeasible", ":", "infeasible (no solution exists)"),
+                                   ("failed", "--", "failed (the solver stopped)"), ("error", "--", "error (did not run)")):
+            for n, x in enumerate(xs[kinds == kind]):  # no y value: a line at its x, not a point among the data
+                ax.axvline(x, color=COLORS["foot"], ls=style, lw=1.0, alpha=0.7, label=label if n == 0 else None)
         ax.set_ylabel(QUANTITIES.get(q, q))
         ax.legend(loc="best", fontsize=8)
     axes[-1].set_xlabel(key)
     if labels is not None:
         axes[-1].set_xticks(range(len(labels)), labels)
     n = sum(solved)
-    axes[0].set_title(f"study over {key}: {n}/{len(order)} {'starts' if info.get('starts') else 'points'} solved")
+    others = ", ".join(f"{int(np.sum(kinds == k))} {k}" for k in ("infeasible", "failed", "error") if np.any(kinds == k))
+    axes[0].set_title(f"{n}/{len(order)} {'starts' if info.get('starts') else 'points'} solved"
+                      + (f", {others}" if others else ""))
     return fig
 
 

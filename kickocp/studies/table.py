@@ -104,3 +104,17 @@ def read_study(folder) -> dict:
     if not path.is_file():
         raise FileNotFoundError(f"no {STUDY} in {folder}: not a kickocp study folder")
     return json.loads(path.read_text())
+
+
+#: Ipopt's messages that prove a point has no solution (a classification, not a solver failure).
+INFEASIBLE_MESSAGES = ("Infeasible_Problem_Detected",)
+
+
+def outcome(row: dict) -> str:
+    """What became of a point: ``solved``; ``infeasible`` (the solver proved that no trajectory
+    meets the constraints); ``failed`` (the solver stopped without a verdict on the point);
+    ``error`` (the point did not run to an end: an exception, a lost worker)."""
+    status = row.get("status")
+    if status in ("solved", "error"):
+        return status
+    return "infeasible" if str(row.get("message", "")) in INFEASIBLE_MESSAGES else "failed"
