@@ -116,6 +116,8 @@ def _save(result, args, cfg, tag: str, extras: dict) -> Path:
     from .report import summary_text, written_line
 
     out, alias = (Path(args.out), None) if args.out else default_folder(args.config, cfg, tag, extras)
+    # A repeated run replaces its folder whole: figures `kickocp plot` drew there go with it.
+    had_figures = (out / "figures").is_dir() and not getattr(args, "plot", False)
     try:
         result.save(out)
     except OSError as exc:
@@ -124,12 +126,24 @@ def _save(result, args, cfg, tag: str, extras: dict) -> Path:
     if not args.quiet:
         print(summary_text(result))
         print(written_line(out, alias, pointed))
+        if had_figures:
+            print(f"  replaced {out}/ whole: the figures/ drawn there for the earlier result are removed"
+                  f" (kickocp plot {out} draws them again)")
     return out
+
+
+def _refuse_link_as_out(args) -> None:
+    """``--out`` naming a ``results/<config>`` link (kickocp.folders): writing there would replace
+    the link with a folder that the next plain solve silently replaces again. Refused."""
+    if args.out and Path(args.out).is_symlink():
+        raise _BadInput(f"--out {args.out} is a link to the latest plain run ({os.readlink(args.out)}), kept up to date by "
+                        "kickocp: drop --out (the run gets its own folder and the link follows) or name another folder")
 
 
 def _solve(args) -> int:
     from .methods import solve
 
+    _refuse_link_as_out(args)
     cfg = _resolve_config(args)
     init = _load_result(args.init, "--init") if args.init and args.init != "torus" else None
     if init is not None and init.summary.get("problem") != cfg["problem"]:
@@ -155,6 +169,7 @@ def _solve(args) -> int:
 def _simulate(args) -> int:
     from .simulate import run
 
+    _refuse_link_as_out(args)
     cfg = _resolve_config(args)
     controls = _load_result(args.controls, "--controls") if args.controls else None
     result = run(cfg, controls, controls_source=args.controls or "a result")
@@ -215,7 +230,7 @@ def _write_figures(results, names, out, formats, overlay, quiet=False, dpi=None)
     announce = (lambda msg: None) if quiet else print
     written = plot_results(results, names, out, formats, overlay, announce=announce, dpi=dpi)
     if not quiet:
-        print(f"{len(written)} figure files written to {out}/")
+        print(f"{len(written)} figure file{'' if len(written) == 1 else 's'} written to {out}/")
     return written
 
 
@@ -255,7 +270,7 @@ def _export(args) -> int:
     except OSError as exc:
         raise _BadInput(f"cannot write to {args.opensim}: {exc}") from None
     motion = written.motion
-    print(f"written {', '.join(p.name for p in written.files.values())} to {args.opensim}/ "
+    print(f"written {', '.join(p.name for p in written.files.values())} to {Path(args.opensim)}/ "
           f"({len(motion.t)} samples every {motion.t[1] - motion.t[0]:.4g}, t in [0, {motion.t[-1]:.6g}])")
     return EXIT_OK
 

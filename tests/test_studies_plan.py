@@ -15,7 +15,12 @@ from kickocp.studies.plan import grid_of, plan_points, study_base
 
 
 def test_values_linspace_lists_and_integers():
-    assert parse_values("cost.a", "0.5:2.0:16") == list(np.linspace(0.5, 2.0, 16))
+    values = parse_values("cost.a", "0.5:2.0:16")
+    assert values == pytest.approx(np.linspace(0.5, 2.0, 16), rel=1e-12, abs=0)
+    # short reprs (study.csv prints repr): 1.2, not linspace's 1.2000000000000002
+    assert [repr(v) for v in values] == [f"{0.5 + 0.1 * i:.1f}" for i in range(16)]
+    fine = parse_values("cost.a", "1:1.000000000001:3")  # finer than 12 digits: kept distinct, as linspace gives them
+    assert len(set(fine)) == 3 and fine == list(np.linspace(1, 1.000000000001, 3))
     assert parse_values("cost.a", "1,2.5") == [1.0, 2.5]
     assert parse_values("method.N", "20:40:3") == [20, 30, 40]
     assert parse_values("bounds.final_time", "[0.1,2],[0.1,5]") == [[0.1, 2], [0.1, 5]]

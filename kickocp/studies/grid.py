@@ -46,6 +46,18 @@ def _scalar(text: str):
         return text.strip()  # a bare word is a string (method.name=collocation,ms), as for --set
 
 
+SHORT_DIGITS = 12  # lo:hi:n values to 12 significant digits: 1.2, not linspace's 1.2000000000000002
+
+
+def short_values(values) -> list[float]:
+    """``values`` rounded to SHORT_DIGITS significant digits, so that each has a short repr (the
+    value the point's config holds and study.csv prints, read back exactly), unless the rounding
+    would merge neighbours (a grid finer than that): then the values as they are."""
+    exact = [float(v) for v in values]
+    short = [float(f"{v:.{SHORT_DIGITS}g}") for v in exact]
+    return short if len(set(short)) == len(set(exact)) else exact
+
+
 def parse_values(dotted: str, spec, problem: str | None = None) -> list:
     """``lo:hi:n`` (n values, linspace), ``v1,v2,...``, or a list (from a config file)."""
     key = schema_key(dotted, problem)
@@ -59,7 +71,7 @@ def parse_values(dotted: str, spec, problem: str | None = None) -> list:
             raise ConfigError(f"--vary {dotted}={spec}: n must be an integer from 1 to {MAX_POINTS}")
         if not (math.isfinite(lo) and math.isfinite(hi)):
             raise ConfigError(f"--vary {dotted}={spec}: lo and hi must be finite")
-        values = [float(v) for v in np.linspace(lo, hi, n)]
+        values = short_values(np.linspace(lo, hi, n))
     elif isinstance(spec, str) and ":" in spec and '"' not in spec and "'" not in spec:
         raise ConfigError(f"--vary {dotted}={spec}: expected lo:hi:n (three parts) or v1,v2,...")
     elif isinstance(spec, str):

@@ -118,7 +118,9 @@ SPATIAL_VIEWS = [
     ("front view", np.array([0, 1.0, 0]), np.array([0, 0, 1.0])),
     ("top view", np.array([-1.0, 0, 0]), np.array([0, -1.0, 0])),
 ]
-_AXIS_NAMES = {(-1, 0, 0): "$-e_1$", (1, 0, 0): "$e_1$", (0, 1, 0): "$e_2$", (0, -1, 0): "$-e_2$", (0, 0, 1): "$e_3$"}
+# Forward is -e1, up e3, +e2 the kicker's right (docs/athlete.md, "Conventions").
+_AXIS_NAMES = {(-1, 0, 0): "forward", (1, 0, 0): "backward", (0, 1, 0): "lateral (+ right)",
+               (0, -1, 0): "lateral (+ left)", (0, 0, 1): "up"}
 
 
 def _axis_label(v) -> str:
@@ -188,7 +190,7 @@ def kick3d_figure(track, poses: int = 9, title="The kick in space (cf. thesis Fi
     points = track.points()
     centre, half = (points.max(0) + points.min(0)) / 2, (points.max(0) - points.min(0)).max() / 2 + 0.1
     ax.set(xlim=(centre[0] - half, centre[0] + half), ylim=(centre[1] - half, centre[1] + half),
-           zlim=(centre[2] - half, centre[2] + half), xlabel="$e_1$ [m]", ylabel="$e_2$ [m]", zlabel="$e_3$ [m]")
+           zlim=(centre[2] - half, centre[2] + half), xlabel="backward [m]", ylabel="lateral (+ right) [m]", zlabel="up [m]")
     ax.set_box_aspect((1, 1, 1))
     from matplotlib.ticker import MaxNLocator
 
