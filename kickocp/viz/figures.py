@@ -165,6 +165,9 @@ def kick_diagram(result, poses: int = 9, title="Kick diagram: leg poses at even 
     # Below the panels, outside every axes: a legend inside one would cover its data.
     fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=3)
     fig.suptitle(title)
+    # Room between the figure title and the panel titles (the default pad let the title overlap
+    # the middle panel's "front view" by a few points).
+    fig.get_layout_engine().set(h_pad=0.1)
     _status_note(fig, result)
     return fig
 

@@ -1,0 +1,37 @@
+"""docs/athlete.md's "Why the roundhouse swings out first": its numbers are the optimum's
+(scripts/roundhouse_windup.py on a fresh default solve of configs/athlete_roundhouse_kick.toml)."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("roundhouse_windup", ROOT / "scripts" / "roundhouse_windup.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.slow
+def test_the_doc_quotes_the_optimums_wind_up():
+    from kickocp import load_config, solve
+
+    result = solve(load_config(ROOT / "configs" / "athlete_roundhouse_kick.toml"))
+    assert result.solved
+    w = _script().windup(result)
+    text = (ROOT / "docs" / "athlete.md").read_text()
+    para = text[text.index("**Why the roundhouse swings out first.**"):]
+    para = para[:para.index("\n\n")]
+    quoted = [float(x) for x in re.findall(r"(-?\d+\.\d+) (?:m/s|s|m)\b", para.replace("−", "-"))]
+    expected = [w["min_speed_along_strike"], w["time_of_min_speed"], w["max_excursion_against_strike"],
+                w["time_of_max_excursion"], w["max_behind_hip"], w["time_behind_hip"],
+                w["speed_along_strike_at_target"], w["final_time"]]
+    assert w["min_speed_along_strike"] < -5 and w["max_excursion_against_strike"] > 0.5  # the wind-up itself
+    assert quoted[:8] == pytest.approx(expected, abs=6e-3)
