@@ -76,7 +76,8 @@ def _honest_limits(ax, ys):
         half = MIN_RELATIVE_SPAN * abs(mid) / 2
         ax.set_ylim((lo + hi) / 2 - half, (lo + hi) / 2 + half)
     ax.text(0.01, 0.97, f"range {100 * spread:.2g} % of the mean", transform=ax.transAxes, fontsize=8,
-            color="0.35", va="top", ha="left")
+            color="0.35", va="top", ha="left",
+            bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.85, "pad": 1.5})
 
 
 @styled
