@@ -47,8 +47,8 @@ def run_sweep(args, cfg) -> int:
     info, rows = study.info, study.rows
     counts = {kind: sum(table.outcome(r) == kind for r in rows) for kind in ("solved", "infeasible", "failed", "error")}
     not_run = info["points"] - len(rows)
-    why = explain_infeasible(cfg, info["keys"], rows) if counts["infeasible"] else {}
     if not args.quiet:
+        why = explain_infeasible(cfg, info["keys"], rows) if counts["infeasible"] else {}
         for line in summary_lines(info, rows, counts, not_run, why):
             print(line)
         print(f"  written to {out}/ (study.csv{', study.parquet' if (out / 'study.parquet').is_file() else ''})")
