@@ -98,8 +98,9 @@ def explain_infeasible(cfg, keys, rows) -> dict[int, str]:
     from ..athlete_starts import solve_athlete
     from ..config import with_values
 
-    widest = max(float(_as_range(r["kick.final_time"])[1]) for r in rows)
-    soonest = solve_athlete(with_values(cfg, {"kick": {"objective": "min_time", "final_time": [cfg["kick"]["final_time"][0], widest]}}))
+    budgets = [_as_range(r["kick.final_time"]) for r in rows]
+    widest = [min(float(b[0]) for b in budgets), max(float(b[1]) for b in budgets)]
+    soonest = solve_athlete(with_values(cfg, {"kick": {"objective": "min_time", "final_time": widest}}))
     if not soonest.solved:
         return {}
     t_min, out = soonest.final_time, {}
