@@ -324,9 +324,15 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
 
 def primal_dual_start(init: Result, nlp) -> dict | None:
     """The NLP primal-dual point of ``init`` for ``nlp``, if ``init`` solved an NLP of the same
-    structure (the same blocks, the same shapes: the same problem, method and N): its primal
-    values are the guess ``nlp`` was built from (the init's own trajectory), its multipliers
-    those trajectory.npz stores for every block. None otherwise (another N or method)."""
+    structure (the same blocks, the same shapes: the same problem, method and N): the values and
+    multipliers trajectory.npz stores for every block (results written before the values were
+    stored: the guess ``nlp`` was built from, the init's trajectory). None otherwise (another N
+    or method)."""
+    x = nlp.guess.copy()
+    saved_x = {name: init.arrays.get(f"variable:{name}") for name in nlp.variables}
+    if all(v is not None and np.shape(v) == nlp.variables[n].shape and np.all(np.isfinite(v)) for n, v in saved_x.items()):
+        for name, block in nlp.variables.items():
+            x[block.index] = np.asarray(saved_x[name], float).ravel(order="F")
     lam_x, lam_g = np.zeros(nlp.guess.size), np.zeros(len(nlp.bounds()["lbg"]))
     for prefix, blocks, vector in (("bound_multiplier", nlp.variables, lam_x), ("multiplier", nlp.constraints, lam_g)):
         for name, block in blocks.items():
@@ -334,7 +340,7 @@ def primal_dual_start(init: Result, nlp) -> dict | None:
             if saved is None or np.shape(saved) != block.shape or not np.all(np.isfinite(saved)):
                 return None
             vector[block.index] = np.asarray(saved, float).ravel(order="F")
-    return {"x": nlp.guess.copy(), "lam_x": lam_x, "lam_g": lam_g}
+    return {"x": x, "lam_x": lam_x, "lam_g": lam_g}
 
 
 def _solve_from_init(cfg, init, problem, progress):
@@ -450,4 +456,6 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
         arrays[f"multiplier:{name}"] = solution.multiplier(name)
     for name, block in solution.nlp.variables.items():  # multipliers of the variable bounds
         arrays[f"bound_multiplier:{name}"] = block.take(solution.lam_x)
+        # and the values (collocation states too): --init of the same NLP restarts from exactly here
+        arrays[f"variable:{name}"] = block.take(solution.x)
     return Result(summary, arrays)

@@ -21,8 +21,18 @@ def test_init_from_the_same_nlp_is_a_primal_dual_warm_start(planar_dir, planar_c
     primal_only = DirectSolver(planar_cfg, init, resolvable=False).solve()  # what --init did before
     assert warm.solved and warm.summary["warm_start"] == "primal-dual"
     assert warm.cost == pytest.approx(init.cost, rel=1e-8)
-    # measured: 3 iterations against 12 from the trajectory alone (N = 60: 3 against 12, 14 cold)
-    assert warm.summary["iterations"] <= 4 < primal_only.summary["iterations"]
+    # measured: 1 iteration against 12 from the trajectory alone (N = 60: 1 against 12, 14 cold)
+    assert warm.summary["iterations"] <= 2 < primal_only.summary["iterations"]
+
+
+def test_an_older_result_without_the_values_warm_starts_from_its_trajectory_and_multipliers(planar_dir, planar_cfg):
+    from kickocp.result import Result
+
+    init = load(planar_dir)
+    older = Result(init.summary, {k: v for k, v in init.arrays.items() if not k.startswith("variable:")})
+    warm = solve(planar_cfg, init=older)
+    # measured: 3 iterations (the collocation states interpolated from the trajectory), against 12
+    assert warm.solved and warm.summary["warm_start"] == "primal-dual" and warm.summary["iterations"] <= 4
 
 
 def test_init_from_another_nlp_starts_from_its_trajectory(planar_dir, planar_cfg):
