@@ -7,24 +7,82 @@ Public API::
     result = kickocp.solve(cfg)          # by method.name: collocation, ms (direct) or indirect
     result.save("results/front")         # summary.json + trajectory.npz, written atomically
     again = kickocp.load("results/front")
+    kickocp.plot(again, "results/front/figures")            # the figures that apply, as PNG
+    kickocp.animate(again, html="results/front/kick.html")  # one offline HTML file
     solver = kickocp.DirectSolver(cfg)   # built once: re-solve with new weights, warm-started
     first, second = solver.solve(), solver.solve(cost={"a": 1.1})
     study = kickocp.sweep(cfg, {"cost.a": "0.5:2.0:16"}, out="results/a")  # on Dask; study.csv
 
-Layers, low to high, each importing only those below (tests/test_structure.py checks it):
-:mod:`kickocp.schema` and :mod:`kickocp.lie`, :mod:`kickocp.models` (mechanics),
-:mod:`kickocp.problem`, :mod:`kickocp.integrators`, :mod:`kickocp.nlp`,
-:mod:`kickocp.transcriptions` (NLPs), :mod:`kickocp.kicks` (problem families),
-:mod:`kickocp.config`, :mod:`kickocp.result`, :mod:`kickocp.solve` (the direct method),
-:mod:`kickocp.indirect`, :mod:`kickocp.simulate`, :mod:`kickocp.methods` (``method.name`` ->
-solver), :mod:`kickocp.starts`, :mod:`kickocp.report`, :mod:`kickocp.viz`, :mod:`kickocp.cli`.
+Every name is imported when first used, so ``import kickocp`` is cheap and reading, plotting,
+animating a saved result never imports CasADi or the problem families (a result describes
+itself: :mod:`kickocp.result`). The layers, low to high, each importing only those below, are
+listed in tests/test_structure.py (``LAYERS``), which checks the code and README.md's
+Architecture section against them.
 """
 
-from ._version import __version__  # noqa: E402
-from .config import ConfigError, apply_override, load_config, resolve  # noqa: E402
-from .result import Result, load  # noqa: E402
-from .solve import DirectSolver  # noqa: E402
-from .methods import solve  # noqa: E402  (after .solve: the function, not the module)
-from .studies import sweep  # noqa: E402  (parameter sweeps on Dask: docs/studies.md)
+from __future__ import annotations
 
-__all__ = ["ConfigError", "DirectSolver", "Result", "apply_override", "load", "load_config", "resolve", "solve", "sweep", "__version__"]
+import importlib
+import sys
+import types
+
+from ._version import __version__
+
+# name -> module that defines it (imported on first use)
+_LAZY = {
+    "ConfigError": "kickocp.schema",
+    "apply_override": "kickocp.config", "load_config": "kickocp.config", "resolve": "kickocp.config",
+    "Result": "kickocp.result", "load": "kickocp.result",
+    "DirectSolver": "kickocp.solve",
+    "solve": "kickocp.methods",
+    "sweep": "kickocp.studies",
+}
+
+__all__ = ["ConfigError", "DirectSolver", "Result", "animate", "apply_override", "load", "load_config", "plot",
+           "resolve", "solve", "sweep", "__version__"]
+
+
+def plot(result, out, formats=("png",), dpi: int | None = None) -> list:
+    """Write every figure that applies to ``result`` (a :class:`Result`, e.g. from :func:`load`)
+    into the folder ``out``, one file per figure and format (``png``, ``pdf``, ``svg``); returns
+    the paths written. The same figures as ``kickocp plot RESULT_DIR --out OUT``."""
+    from .viz.figures import plot_results
+
+    return plot_results([result], [result.summary.get("problem", "result")], out, tuple(formats), announce=lambda _: None,
+                        dpi=dpi)
+
+
+def animate(result, html=None, speed: float = 1.0):
+    """The kick of ``result`` as a looping 3-D animation: with ``html`` a path, one HTML file
+    that plays offline (returned); without, a live meshcat viewer served until Ctrl-C. The same
+    as ``kickocp animate RESULT_DIR [--html FILE]``."""
+    from .viz.animation import export_html, serve
+
+    if html is not None:
+        return export_html(result, html, speed)
+    return serve(result, speed)
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'kickocp' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
+
+class _Package(types.ModuleType):
+    # Importing the submodule kickocp.solve (the direct method) binds the package's ``solve`` to
+    # that module; ``kickocp.solve`` stays the function (the module is sys.modules["kickocp.solve"],
+    # reached by ``from kickocp.solve import ...``). Renaming the module would end this (lead's note).
+    def __setattr__(self, name, value):
+        if name == "solve" and isinstance(value, types.ModuleType):
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

@@ -230,6 +230,8 @@ class OptimalControlProblem:
     rotor_blocks: tuple[int, ...] = ()
     # Figures of a trajectory for the summary (arrays of the result -> dict), if the problem has any.
     report: Callable[[dict], dict] | None = None
+    # What the kick looks like, for the views and the export (plain numbers: kickocp.kicks.geometry).
+    geometry: dict | None = None
 
     def __post_init__(self):
         if not self.final_time.lower[0] > 0:

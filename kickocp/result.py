@@ -1,4 +1,12 @@
-"""Results: what a solve produced, saved atomically as summary.json + trajectory.npz."""
+"""Results: what a solve produced, saved atomically as summary.json + trajectory.npz.
+
+A result describes itself: summary.json carries ``schema_version`` (:data:`SCHEMA_VERSION`;
+the file's layout is the JSON Schema shipped beside this module, :data:`SCHEMA_FILE`) and a
+``geometry`` block written at solve time (:mod:`kickocp.kicks.geometry`), so the views and the
+export read a result alone. Nothing here imports CasADi or the config: only a result of the
+previous layout (no ``schema_version``) is completed from its saved config, which builds its
+problem (:func:`upgrade`).
+"""
 
 from __future__ import annotations
 
@@ -14,10 +22,12 @@ from typing import Any
 
 import numpy as np
 
-from .config import from_saved
-
 SUMMARY = "summary.json"
 TRAJECTORY = "trajectory.npz"
+#: The layout of summary.json this kickocp writes. 1: the layout before it was versioned (no
+#: ``schema_version``, no ``geometry``); 2: ``geometry`` added. A newer version is refused.
+SCHEMA_VERSION = 2
+SCHEMA_FILE = Path(__file__).with_name("result.schema.json")
 
 
 def _umask() -> int:
@@ -85,6 +95,11 @@ class Result:
     def config(self) -> dict:
         return self.summary["config"]
 
+    @property
+    def geometry(self) -> dict | None:
+        """What the kick looks like (:mod:`kickocp.kicks.geometry`); None for a problem without one."""
+        return self.summary.get("geometry")
+
     def __getitem__(self, name) -> np.ndarray:
         return self.arrays[name]
 
@@ -93,7 +108,8 @@ class Result:
         whole (kickocp.folders.replace_folder): nothing of an older result stays beside them."""
         from .folders import replace_folder
 
-        text = json.dumps(_jsonable(self.summary), indent=2) + "\n"  # fails before anything is touched
+        summary = {"schema_version": SCHEMA_VERSION, **{k: v for k, v in self.summary.items() if k != "schema_version"}}
+        text = json.dumps(_jsonable(summary), indent=2) + "\n"  # fails before anything is touched
 
         def fill(folder):
             _atomic_write(folder / TRAJECTORY, lambda fh: np.savez(fh, **self.arrays))
@@ -156,8 +172,42 @@ def load(directory) -> Result:
             if grid in arrays and name in arrays and len(arrays[name]) != len(arrays[grid]):
                 raise ResultFileError(f"{directory / TRAJECTORY}: {name} has {len(arrays[name])} rows, "
                                       f"{grid} has {len(arrays[grid])}")
-    summary = _unjson(summary)
+    version = summary.get("schema_version", 1)
+    if not isinstance(version, int) or isinstance(version, bool) or not 1 <= version <= SCHEMA_VERSION:
+        raise ResultFileError(f"{summary_path}: schema_version {version!r} is not one this kickocp {_version()} reads "
+                              f"(1 to {SCHEMA_VERSION}): written by a newer kickocp?"[:200])
+    result = Result(_unjson(summary), arrays)
+    return upgrade(result) if version < SCHEMA_VERSION else result
+
+
+def _version() -> str:
+    from ._version import __version__
+
+    return __version__
+
+
+def upgrade(result: Result) -> Result:
+    """A result of the previous layout (schema_version 1) in this one: its config's legacy keys of
+    other problems dropped, and what it did not store derived from its problem, rebuilt from that
+    config (this path alone imports the mechanics): the geometry, and the outputs added since
+    (the planar kick's Eq. 3.1 lift). A config that no longer builds is refused in one line."""
+    from .config import ConfigError, from_saved, resolve
+    from .kicks import build_problem
+
+    summary = dict(result.summary)
     summary["config"] = from_saved(summary["config"])  # earlier layouts' keys of other problems dropped
+    try:
+        problem = build_problem(resolve(summary["config"]))
+    except ConfigError as exc:
+        raise ResultFileError(f"a result of the previous layout whose config no longer builds ({exc})") from None
+    summary["geometry"] = problem.geometry
+    arrays = dict(result.arrays)
+    if "state" in arrays and np.asarray(arrays["state"]).ndim == 2:
+        state = np.asarray(arrays["state"], float)
+        for name, fn in problem.outputs.items():
+            if name not in arrays and state.shape[1] == fn.size1_in(0):
+                arrays[name] = np.asarray(fn.map(len(state))(state.T)).T
+    summary["schema_version"] = SCHEMA_VERSION
     return Result(summary, arrays)
 
 

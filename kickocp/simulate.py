@@ -310,6 +310,7 @@ def _result(cfg, model_cfg, model, problem, torque, sim: Simulation, replayed: R
         "unit_norm_error_max": float(np.max(sim.unit_norm_error)),
         "wall_time_s": sim.wall_time_s,
         "config": cfg,
+        "geometry": problem.geometry,  # what the views draw (kickocp.kicks.geometry)
         "kickocp_version": __version__,
     }
     if replayed is not None:

@@ -402,6 +402,7 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
         "N": transcription.N,
         "order": transcription.order,
         "config": cfg,
+        "geometry": problem.geometry,  # what the views draw (kickocp.kicks.geometry)
         "kickocp_version": __version__,
     }
     arrays = {

@@ -26,7 +26,7 @@ from ..kicks import build_model, build_problem
 from ..result import Result
 from .coordinates import GROUND_FROM_WORLD, CoordinateMap, xyz_from_matrix
 from .files import atomic_path_write, write_storage, write_trc
-from .segments import leg_segments
+from ..models.segments import leg_segments
 from .trajectory import Motion, uniform_motion
 
 MODEL, KINEMATICS, CONTROLS, MARKERS = "leg.osim", "kinematics.mot", "controls.sto", "markers.trc"

@@ -236,6 +236,7 @@ def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonRepor
         "method_description": describe(cfg),
         "N": cfg["method"]["N"],
         "config": cfg,
+        "geometry": problem.geometry,  # what the views draw (kickocp.kicks.geometry)
         "kickocp_version": __version__,
     }
     outputs = {name: np.asarray(fn.map(len(t))(x.T)).T for name, fn in problem.outputs.items()} if ok_integration else {}

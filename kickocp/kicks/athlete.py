@@ -24,6 +24,7 @@ from .athlete_guess import athlete_guess
 from .athlete_limits import (build_model, effort_scales, joints_of, limit_use, strength_limits, torque_box,
                              torque_velocity_constraint)
 from ._family import Family
+from .geometry import athlete_geometry
 from .athlete_sections import SECTIONS
 from .library import model_outputs
 
@@ -116,6 +117,7 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
         rotor_blocks=getattr(model, "rotor_blocks", ()),
     )
     problem.report = functools.partial(kick_report, cfg, model, problem)
+    problem.geometry = athlete_geometry(cfg, model, joints, limits)  # for the views (kickocp.kicks.geometry)
     return problem
 
 

@@ -15,6 +15,8 @@ from ..models import PlanarFrontKick
 from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem, PathConstraint
 from ..schema import INF, Key, ordered
 from ._family import Family
+from .geometry import leg_geometry
+from .roundhouse import eq3_1_outputs
 from .library import (COST, FINAL_TIME, GUESS, JOINT_BOUNDS, MODEL, TERMINAL, cost_parameters, effort_cost,
                       leg_kick_problem, leg_parameters)
 
@@ -58,9 +60,13 @@ def planar_front_kick(cfg: dict) -> OptimalControlProblem:
         rate = ca.Function("hip_rate", [x], [hip_rate], ["x"], ["c"])
         path.append(PathConstraint(rate, Box([rate_lo], [rate_hi]), ("hip_rate",)))
 
-    return leg_kick_problem(model, cfg, x, P, running, running_p, phi, np.zeros(model.nx), terminal,
-                            state_bounds, control_bounds, planar_guess(model, cfg["guess"]), path_constraints=path,
-                            fixed_end={"hip_angle": math.pi / 2, "knee_angle": 0.0} if hard else {})
+    problem = leg_kick_problem(model, cfg, x, P, running, running_p, phi, np.zeros(model.nx), terminal,
+                               state_bounds, control_bounds, planar_guess(model, cfg["guess"]), path_constraints=path,
+                               fixed_end={"hip_angle": math.pi / 2, "knee_angle": 0.0} if hard else {},
+                               geometry=leg_geometry(model, si=False, strike_configuration=[math.pi / 2, 0.0],
+                                                     torque_convention=cfg["model"]["torque_convention"]))
+    problem.outputs.update(eq3_1_outputs(cfg))  # its 3-D figure: the kick lifted by Eq. 3.1 (docs/model.md §3)
+    return problem
 
 
 def planar_guess(model: PlanarFrontKick, g: dict, samples: int = 101) -> InitialGuess:

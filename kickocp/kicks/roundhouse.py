@@ -22,6 +22,7 @@ from ..models import RoundhouseKick
 from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem, Parameters
 from ..schema import Key
 from ._family import Family
+from .geometry import leg_geometry
 from .library import (COST, FINAL_TIME, GUESS, JOINT_BOUNDS, MODEL, TERMINAL, cost_parameters, effort_cost,
                       leg_kick_problem, leg_parameters)
 
@@ -99,7 +100,9 @@ def roundhouse_kick(cfg: dict) -> OptimalControlProblem:
     x0[0] = 1.0
     return leg_kick_problem(model, cfg, x, P, running, running_p, phi, x0, terminal, state_bounds, control_bounds,
                             lift_guess(model, cfg), fixed_end={"knee_angle": 0.0} if cfg["terminal"]["mode"] == "hard" else {},
-                            rotor_blocks=model.rotor_blocks)
+                            rotor_blocks=model.rotor_blocks,
+                            geometry=leg_geometry(model, si=False, strike_configuration=[*target_rotor(cfg), 0.0],
+                                                  torque_convention=cfg["model"]["torque_convention"]))
 
 
 def guess_from_path(model: RoundhouseKick, s, hip_rotors, knee_angles, t1, controls=None) -> InitialGuess:
@@ -147,6 +150,21 @@ def torus_configuration(cfg: dict, hip_angles, knee_angles) -> np.ndarray:
     axis, scale = _torus_axis_and_scale(cfg)
     rotors = np.array([np.asarray(lie.exp(axis * scale * a)).ravel() for a in np.atleast_1d(hip_angles)])
     return np.column_stack([rotors, np.atleast_1d(knee_angles)])
+
+
+def eq3_1_outputs(cfg: dict) -> dict[str, ca.Function]:
+    """A planar state's knee and foot (world) lifted by Eq. 3.1 onto the roundhouse leg of the
+    same ``model`` section, toward the default roundhouse target: the outputs a planar result
+    stores so its 3-D figure needs no model (kickocp.viz.figures)."""
+    lifted = {"problem": "roundhouse_kick", "model": cfg["model"],
+              "target": {k: key.default for k, key in SECTIONS["target"].items()}}
+    model = build_model(lifted)
+    axis, scale = _torus_axis_and_scale(lifted)
+    x = ca.SX.sym("x", 4)  # the planar state: alpha, beta, and two momenta
+    q = ca.vertcat(lie.exp(ca.DM(axis) * scale * x[0]), x[1])
+    knee, foot = model.world_points(q)
+    return {"eq3_1_knee_position": ca.Function("eq3_1_knee_position", [x], [knee], ["x"], ["p"]),
+            "eq3_1_foot_position": ca.Function("eq3_1_foot_position", [x], [foot], ["x"], ["p"])}
 
 
 def _torus_axis_and_scale(cfg: dict):

@@ -11,11 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from .style import COLORS, CYCLE, LABELS, control_series, new_figure, styled
+from .kinematics import geometry
 from .style import status_note as _status_note
-
-
-def is_athlete_result(result) -> bool:
-    return "kick" in result.summary and "toe_velocity" in result.arrays
 
 
 @styled
@@ -24,9 +21,9 @@ def toe_speed_figure(result, title="Toe speed"):
     fig = new_figure(6.4, 3.6)
     ax = fig.add_subplot()
     ax.plot(t, np.linalg.norm(v, axis=1), color=COLORS["foot"], label="|v toe|")
-    d = (result.summary["config"]["kick"].get("strike_direction") or [])
+    d = geometry(result)["strike_direction"]
     if d:
-        d = np.asarray(d, float) / np.linalg.norm(d)
+        d = np.asarray(d, float)
         ax.plot(t, v @ d, color=COLORS["foot"], linestyle="--", label="along the strike direction")
     ax.axvline(t[-1], color=COLORS["target"], linewidth=0.8, label="at the target")
     ax.set(xlabel=LABELS["t"], ylabel="toe speed [m/s]", title=title)
@@ -37,27 +34,24 @@ def toe_speed_figure(result, title="Toe speed"):
 
 @styled
 def envelope_figure(result, title="Joint torques against their limit envelopes"):
-    from ..kicks.athlete_limits import joints_of, strength_limits
-
-    cfg = result.summary["config"]
-    joints, limits = joints_of(cfg["problem"]), strength_limits(cfg)
+    joints = geometry(result)["limits"]
     tc, u, _ = control_series(result)
     t, rates = np.asarray(result["t"]), np.asarray(result["velocities"])
     omega = np.column_stack([np.interp(tc, t, r) for r in rates.T])  # joint speeds at the torque samples
     fig = new_figure(3.2 * len(joints), 3.4)
     axes = fig.subplots(1, len(joints), squeeze=False)[0]
     for ax, joint, color in zip(axes, joints, CYCLE):
-        pos, neg = limits[joint.positive], limits[joint.negative]
-        span = 1.15 * max(pos.omega_max, neg.omega_max, np.max(np.abs(omega[:, joint.velocity])))
+        pos, neg = joint["positive"], joint["negative"]
+        span = 1.15 * max(pos["omega_max"], neg["omega_max"], np.max(np.abs(omega[:, joint["velocity"]])))
         w = np.linspace(-span, span, 401)
-        upper = pos.T0 * np.minimum(1.0, 1 - w / pos.omega_max) if pos.velocity else np.full_like(w, pos.T0)
-        lower = -neg.T0 * np.minimum(1.0, 1 + w / neg.omega_max) if neg.velocity else np.full_like(w, -neg.T0)
+        upper = pos["T0"] * np.minimum(1.0, 1 - w / pos["omega_max"]) if pos["velocity"] else np.full_like(w, pos["T0"])
+        lower = -neg["T0"] * np.minimum(1.0, 1 + w / neg["omega_max"]) if neg["velocity"] else np.full_like(w, -neg["T0"])
         ax.plot(w, upper, color="0.35", linewidth=1.0, label="limits")
         ax.plot(w, lower, color="0.35", linewidth=1.0)
-        ax.plot(omega[:, joint.velocity], u[:, joint.control], ".-", color=color, markersize=3, linewidth=0.8,
+        ax.plot(omega[:, joint["velocity"]], u[:, joint["control"]], ".-", color=color, markersize=3, linewidth=0.8,
                 label="the kick")
-        ax.set(xlabel=f"{joint.name} speed [rad/s]", ylabel=f"{joint.name} torque [N m]",
-               title=f"{joint.positive.replace('_', ' ')} (+)")
+        ax.set(xlabel=f"{joint['name']} speed [rad/s]", ylabel=f"{joint['name']} torque [N m]",
+               title=f"{pos['name'].replace('_', ' ')} (+)")
     axes[0].legend(loc="lower left")
     fig.suptitle(title)
     _status_note(fig, result)

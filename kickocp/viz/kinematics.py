@@ -1,14 +1,14 @@
 """What a result looks like in space: joint positions, limb directions, the Eq. 3.1 map.
 
 Everything is computed from the ``knee_position`` and ``foot_position`` arrays a result stores
-(world frame, e3 up, hip at the origin), so one code path serves both kicks. The only
-model-specific piece is :func:`torus_map`, which lifts a planar result onto SO(3) x SO(2).
+(world frame, e3 up, hip at the origin) and its ``geometry`` block, so one code path serves
+every kick and nothing here imports CasADi or rebuilds a model. :func:`torus_map` draws the
+planar thesis kick lifted onto SO(3) x SO(2), from the arrays its solve stored.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
@@ -57,6 +57,15 @@ class LegTrack:
         return self.foot - self.foot_box[0] * along / np.linalg.norm(along, axis=1, keepdims=True)
 
 
+def geometry(result) -> dict:
+    """The result's ``geometry`` block (written at solve time, or derived on loading a result of
+    the previous layout: kickocp.result.upgrade); a result without one cannot be drawn."""
+    g = result.summary.get("geometry")
+    if not g:
+        raise ValueError(f"the result of {result.summary.get('problem', '?')} has no geometry block: nothing to draw")
+    return g
+
+
 def track_from_result(result) -> LegTrack:
     t = np.asarray(result["t"], dtype=float)
     knee = np.asarray(result["knee_position"], dtype=float).reshape(len(t), 3)
@@ -66,42 +75,31 @@ def track_from_result(result) -> LegTrack:
 
 
 def limb_radii(result) -> tuple[float, float] | None:
-    """An athlete kick's limbs as solid cylinders of their segments' mass and axial inertia,
-    ``I3 = m r²/2``: thigh and shank-with-foot at the athlete's proportions."""
-    cfg = result.summary.get("config") or {}
-    if "athlete" not in cfg:
+    """A leg with a pointed foot (the athlete kicks) is drawn as solid cylinders of its segments'
+    mass and axial inertia, ``I3 = m r²/2`` (the geometry's radii); the thesis's rods at the
+    scene's default thickness (None)."""
+    g = result.summary.get("geometry") or {}
+    if not g.get("foot"):
         return None
-    from ..kicks.athlete_limits import segment_parameters
-
-    p = segment_parameters(cfg)
-    return tuple(float(np.sqrt(2 * s.inertia[2] / s.mass)) for s in (p.thigh, p.distal))
+    return tuple(float(s["radius"]) for s in g["segments"])
 
 
 def foot_box(result) -> tuple[float, float] | None:
-    """An athlete kick's pointed foot as a box: de Leva's foot length (the athlete's, overrides
-    included) along the limb, a square section of side s with the foot's axial inertia,
-    ``I3 = m s²/6`` (the limbs' cylinders are sized the same way)."""
-    cfg = result.summary.get("config") or {}
-    if "athlete" not in cfg:
-        return None
-    from ..models.anthropometry import de_leva_segment
-
-    a = cfg["athlete"]
-    overrides = {k: a[f"foot_{k}"] for k in ("length", "mass", "com_fraction", "radii") if a.get(f"foot_{k}")}
-    foot = de_leva_segment(a["sex"], "foot", a["stature"], a["mass"], overrides)
-    return float(foot.length), float(np.sqrt(6 * foot.inertia[2] / foot.mass))
+    """The pointed foot as a box (length along the limb, side of its square section), if the
+    kick has one (kickocp.kicks.geometry.athlete_geometry sizes it)."""
+    foot = (result.summary.get("geometry") or {}).get("foot")
+    return None if not foot else (float(foot["length"]), float(foot["side"]))
 
 
 def is_planar_result(result) -> bool:
-    names = [str(n) for n in result["state_names"]]
-    return "hip_angle" in names and "knee_angle" in names
+    return (result.summary.get("geometry") or {}).get("kind") == "planar"
 
 
 def planar_angles(result) -> tuple[np.ndarray, np.ndarray]:
-    """Hip and knee angles ``(α, β)`` of a planar result."""
-    names = [str(n) for n in result["state_names"]]
+    """Hip and knee angles ``(α, β)`` of a planar result (its joints' coordinates)."""
     state = np.asarray(result["state"])
-    return state[:, names.index("hip_angle")], state[:, names.index("knee_angle")]
+    hip, knee = (j["start"] for j in geometry(result)["joints"])
+    return state[:, hip], state[:, knee]
 
 
 def _between(a, b):
@@ -116,26 +114,18 @@ def _between(a, b):
     return q / n
 
 
-@lru_cache(maxsize=None)
-def _lie_function(name: str, *sizes: int):
-    """The lie layer's ``name`` as a CasADi Function of numeric arguments: the same mathematics
-    the models and transcriptions use, evaluated on numpy arrays (no second implementation)."""
-    import casadi as ca
-
-    from .. import lie
-
-    args = [ca.SX.sym(f"a{i}", n) for i, n in enumerate(sizes)]
-    return ca.Function(name, args, [getattr(lie, name)(*args)])
-
-
 def _qmul(p, q) -> np.ndarray:
-    """The Hamilton product :func:`kickocp.lie.qmul`, on numpy 4-vectors."""
-    return np.asarray(_lie_function("qmul", 4, 4)(p, q)).ravel()
+    """The Hamilton product (w, x, y, z) of numpy 4-vectors, as :func:`kickocp.lie.qmul` (the
+    views import no CasADi; tests/test_viz_animation.py checks the two agree)."""
+    pw, pv, qw, qv = p[0], np.asarray(p[1:]), q[0], np.asarray(q[1:])
+    return np.concatenate([[pw * qw - pv @ qv], pw * qv + qw * pv + np.cross(pv, qv)])
 
 
 def rotate(q, v) -> np.ndarray:
-    """Rotate ``v`` by the unit quaternion ``q`` (w, x, y, z): :func:`kickocp.lie.rotate` on numpy arrays."""
-    return np.asarray(_lie_function("rotate", 4, 3)(q, v)).ravel()
+    """Rotate ``v`` by the unit quaternion ``q`` (w, x, y, z): ``q ⊗ (0, v) ⊗ q*``, as :func:`kickocp.lie.rotate`."""
+    q = np.asarray(q, float)
+    conj = np.concatenate([[q[0]], -q[1:]])
+    return _qmul(_qmul(q, np.concatenate([[0.0], np.asarray(v, float)])), conj)[1:]
 
 
 def limb_orientations(proximal: np.ndarray, distal: np.ndarray) -> np.ndarray:
@@ -159,21 +149,12 @@ def limb_orientations(proximal: np.ndarray, distal: np.ndarray) -> np.ndarray:
 
 
 def torus_map(result) -> LegTrack:
-    """A planar result lifted by Eq. 3.1 (:func:`kickocp.kicks.roundhouse.torus_configuration`,
-    toward the config's roundhouse target; the thesis's by default) and drawn with the roundhouse model."""
-    import casadi as ca
-
-    from ..config import resolve
-    from ..kicks.roundhouse import build_model, torus_configuration
-
-    # Only the leg and the target matter; older results may lack keys added since (defaults then).
-    cfg = resolve({"problem": "roundhouse_kick", "model": result.config["model"],
-                   "target": result.config.get("target", {})})
-    model = build_model(cfg)
-    alpha, beta = planar_angles(result)
-    q = torus_configuration(cfg, alpha, beta)
-    qs = ca.SX.sym("q", model.nq)
-    points = ca.Function("world_points", [qs], list(model.world_points(qs))).map(len(q))
-    knee, foot = (np.asarray(p).T for p in points(q.T))
+    """A planar thesis result lifted by Eq. 3.1 onto SO(3) x SO(2) (toward the roundhouse's default
+    target): the knee and foot the solve stored (kickocp.kicks.roundhouse.eq3_1_outputs)."""
     t = np.asarray(result["t"], dtype=float)
+    knee, foot = (np.asarray(result[f"eq3_1_{p}_position"], dtype=float).reshape(len(t), 3) for p in ("knee", "foot"))
     return LegTrack(t, np.zeros_like(knee), knee, foot, "planar kick mapped by Eq. 3.1")
+
+
+def has_eq3_1_map(result) -> bool:
+    return "eq3_1_knee_position" in result.arrays and "eq3_1_foot_position" in result.arrays
