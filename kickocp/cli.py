@@ -306,7 +306,7 @@ def main(argv=None) -> int:
     if args.command is None:
         _parser().print_help()
         return EXIT_BAD_INPUT
-    from .config import ConfigError
+    from .schema import ConfigError  # not .config: plot and animate never load the problem families
 
     try:
         return {"solve": _solve, "sweep": _sweep, "simulate": _simulate, "animate": _animate, "plot": _plot,

@@ -70,8 +70,12 @@ def roundhouse_dir(tmp_path_factory):
     control_names = ["hip_torque_1", "hip_torque_2", "hip_torque_3", "knee_torque"]
     t_control = t[:-1]
     control = np.column_stack([np.sin(3 * t_control), np.cos(2 * t_control), 0.3 * t_control, -np.sin(t_control)])
+    from kickocp.kicks.geometry import leg_geometry
+    from kickocp.models import RoundhouseKick
+
     summary = {"status": "solved", "message": "synthetic roundhouse-like motion (test fixture)",
-               "cost": 3.0, "final_time": t1, "problem": "roundhouse_kick", "config": {}}
+               "cost": 3.0, "final_time": t1, "problem": "roundhouse_kick", "method": "synthetic", "config": {},
+               "geometry": leg_geometry(RoundhouseKick(LegParameters()), si=False), "kickocp_version": "test"}
     arrays = {"t": t, "state": state, "t_control": t_control, "control": control,
               "state_names": np.array(state_names), "control_names": np.array(control_names),
               "hamiltonian": np.cos(t).reshape(-1, 1), "knee_position": np.array(knee),
@@ -82,6 +86,16 @@ def roundhouse_dir(tmp_path_factory):
 @pytest.fixture(scope="session")
 def roundhouse_result(roundhouse_dir):
     return load(roundhouse_dir)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def summaries_follow_the_schema():
+    """Every summary.json any test writes (through Result.save) is validated against the shipped
+    JSON Schema (tests/result_schema.py): a writer that drifts from it fails the test that ran it."""
+    from result_schema import validating_saves
+
+    with validating_saves():
+        yield
 
 
 @pytest.fixture

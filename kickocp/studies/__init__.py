@@ -8,7 +8,15 @@ continuation forest fixed before the study runs, and writes ``study.csv``; the m
 :mod:`.table` (study.csv / .parquet / .json), :mod:`.plot` (curve or heat map).
 """
 
-from .engine import Study, open_client, sweep
-from .grid import Grid, parse_vary
+import importlib
+
+# Imported on first use: the CLI's parser reads this package's options without loading the solvers.
+_LAZY = {"Study": ".engine", "open_client": ".engine", "sweep": ".engine", "Grid": ".grid", "parse_vary": ".grid"}
 
 __all__ = ["Grid", "Study", "open_client", "parse_vary", "sweep"]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .kinematics import geometry, has_eq3_1_map, is_planar_result, planar_angles, torus_map, track_from_result
+from .kinematics import has_eq3_1_map, is_planar_result, planar_angles, torus_map, track_from_result
 from .style import COLORS, CYCLE, LABELS, control_series, new_figure, save, styled
 from .style import status_note as _status_note
 from .torus import ANGLE_NOTE, draw_curve, draw_torus
@@ -96,7 +96,7 @@ def torques_figure(result, title="Joint torques (cf. thesis Fig. 3.5)"):
         else:
             ax.plot(tc, u[:, k], color=color, linestyle=ls, label=label)
     ax.axhline(0.0, color="0.6", linewidth=0.8)
-    convention = geometry(result)["torque_convention"]
+    convention = (result.geometry or {}).get("torque_convention")
     if convention:  # the planar kick's two readings of the torques (docs/model.md §2)
         title += f"\n{convention} torque convention"
     ax.set(xlabel=LABELS["t"], ylabel=LABELS["torque"], title=title)
