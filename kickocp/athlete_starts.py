@@ -27,9 +27,8 @@ from .solve import guess_from_result, solve
 ATHLETE_FAMILIES = ("athlete_front_kick", "athlete_roundhouse_kick")
 #: (name, chamber, backswing, t1 of the guess; None: the objective's default)
 WIND_UPS = (("guess", 1.2, 0.0, None), ("quick swing", 1.2, 0.0, 0.3))
-#: Measured and dropped (never the best on the shipped configs, scripts/athlete_starts.py): a
-#: shallow chamber (0.3 rad, t1 0.3 s) and a deep wind-up (2.0 rad chamber, 0.5 rad backswing).
-MORE_WIND_UPS = (("short chamber", 0.3, 0.0, 0.3), ("deep wind-up", 2.0, 0.5, 0.3))
+# Measured and dropped (never the best on the shipped configs, scripts/athlete_starts.py): a
+# shallow chamber (0.3 rad, t1 0.3 s) and a deep wind-up (2.0 rad chamber, 0.5 rad backswing).
 
 
 def _entry(name, result: Result) -> dict:

@@ -23,6 +23,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .schema import METHODS
     parser = _Parser(prog="kickocp", description="Optimal control of a kicking leg on Lie groups.")
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
@@ -31,7 +32,7 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--config", required=True, help="TOML config file (see configs/)")
     solve.add_argument("--out", default=None, help="result folder, replaced whole (default: results/<config name>-<what ran>-<hash>; "
                        "results/<config name> then links to the run of the config as written)")
-    solve.add_argument("--method", choices=["collocation", "ms", "indirect"],
+    solve.add_argument("--method", choices=METHODS,
                        help="transcription, or indirect (direct solve, then Pontryagin shooting) (overrides method.name)")
     solve.add_argument("--N", type=int, help="number of intervals (overrides method.N)")
     solve.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",

@@ -19,9 +19,8 @@ from typing import Any
 from .integrators import choices as _integrator_choices
 from .kicks import PROBLEMS
 from .schema import ConfigError, Key, defaults, lookup, merge, non_negative, one_of, positive
-from .transcriptions import DIRECT_METHODS
+from .schema import DIRECT_METHODS, METHODS  # noqa: F401  (METHODS: kickocp.methods.METHODS solves each)
 
-METHODS = (*DIRECT_METHODS, "indirect")  # kickocp.methods.METHODS solves each
 SOLVERS = ("ipopt", "fatrop")
 INTEGRATORS = _integrator_choices("simulate")  # the registry's, kickocp.integrators.INTEGRATORS
 DEFAULT_PROBLEM = "planar_front_kick"
@@ -55,7 +54,7 @@ SCHEMA: dict[str, Any] = {
                            "when N is at least 4x this, solve at this N first and start from that solution (0: never)"),
     },
     "indirect": {  # Pontryagin shooting (docs/indirect.md); used when method.name = "indirect"
-        "direct": Key("str", "collocation", _one_of("collocation", "ms"), "transcription of the warm-start solve"),
+        "direct": Key("str", "collocation", _one_of(*DIRECT_METHODS), "transcription of the warm-start solve"),
         "nodes": Key("int", 1, _positive, "shooting segments: 1 = single shooting"),
         "tolerance": Key("float", 1e-11, _positive, "Newton stops when max |residual| <= tolerance"),
         "max_newton": Key("int", 30, _positive, "Newton iteration limit"),

@@ -4,8 +4,8 @@ It sits above both solvers, so the direct method (:mod:`kickocp.solve`) and the 
 (:mod:`kickocp.indirect`, which solves directly first and imports the direct method for that)
 never import each other upwards, and :func:`solve` (``kickocp.solve``, the CLI's ``solve``)
 dispatches through one table. Adding a method: a function ``(config, init, problem, guess,
-progress) -> Result`` and one entry in :data:`METHODS` (and its name in config.METHODS, which
-tests/test_structure.py checks against this table).
+progress) -> Result``, one entry in :data:`METHODS` and its name in :data:`kickocp.schema.METHODS`
+(the one list of names, which tests/test_structure.py checks against this table).
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from .config import ConfigError, resolve
 from .indirect import solve_indirect
 from .problem import InitialGuess, OptimalControlProblem
 from .result import Result
+from .schema import DIRECT_METHODS
 from .solve import solve_direct
 
 
@@ -27,11 +28,7 @@ def _indirect(config, init=None, problem=None, guess=None, progress=False) -> Re
     return solve_indirect(config, init=init, problem=problem)
 
 
-METHODS: dict[str, Callable[..., Result]] = {
-    "collocation": solve_direct,
-    "ms": solve_direct,
-    "indirect": _indirect,
-}
+METHODS: dict[str, Callable[..., Result]] = {**{name: solve_direct for name in DIRECT_METHODS}, "indirect": _indirect}
 
 
 def solve(config: dict | None = None, init: Result | None = None, problem: OptimalControlProblem | None = None,
@@ -45,7 +42,7 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     not converge still returns a Result, with ``status == "failed"``.
     """
     cfg = resolve(config)  # idempotent: a resolved config resolves to itself
-    if (cfg["problem"] in ATHLETE_FAMILIES and cfg["kick"]["start"] == "auto" and cfg["method"]["name"] in ("collocation", "ms")
+    if (cfg["problem"] in ATHLETE_FAMILIES and cfg["kick"]["start"] == "auto" and cfg["method"]["name"] in DIRECT_METHODS
             and init is None and guess is None and problem is None):
         return solve_athlete(cfg, progress)  # several starts, the best kept (docs/athlete.md)
     return METHODS[cfg["method"]["name"]](cfg, init=init, problem=problem, guess=guess, progress=progress)

@@ -14,6 +14,11 @@ from typing import Any, Callable
 
 INF = math.inf
 PI = math.pi
+# The one list of method.name values (config, CLI, solvers and the registry kickocp.methods.METHODS
+# read it; tests/test_structure.py checks the registry against it): the direct transcriptions,
+# then the indirect method. Here, at the bottom, so the CLI's parser loads no solver to list them.
+DIRECT_METHODS = ("collocation", "ms")
+METHODS = (*DIRECT_METHODS, "indirect")
 
 
 class ConfigError(ValueError):

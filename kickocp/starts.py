@@ -81,7 +81,7 @@ def start_guesses(cfg: dict, K: int, seed: int = 0):
 
 
 def knee_rate_at_bound(cfg: dict, rate: float) -> bool:
-    """n(t1) on its bound n(t1) >= 0 (kickocp.kicks.front.knee_rate_at_the_end) to the
+    """n(t1) on its bound n(t1) >= 0 (kickocp.kicks.library.knee_rate_at_the_end) to the
     verification's tolerance: Ipopt relaxes the bound by 1e-8, so a verified rate may be -1e-8."""
     hard_straight = cfg.get("terminal", {}).get("mode") == "hard" and cfg.get("bounds", {}).get("knee_angle", [0, 1])[1] == 0.0
     return bool(hard_straight and abs(rate) <= cfg["verify"]["constraint_tol"])

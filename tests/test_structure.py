@@ -8,6 +8,7 @@ upward dependency.
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import kickocp
@@ -145,7 +146,101 @@ def test_no_module_is_too_long():
 
 
 def test_the_method_registry_is_the_configs_choice():
-    from kickocp.config import METHODS
     from kickocp.methods import METHODS as REGISTRY
+    from kickocp.schema import METHODS
 
     assert tuple(REGISTRY) == METHODS
+
+
+# Config only at the edge (issue 20): the modules that still import kickocp.config, each with why.
+# The edge (a config file plus --set overrides) is the CLI and the API; every other entry is a
+# debt this list records so that it only shrinks: a module that stops importing the config must
+# leave it (test_the_config_readers_list_is_current), a new one cannot join silently.
+CONFIG_EDGE = ("kickocp.cli", "kickocp")
+CONFIG_READERS = {
+    "kickocp.result": "upgrade(): a result of the previous layout is completed from its saved config",
+    "kickocp.folders": "default_folder re-reads the config file to tell a run of the file as written",
+    "kickocp.solve": "resolve() and with_values() of a config dict (the direct method takes one)",
+    "kickocp.indirect.method": "resolve() and the warm-start solve's config",
+    "kickocp.simulate": "resolve() of a simulate config",
+    "kickocp.athlete_starts": "the athlete kicks' start strategy rewrites the config of each start",
+    "kickocp.methods": "resolve() before dispatching on method.name",
+    "kickocp.starts": "the torus map and multi-start rewrite configs",
+    "kickocp.studies.engine": "each study point is a config",
+    "kickocp.studies.grid": "grid keys are config keys",
+    "kickocp.studies.plan": "point configs and their hashes",
+    "kickocp.export.opensim": "resolve() and the model rebuilt from the saved config (the export re-integrates the dynamics)",
+}
+# What only reads a result: never the config, the families, the mechanics or CasADi (the views
+# draw a result's geometry block; tests/test_result_schema.py runs them in a process without CasADi).
+VIEWS = ("kickocp.viz",)
+VIEWS_MAY_IMPORT = ("kickocp._version", "kickocp.schema", "kickocp.result", "kickocp.viz")
+
+
+def config_readers() -> set[str]:
+    return {m for m, deps in graph().items() if "kickocp.config" in deps}
+
+
+def test_config_only_at_the_edge():
+    unlisted = sorted(config_readers() - set(CONFIG_EDGE) - set(CONFIG_READERS))
+    assert not unlisted, f"import kickocp.config only at the edge (the CLI, the API); new readers: {unlisted}"
+
+
+def test_the_config_readers_list_is_current():
+    stale = sorted(set(CONFIG_READERS) - config_readers())
+    assert not stale, f"no longer import kickocp.config (remove them from CONFIG_READERS): {stale}"
+
+
+def _third_party(path: Path) -> set[str]:
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {alias.name.split(".")[0] for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            found.add(node.module.split(".")[0])
+    return found - {"kickocp"}
+
+
+def test_the_views_read_a_result_alone():
+    known, g = modules(), graph()
+    for name in sorted(known):
+        if not any(name == v or name.startswith(v + ".") for v in VIEWS):
+            continue
+        wrong = sorted(d for d in g[name] if not any(d == a or d.startswith(a + ".") for a in VIEWS_MAY_IMPORT))
+        assert not wrong, f"{name} imports {wrong}: a view reads the result (its geometry), not the mechanics"
+        assert "casadi" not in _third_party(known[name]), f"{name} imports casadi"
+
+
+def _architecture_items() -> list[tuple[str, list[str]]]:
+    """README.md's Architecture list: (layer name, the kickocp/ paths it names) per numbered item."""
+    text = (PACKAGE.parent / "README.md").read_text()
+    section = text.split("\n## Architecture\n", 1)[1].split("\n## ", 1)[0].split("\nAdding:", 1)[0]
+    items = re.split(r"(?:^|\n)\d+\. ", "1. " + section.split("\n1. ", 1)[1])
+    out = []
+    for item in items[1:]:
+        name = re.match(r"\*\*([a-z_]+)\*\*", item).group(1)
+        out.append((name, re.findall(r"`(kickocp/[^`]*)`", item)))
+    return out
+
+
+def _module_of(path: str) -> str | None:
+    stem = path.rstrip("/").removesuffix(".py")
+    name = stem.replace("/", ".").removesuffix(".__init__")
+    return name if name in modules() else None
+
+
+def test_the_readme_architecture_is_the_layers():
+    items = _architecture_items()
+    assert [name for name, _ in items] == [name for name, _ in LAYERS], "README.md's Architecture list is not LAYERS"
+    for (name, paths), (_, prefixes) in zip(items, LAYERS):
+        named = {_module_of(p) for p in paths} - {None}
+        assert named == set(prefixes), f"README.md's {name} layer names {sorted(named)}, LAYERS has {prefixes}"
+
+
+def test_the_package_docstring_defers_to_the_layers():
+    # It gives no layer order of its own (one description of the layers: LAYERS, and README's
+    # checked copy): it points here, and names no run of modules that could disagree with it.
+    doc = kickocp.__doc__
+    assert "tests/test_structure.py" in doc and "LAYERS" in doc
+    listed = {m for m in re.findall(r"kickocp\.[a-z_]+", doc) if m in modules() and m[8:] not in kickocp.__all__}
+    assert len(listed) <= 1, f"the package docstring names modules {sorted(listed)}: their order is LAYERS'"

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import ConfigError
+from ..schema import ConfigError
 from ..kicks.library import model_outputs
 from ..models import HamiltonianModel
 from ..result import Result

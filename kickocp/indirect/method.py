@@ -13,6 +13,7 @@ from ..config import resolve
 from ..kicks import build_problem
 from ..problem import OptimalControlProblem
 from ..result import Result
+from ..schema import DIRECT_METHODS
 from ..solve import solve_direct
 from .conjugate import first_conjugate_time
 from .contact import pinned_bounds, with_tangential_arrival, wrong_way
@@ -80,7 +81,7 @@ def solve_indirect(config: dict | None = None, init: Result | None = None,
                     if any(s.startswith(c.name + " ") for s in init.summary.get("terminal_contacts", []))]
     else:
         t0 = time.perf_counter()
-        if init is None or init.summary.get("method") not in ("collocation", "ms") or not init.solved:
+        if init is None or init.summary.get("method") not in DIRECT_METHODS or not init.solved:
             direct = solve_direct(direct_config(cfg), init=init, problem=problem)
         else:
             direct = init

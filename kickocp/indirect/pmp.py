@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..config import ConfigError
+from ..schema import ConfigError
 from ..problem import OptimalControlProblem
 from .group import RotorStates
 

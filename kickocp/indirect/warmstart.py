@@ -27,6 +27,7 @@ import numpy as np
 
 from ..problem import OptimalControlProblem
 from ..result import Result
+from ..schema import DIRECT_METHODS
 from ..transcriptions.collocation import collocation_coefficients
 from .contact import pinned_bounds
 from .pmp import PMPRefused
@@ -81,7 +82,7 @@ def costate_estimate(result: Result, rotor_blocks=()) -> CostateEstimate:
     coordinates (exponential coordinates about the interval's start node, then the rest).
     """
     method = result.summary["method"]
-    if method not in ("collocation", "ms"):
+    if method not in DIRECT_METHODS:
         raise PMPRefused(f"indirect warm start needs a direct result (collocation or ms), got method {method!r}")
     _require(result, ["multiplier:initial", "multiplier:continuity"])
     a = result.arrays

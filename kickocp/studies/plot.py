@@ -20,10 +20,6 @@ QUANTITIES = {"cost": "cost $J$", "t1": "final time $t_1$ [s]", "toe_speed": "to
               "max_toe_speed": "toe speed [m/s]", "peak_toe_speed": "peak toe speed [m/s]"}
 
 
-def is_study(folder) -> bool:
-    return (Path(folder) / table.STUDY).is_file()
-
-
 def _quantities(rows) -> list[str]:
     named = list(QUANTITIES) + sorted({c for r in rows for c in r if "speed" in c and c not in QUANTITIES})
     present = [q for q in named if any(isinstance(r.get(q), (int, float)) for r in rows)]

@@ -21,8 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import ConfigError
+from ..schema import ConfigError
 from ..result import Result, _atomic_write
+from ..schema import DIRECT_METHODS
 
 START_FILE = "start.npz"  # a point's NLP primal-dual solution: its children's warm start, after a resume too
 # Built solvers a worker keeps, least recently used dropped first: a study over 50 values of
@@ -102,7 +103,7 @@ def uses_athlete_starts(cfg: dict) -> bool:
     from ..athlete_starts import ATHLETE_FAMILIES
 
     return (cfg["problem"] in ATHLETE_FAMILIES and cfg["kick"]["start"] == "auto"
-            and cfg["method"]["name"] in ("collocation", "ms"))
+            and cfg["method"]["name"] in DIRECT_METHODS)
 
 
 def _athlete_cold(cfg: dict):

@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 from ..problem import OptimalControlProblem
-from ..schema import ConfigError
+from ..schema import DIRECT_METHODS, ConfigError
 from ._template import Transcription
 from .collocation import Collocation
 from .lie_group import LieCollocation, LieMultipleShooting
 from .multiple_shooting import MultipleShooting
 from .stagewise import StagewiseLieMultipleShooting, StagewiseMultipleShooting
 
-# method.name of each direct transcription (kickocp.methods solves them all by the direct method).
-DIRECT_METHODS = ("collocation", "ms")
+__all__ = ["DIRECT_METHODS", "make_transcription"]  # DIRECT_METHODS: kickocp.schema's, the one list
 
 
 def make_transcription(method: dict, problem: OptimalControlProblem | None = None,
