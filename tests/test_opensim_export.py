@@ -19,7 +19,7 @@ from kickocp.config import apply_override
 from kickocp.export.coordinates import (GROUND_FROM_WORLD, CoordinateMap, matrix_from_quaternion, matrix_from_xyz,
                                         quaternion_from_matrix, xyz_from_matrix, xyz_rate_matrix)
 from kickocp.export.opensim import opensim_importable
-from kickocp.kicks import build_model
+from kickocp.kicks import build_model, build_problem
 
 needs_opensim = pytest.mark.skipif(not opensim_importable(),
                                    reason="opensim is not importable (pip install '.[opensim]')")
@@ -254,7 +254,8 @@ def test_doc_numbers_are_the_measured_ones():
 
 def test_control_ranges_follow_the_torque_bounds():
     """Exact on pins with joint torques; interval sum for the thesis hip γ - μ; the largest norm
-    of the generalized hip force over the box on each of a rotor hip's three forces."""
+    of the generalized hip force over the box on each of a rotor hip's three forces (from the
+    geometry a result carries: its torque box and F = A u)."""
     from kickocp.export.opensim import _control_ranges
 
     for name, convention, expected in (
@@ -270,7 +271,7 @@ def test_control_ranges_follow_the_torque_bounds():
         from kickocp.config import resolve
 
         cfg = resolve(cfg)
-        ranges = _control_ranges(cfg, CoordinateMap(build_model(cfg)))
+        ranges = _control_ranges(build_problem(cfg).geometry, CoordinateMap(build_model(cfg)))
         assert np.allclose(ranges, expected), (name, convention, ranges)
 
 

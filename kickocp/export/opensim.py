@@ -18,15 +18,13 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 
 from ..config import ConfigError, resolve
-from ..kicks import build_model, build_problem
+from ..kicks import build_model
 from ..result import Result
 from .coordinates import GROUND_FROM_WORLD, CoordinateMap, xyz_from_matrix
 from .files import atomic_path_write, write_storage, write_trc
-from ..models.segments import leg_segments
 from .trajectory import Motion, uniform_motion
 
 MODEL, KINEMATICS, CONTROLS, MARKERS = "leg.osim", "kinematics.mot", "controls.sto", "markers.trc"
@@ -86,20 +84,19 @@ def _interval_product(A: np.ndarray, lower: np.ndarray, upper: np.ndarray):
     return ends.min(axis=0).sum(axis=1), ends.max(axis=0).sum(axis=1)
 
 
-def _control_ranges(cfg: dict, cmap: CoordinateMap) -> list[tuple[float, float]]:
-    """The actuators' control ranges from the problem's torque bounds (its control box).
+def _control_ranges(geometry: dict, cmap: CoordinateMap) -> list[tuple[float, float]]:
+    """The actuators' control ranges from the problem's torque bounds (the result geometry's
+    ``control_bounds``).
 
-    The generalized forces are linear in the torques, F = A u (A: the torque convention), so
-    each pin's range is exact by interval arithmetic (A = I for ``joint`` torques: the bounds
-    themselves). A rotor hip's three forces are R F or Jᵀ F, F on unit vectors, so each is
-    bounded by the largest |F| over the box (a box is not a box in a rotating frame).
+    The generalized forces are linear in the torques, F = A u (A: the geometry's
+    ``control_force``, the torque convention), so each pin's range is exact by interval
+    arithmetic (A = I for ``joint`` torques: the bounds themselves). A rotor hip's three forces
+    are R F or Jᵀ F, F on unit vectors, so each is bounded by the largest |F| over the box (a box
+    is not a box in a rotating frame).
     """
-    model = cmap.model
-    box = build_problem(cfg).control_bounds
-    x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
-    A = np.asarray(ca.Function("A", [x], [ca.jacobian(model.generalized_force(x[: model.nq], u), u)])(
-        np.zeros(model.nx)), float)  # linear in u: the same at every state
-    lo, hi = _interval_product(A, box.lower, box.upper)
+    box = geometry["control_bounds"]
+    A = np.asarray(geometry["control_force"], float)
+    lo, hi = _interval_product(A, np.asarray(box["lower"], float), np.asarray(box["upper"], float))
     ranges, start = [], 0
     for _, kind, coords in cmap.joints:
         k = len(coords)
@@ -112,11 +109,11 @@ def _control_ranges(cfg: dict, cmap: CoordinateMap) -> list[tuple[float, float]]
     return ranges
 
 
-def model_spec(cfg: dict, cmap: CoordinateMap, coordinate_spans=None, start=None) -> dict:
-    """Everything the OpenSim model of the leg of ``cfg`` is built from (plain numbers);
-    ``start``: the coordinates' and speeds' default values (zero: the leg hanging at rest)."""
-    model = build_model(cfg)
-    thigh, shank = leg_segments(model.params)
+def model_spec(problem: str, geometry: dict, cmap: CoordinateMap, coordinate_spans=None, start=None) -> dict:
+    """Everything the OpenSim model of the leg of a result of ``problem`` is built from (plain
+    numbers, from its ``geometry``); ``start``: the coordinates' and speeds' default values
+    (zero: the leg hanging at rest)."""
+    thigh, shank = geometry["segments"]
     spans = coordinate_spans or {}
     (hip, hip_kind, hip_coords), (knee, _, knee_coords) = cmap.joints
 
@@ -128,29 +125,31 @@ def model_spec(cfg: dict, cmap: CoordinateMap, coordinate_spans=None, start=None
                 for c in coords]
 
     return {
-        "name": f"kickocp_{cfg['problem']}",
+        "name": f"kickocp_{problem}",
         "credits": "kickocp export. Unit-free: the numbers are kickocp's (thesis units for the thesis kicks, "
                    "g = 0.98); OpenSim reads them as SI.",
-        "gravity": [0.0, -float(model.params.g), 0.0],
+        "gravity": [0.0, -float(geometry["gravity"]), 0.0],
         # The pelvis frame is kickocp's world frame; ground is Y-up (coordinates.GROUND_FROM_WORLD).
         "world_orientation": xyz_from_matrix(GROUND_FROM_WORLD).tolist(),
         "cylinder_orientation": list(CYLINDER_FRAME),
-        "pelvis_radius": float(1.5 * max(s.radius for s in (thigh, shank))),
-        "segments": [{"name": s.name, "mass": float(s.mass), "com": s.com.tolist(), "inertia": s.inertia.tolist(),
-                      "length": float(s.length), "radius": float(s.radius)} for s in (thigh, shank)],
+        "pelvis_radius": float(1.5 * max(s["radius"] for s in (thigh, shank))),
+        "segments": [{"name": s["name"], "mass": float(s["mass"]), "com": [float(c) for c in s["com"]],
+                      "inertia": [float(i) for i in s["inertia"]], "length": float(s["length"]), "radius": float(s["radius"])}
+                     for s in (thigh, shank)],
         "joints": [
             # ball or gimbal: parent the world frame, child the thigh's body frame, R = R_x R_y R_z
             {"name": hip, "kind": hip_kind, "parent": "pelvis", "child": "thigh", "parent_location": [0.0, 0.0, 0.0],
              "orientation": list(HINGE_FRAME) if hip_kind == "pin" else [0.0, 0.0, 0.0],
              "coordinates": list(hip_coords), "ranges": ranges(hip_coords), "defaults": [defaults[c] for c in hip_coords]},
             {"name": knee, "kind": "pin", "parent": "thigh", "child": "shank",
-             "parent_location": [0.0, 0.0, -float(thigh.length)], "orientation": list(HINGE_FRAME),
+             "parent_location": [0.0, 0.0, -float(thigh["length"])], "orientation": list(HINGE_FRAME),
              "coordinates": list(knee_coords), "ranges": ranges(knee_coords),
              "defaults": [defaults[c] for c in knee_coords]},
         ],
-        "markers": [["knee", "thigh", [0.0, 0.0, -float(thigh.length)]], ["toe", "shank", [0.0, 0.0, -float(shank.length)]]],
+        "markers": [["knee", "thigh", [0.0, 0.0, -float(thigh["length"])]],
+                    ["toe", "shank", [0.0, 0.0, -float(shank["length"])]]],
         "actuators": [{"name": actuator_name(c), "coordinate": c, "range": list(r)}
-                      for c, r in zip(cmap.coordinate_names, _control_ranges(cfg, cmap))],
+                      for c, r in zip(cmap.coordinate_names, _control_ranges(geometry, cmap))],
     }
 
 
@@ -165,7 +164,9 @@ def to_opensim(result: Result, directory, max_step: float | None = None, rotor_j
     ``rotor_joint``: how the roundhouse hip is exported (:data:`~.coordinates.ROTOR_JOINTS`)."""
     if not opensim_available():  # before any work
         raise ConfigError("export --opensim needs the opensim package: pip install 'kickocp[opensim]'")
-    cfg = resolve(result.config)
+    if not result.geometry or not result.geometry.get("control_bounds"):
+        raise ConfigError(f"export: the result of {result.summary.get('problem', '?')} has no leg geometry to export")
+    cfg = resolve(result.config)  # the model: the export re-integrates the dynamics (.trajectory)
     if not np.all(np.isfinite(result["state"])):
         raise ConfigError("export: the result has non-finite states (a diverged iterate): nothing to export")
     model = build_model(cfg)
@@ -180,7 +181,7 @@ def to_opensim(result: Result, directory, max_step: float | None = None, rotor_j
     spans = {n: (coords[:, i].min(), coords[:, i].max()) for i, n in enumerate(cmap.coordinate_names)}
     directory = Path(directory)
     files = {
-        "model": write_model(model_spec(cfg, cmap, spans, (coords[0], speeds[0])), directory / MODEL),
+        "model": write_model(model_spec(cfg["problem"], result.geometry, cmap, spans, (coords[0], speeds[0])), directory / MODEL),
         "kinematics": write_storage(directory / KINEMATICS, "kinematics", motion.t, list(cmap.coordinate_names), coords),
         "controls": write_storage(directory / CONTROLS, "controls", motion.t,
                                   [actuator_name(n) for n in cmap.coordinate_names], forces),

@@ -117,7 +117,7 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
         rotor_blocks=getattr(model, "rotor_blocks", ()),
     )
     problem.report = functools.partial(kick_report, cfg, model, problem)
-    problem.geometry = athlete_geometry(cfg, model, joints, limits)  # for the views (kickocp.kicks.geometry)
+    problem.geometry = athlete_geometry(cfg, model, joints, limits, problem.control_bounds)  # for the views (kickocp.kicks.geometry)
     return problem
 
 

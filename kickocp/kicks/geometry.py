@@ -61,12 +61,25 @@ def world_points_at(model, q) -> tuple[list[float], list[float]]:
     return [float(v) for v in np.asarray(ca.DM(knee)).ravel()], [float(v) for v in np.asarray(ca.DM(foot)).ravel()]
 
 
-def leg_geometry(model, *, si: bool, strike_configuration=None, strike_point=None, torque_convention: str | None = None,
-                 foot: tuple[float, float] | None = None, limits: list[dict] | None = None,
-                 strike_direction=None) -> dict:
+def control_force_matrix(model) -> np.ndarray:
+    """``A`` with the generalized forces ``F = A u`` of the torques ``u``: linear in u and the same
+    at every state for both torque conventions (checked at a state away from rest)."""
+    x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
+    jac = ca.Function("A", [x], [ca.jacobian(model.generalized_force(x[: model.nq], u), u)])
+    A = np.asarray(jac(np.zeros(model.nx)), float)
+    probe = np.linspace(0.2, 0.9, model.nx)
+    if not np.allclose(np.asarray(jac(probe), float), A, rtol=0, atol=1e-14):
+        raise ValueError(f"{model.name}: its generalized forces depend on the state: no constant control_force")
+    return A
+
+
+def leg_geometry(model, *, si: bool, control_bounds=None, strike_configuration=None, strike_point=None,
+                 torque_convention: str | None = None, foot: tuple[float, float] | None = None,
+                 limits: list[dict] | None = None, strike_direction=None) -> dict:
     """The ``geometry`` block of a two-segment leg ``model``.
 
-    ``strike_configuration``: where the kick ends (its strike point is the foot there, by the
+    ``control_bounds``: the problem's torque box (a :class:`~kickocp.problem.Box`; the export's
+    actuator ranges). ``strike_configuration``: where the kick ends (its strike point is the foot there, by the
     model's own kinematics), or ``strike_point`` given directly (a toe target). ``foot``: the
     pointed foot drawn at the distal end, (length, side); ``limits``: the strength limits per torque
     component (the athlete kicks); ``strike_direction``: the direction the toe's speed is scored along.
@@ -86,6 +99,10 @@ def leg_geometry(model, *, si: bool, strike_configuration=None, strike_point=Non
         "joints": _joints(model),
         "states": [{"name": n, "unit": _unit_of(n, units)} for n in model.state_names],
         "controls": [{"name": n, "unit": units["torque"]} for n in model.control_names],
+        "control_bounds": None if control_bounds is None else {"lower": [float(v) for v in control_bounds.lower],
+                                                               "upper": [float(v) for v in control_bounds.upper]},
+        # F = A u: the generalized forces (conjugate to the body velocities) of the torques
+        "control_force": control_force_matrix(model).tolist(),
         "strike_point": None if strike_point is None else [float(v) for v in strike_point],
         "torque_convention": torque_convention,
         "foot": None if foot is None else {"length": float(foot[0]), "side": float(foot[1])},
@@ -94,7 +111,7 @@ def leg_geometry(model, *, si: bool, strike_configuration=None, strike_point=Non
     }
 
 
-def athlete_geometry(cfg: dict, model, joints, limits) -> dict:
+def athlete_geometry(cfg: dict, model, joints, limits, control_bounds) -> dict:
     """An athlete kick's block: SI units, the toe target, the pointed foot (de Leva's foot length
     along the limb, a square section of side s with the foot's axial inertia, ``I3 = m s²/6``;
     the limbs' radii are sized the same way, ``I3 = m r²/2``), and the strength limits."""
@@ -110,7 +127,7 @@ def athlete_geometry(cfg: dict, model, joints, limits) -> dict:
         return {"name": name, "T0": float(lim.T0), "omega_max": float(lim.omega_max), "isometric": bool(lim.isometric),
                 "velocity": bool(lim.velocity)}
 
-    return leg_geometry(model, si=True, strike_point=list(k["target"]),
+    return leg_geometry(model, si=True, control_bounds=control_bounds, strike_point=list(k["target"]),
                         foot=(float(foot.length), float(np.sqrt(6 * foot.inertia[2] / foot.mass))),
                         limits=[{"name": j.name, "control": j.control, "velocity": j.velocity, "positive": limit(j.positive),
                                  "negative": limit(j.negative)} for j in joints],

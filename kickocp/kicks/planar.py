@@ -63,7 +63,7 @@ def planar_front_kick(cfg: dict) -> OptimalControlProblem:
     problem = leg_kick_problem(model, cfg, x, P, running, running_p, phi, np.zeros(model.nx), terminal,
                                state_bounds, control_bounds, planar_guess(model, cfg["guess"]), path_constraints=path,
                                fixed_end={"hip_angle": math.pi / 2, "knee_angle": 0.0} if hard else {},
-                               geometry=leg_geometry(model, si=False, strike_configuration=[math.pi / 2, 0.0],
+                               geometry=leg_geometry(model, si=False, control_bounds=control_bounds, strike_configuration=[math.pi / 2, 0.0],
                                                      torque_convention=cfg["model"]["torque_convention"]))
     problem.outputs.update(eq3_1_outputs(cfg))  # its 3-D figure: the kick lifted by Eq. 3.1 (docs/model.md §3)
     return problem

@@ -101,7 +101,7 @@ def roundhouse_kick(cfg: dict) -> OptimalControlProblem:
     return leg_kick_problem(model, cfg, x, P, running, running_p, phi, x0, terminal, state_bounds, control_bounds,
                             lift_guess(model, cfg), fixed_end={"knee_angle": 0.0} if cfg["terminal"]["mode"] == "hard" else {},
                             rotor_blocks=model.rotor_blocks,
-                            geometry=leg_geometry(model, si=False, strike_configuration=[*target_rotor(cfg), 0.0],
+                            geometry=leg_geometry(model, si=False, control_bounds=control_bounds, strike_configuration=[*target_rotor(cfg), 0.0],
                                                   torque_convention=cfg["model"]["torque_convention"]))
 
 
