@@ -88,7 +88,7 @@ def _parser() -> argparse.ArgumentParser:
 def _resolve_config(args):
     from .config import apply_override, load_config
 
-    cfg = load_config(args.config)
+    cfg = args.config_as_written = load_config(args.config)  # read once: the default folder compares with it
     overrides = list(args.set)
     if getattr(args, "method", None):
         overrides.append(f"method.name={args.method}")
@@ -116,7 +116,8 @@ def _save(result, args, cfg, tag: str, extras: dict) -> Path:
     from .folders import default_folder, point
     from .report import summary_text, written_line
 
-    out, alias = (Path(args.out), None) if args.out else default_folder(args.config, cfg, tag, extras)
+    out, alias = (Path(args.out), None) if args.out else default_folder(args.config, cfg, tag, extras,
+                                                                                    args.config_as_written)
     try:
         result.save(out)
     except OSError as exc:

@@ -130,18 +130,17 @@ def point(alias, target) -> bool:
     return True
 
 
-def default_folder(config_path, cfg: dict, tag: str, extras: dict, root=RESULTS) -> tuple[Path, Path | None]:
+def default_folder(config_path, cfg: dict, tag: str, extras: dict, as_written: dict | None = None,
+                   root=RESULTS) -> tuple[Path, Path | None]:
     """The default folder of a run of ``config_path`` resolved to ``cfg`` (``extras``: what else
     decides the result), and the alias ``root/<stem>`` to point at it when the run is the config
-    file as written (else None)."""
-    from .config import load_config
-
+    file as written, ``as_written`` (the file as the caller loaded it; None: no alias)."""
     stem = Path(config_path).stem
     # How a study would run it ([sweep], kickocp.studies) is no part of what a run computes.
     computed = {k: v for k, v in cfg.items() if k != "sweep"}
     folder = run_folder(stem, tag, {"config": computed, **extras}, root)
-    as_written = not extras and digest(cfg) == digest(load_config(config_path))
-    return folder, (Path(root) / stem if as_written else None)
+    plain = as_written is not None and not extras and digest(cfg) == digest(as_written)
+    return folder, (Path(root) / stem if plain else None)
 
 
 def solve_tag(cfg: dict, init=None, starts=None) -> str:

@@ -159,7 +159,6 @@ def test_the_method_registry_is_the_configs_choice():
 CONFIG_EDGE = ("kickocp.cli", "kickocp")
 CONFIG_READERS = {
     "kickocp.result": "upgrade(): a result of the previous layout is completed from its saved config",
-    "kickocp.folders": "default_folder re-reads the config file to tell a run of the file as written",
     "kickocp.solve": "resolve() and with_values() of a config dict (the direct method takes one)",
     "kickocp.indirect.method": "resolve() and the warm-start solve's config",
     "kickocp.simulate": "resolve() of a simulate config",
