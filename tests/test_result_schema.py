@@ -124,3 +124,32 @@ def test_plot_and_animate_read_the_result_alone(which, request, tmp_path):
     proc = subprocess.run([sys.executable, "-c", NO_CASADI, str(folder), str(tmp_path)], capture_output=True, text=True,
                           env={**os.environ, "MPLBACKEND": "Agg"})
     assert proc.returncode == 0 and proc.stdout.strip().endswith("ok"), proc.stderr[-3000:]
+
+
+def test_the_families_geometry_against_independent_formulas():
+    """The roundhouse strike point is the target rotation of the straight leg (scipy's Rotation);
+    the athlete's limb radii are its de Leva segments' solid cylinders, I3 = m r²/2, and F = A u
+    is the torque convention's (docs/model.md §2: thesis γ - μ on the planar hip)."""
+    from scipy.spatial.transform import Rotation
+
+    from kickocp.kicks import build_problem
+    from kickocp.kicks.athlete_limits import segment_parameters
+
+    rh = kickocp.resolve({"problem": "roundhouse_kick"})
+    g = build_problem(rh).geometry
+    axis = np.asarray(rh["target"]["hip_axis"], float)
+    straight = -sum(s["length"] for s in g["segments"]) * np.array([0.0, 0.0, 1.0])
+    expected = Rotation.from_rotvec(axis / np.linalg.norm(axis) * rh["target"]["hip_angle"]).apply(straight)
+    np.testing.assert_allclose(g["strike_point"], expected, atol=1e-12)
+    assert g["kind"] == "spatial" and [j["size"] for j in g["joints"]] == [4, 1]
+
+    athlete = kickocp.resolve({"problem": "athlete_front_kick"})
+    g = build_problem(athlete).geometry
+    p = segment_parameters(athlete)
+    np.testing.assert_allclose([s["radius"] for s in g["segments"]],
+                               [np.sqrt(2 * s.inertia[2] / s.mass) for s in (p.thigh, p.distal)], rtol=1e-14)
+    assert g["units"]["torque"] == "N m" and g["foot"]["length"] > 0 and len(g["limits"]) == 2
+    np.testing.assert_allclose(g["strike_point"], athlete["kick"]["target"], atol=0)
+
+    thesis = kickocp.resolve({"problem": "planar_front_kick", "model": {"torque_convention": "thesis"}})
+    np.testing.assert_array_equal(build_problem(thesis).geometry["control_force"], [[1.0, -1.0], [0.0, 1.0]])
