@@ -232,7 +232,7 @@ class DirectSolver:
         layout = lambda n: ({k: b.shape for k, b in n.variables.items()}, {k: b.shape for k, b in n.constraints.items()})  # noqa: E731
         if layout(nlp) != layout(self.nlp) or (self.solver_name == "fatrop" and nlp.equality != self.nlp.equality):
             raise ConfigError("this bound change adds or removes constraints: it needs a new DirectSolver")
-        for name in ("final_time", "state_bounds", "control_bounds", "path_constraints", "terminal_constraints"):
+        for name in ("final_time", "state_bounds", "control_bounds", "path_constraints", "terminal_constraints", "geometry"):
             setattr(self.problem, name, getattr(problem, name))
         return nlp.bounds()
 

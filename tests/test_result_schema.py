@@ -153,3 +153,12 @@ def test_the_families_geometry_against_independent_formulas():
 
     thesis = kickocp.resolve({"problem": "planar_front_kick", "model": {"torque_convention": "thesis"}})
     np.testing.assert_array_equal(build_problem(thesis).geometry["control_force"], [[1.0, -1.0], [0.0, 1.0]])
+
+
+def test_a_warm_re_solve_with_new_torque_bounds_describes_them():
+    cfg = kickocp.apply_override(kickocp.load_config(ROOT / "configs" / "planar_front_kick.toml"), "method.N=20")
+    solver = kickocp.DirectSolver(cfg)
+    first = solver.solve()
+    second = solver.solve(bounds={"hip_torque": [-5.0, 5.0]})
+    assert first.geometry["control_bounds"]["lower"][0] == -np.inf
+    assert second.geometry["control_bounds"] == {"lower": [-5.0, -np.inf], "upper": [5.0, np.inf]}
