@@ -23,6 +23,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .schema import METHODS
     parser = _Parser(prog="kickocp", description="Optimal control of a kicking leg on Lie groups.")
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
@@ -31,7 +32,7 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--config", required=True, help="TOML config file (see configs/)")
     solve.add_argument("--out", default=None, help="result folder, replaced whole (default: results/<config name>-<what ran>-<hash>; "
                        "results/<config name> then links to the run of the config as written)")
-    solve.add_argument("--method", choices=["collocation", "ms", "indirect"],
+    solve.add_argument("--method", choices=METHODS,
                        help="transcription, or indirect (direct solve, then Pontryagin shooting) (overrides method.name)")
     solve.add_argument("--N", type=int, help="number of intervals (overrides method.N)")
     solve.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
@@ -87,7 +88,7 @@ def _parser() -> argparse.ArgumentParser:
 def _resolve_config(args):
     from .config import apply_override, load_config
 
-    cfg = load_config(args.config)
+    cfg = args.config_as_written = load_config(args.config)  # read once: the default folder compares with it
     overrides = list(args.set)
     if getattr(args, "method", None):
         overrides.append(f"method.name={args.method}")
@@ -115,7 +116,8 @@ def _save(result, args, cfg, tag: str, extras: dict) -> Path:
     from .folders import default_folder, point
     from .report import summary_text, written_line
 
-    out, alias = (Path(args.out), None) if args.out else default_folder(args.config, cfg, tag, extras)
+    out, alias = (Path(args.out), None) if args.out else default_folder(args.config, cfg, tag, extras,
+                                                                                    args.config_as_written)
     # A repeated run replaces its folder whole: figures `kickocp plot` drew there go with it.
     had_figures = (out / "figures").is_dir() and not getattr(args, "plot", False)
     try:
@@ -321,7 +323,7 @@ def main(argv=None) -> int:
     if args.command is None:
         _parser().print_help()
         return EXIT_BAD_INPUT
-    from .config import ConfigError
+    from .schema import ConfigError  # not .config: plot and animate never load the problem families
 
     try:
         return {"solve": _solve, "sweep": _sweep, "simulate": _simulate, "animate": _animate, "plot": _plot,

@@ -25,6 +25,7 @@ from .athlete_reach import check_reach
 from .athlete_limits import (build_model, effort_scales, joints_of, limit_use, strength_limits, torque_box,
                              torque_velocity_constraint)
 from ._family import Family
+from .geometry import athlete_geometry
 from .athlete_sections import SECTIONS
 from .library import model_outputs
 
@@ -118,6 +119,7 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
         rotor_blocks=getattr(model, "rotor_blocks", ()),
     )
     problem.report = functools.partial(kick_report, cfg, model, problem)
+    problem.geometry = athlete_geometry(cfg, model, joints, limits, problem.control_bounds)  # for the views (kickocp.kicks.geometry)
     return problem
 
 
