@@ -6,11 +6,20 @@ fixed-step (or CVODES at a fixed tolerance) and deterministic on a platform. Ent
 of rounding (below 1e-12: the accumulated round-off of 20 000 steps, which a different libm or
 compiler may change) are only required to be at that level in both; observed orders computed
 from such entries are not compared. Wall times are not in the docs: they vary with the load.
+
+The planar energy table is the exception: its case is chaotic and the Gauss methods solve their
+stage equations to a Newton tolerance, so the last bits differ between platforms (another libm,
+FMA or not) and grow by the flow's Lyapunov exponent. Measured on two machines: the maxima
+agree to 4 %, the orders to 0.06, while the value at t = 100, one sample of a bounded
+oscillation, differs by up to 50x. So there the maxima are compared to ``CHAOTIC_SPREAD``
+(relative), the orders to ``ORDER_SPREAD`` and the value at t = 100 only as a sample of the
+oscillation: at most the maximum.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import re
 from pathlib import Path
 
 import pytest
@@ -22,6 +31,8 @@ from kickocp.simulate import run
 ROOT = Path(__file__).resolve().parents[1]
 SIMULATE_MD = (ROOT / "docs" / "simulate.md").read_text()
 ROUNDING = 1e-12
+CHAOTIC_SPREAD = 0.1
+ORDER_SPREAD = 0.1
 
 
 def table_after(heading: str) -> list[list[str]]:
@@ -37,6 +48,13 @@ def same_to_print(computed: float, printed: str) -> bool:
     decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
     fmt = f"{{:.{decimals}e}}" if "e" in printed.lower() else f"{{:.{decimals}f}}"
     return fmt.format(computed) == printed
+
+
+def close_to_print(computed: float, printed: str) -> bool:
+    """``printed`` within CHAOTIC_SPREAD of ``computed`` (or both at rounding level)."""
+    if abs(computed) < ROUNDING and abs(float(printed)) < ROUNDING:
+        return True
+    return abs(computed - float(printed)) <= CHAOTIC_SPREAD * abs(computed)
 
 
 def energy_table_module():
@@ -57,21 +75,23 @@ def test_the_planar_energy_table_is_what_scripts_energy_table_prints():
     previous = None
     for r, (name, step, max_error, final_error, order) in zip(computed, doc):
         assert "failure" not in r, r
-        if not same_to_print(r["max_error"], max_error) or not same_to_print(r["final_error"], final_error):
+        if not close_to_print(r["max_error"], max_error) or r["final_error"] > r["max_error"]:
             stale.append(f"{name} {step}: doc {max_error}, {final_error}; computed {r['max_error']:.2e}, "
                          f"{r['final_error']:.2e}")
         assert bool(order) == (r["order"] is not None), (name, step, order)
         meaningful = previous is not None and min(previous["max_error"], r["max_error"]) >= ROUNDING
-        if order and meaningful and f"{r['order']:.2f}" != order:  # an order between rounding errors means nothing
+        if order and meaningful and abs(r["order"] - float(order)) > ORDER_SPREAD:  # between rounding errors: meaningless
             stale.append(f"{name} {step}: doc order {order}, computed {r['order']:.2f}")
         previous = r if r["step"] is not None else None
     assert not stale, "docs/simulate.md's energy table is stale (python scripts/energy_table.py):\n" + "\n".join(stale)
     # The prose quotes the gauss6 and rk4 runs at 0.005 and gauss6's error at t = 100.
     by = {(r["integrator"], r["step"]): r for r in computed}
-    quoted = (f"max |H error| {by['gauss6', 0.005]['max_error']:.2e}", f"RK4 at the same step: {by['rk4', 0.005]['max_error']:.2e}",
-              f"it ends at {by['rk4', 0.005]['final_error']:.2e}", f"error at t = 100 is {by['gauss6', 0.005]['final_error']:.2e}")
-    for text in quoted:
-        assert text in " ".join(SIMULATE_MD.split()), f"docs/simulate.md should say {text!r}"
+    prose = " ".join(SIMULATE_MD.split())
+    quoted = (("max |H error| ", by['gauss6', 0.005]['max_error']), ("RK4 at the same step: ", by['rk4', 0.005]['max_error']),
+              ("it ends at ", by['rk4', 0.005]['final_error']))
+    for text, value in quoted:
+        match = re.search(re.escape(text) + r"([0-9.]+e-[0-9]+)", prose)
+        assert match and close_to_print(value, match.group(1)), f"docs/simulate.md should say {text}{value:.2e}"
 
 
 @pytest.mark.slow
