@@ -88,6 +88,14 @@ SCHEMA: dict[str, Any] = {
         "max_escapes": Key("int", 3, _non_negative, "saddle escapes before giving up (0: none)"),
         "escape_step": Key("float", 0.3, _positive, "escape step: largest change of any variable along the negative-curvature direction"),
     },
+    "mesh": {  # converged solves (kickocp.mesh_levels, docs/direct.md "Converged solves")
+        "refine": Key("bool", False, None, "solve on finer meshes until the discretisation error is below mesh.tolerance"),
+        "tolerance": Key("float", 1e-3, _positive, "relative discretisation error of the cost and each headline figure"),
+        "factor": Key("int", 2, lambda v: None if 2 <= v <= 4 else "must be from 2 to 4", "N grows by this factor per level"),
+        "max_N": Key("int", 640, _mesh_size, "the finest mesh tried"),
+        "coarse_max_defect": Key("float", 1e-2, _positive,
+                                 "largest node defect of a coarser level (a start and an error-estimate point, not the answer)"),
+    },
     "sweep": {  # kickocp sweep (docs/studies.md); a solve ignores this section
         "vary": Key("table", {}, None, "key -> 'lo:hi:n', 'v1,v2,...' or a list: the grid's axes"),
         "points": Key("table", {}, None, "instead of a grid: keys = [...], values = [[...], ...]"),

@@ -15,6 +15,7 @@ from typing import Callable
 from .athlete_starts import ATHLETE_FAMILIES, solve_athlete
 from .config import ConfigError, resolve
 from .indirect import solve_indirect
+from .mesh_levels import solve_converged
 from .problem import InitialGuess, OptimalControlProblem
 from .result import Result
 from .solve import solve_direct
@@ -45,6 +46,11 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     not converge still returns a Result, with ``status == "failed"``.
     """
     cfg = resolve(config)  # idempotent: a resolved config resolves to itself
+    athlete_auto = cfg["problem"] in ATHLETE_FAMILIES and cfg["kick"]["start"] == "auto"
+    if cfg["mesh"]["refine"] and cfg["method"]["name"] in ("collocation", "ms") and init is None and guess is None:
+        # finer meshes until mesh.tolerance (docs/direct.md "Converged solves"), the first one by the start strategy
+        first = (lambda c: solve_athlete(c, progress)) if athlete_auto and problem is None else None
+        return solve_converged(cfg, first, problem, progress)
     if (cfg["problem"] in ATHLETE_FAMILIES and cfg["kick"]["start"] == "auto" and cfg["method"]["name"] in ("collocation", "ms")
             and init is None and guess is None and problem is None):
         return solve_athlete(cfg, progress)  # several starts, the best kept (docs/athlete.md)

@@ -24,7 +24,7 @@ def summary_text(result: Result) -> str:
     if "verdict" in s.get("second_order", {}):
         lines += _second_order_lines(s)
     if "kick" in s:  # an athlete kick's figures (docs/model.md §7)
-        lines += kick_lines(s["kick"])
+        lines += kick_lines(s["kick"]) + discretisation_lines(s)
     if "local_optima" in s:
         lines += _multistart_lines(s)
     return "\n".join(lines)
@@ -39,6 +39,21 @@ def kick_lines(k: dict) -> list[str]:
             f"  peak hip speed {k['peak_hip_speed']:.2f} rad/s, knee extension {k['peak_knee_extension_speed']:.2f} rad/s;"
             f" knee at impact {k['knee_extension_at_impact_percent']:.1f} % of full extension",
             f"  peak use of the torque limits: {use}"]
+
+
+def discretisation_lines(s: dict) -> list[str]:
+    """The converged solve's error bars (summary key ``discretisation_error``, kickocp.mesh_levels)."""
+    e = s.get("discretisation_error")
+    if not e:
+        return []
+    levels = ", ".join(str(level["N"]) for level in e["levels"])
+    bars = []
+    for name, label, unit, digits in (("toe_speed_at_target", "toe", "m/s", 4), ("toe_speed_along_strike", "along the strike", "m/s", 4),
+                                      ("final_time", "t1", "s", 6), ("cost", "cost", "", 7)):
+        if name in e:
+            bars.append(f"{label} {e[name]['value']:.{digits}f} ± {e[name]['error']:.{digits}f}{' ' + unit if unit else ''}")
+    state = "within" if e["converged"] else "NOT within"
+    return [f"  discretisation error ({state} mesh.tolerance {e['tolerance']:g}, meshes N = {levels}): " + ", ".join(bars)]
 
 
 def _headline(result: Result) -> list[str]:

@@ -21,8 +21,8 @@ import numpy as np
 from ..schema import ConfigError
 from ..problem import BoundarySet, Box, OptimalControlProblem, Parameters, PathConstraint
 from .athlete_guess import athlete_guess
-from .athlete_limits import (build_model, effort_scales, joints_of, limit_use, strength_limits, torque_box,
-                             torque_velocity_constraint)
+from .athlete_limits import (activation_torque, build_model, effort_scales, joints_of, limit_use, strength_limits,
+                             torque_box, torque_velocity_constraint)
 from ._family import Family
 from .athlete_sections import SECTIONS
 from .library import model_outputs
@@ -57,7 +57,12 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
     toe_position, toe_velocity = toe_functions(model)
     P = Parameters({"kick.target": list(k["target"]), "kick.effort_weight": k["effort_weight"]})
     scales = ca.DM(effort_scales(joints, limits))
-    effort = ca.sumsqr(u / scales)
+    # strength.formulation = "activation": the controls are activations, the torque limits hold by construction.
+    torque = activation_torque(model, joints, limits) if cfg["strength"]["formulation"] == "activation" else None
+    if cfg["strength"]["formulation"] == "activation" and torque is None:
+        raise ConfigError("strength.formulation = \"activation\" needs a limit (isometric or velocity) switched on")
+    tau = u if torque is None else torque(x, u)
+    effort = ca.sumsqr(tau / scales)
     objective = k["objective"]
     running_expr = (1 + effort / 2) if objective == "time_effort" else (P["kick.effort_weight"] * effort
                                                                           + (1 if objective == "min_time" else 0))
@@ -76,7 +81,7 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
         terminal_constraints.append(PathConstraint(fn, Box([k["min_speed"]], [np.inf]), ("impact_speed",)))
 
     a = cfg["athlete"]
-    path = torque_velocity_constraint(model, joints, limits)
+    path = torque_velocity_constraint(model, joints, limits) if torque is None else []
     if planar:
         state_bounds = Box([a["hip_range"][0], a["knee_range"][0], -np.inf, -np.inf],
                            [a["hip_range"][1], a["knee_range"][1], np.inf, np.inf])
@@ -97,7 +102,8 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
     outputs = {**model_outputs(model), "toe_position": toe_position, "toe_velocity": toe_velocity}
     problem = OptimalControlProblem(
         name=cfg["problem"],
-        dynamics=model.dynamics,
+        dynamics=model.dynamics if torque is None else ca.Function(
+            "dynamics", [x, u], [model.dynamics(x, tau)], ["x", "u"], ["xdot"]),
         running_cost=running,
         terminal_cost=terminal_cost,
         initial=BoundarySet.point(start, model.state_names),
@@ -106,7 +112,7 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
         control_names=model.control_names,
         final_time=Box([k["final_time"][0]], [k["final_time"][1]]),
         state_bounds=state_bounds,
-        control_bounds=torque_box(joints, limits, model.nu),
+        control_bounds=torque_box(joints, limits, model.nu) if torque is None else Box(-np.ones(model.nu), np.ones(model.nu)),
         guess=athlete_guess(model, cfg),
         path_constraints=path,
         terminal_constraints=terminal_constraints,
@@ -116,6 +122,7 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
         rotor_blocks=getattr(model, "rotor_blocks", ()),
     )
     problem.report = functools.partial(kick_report, cfg, model, problem)
+    problem.torque = torque  # activations -> torques (None: the controls are the torques)
     return problem
 
 
@@ -137,6 +144,8 @@ def kick_report(cfg, model, problem, arrays, per_interval: int = 20) -> dict:
         basis = transcription.control_basis()
         coeffs = np.asarray(arrays["interval_controls"], float)
         control = np.vstack([coeffs @ np.asarray(basis(0.0)).ravel(), coeffs[-1] @ np.asarray(basis(1.0)).ravel()])
+    if getattr(problem, "torque", None) is not None:  # activations: the torques they give
+        control = np.asarray(problem.torque.map(len(t))(state.T, np.asarray(control).T)).T
     if model.nq == 5:  # CVODES between nodes keeps |w| = 1 to its tolerance; rounding removed
         state[:, :4] /= np.linalg.norm(state[:, :4], axis=1, keepdims=True)
     toe_position, toe_velocity = toe_functions(model)

@@ -17,6 +17,7 @@ import numpy as np
 
 from .. import lie
 from ..problem import InitialGuess
+from .athlete_limits import zero_torque_activations
 from .roundhouse import guess_from_path
 
 DEFAULT_TIME = {"max_speed": 0.4, "min_time": 0.3, "time_effort": 0.4}
@@ -71,9 +72,9 @@ def athlete_guess(model, cfg, chamber: float = 1.2, backswing: float = 0.0, t1: 
         q = np.column_stack([hip, knee])
         qdot = np.gradient(q, s * t1, axis=0)
         momenta = np.asarray(model.momenta(q.T, qdot.T)).T
-        return InitialGuess(s, np.hstack([q, momenta]), s, np.zeros((samples, model.nu)), t1)
+        return zero_torque_activations(model, cfg, InitialGuess(s, np.hstack([q, momenta]), s, np.zeros((samples, model.nu)), t1))
     log_end = np.asarray(lie.log(pose[:4])).ravel()
     # The backswing turns the thigh about the end pose's axis, against it.
     axis = log_end / max(np.linalg.norm(log_end), 1e-12)
     rotors = [np.asarray(lie.exp(sk * log_end + wk * axis / 2)).ravel() for sk, wk in zip(smooth, wind)]
-    return guess_from_path(model, s, rotors, knee, t1)
+    return zero_torque_activations(model, cfg, guess_from_path(model, s, rotors, knee, t1))

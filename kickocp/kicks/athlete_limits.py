@@ -130,3 +130,53 @@ def limit_use(joints, limits, state, control, velocities) -> dict[str, float]:
 def effort_scales(joints, limits) -> np.ndarray:
     """T0 of each component's positive direction (docs/model.md §7's effort normalisation)."""
     return np.array([limits[j.positive].T0 for j in sorted(joints, key=lambda j: j.control)])
+
+
+def torque_envelope(joints, limits, velocity, nu: int):
+    """Per control, the lowest and highest torque the limits allow at the joint speeds ``velocity``
+    (CasADi expressions): ``hi = T0⁺ min(1, 1 − ω/ω_max⁺)``, ``lo = −T0⁻ min(1, 1 + ω/ω_max⁻)``,
+    each term where its limit is switched on. Both kinds off in a direction: no envelope (None)."""
+    lo, hi = [None] * nu, [None] * nu
+    for j in joints:
+        w = velocity[j.velocity]
+        for sign, direction, out in ((1.0, j.positive, hi), (-1.0, j.negative, lo)):
+            lim = limits[direction]
+            terms = ([1.0] if lim.isometric else []) + ([1 - sign * w / lim.omega_max] if lim.velocity else [])
+            if not terms:
+                return None
+            cap = terms[0] if len(terms) == 1 else _soft_min(terms[0], terms[1])
+            out[j.control] = sign * lim.T0 * cap
+    return ca.vertcat(*lo), ca.vertcat(*hi)
+
+
+KINK_WIDTH = 1e-2
+
+
+def _soft_min(a, b):
+    return (a + b - ca.sqrt((a - b) ** 2 + KINK_WIDTH ** 2)) / 2
+
+
+def activation_torque(model, joints, limits) -> ca.Function | None:
+    """``τ(x, a) = lo(ω) + (a + 1)/2 (hi(ω) − lo(ω))``, a ∈ [−1, 1] per component: every torque an
+    activation reaches is inside the strength limits at every instant (the limits hold by
+    construction, not at enforcement points), so the activations can be piecewise constant while
+    the torque rides the torque-velocity line between the points (docs/athlete.md "Converged")."""
+    x, a = ca.SX.sym("x", model.nx), ca.SX.sym("a", model.nu)
+    envelope = torque_envelope(joints, limits, model.velocities(x), model.nu)
+    if envelope is None:
+        return None
+    lo, hi = envelope
+    return ca.Function("torque", [x, a], [lo + (a + 1) / 2 * (hi - lo)], ["x", "a"], ["tau"])
+
+
+def zero_torque_activations(model, cfg, guess):
+    """``guess`` (zero torques) with the activations that give zero torque at its states, where
+    ``strength.formulation = "activation"`` (a = 0 is the envelope's middle, not zero torque)."""
+    if cfg["strength"]["formulation"] != "activation":
+        return guess
+    x = ca.SX.sym("x", model.nx)
+    lo, hi = torque_envelope(joints_of(cfg["problem"]), strength_limits(cfg), model.velocities(x), model.nu)
+    fn = ca.Function("zero_torque", [x], [2 * (-lo) / (hi - lo) - 1])
+    states = np.column_stack([np.interp(guess.s_control, guess.s, c) for c in np.asarray(guess.state).T])
+    a = np.clip(np.asarray(fn.map(len(states))(states.T)).T, -1.0, 1.0)
+    return type(guess)(guess.s, guess.state, guess.s_control, a, guess.final_time)

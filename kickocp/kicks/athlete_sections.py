@@ -73,6 +73,9 @@ SECTIONS = {
     "strength": {
         "isometric": Key("bool", True, None, "enforce tau <= T0 per joint direction"),
         "velocity": Key("bool", True, None, "enforce tau <= T0 (1 - omega/omega_max) per joint direction"),
+        "formulation": Key("str", "torque", one_of("torque", "activation"),
+                           "torque: the controls are the torques, the limits constraints; activation: the controls are "
+                           "activations in [-1, 1] of the limit envelope (the limits hold by construction)"),
         **{key: spec for name in DIRECTIONS for key, spec in _strength(name).items()},
     },
     "kick": {

@@ -1,0 +1,155 @@
+"""Converged solves: a sequence of meshes N, fN, f²N, ... until the discretisation error is small.
+
+Each level is solved from the one before (the measured recipe of docs/athlete.md: the coarse trajectory
+re-integrated between its nodes, each interval's control copied into its child intervals, Ipopt
+started near the optimum with a small barrier parameter and bound pushes), and the error of the
+finest level's cost and headline figures (t1, an athlete kick's toe speed at impact) is
+estimated from the last three levels:
+
+* Richardson extrapolation with the observed order p = log_f(|d₁| / |d₂|) (d₁, d₂ the last two
+  differences, same sign and shrinking), p at most ``MAX_ORDER``: the error of the finest level
+  is |d₂| / (f^p − 1). The cap keeps a coarse level that sat on another optimum (a large d₁)
+  from claiming a high order and a tiny error;
+* otherwise (not yet in the asymptotic range) the difference to the coarser level, |d₂|.
+
+The levels stop when every estimate is within ``mesh.tolerance`` (relative) and the finest level
+is solved (verified in full), or at ``mesh.max_N``. ``summary["discretisation_error"]`` holds
+the estimates, the levels and whether the tolerance was met.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from .config import resolve, with_values
+from .problem import InitialGuess
+from .result import Result
+from .solve import solve
+
+#: Ipopt near the coarse optimum (measured on the athlete front kick: the same optimum in
+#: 121 iterations at N = 480 where the default barrier took 1002 or drifted to a worse optimum).
+#: Bang-bang controls on a uniform mesh: second order at best where a switch falls inside an
+#: interval (measured on the athlete kicks: observed 1.5 to 2.7 on smooth sequences).
+MAX_ORDER = 2.0
+NEAR_OPTIMUM = {"mu_init": 1e-6, "bound_push": 1e-8, "bound_frac": 1e-8}
+
+
+def headline_figures(result: Result) -> dict[str, float]:
+    """The figures whose discretisation error is estimated: cost, t1, an athlete kick's toe speed."""
+    s = result.summary
+    out = {"cost": float(s["cost"]), "final_time": float(s["final_time"])}
+    k = s.get("kick", {})
+    for name in ("toe_speed_at_target", "toe_speed_along_strike"):
+        if name in k:
+            out[name] = float(k[name])
+    return out
+
+
+def refined_guess(result: Result, factor: int) -> InitialGuess:
+    """A start for a mesh ``factor`` times finer: states re-integrated between the nodes from the
+    trajectory's own controls (CVODES, ``kickocp.transcriptions._sampling``), each interval's
+    control held over its child intervals (a step, not an interpolation between intervals)."""
+    from .kicks import build_problem
+    from .transcriptions import make_transcription
+    from .transcriptions._sampling import dense_trajectory
+
+    cfg = result.summary["config"]
+    problem = result.problem if getattr(result, "problem", None) is not None else build_problem(cfg)
+    transcription = make_transcription(cfg["method"], problem, cfg["solver"])
+    t1 = float(result.final_time)
+    t, state, _ = dense_trajectory(problem, transcription, result.arrays, 4 * factor)
+    coeffs = np.asarray(result.arrays["interval_controls"], float)  # (N, nu, d)
+    N = coeffs.shape[0]
+    basis = transcription.control_basis()
+    grid = np.linspace(0.0, 1.0, 4 * factor + 1)[:-1]
+    values = np.array([[coeffs[k] @ np.asarray(basis(g)).ravel() for g in grid] for k in range(N)])
+    s_control = ((np.arange(N)[:, None] + grid[None, :]) / N)
+    # Steps: each interval's last sample repeated just before the next interval starts.
+    s_steps = np.concatenate([s_control, (np.arange(1, N + 1) / N - 1e-9 / N)[:, None]], axis=1).ravel()
+    u_steps = np.concatenate([values, values[:, -1:]], axis=1).reshape(N * (len(grid) + 1), -1)
+    return InitialGuess(t / t1, state, s_steps, u_steps, t1)
+
+
+def estimate(values: list[float], factor: int) -> dict:
+    """The error of the last of ``values`` (solved on meshes N, fN, f²N, ...), and how."""
+    last = values[-1]
+    scale = max(abs(last), 1e-12)
+    if len(values) < 2:
+        return {"value": last, "error": math.inf, "relative": math.inf, "method": "one level: no estimate"}
+    d2 = values[-1] - values[-2]
+    if len(values) >= 3:
+        d1 = values[-2] - values[-3]
+        if d1 * d2 > 0 and abs(d2) < abs(d1):
+            observed = math.log(abs(d1) / abs(d2)) / math.log(factor)
+            p = min(observed, MAX_ORDER)
+            error = abs(d2) / (factor ** p - 1)
+            return {"value": last, "error": error, "relative": error / scale, "extrapolated": last + math.copysign(error, d2),
+                    "observed_order": observed, "method": f"Richardson, order {p:.2f} (observed {observed:.2f}) from three levels"}
+    return {"value": last, "error": abs(d2), "relative": abs(d2) / scale,
+            "method": "difference to the next coarser level"}
+
+
+def _level_entry(result: Result, seconds: float) -> dict:
+    s = result.summary
+    return {"N": s["N"], "status": s["status"], "message": s["message"], "iterations": s["iterations"],
+            "time_s": seconds, **headline_figures(result)}
+
+
+def solve_converged(config: dict, first=None, problem=None, progress: bool = False, log=None) -> Result:
+    """Solve ``config`` on finer meshes until ``mesh.tolerance`` is met (module docstring).
+
+    ``first(cfg) -> Result`` solves the coarsest level (default :func:`kickocp.solve.solve`; the
+    athlete kicks pass their start strategy); ``problem`` is passed to every level's solve."""
+    cfg = resolve(config)
+    m = cfg["mesh"]
+    factor, t0 = m["factor"], time.perf_counter()
+    coarse_verify = {"verify": {"max_defect": max(m["coarse_max_defect"], cfg["verify"]["max_defect"])}}
+    first = first or (lambda c: solve(c, problem=problem, progress=progress))
+    tic = time.perf_counter()
+    result = first(with_values(cfg, coarse_verify))
+    levels, results = [_level_entry(result, time.perf_counter() - tic)], [result]
+    errors, converged = {}, False
+    N = cfg["method"]["N"]
+    # Every finer level is verified in full; one failed only by its defect is still a level
+    # of the error estimate (its mesh too coarse), and the next level starts from it.
+    while N * factor <= m["max_N"] and (results[-1].solved or _failed_by_defect(results[-1])):
+        N *= factor
+        level_cfg = with_values(cfg, {"method": {"N": N}, "solver": {"ipopt": {**cfg["solver"]["ipopt"], **NEAR_OPTIMUM}}})
+        tic = time.perf_counter()
+        guess = refined_guess(results[-1], factor)
+        result = solve(level_cfg, problem=problem, guess=guess, progress=progress)
+        levels.append(_level_entry(result, time.perf_counter() - tic))
+        results.append(result)
+        if log:
+            log(f"  mesh N = {N}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")
+        figures = [headline_figures(r) for r in results]
+        errors = {name: estimate([f[name] for f in figures], factor) for name in figures[-1]}
+        if len(results) >= 3 and all(e["relative"] <= m["tolerance"] for e in errors.values()):
+            converged = True
+            break
+    final = results[-1]
+    if len(results) == 1 and final.solved:  # solved with the coarse defect threshold only
+        final = _verified_in_full(final, cfg, problem, progress)
+    final.summary["discretisation_error"] = {
+        **errors, "tolerance": m["tolerance"], "converged": converged and final.solved, "factor": factor,
+        "levels": levels, "time_s": time.perf_counter() - t0}
+    final.summary["config"] = cfg
+    return final
+
+
+def _failed_by_defect(result: Result) -> bool:
+    checks = result.summary.get("verification", {}).get("checks", {})
+    return bool(checks) and checks.get("solver", {}).get("pass", False) and not checks.get("max_defect", {}).get("pass", True)
+
+
+def _verified_in_full(result: Result, cfg: dict, problem, progress) -> Result:
+    """The finest level re-checked against the config's own verification (the levels ran with the
+    coarse defect threshold): a warm solve from it at the same N, a few iterations."""
+    from .solve import guess_from_result
+
+    level_cfg = with_values(cfg, {"method": {"N": result.summary["N"]},
+                                  "solver": {"ipopt": {**cfg["solver"]["ipopt"], **NEAR_OPTIMUM}}})
+    return solve(level_cfg, problem=problem, guess=guess_from_result(result), progress=progress)
