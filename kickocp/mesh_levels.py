@@ -48,7 +48,7 @@ def headline_figures(result: Result) -> dict[str, float]:
     return out
 
 
-def refined_guess(result: Result, factor: int) -> InitialGuess:
+def refined_guess(result: Result, factor: int, problem=None) -> InitialGuess:
     """A start for a mesh ``factor`` times finer: states re-integrated between the nodes from the
     trajectory's own controls (CVODES, ``kickocp.transcriptions._sampling``), each interval's
     control held over its child intervals (a step, not an interpolation between intervals)."""
@@ -57,7 +57,7 @@ def refined_guess(result: Result, factor: int) -> InitialGuess:
     from .transcriptions._sampling import dense_trajectory
 
     cfg = result.summary["config"]
-    problem = result.problem if getattr(result, "problem", None) is not None else build_problem(cfg)
+    problem = problem or build_problem(cfg)
     transcription = make_transcription(cfg["method"], problem, cfg["solver"])
     t1 = float(result.final_time)
     t, state, _ = dense_trajectory(problem, transcription, result.arrays, 4 * factor)
@@ -119,7 +119,7 @@ def solve_converged(config: dict, first=None, problem=None, progress: bool = Fal
         N *= factor
         level_cfg = with_values(cfg, {"method": {"N": N}, "solver": {"ipopt": {**cfg["solver"]["ipopt"], **NEAR_OPTIMUM}}})
         tic = time.perf_counter()
-        guess = refined_guess(results[-1], factor)
+        guess = refined_guess(results[-1], factor, problem)
         result = solve(level_cfg, problem=problem, guess=guess, progress=progress)
         levels.append(_level_entry(result, time.perf_counter() - tic))
         results.append(result)

@@ -1,0 +1,60 @@
+"""Converged solves (kickocp.mesh_levels): the error bar brackets a closed-form answer.
+
+The minimum-time double integrator ẍ = u, |u| ≤ 1, from (x, v) = (1, 0) to rest at the origin:
+t* = 2, u = -1 then +1, switching at t = 1 (Pontryagin, by hand). On meshes of odd N the switch
+falls inside an interval, so every level's t1 is above 2 and the estimate has work to do.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from kickocp.config import resolve
+from kickocp.mesh_levels import estimate, solve_converged
+from kickocp.problem import BoundarySet, Box, InitialGuess, OptimalControlProblem
+
+
+def double_integrator() -> OptimalControlProblem:
+    x, u = ca.SX.sym("x", 2), ca.SX.sym("u", 1)
+    names = ("x", "v")
+    guess = InitialGuess(np.array([0.0, 1.0]), np.array([[1.0, 0.0], [0.0, 0.0]]), np.array([0.0, 1.0]),
+                         np.zeros((2, 1)), 2.5)
+    return OptimalControlProblem(
+        name="double_integrator", dynamics=ca.Function("f", [x, u], [ca.vertcat(x[1], u)]),
+        running_cost=ca.Function("l", [x, u], [1]), terminal_cost=ca.Function("phi", [x], [0]),
+        initial=BoundarySet.point([1.0, 0.0], names), terminal=BoundarySet.point([0.0, 0.0], names),
+        state_names=names, control_names=("u",), final_time=Box([0.5], [5.0]),
+        state_bounds=Box.unbounded(2), control_bounds=Box([-1.0], [1.0]), guess=guess)
+
+
+@pytest.fixture(scope="module")
+def converged():
+    cfg = resolve({"method": {"N": 5, "controls": "intervals"}, "verify": {"second_order": False},
+                   "mesh": {"refine": True, "tolerance": 1e-3, "factor": 3, "max_N": 135}})
+    return solve_converged(cfg, problem=double_integrator())
+
+
+def test_error_bar_brackets_the_exact_minimum_time(converged):
+    e = converged.summary["discretisation_error"]
+    assert converged.solved and e["converged"]
+    assert [level["N"] for level in e["levels"]][:3] == [5, 15, 45]
+    t1 = e["final_time"]
+    assert t1["value"] > 2.0  # the switch inside an interval costs time: the bar has work to do
+    assert abs(t1["value"] - 2.0) <= t1["error"]
+    assert t1["relative"] <= 1e-3
+    assert abs(e["cost"]["value"] - 2.0) <= e["cost"]["error"]  # the cost is t1
+
+
+def test_estimate_richardson_and_fallback():
+    # values 1 + 1/N² on N = 1, 2, 4: observed order 2, the error of the last exactly 1/16
+    r = estimate([2.0, 1.25, 1.0625], 2)
+    assert r["observed_order"] == pytest.approx(2.0)
+    assert r["error"] == pytest.approx(0.0625)
+    # not shrinking (another optimum on the way): the last difference, no extrapolation
+    r = estimate([1.0, 1.1, 1.3], 2)
+    assert r["error"] == pytest.approx(0.2) and "observed_order" not in r
+    # a jump to another optimum claims order 10: capped at 2, the bar is |d2| / 3
+    r = estimate([0.0, 1.0, 1.001], 2)
+    assert r["error"] == pytest.approx(0.001 / 3)
