@@ -106,7 +106,10 @@ def solve_converged(config: dict, first=None, problem=None, progress: bool = Fal
     cfg = resolve(config)
     m = cfg["mesh"]
     factor, t0 = m["factor"], time.perf_counter()
-    coarse_verify = {"verify": {"max_defect": max(m["coarse_max_defect"], cfg["verify"]["max_defect"])}}
+    # The first two levels are never the answer (the estimate needs three): no second-order
+    # certificate (seconds at these sizes) and no saddle escape on them.
+    coarse_verify = {"verify": {"max_defect": max(m["coarse_max_defect"], cfg["verify"]["max_defect"]), "second_order": False}}
+    second_level = {"verify": {"second_order": False}}
     first = first or (lambda c: solve(c, problem=problem, progress=progress))
     tic = time.perf_counter()
     result = first(with_values(cfg, coarse_verify))
@@ -117,7 +120,8 @@ def solve_converged(config: dict, first=None, problem=None, progress: bool = Fal
     # of the error estimate (its mesh too coarse), and the next level starts from it.
     while N * factor <= m["max_N"] and (results[-1].solved or _failed_by_defect(results[-1])):
         N *= factor
-        level_cfg = with_values(cfg, {"method": {"N": N}, "solver": {"ipopt": {**cfg["solver"]["ipopt"], **NEAR_OPTIMUM}}})
+        level_cfg = with_values(cfg, {"method": {"N": N}, "solver": {"ipopt": {**cfg["solver"]["ipopt"], **NEAR_OPTIMUM}},
+                                      **(second_level if len(results) == 1 else {})})
         tic = time.perf_counter()
         guess = refined_guess(results[-1], factor, problem)
         result = solve(level_cfg, problem=problem, guess=guess, progress=progress)
