@@ -26,6 +26,15 @@ ROUNDHOUSE = [(0, "hip_abduction", "hip_adduction"), (1, "hip_flexion", "hip_ext
 
 
 def cfg_of(name, **changes):
+    """A shipped config in the torque formulation on its coarse mesh (the tests of the torques as
+    controls, the limits as constraints); ``activation_cfg`` for the shipped formulation."""
+    base = {"strength": {"formulation": "torque"}, "mesh": {"refine": False}}
+    for section, values in changes.items():
+        base[section] = {**base.get(section, {}), **values}
+    return with_values(load_config(f"configs/{name}.toml"), base)
+
+
+def activation_cfg(name, **changes):
     return with_values(load_config(f"configs/{name}.toml"), changes)
 
 

@@ -146,6 +146,11 @@ def kick_report(cfg, model, problem, arrays, per_interval: int = 20) -> dict:
         control = np.vstack([coeffs @ np.asarray(basis(0.0)).ravel(), coeffs[-1] @ np.asarray(basis(1.0)).ravel()])
     if getattr(problem, "torque", None) is not None:  # activations: the torques they give
         control = np.asarray(problem.torque.map(len(t))(state.T, np.asarray(control).T)).T
+        # The torques at the nodes, each interval's activation from its start node (the last one's
+        # at the end): the result's ``torque`` array (its ``control`` are the activations).
+        nodes, a = np.asarray(arrays["state"], float), np.asarray(arrays["interval_controls"], float)[:, :, 0]
+        a = np.vstack([a, a[-1:]])
+        arrays["torque"] = np.asarray(problem.torque.map(len(nodes))(nodes.T, a.T)).T
     if model.nq == 5:  # CVODES between nodes keeps |w| = 1 to its tolerance; rounding removed
         state[:, :4] /= np.linalg.norm(state[:, :4], axis=1, keepdims=True)
     toe_position, toe_velocity = toe_functions(model)

@@ -43,6 +43,8 @@ def envelope_figure(result, title="Joint torques against their limit envelopes")
     joints, limits = joints_of(cfg["problem"]), strength_limits(cfg)
     tc, u, _ = control_series(result)
     t, rates = np.asarray(result["t"]), np.asarray(result["velocities"])
+    if "torque" in result.arrays:  # strength.formulation = "activation": the controls are activations
+        tc, u = t, np.asarray(result["torque"])
     omega = np.column_stack([np.interp(tc, t, r) for r in rates.T])  # joint speeds at the torque samples
     fig = new_figure(3.2 * len(joints), 3.4)
     axes = fig.subplots(1, len(joints), squeeze=False)[0]

@@ -1,0 +1,78 @@
+"""The athlete kicks in the activation formulation and converged (docs/athlete.md "Converged").
+
+Checked against what they were not derived from: the torques re-integrated from trajectory.npz
+with scipy, with the exact (kinked) envelope of docs/model.md §7's table; the error bar of a
+converged solve against a solve on a mesh twice as fine as its finest.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from kickocp import load
+from kickocp.config import load_config, with_values
+from kickocp.kicks import build_model
+from kickocp.methods import solve
+
+M, H, G = 70.0, 1.75, 9.81
+SPEC = {"hip_flexion": (0.113, 8.9), "hip_extension": (0.161, 6.5), "knee_extension": (0.163, 20.0),
+        "knee_flexion": (0.087, 26.6)}
+PLANAR = [(0, "hip_flexion", "hip_extension"), (1, "knee_extension", "knee_flexion")]
+
+
+def envelope_torque(a, w):
+    """docs/model.md §7's envelope, exact min: τ = lo + (a + 1)/2 (hi − lo) per joint."""
+    tau = np.zeros(2)
+    for i, pos, neg in PLANAR:
+        (cp, wp), (cn, wn) = SPEC[pos], SPEC[neg]
+        hi = cp * M * G * H * min(1.0, 1 - w[i] / wp)
+        lo = -cn * M * G * H * min(1.0, 1 + w[i] / wn)
+        tau[i] = lo + (a[i] + 1) / 2 * (hi - lo)
+    return tau
+
+
+def limit_use(tau, w):
+    worst = -np.inf
+    for i, pos, neg in PLANAR:
+        for sign, name in ((1, pos), (-1, neg)):
+            c, wmax = SPEC[name]
+            T0 = c * M * G * H
+            worst = max(worst, sign * tau[i] / T0 + sign * w[i] / wmax, sign * tau[i] / T0)
+    return worst
+
+
+@pytest.fixture(scope="module")
+def min_time_80(tmp_path_factory):
+    cfg = with_values(load_config("configs/athlete_front_kick_min_time.toml"),
+                      {"mesh": {"refine": False}, "method": {"N": 80}, "kick": {"start": "guess"}})
+    result = solve(cfg)
+    out = tmp_path_factory.mktemp("activation")
+    result.save(out)
+    return result, out
+
+
+def test_activation_torques_hold_the_limits_between_the_nodes(min_time_80):
+    result, out = min_time_80
+    assert result.solved
+    saved = load(out)
+    model = build_model(saved.summary["config"])
+    with np.load(out / "trajectory.npz") as z:
+        t, state, a, torque = z["t"], z["state"], z["interval_controls"][:, :, 0], z["torque"]
+    worst = -np.inf
+    for k in range(len(t) - 1):
+        def f(_, x):
+            return np.asarray(model.dynamics(x, envelope_torque(a[k], np.asarray(model.velocities(x)).ravel()))).ravel()
+        sol = solve_ivp(f, (t[k], t[k + 1]), state[k], rtol=1e-10, atol=1e-10, t_eval=np.linspace(t[k], t[k + 1], 12))
+        # kickocp's smoothed envelope is within 0.5 % of T0 of the exact one: the same trajectory to that
+        assert np.max(np.abs(sol.y[:, -1] - state[k + 1])) < 0.05 * max(1.0, np.max(np.abs(state[k + 1])))
+        for x in sol.y.T:
+            w = np.asarray(model.velocities(x)).ravel()
+            worst = max(worst, limit_use(envelope_torque(a[k], w), w))
+        # the saved torque at the start node: the smoothed envelope, inside the exact one
+        w0 = np.asarray(model.velocities(state[k])).ravel()
+        assert limit_use(torque[k], w0) <= 1 + 1e-9
+        assert np.allclose(torque[k], envelope_torque(a[k], w0), atol=0.006 * 196.0)
+    assert 0.999 <= worst <= 1 + 1e-9  # on the limit somewhere, above it nowhere: by construction
+    assert result.final_time == pytest.approx(0.4087, abs=2e-4)  # the converged t1 (docs/athlete.md)
