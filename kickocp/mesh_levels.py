@@ -98,11 +98,13 @@ def _level_entry(result: Result, seconds: float) -> dict:
             "time_s": seconds, **headline_figures(result)}
 
 
-def solve_converged(config: dict, first=None, problem=None, progress: bool = False, log=None) -> Result:
+def solve_converged(config: dict, first=None, problem=None, progress: bool = False, log=None, finish=None) -> Result:
     """Solve ``config`` on finer meshes until ``mesh.tolerance`` is met (module docstring).
 
     ``first(cfg) -> Result`` solves the coarsest level (default :func:`kickocp.solve.solve`; the
-    athlete kicks pass their start strategy); ``problem`` is passed to every level's solve."""
+    athlete kicks pass their start strategy); ``problem`` is passed to every level's solve.
+    ``finish(result, solution)`` completes the finest level's result from its NLP solution
+    (kickocp.athlete_sensitivity: the strength sensitivities), where that solution is known."""
     cfg = resolve(config)
     m = cfg["mesh"]
     factor, t0 = m["factor"], time.perf_counter()
@@ -113,7 +115,7 @@ def solve_converged(config: dict, first=None, problem=None, progress: bool = Fal
     first = first or (lambda c: solve(c, problem=problem, progress=progress))
     tic = time.perf_counter()
     result = first(with_values(cfg, coarse_verify))
-    levels, results = [_level_entry(result, time.perf_counter() - tic)], [result]
+    levels, results, solutions = [_level_entry(result, time.perf_counter() - tic)], [result], [None]
     errors, converged = {}, False
     N = cfg["method"]["N"]
     # Every finer level is verified in full; one failed only by its defect is still a level
@@ -124,7 +126,8 @@ def solve_converged(config: dict, first=None, problem=None, progress: bool = Fal
                                       **(second_level if len(results) == 1 else {})})
         tic = time.perf_counter()
         guess = refined_guess(results[-1], factor, problem)
-        result = solve(level_cfg, problem=problem, guess=guess, progress=progress)
+        result, solution = _solve_level(level_cfg, problem, guess, progress)
+        solutions.append(solution)
         levels.append(_level_entry(result, time.perf_counter() - tic))
         results.append(result)
         if log:
@@ -141,7 +144,20 @@ def solve_converged(config: dict, first=None, problem=None, progress: bool = Fal
         **errors, "tolerance": m["tolerance"], "converged": converged and final.solved, "factor": factor,
         "levels": levels, "time_s": time.perf_counter() - t0}
     final.summary["config"] = cfg
+    if finish is not None and solutions[-1] is not None and final is results[-1] and final.solved:
+        finish(final, solutions[-1])
     return final
+
+
+def _solve_level(cfg, problem, guess, progress):
+    """``(result, NLP solution)`` of one level: kickocp.solve.solve's path (a saddle escaped), the
+    primal-dual point kept when it is the result's (not after an escape moved it)."""
+    from .solve import DirectSolver, _escaped
+
+    solver = DirectSolver(cfg, None, problem, progress, resolvable=False, guess=guess)
+    first = solver.solve()
+    result = _escaped(solver, first)
+    return result, (solver.solution if result is first else None)
 
 
 def _failed_by_defect(result: Result) -> bool:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from typing import Callable
 
+from .athlete_sensitivity import add_sensitivities
 from .athlete_starts import ATHLETE_FAMILIES, solve_athlete
 from .config import ConfigError, resolve
 from .indirect import solve_indirect
@@ -50,7 +51,8 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     if cfg["mesh"]["refine"] and cfg["method"]["name"] in ("collocation", "ms") and init is None and guess is None:
         # finer meshes until mesh.tolerance (docs/direct.md "Converged solves"), the first one by the start strategy
         first = (lambda c: solve_athlete(c, progress)) if athlete_auto and problem is None else None
-        return solve_converged(cfg, first, problem, progress)
+        finish = add_sensitivities if cfg["problem"] in ATHLETE_FAMILIES and problem is None else None
+        return solve_converged(cfg, first, problem, progress, finish=finish)
     if (cfg["problem"] in ATHLETE_FAMILIES and cfg["kick"]["start"] == "auto" and cfg["method"]["name"] in ("collocation", "ms")
             and init is None and guess is None and problem is None):
         return solve_athlete(cfg, progress)  # several starts, the best kept (docs/athlete.md)

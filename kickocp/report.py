@@ -24,7 +24,7 @@ def summary_text(result: Result) -> str:
     if "verdict" in s.get("second_order", {}):
         lines += _second_order_lines(s)
     if "kick" in s:  # an athlete kick's figures (docs/model.md §7)
-        lines += kick_lines(s["kick"]) + discretisation_lines(s)
+        lines += kick_lines(s["kick"]) + discretisation_lines(s) + sensitivity_lines(s)
     if "local_optima" in s:
         lines += _multistart_lines(s)
     return "\n".join(lines)
@@ -54,6 +54,17 @@ def discretisation_lines(s: dict) -> list[str]:
             bars.append(f"{label} {e[name]['value']:.{digits}f} ± {e[name]['error']:.{digits}f}{' ' + unit if unit else ''}")
     state = "within" if e["converged"] else "NOT within"
     return [f"  discretisation error ({state} mesh.tolerance {e['tolerance']:g}, meshes N = {levels}): " + ", ".join(bars)]
+
+
+def sensitivity_lines(s: dict) -> list[str]:
+    """The strength sensitivities (summary key ``sensitivities``, kickocp.athlete_sensitivity), ranked."""
+    sens = s.get("sensitivities")
+    if not sens:
+        return []
+    lines = [f"  what the {sens['figure'].replace('_', ' ')} hinges on ({sens['unit']} strength, envelope theorem):"]
+    for row in sens["parameters"]:
+        lines.append(f"    {row['parameter']:<40} {row['figure_per_percent']:+.5f}")
+    return lines
 
 
 def _headline(result: Result) -> list[str]:

@@ -28,7 +28,8 @@ LAYERS = [
     ("verification", ["kickocp.second_order", "kickocp.verify", "kickocp.escape"]),  # what "solved" is checked against
     ("direct", ["kickocp.solve"]),                     # the direct method
     ("indirect", ["kickocp.indirect"]),                # shooting, warm-started by the direct method
-    ("simulation", ["kickocp.simulate", "kickocp.athlete_starts", "kickocp.mesh_levels"]),  # athlete_starts: the athlete kicks' default start
+    ("simulation", ["kickocp.simulate", "kickocp.athlete_starts", "kickocp.mesh_levels",
+                    "kickocp.athlete_sensitivity"]),  # athlete_starts: the athlete kicks' default start
     ("methods", ["kickocp.methods"]),                  # method.name -> solve function
     ("starts", ["kickocp.starts"]),                    # initial guesses that need solves (torus map, multi-start)
     ("report", ["kickocp.report"]),                    # every printed summary

@@ -46,7 +46,9 @@ def strike_direction(cfg) -> np.ndarray | None:
     return None if not d else np.asarray(d, float) / np.linalg.norm(d)
 
 
-def athlete_kick(cfg: dict) -> OptimalControlProblem:
+def athlete_kick(cfg: dict, guess=None) -> OptimalControlProblem:
+    """The problem of ``cfg``; ``guess`` instead of the plain swing (which solves an inverse
+    kinematics NLP: the strength sensitivities rebuild the problem with another guess-free strength)."""
     planar = cfg["problem"] == "athlete_front_kick"
     k = cfg["kick"]
     if planar and abs(k["target"][1]) > 0:
@@ -113,7 +115,7 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
         final_time=Box([k["final_time"][0]], [k["final_time"][1]]),
         state_bounds=state_bounds,
         control_bounds=torque_box(joints, limits, model.nu) if torque is None else Box(-np.ones(model.nu), np.ones(model.nu)),
-        guess=athlete_guess(model, cfg),
+        guess=guess if guess is not None else athlete_guess(model, cfg),
         path_constraints=path,
         terminal_constraints=terminal_constraints,
         outputs=outputs,

@@ -1,0 +1,84 @@
+"""What an athlete kick hinges on: the optimum's sensitivity to every strength parameter.
+
+By the envelope theorem the optimal cost's derivative with respect to a parameter p is the
+Lagrangian's partial derivative at the optimum, dJ*/dp = ∂f/∂p + λᵀ ∂g/∂p (Ipopt's Lagrangian
+f + λᵀg, no new solve). In the activation formulation (strength.formulation = "activation") the
+strength parameters, each direction's isometric coefficient c (T0 = c M g H) and maximal speed
+ω_max, enter only the dynamics and the effort term, never a bound, so that is the whole derivative.
+∂/∂p is taken by a central difference of the Lagrangian at the fixed primal-dual point (the NLP
+rebuilt at p (1 ± 1e-4), the same guess, no solve).
+
+The headline figure's sensitivity is the cost's: max_speed's cost is −(toe speed) + ε ∫ effort
+and min_time's t1 + ε ∫ effort, so per 1 % more strength the toe speed changes by −ΔJ and t1 by
+ΔJ, up to the effort term's change (ε = 1e-3: measured below 1 % of ΔJ in the tests' re-solves).
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from .config import with_values
+from .kicks.athlete import athlete_kick
+from .kicks.athlete_limits import joints_of
+from .models.anthropometry import STRENGTH
+from .transcriptions import make_transcription
+
+STEP = 1e-4  # relative step of the Lagrangian's central difference
+
+
+def strength_parameters(cfg: dict) -> list[tuple[str, str, float]]:
+    """``(config key, kind, value)`` of every strength parameter the kick uses and has switched on."""
+    s, column = cfg["strength"], 0 if cfg["athlete"]["sex"] == "male" else 1
+    out = []
+    for j in joints_of(cfg["problem"]):
+        for direction in (j.positive, j.negative):
+            out.append((f"{direction}_c", "isometric limit c", s[f"{direction}_c"] or STRENGTH[direction][column]))
+            if s["velocity"]:
+                out.append((f"{direction}_omega_max", "maximal speed omega_max", s[f"{direction}_omega_max"]))
+    return out
+
+
+def headline(cfg: dict) -> tuple[str, str, float]:
+    """``(summary kick key, unit, d figure / d cost)`` of the objective's headline figure."""
+    k = cfg["kick"]
+    if k["objective"] == "max_speed":
+        return ("toe_speed_along_strike" if k["strike_direction"] else "toe_speed_at_target"), "m/s", -1.0
+    return "final_time", "s", 1.0
+
+
+def lagrangian_derivatives(cfg: dict, problem, solution) -> list[dict]:
+    """Per strength parameter, the cost's change per 1 % more of it (envelope theorem)."""
+    x, lam = np.asarray(solution.x, float), ca.DM(np.asarray(solution.lam_g, float))
+    rows = []
+    for key, kind, value in strength_parameters(cfg):
+        lagrangian = []
+        for sign in (1.0, -1.0):
+            changed = with_values(cfg, {"strength": {key: value * (1 + sign * STEP)}})
+            p = athlete_kick(changed, guess=problem.guess)
+            nlp = make_transcription(changed["method"], p, changed["solver"]).transcribe(p)
+            d = nlp.problem_dict()
+            f = ca.Function("lagrangian", [d["x"], d["p"]], [d["f"] + ca.dot(lam, ca.vec(d["g"]))])
+            lagrangian.append(float(f(x, nlp.parameter_values)))
+        rows.append({"parameter": f"strength.{key}", "kind": kind, "value": value,
+                     "cost_per_percent": (lagrangian[0] - lagrangian[1]) / (2 * STEP) * 0.01})
+    return rows
+
+
+def add_sensitivities(result, solution) -> None:
+    """``summary["sensitivities"]`` of a solved athlete kick in the activation formulation."""
+    cfg = with_values(result.summary["config"], {"method": {"N": result.summary["N"]}})  # the finest level's mesh
+    if cfg["strength"]["formulation"] != "activation":
+        return
+    t0 = time.perf_counter()
+    problem = athlete_kick(cfg)
+    figure, unit, sign = headline(cfg)
+    rows = lagrangian_derivatives(cfg, problem, solution)
+    for row in rows:
+        row["figure_per_percent"] = sign * row["cost_per_percent"]
+    rows.sort(key=lambda r: -abs(r["figure_per_percent"]))
+    result.summary["sensitivities"] = {
+        "figure": figure, "unit": f"{unit} per 1 % more", "parameters": rows, "time_s": time.perf_counter() - t0,
+        "method": "envelope theorem: the Lagrangian's derivative at the optimum (central difference, no solve)"}
