@@ -17,7 +17,7 @@ from kickocp.kicks import build_model
 from kickocp.methods import solve
 
 M, H, G = 70.0, 1.75, 9.81
-SPEC = {"hip_flexion": (0.113, 8.9), "hip_extension": (0.161, 6.5), "knee_extension": (0.163, 20.0),
+TABLE = {"hip_flexion": (0.113, 8.9), "hip_extension": (0.161, 6.5), "knee_extension": (0.163, 20.0),
         "knee_flexion": (0.087, 26.6)}
 PLANAR = [(0, "hip_flexion", "hip_extension"), (1, "knee_extension", "knee_flexion")]
 
@@ -26,7 +26,7 @@ def envelope_torque(a, w):
     """docs/model.md §7's envelope, exact min: τ = lo + (a + 1)/2 (hi − lo) per joint."""
     tau = np.zeros(2)
     for i, pos, neg in PLANAR:
-        (cp, wp), (cn, wn) = SPEC[pos], SPEC[neg]
+        (cp, wp), (cn, wn) = TABLE[pos], TABLE[neg]
         hi = cp * M * G * H * min(1.0, 1 - w[i] / wp)
         lo = -cn * M * G * H * min(1.0, 1 + w[i] / wn)
         tau[i] = lo + (a[i] + 1) / 2 * (hi - lo)
@@ -37,7 +37,7 @@ def limit_use(tau, w):
     worst = -np.inf
     for i, pos, neg in PLANAR:
         for sign, name in ((1, pos), (-1, neg)):
-            c, wmax = SPEC[name]
+            c, wmax = TABLE[name]
             T0 = c * M * G * H
             worst = max(worst, sign * tau[i] / T0 + sign * w[i] / wmax, sign * tau[i] / T0)
     return worst
