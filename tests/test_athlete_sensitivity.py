@@ -1,0 +1,62 @@
+"""Strength sensitivities by the envelope theorem (kickocp.athlete_sensitivity) against
+finite-difference re-solves: the kick solved again with 1 % more and 1 % less of a strength."""
+
+from __future__ import annotations
+
+import pytest
+
+from kickocp.athlete_sensitivity import add_sensitivities, lagrangian_derivatives, strength_parameters
+from kickocp.config import load_config, with_values
+from kickocp.kicks import build_problem
+from kickocp.solve import DirectSolver, guess_from_result, solve
+
+
+def coarse(objective):
+    # a coarse mesh (its defect allowed: the derivative of this discrete problem is what is tested)
+    return with_values(load_config(f"configs/athlete_front_kick{'' if objective == 'max_speed' else '_min_time'}.toml"),
+                       {"mesh": {"refine": False}, "method": {"N": 30}, "kick": {"start": "guess"},
+                        "verify": {"max_defect": 5e-2, "second_order": False}})
+
+
+@pytest.fixture(scope="module")
+def min_time():
+    cfg = coarse("min_time")
+    solver = DirectSolver(cfg, resolvable=False)
+    result = solver.solve()
+    assert result.solved
+    return cfg, result, solver.solution
+
+
+def test_parameters_are_every_direction_c_and_omega_max(min_time):
+    cfg, _, _ = min_time
+    keys = [k for k, _, _ in strength_parameters(cfg)]
+    assert len(keys) == 8 and "knee_extension_omega_max" in keys and "hip_extension_c" in keys
+    assert dict((k, v) for k, _, v in strength_parameters(cfg))["hip_flexion_c"] == 0.113  # docs/model.md §7
+
+
+@pytest.mark.parametrize("key", ["hip_flexion_omega_max", "hip_flexion_c", "knee_extension_c"])
+def test_envelope_theorem_matches_re_solves(min_time, key):
+    cfg, result, solution = min_time
+    problem = build_problem(cfg)
+    rows = {r["parameter"]: r for r in lagrangian_derivatives(cfg, problem, solution)}
+    value = dict((k, v) for k, _, v in strength_parameters(cfg))[key]
+    costs = []
+    for sign in (1, -1):
+        changed = with_values(cfg, {"strength": {key: value * (1 + sign * 0.01)}})
+        r = solve(changed, guess=guess_from_result(result))
+        assert r.solved
+        costs.append(r.cost)
+    re_solved = (costs[0] - costs[1]) / 2  # the cost's change per 1 %, central
+    envelope = rows[f"strength.{key}"]["cost_per_percent"]
+    assert abs(re_solved) > 1e-6  # the parameter matters here
+    assert envelope == pytest.approx(re_solved, rel=2e-3)  # measured 1e-4 (the 1 % step's own error)
+
+
+def test_summary_ranks_the_headline_figure(min_time):
+    cfg, result, solution = min_time
+    add_sensitivities(result, solution)
+    s = result.summary["sensitivities"]
+    assert s["figure"] == "final_time" and s["unit"] == "s per 1 % more"
+    values = [abs(r["figure_per_percent"]) for r in s["parameters"]]
+    assert values == sorted(values, reverse=True) and len(values) == 8
+    assert s["parameters"][0]["figure_per_percent"] < 0  # more strength, sooner
