@@ -60,3 +60,13 @@ def test_summary_ranks_the_headline_figure(min_time):
     values = [abs(r["figure_per_percent"]) for r in s["parameters"]]
     assert values == sorted(values, reverse=True) and len(values) == 8
     assert s["parameters"][0]["figure_per_percent"] < 0  # more strength, sooner
+
+
+def test_bar_chart_draws_every_sensitivity(min_time):
+    from kickocp.viz.athlete import sensitivity_figure
+
+    cfg, result, solution = min_time
+    add_sensitivities(result, solution)
+    fig = sensitivity_figure(result)
+    widths = [bar.get_width() for bar in fig.axes[0].patches]
+    assert widths == pytest.approx([r["figure_per_percent"] for r in result.summary["sensitivities"]["parameters"][::-1]])

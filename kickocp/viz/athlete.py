@@ -3,7 +3,9 @@
 * :func:`toe_speed_figure`: |v_toe| (and, with a strike direction, v·d) over time, the impact at t1;
 * :func:`envelope_figure`: each joint component's (ω, τ) path at the torque samples inside its
   limit envelope τ ≤ T0⁺ min(1, 1 − ω/ω_max⁺), −τ ≤ T0⁻ min(1, 1 + ω/ω_max⁻) (the limits as the
-  config sets them; the axes in units of T0 and ω_max would hide which is which, so N m and rad/s).
+  config sets them; the axes in units of T0 and ω_max would hide which is which, so N m and rad/s);
+* :func:`sensitivity_figure`: the headline figure's change per 1 % more of each strength parameter
+  (summary ``sensitivities``, kickocp.athlete_sensitivity), ranked bars.
 """
 
 from __future__ import annotations
@@ -62,5 +64,20 @@ def envelope_figure(result, title="Joint torques against their limit envelopes")
                title=f"{joint.positive.replace('_', ' ')} (+)")
     axes[0].legend(loc="lower left")
     fig.suptitle(title)
+    _status_note(fig, result)
+    return fig
+
+
+@styled
+def sensitivity_figure(result, title="What the kick hinges on: 1 % more strength"):
+    sens = result.summary["sensitivities"]
+    rows = sens["parameters"][::-1]  # the largest at the top
+    fig = new_figure(6.4, 0.35 * len(rows) + 1.4)
+    ax = fig.add_subplot()
+    values = [r["figure_per_percent"] for r in rows]
+    ax.barh([r["parameter"].removeprefix("strength.") for r in rows], values,
+            color=[COLORS["foot"] if v >= 0 else "0.5" for v in values])
+    ax.axvline(0.0, color="0.3", linewidth=0.8)
+    ax.set(xlabel=f"{sens['figure'].replace('_', ' ')} [{sens['unit']}]", title=title)
     _status_note(fig, result)
     return fig

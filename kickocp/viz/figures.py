@@ -218,6 +218,10 @@ def figures_for(result):
         from .athlete import envelope_figure, toe_speed_figure
 
         out += [("toe_speed", lambda: toe_speed_figure(result)), ("torque_envelopes", lambda: envelope_figure(result))]
+        if "sensitivities" in result.summary:  # kickocp.athlete_sensitivity
+            from .athlete import sensitivity_figure
+
+            out.append(("strength_sensitivities", lambda: sensitivity_figure(result)))
     return out
 
 
