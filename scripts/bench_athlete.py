@@ -1,6 +1,13 @@
 """The athlete kicks' default solve against a plain CasADi Opti script, whole processes, one run.
 
     python scripts/bench_athlete.py [--repeat 3]
+    python scripts/bench_athlete.py --converged [--repeat 2] [--configs athlete_front_kick ...]
+
+``--converged``: each config's default (the activation formulation, [mesh] refined to
+mesh.tolerance) against the earlier default in the same run (the torque formulation on its one
+N = 40 mesh: ``--set strength.formulation="torque" --set mesh.refine=false``), whole processes:
+wall time, the meshes reached, all Ipopt iterations (starts and levels), the headline figure with
+its error bar (docs/athlete.md "Converged").
 
 Planar max_speed (N = 40): ``python -m kickocp solve --config configs/athlete_front_kick.toml``
 (the default start strategy) against scripts/peers/opti_athlete.py (the same discrete
@@ -35,13 +42,41 @@ def timed(cmd, repeat):
     return best, out
 
 
-def kickocp_row(name, repeat):
+def kickocp_row(name, repeat, settings=(), tool="kickocp solve (default)"):
     with tempfile.TemporaryDirectory() as tmp:
-        wall, _ = timed([sys.executable, "-m", "kickocp", "solve", "--config", f"configs/{name}.toml", "-q", "--out", tmp], repeat)
+        sets = [arg for kv in settings for arg in ("--set", kv)]
+        wall, _ = timed([sys.executable, "-m", "kickocp", "solve", "--config", f"configs/{name}.toml", "-q", "--out", tmp, *sets],
+                        repeat)
         s = json.loads((Path(tmp) / "summary.json").read_text())
-    iterations = sum(e["iterations"] for e in s.get("starts", [])) or s["iterations"]
-    return {"tool": "kickocp solve (default)", "config": name, "wall_s": wall, "cost": s["cost"], "status": s["status"],
-            "iterations": iterations}
+    levels = s.get("discretisation_error", {}).get("levels", [])
+    iterations = (sum(e["iterations"] for e in s.get("starts", [])) or s["iterations"]) + sum(e["iterations"] for e in levels[1:])
+    return {"tool": tool, "config": name, "wall_s": wall, "cost": s["cost"], "status": s["status"],
+            "iterations": iterations, "summary": s}
+
+
+OLD_DEFAULT = ('strength.formulation="torque"', "mesh.refine=false")
+
+
+def _figure(s):
+    k, e = s["kick"], s.get("discretisation_error", {})
+    name = "final_time" if s["config"]["kick"]["objective"] == "min_time" else (
+        "toe_speed_along_strike" if "toe_speed_along_strike" in k else "toe_speed_at_target")
+    value = s["final_time"] if name == "final_time" else k[name]
+    unit, digits = ("s", 6) if name == "final_time" else ("m/s", 4)
+    bar = f" ± {e[name]['error']:.{digits}f}" if name in e else ""
+    return f"{value:.{digits}f}{bar} {unit}"
+
+
+def converged_table(configs, repeat):
+    print("| config | solve | wall time (s, whole process) | meshes N | Ipopt iterations (all) | headline figure | status |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for name in configs:
+        for settings, tool in (((), "converged (default)"), (OLD_DEFAULT, "torque formulation, N = 40 (earlier default)")):
+            r = kickocp_row(name, repeat, settings, tool)
+            s = r["summary"]
+            levels = s.get("discretisation_error", {}).get("levels") or [{"N": s["N"]}]
+            print(f"| {name} | {tool} | {r['wall_s']:.2f} | {', '.join(str(level['N']) for level in levels)} | {r['iterations']} "
+                  f"| {_figure(s)} | {r['status']} |", flush=True)
 
 
 def opti_row(guess, repeat, roundhouse=False):
@@ -55,7 +90,11 @@ def opti_row(guess, repeat, roundhouse=False):
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--converged", action="store_true", help="the converged default against the earlier one")
+    ap.add_argument("--configs", nargs="*", default=["athlete_front_kick", "athlete_front_kick_min_time"])
     a = ap.parse_args(argv)
+    if a.converged:
+        return converged_table(a.configs, a.repeat)
     rows = [kickocp_row("athlete_front_kick", a.repeat), opti_row("rest", a.repeat), opti_row("line", a.repeat)]
     rows += [kickocp_row(name, 1) for name in CONFIGS[1:3]]
     rows += [opti_row("rest", 1, roundhouse=True), opti_row("line", 1, roundhouse=True)]

@@ -1,0 +1,85 @@
+"""The convergence tables of docs/athlete.md and docs/direct.md ("Converged solves").
+
+    python scripts/athlete_convergence.py [--configs athlete_front_kick ...] [--toy]
+
+For each athlete config: its converged default solve (kickocp.solve: the activation formulation,
+[mesh] refined), one row per mesh level (N, the headline figure, its cost, status, iterations,
+time), then the error bars; and the earlier default (torque formulation, no refinement) at
+N = 40, 80, 160 beside it. ``--toy``: the minimum-time double integrator of
+tests/test_mesh_levels.py (t* = 2), levels N = 5, 15, 45.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from kickocp import solve  # noqa: E402
+from kickocp.config import load_config, resolve, with_values  # noqa: E402
+from kickocp.mesh_levels import headline_figures, solve_converged  # noqa: E402
+
+
+def _headline_name(s):
+    if s["config"]["kick"]["objective"] == "min_time":
+        return "final_time"
+    return "toe_speed_along_strike" if s["config"]["kick"]["strike_direction"] else "toe_speed_at_target"
+
+
+def athlete_rows(name):
+    cfg = load_config(ROOT / "configs" / f"{name}.toml")
+    t = time.perf_counter()
+    result = solve(cfg)
+    wall = time.perf_counter() - t
+    s, e = result.summary, result.summary["discretisation_error"]
+    figure = _headline_name(s)
+    print(f"\n{name}: {s['status']}, {wall:.1f} s in all (levels {e['time_s']:.1f} s)\n")
+    print(f"| N | {figure.replace('_', ' ')} | cost | status | iterations | time (s) |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for level in e["levels"]:
+        print(f"| {level['N']} | {level[figure]:.6f} | {level['cost']:.8f} | {level['status']} | {level['iterations']} "
+              f"| {level['time_s']:.2f} |")
+    for key in ("cost", "final_time", figure):
+        est = e[key]
+        print(f"\n{key}: {est['value']:.8f} ± {est['error']:.2e} (relative {est['relative']:.1e}; {est['method']})", end="")
+    print()
+    print(f"\nthe earlier default (torque formulation, one mesh) for {name}:\n")
+    print(f"| N | {figure.replace('_', ' ')} | cost | status |")
+    print("| --- | --- | --- | --- |")
+    for N in (40, 80, 160):
+        old = solve(with_values(cfg, {"strength": {"formulation": "torque"}, "mesh": {"refine": False}, "method": {"N": N}}))
+        f = headline_figures(old)
+        print(f"| {N} | {f[figure]:.6f} | {f['cost']:.8f} | {old.status} |", flush=True)
+
+
+def toy():
+    from test_mesh_levels import double_integrator
+
+    cfg = resolve({"method": {"N": 5, "controls": "intervals"}, "verify": {"second_order": False},
+                   "mesh": {"refine": True, "tolerance": 1e-3, "factor": 3, "max_N": 135}})
+    r = solve_converged(cfg, problem=double_integrator())
+    e = r.summary["discretisation_error"]
+    print("| N | t1 (s) | t1 − 2 (s) |\n| --- | --- | --- |")
+    for level in e["levels"]:
+        print(f"| {level['N']} | {level['final_time']:.6f} | {level['final_time'] - 2:.2e} |")
+    t1 = e["final_time"]
+    print(f"\nt1 = {t1['value']:.6f} ± {t1['error']:.2e} s ({t1['method']}); extrapolated {t1['extrapolated']:.7f}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--configs", nargs="*", default=["athlete_front_kick", "athlete_front_kick_min_time"])
+    ap.add_argument("--toy", action="store_true")
+    a = ap.parse_args(argv)
+    if a.toy:
+        return toy()
+    for name in a.configs:
+        athlete_rows(name)
+
+
+if __name__ == "__main__":
+    main()
