@@ -40,6 +40,8 @@ def test_error_bar_brackets_the_exact_minimum_time(converged):
     e = converged.summary["discretisation_error"]
     assert converged.solved and e["converged"]
     assert [level["N"] for level in e["levels"]][:3] == [5, 15, 45]
+    # docs/direct.md's table (scripts/athlete_convergence.py --toy)
+    assert [level["final_time"] for level in e["levels"]] == pytest.approx([2.041241, 2.004459, 2.000494], abs=1e-6)
     t1 = e["final_time"]
     assert t1["value"] > 2.0  # the switch inside an interval costs time: the bar has work to do
     assert abs(t1["value"] - 2.0) <= t1["error"]
