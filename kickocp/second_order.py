@@ -37,6 +37,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .implied_bounds import without_implied_bounds
+
 VERDICTS = ("strict local minimum", "saddle", "degenerate")
 
 
@@ -190,6 +192,7 @@ def certificate(derivatives: LagrangianDerivatives, x, p, lam_g, lam_x, bounds: 
     x, lam_g, lam_x = (np.asarray(v, float).ravel() for v in (x, lam_g, lam_x))
     g, J = derivatives._jac(x, p)
     g = np.asarray(g).ravel()
+    bounds, lam_x = without_implied_bounds(J, bounds, lam_x)  # kickocp.implied_bounds: a doubly fixed start sets no scale
     rows, weak_g = _active(g, bounds["lbg"], bounds["ubg"], lam_g, active_tol)
     fixed, weak_x = _active(x, bounds["lbx"], bounds["ubx"], lam_x, active_tol)
     if determining is not None and not np.all(rows[np.asarray(determining)]):

@@ -47,6 +47,7 @@ def athlete_rows(name):
         est = e[key]
         print(f"\n{key}: {est['value']:.8f} ± {est['error']:.2e} (relative {est['relative']:.1e}; {est['method']})", end="")
     print()
+    print(sensitivity_table(s))
     print(f"\nthe earlier default (torque formulation, one mesh) for {name}:\n")
     print(f"| N | {figure.replace('_', ' ')} | cost | status |")
     print("| --- | --- | --- | --- |")
@@ -54,6 +55,14 @@ def athlete_rows(name):
         old = solve(with_values(cfg, {"strength": {"formulation": "torque"}, "mesh": {"refine": False}, "method": {"N": N}}))
         f = headline_figures(old)
         print(f"| {N} | {f[figure]:.6f} | {f['cost']:.8f} | {old.status} |", flush=True)
+
+
+def sensitivity_table(s) -> str:
+    """The summary's strength sensitivities, ranked (docs/athlete.md "What the kick hinges on")."""
+    sens = s["sensitivities"]
+    lines = [f"\n| parameter | value | {sens['figure'].replace('_', ' ')} ({sens['unit']}) |", "| --- | --- | --- |"]
+    lines += [f"| {r['parameter']} | {r['value']:g} | {r['figure_per_percent']:+.5f} |" for r in sens["parameters"]]
+    return "\n".join(lines)
 
 
 def toy():

@@ -76,3 +76,28 @@ def test_activation_torques_hold_the_limits_between_the_nodes(min_time_80):
         assert np.allclose(torque[k], envelope_torque(a[k], w0), atol=0.006 * 196.0)
     assert 0.999 <= worst <= 1 + 1e-9  # on the limit somewhere, above it nowhere: by construction
     assert result.final_time == pytest.approx(0.4087, abs=2e-4)  # the converged t1 (docs/athlete.md)
+
+
+@pytest.mark.slow
+def test_front_kick_default_is_converged_with_an_error_bar_and_sensitivities():
+    """The shipped front max_speed: meshes 40, 80, 160, within mesh.tolerance; a solve on a mesh
+    twice as fine as its finest (started from it) lies inside the error bar; docs/athlete.md's figures."""
+    from kickocp.mesh_levels import refined_guess
+    from kickocp.solve import solve as solve_direct
+
+    result = solve(load_config("configs/athlete_front_kick.toml"))
+    e = result.summary["discretisation_error"]
+    assert result.solved and e["converged"] and [level["N"] for level in e["levels"]] == [40, 80, 160]
+    toe = e["toe_speed_at_target"]
+    assert toe["value"] == pytest.approx(13.7457, abs=1e-4) and toe["relative"] <= 1e-3
+    finer_cfg = with_values(result.summary["config"], {"method": {"N": 320}, "mesh": {"refine": False},
+                                                      "solver": {"ipopt": {"bound_relax_factor": 0.0, "mu_strategy": "adaptive",
+                                                                           "mu_init": 1e-6, "bound_push": 1e-8, "bound_frac": 1e-8}},
+                                                      "verify": {"second_order": False}})
+    finer = solve_direct(finer_cfg, guess=refined_guess(result, 2))
+    assert finer.solved
+    assert abs(finer.summary["kick"]["toe_speed_at_target"] - toe["value"]) <= max(toe["error"], 1e-6)
+    top = result.summary["sensitivities"]["parameters"][:3]
+    assert [r["parameter"] for r in top] == ["strength.knee_extension_omega_max", "strength.hip_flexion_omega_max",
+                                             "strength.hip_flexion_c"]
+    assert top[0]["figure_per_percent"] == pytest.approx(0.07114, abs=1e-5)

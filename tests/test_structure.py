@@ -25,7 +25,7 @@ LAYERS = [
     ("families", ["kickocp.kicks"]),                   # config sections + builders per problem family
     ("config", ["kickocp.config"]),                    # shared sections, resolve, overrides
     ("result", ["kickocp.result", "kickocp.folders"]),  # the Result data class, its files and folders
-    ("verification", ["kickocp.second_order", "kickocp.verify", "kickocp.escape"]),  # what "solved" is checked against
+    ("verification", ["kickocp.implied_bounds", "kickocp.second_order", "kickocp.verify", "kickocp.escape"]),  # what "solved" is checked against
     ("direct", ["kickocp.solve"]),                     # the direct method
     ("indirect", ["kickocp.indirect"]),                # shooting, warm-started by the direct method
     ("simulation", ["kickocp.simulate", "kickocp.athlete_starts", "kickocp.mesh_levels",
