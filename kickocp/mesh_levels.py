@@ -10,7 +10,11 @@ estimated from the last three levels:
   differences, same sign and shrinking), p at most ``MAX_ORDER``: the error of the finest level
   is |d₂| / (f^p − 1). The cap keeps a coarse level that sat on another optimum (a large d₁)
   from claiming a high order and a tiny error;
-* otherwise (not yet in the asymptotic range) the difference to the coarser level, |d₂|.
+* otherwise (not yet in the asymptotic range: d₁, d₂ of opposite signs or growing, or an observed
+  order outside [``MIN_ORDER``, 2 ``MAX_ORDER``]) the difference to the coarser level, |d₂|.
+
+Neither is a bound: a sequence that changes optimum or structure between levels can fool both
+(docs/athlete.md "Converged" measures one).
 
 The levels stop when every estimate is within ``mesh.tolerance`` (relative) and the finest level
 is solved (verified in full), or at ``mesh.max_N``. ``summary["discretisation_error"]`` holds
@@ -34,6 +38,7 @@ from .solve import solve
 #: Bang-bang controls on a uniform mesh: second order at best where a switch falls inside an
 #: interval (measured on the athlete kicks: observed 1.5 to 2.7 on smooth sequences).
 MAX_ORDER = 2.0
+MIN_ORDER = 0.5
 NEAR_OPTIMUM = {"mu_init": 1e-6, "bound_push": 1e-8, "bound_frac": 1e-8}
 
 
@@ -82,14 +87,18 @@ def estimate(values: list[float], factor: int) -> dict:
     d2 = values[-1] - values[-2]
     if len(values) >= 3:
         d1 = values[-2] - values[-3]
-        if d1 * d2 > 0 and abs(d2) < abs(d1):
-            observed = math.log(abs(d1) / abs(d2)) / math.log(factor)
+        observed = math.log(abs(d1) / abs(d2)) / math.log(factor) if d1 * d2 > 0 else math.nan
+        # Richardson only in the asymptotic range: an observed order far above the cap is a coarse
+        # level on another optimum (the front max_speed's N = 40: 9.5), not fast convergence.
+        if MIN_ORDER <= observed <= 2 * MAX_ORDER:
             p = min(observed, MAX_ORDER)
             error = abs(d2) / (factor ** p - 1)
             return {"value": last, "error": error, "relative": error / scale, "extrapolated": last + math.copysign(error, d2),
                     "observed_order": observed, "method": f"Richardson, order {p:.2f} (observed {observed:.2f}) from three levels"}
     return {"value": last, "error": abs(d2), "relative": abs(d2) / scale,
-            "method": "difference to the next coarser level"}
+            **({"observed_order": observed} if len(values) >= 3 and math.isfinite(observed) else {}),
+            "method": "difference to the next coarser level (not in the asymptotic range)" if len(values) >= 3
+            else "difference to the next coarser level"}
 
 
 def _level_entry(result: Result, seconds: float) -> dict:

@@ -56,7 +56,10 @@ def test_estimate_richardson_and_fallback():
     assert r["error"] == pytest.approx(0.0625)
     # not shrinking (another optimum on the way): the last difference, no extrapolation
     r = estimate([1.0, 1.1, 1.3], 2)
-    assert r["error"] == pytest.approx(0.2) and "observed_order" not in r
-    # a jump to another optimum claims order 10: capped at 2, the bar is |d2| / 3
+    assert r["error"] == pytest.approx(0.2) and r["observed_order"] < 0 and "not in the asymptotic range" in r["method"]
+    # an observed order of 3.3: capped at 2, the bar is |d2| / 3
+    r = estimate([0.0, 1.0, 1.1], 2)
+    assert r["error"] == pytest.approx(0.1 / 3) and r["observed_order"] == pytest.approx(3.32, abs=0.01)
+    # a jump to another optimum claims order 10: not asymptotic, the last difference
     r = estimate([0.0, 1.0, 1.001], 2)
-    assert r["error"] == pytest.approx(0.001 / 3)
+    assert r["error"] == pytest.approx(0.001) and "not in the asymptotic range" in r["method"]
