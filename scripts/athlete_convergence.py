@@ -1,6 +1,6 @@
 """The convergence tables of docs/athlete.md and docs/direct.md ("Converged solves").
 
-    python scripts/athlete_convergence.py [--configs athlete_front_kick ...] [--toy]
+    python scripts/athlete_convergence.py [--configs athlete_front_kick ...] [--toy] [--deep]
 
 For each athlete config: its converged default solve (kickocp.solve: the activation formulation,
 [mesh] refined), one row per mesh level (N, the headline figure, its cost, status, iterations,
@@ -79,13 +79,34 @@ def toy():
     print(f"\nt1 = {t1['value']:.6f} ± {t1['error']:.2e} s ({t1['method']}); extrapolated {t1['extrapolated']:.7f}")
 
 
+def deep(name="athlete_front_kick", max_N=640):
+    """The levels past the default's stop (mesh.tolerance 1e-9, up to max_N, certificate off)."""
+    cfg = with_values(load_config(ROOT / "configs" / f"{name}.toml"),
+                      {"mesh": {"tolerance": 1e-9, "max_N": max_N}, "verify": {"second_order": False}})
+    r = solve(cfg)
+    figure = _headline_name(r.summary)
+    print(f"| N | {figure.replace('_', ' ')} | change from the coarser level | cost | status | iterations | time (s) |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    prev = None
+    for level in r.summary["discretisation_error"]["levels"]:
+        change = "-" if prev is None else f"{level[figure] - prev:+.2e}"
+        print(f"| {level['N']} | {level[figure]:.6f} | {change} | {level['cost']:.8f} | {level['status']} "
+              f"| {level['iterations']} | {level['time_s']:.1f} |")
+        prev = level[figure]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--configs", nargs="*", default=["athlete_front_kick", "athlete_front_kick_min_time"])
     ap.add_argument("--toy", action="store_true")
+    ap.add_argument("--deep", action="store_true", help="levels up to N = 640 past the default's stop")
     a = ap.parse_args(argv)
     if a.toy:
         return toy()
+    if a.deep:
+        for name in a.configs:
+            deep(name)
+        return None
     for name in a.configs:
         athlete_rows(name)
 
