@@ -96,7 +96,9 @@ def _optimum_from(name, rounding, **guess):
     from kickocp.solve import guess_from_result
     from kickocp.solve import solve as solve_direct
 
-    cfg = with_values(load_config(ROOT / "configs" / f"{name}.toml"), {"kick": {"start": "guess"}})
+    # the local-optima table was measured in the torque formulation on one mesh (docs/athlete.md)
+    cfg = with_values(load_config(ROOT / "configs" / f"{name}.toml"),
+                      {"kick": {"start": "guess"}, "strength": {"formulation": "torque"}, "mesh": {"refine": False}})
     model = build_model(cfg)
     if guess.pop("from_min_time", False):
         first = solve_direct(with_values(cfg, {"kick": {"objective": "min_time"}}), guess=athlete_guess(model, cfg))

@@ -36,8 +36,10 @@ def test_the_study_is_the_issues_grid_over_the_front_kick():
     budgets = parse_values("kick.final_time", cfg["sweep"]["vary"]["kick.final_time"], cfg["problem"])
     assert [b[0] for b in budgets] == [0.05] * 12
     np.testing.assert_array_equal([b[1] for b in budgets], np.linspace(0.25, 0.6, 12))
-    # apart from [sweep], the problem is the shipped athlete_front_kick's
+    # apart from [sweep], the problem is the shipped athlete_front_kick's in the torque formulation
+    # on one mesh (the earlier default, in which the study's table was measured)
     base = resolve(load_config(ROOT / "configs" / "athlete_front_kick.toml"))
+    base["strength"]["formulation"], base["mesh"]["refine"] = "torque", False
     assert {k: v for k, v in resolve(cfg).items() if k != "sweep"} == {k: v for k, v in base.items() if k != "sweep"}
 
 

@@ -21,8 +21,8 @@ import numpy as np
 from ..schema import ConfigError
 from ..problem import BoundarySet, Box, OptimalControlProblem, Parameters, PathConstraint
 from .athlete_guess import athlete_guess
-from .athlete_limits import (activation_torque, build_model, effort_scales, joints_of, limit_use, strength_limits,
-                             torque_box, torque_velocity_constraint)
+from .athlete_limits import (activation_torque, build_model, effort_scales, envelope_open, joints_of, limit_use,
+                             strength_limits, torque_box, torque_velocity_constraint)
 from ._family import Family
 from .athlete_sections import SECTIONS
 from .library import model_outputs
@@ -83,7 +83,7 @@ def athlete_kick(cfg: dict, guess=None) -> OptimalControlProblem:
         terminal_constraints.append(PathConstraint(fn, Box([k["min_speed"]], [np.inf]), ("impact_speed",)))
 
     a = cfg["athlete"]
-    path = torque_velocity_constraint(model, joints, limits) if torque is None else []
+    path = torque_velocity_constraint(model, joints, limits) if torque is None else envelope_open(model, joints, limits)
     if planar:
         state_bounds = Box([a["hip_range"][0], a["knee_range"][0], -np.inf, -np.inf],
                            [a["hip_range"][1], a["knee_range"][1], np.inf, np.inf])

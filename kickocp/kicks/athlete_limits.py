@@ -180,3 +180,16 @@ def zero_torque_activations(model, cfg, guess):
     states = np.column_stack([np.interp(guess.s_control, guess.s, c) for c in np.asarray(guess.state).T])
     a = np.clip(np.asarray(fn.map(len(states))(states.T)).T, -1.0, 1.0)
     return type(guess)(guess.s, guess.state, guess.s_control, a, guess.final_time)
+
+
+def envelope_open(model, joints, limits) -> list[PathConstraint]:
+    """``hi(ω) − lo(ω) ≥ 0`` per component (activation formulation): beyond that speed no torque
+    satisfies both directions' limits (the torque formulation is infeasible there), and the
+    activation map would put the torque outside both."""
+    x = ca.SX.sym("x", model.nx)
+    envelope = torque_envelope(joints, limits, model.velocities(x), model.nu)
+    if envelope is None:
+        return []
+    lo, hi = envelope
+    fn = ca.Function("envelope_open", [x], [hi - lo], ["x"], ["c"])
+    return [PathConstraint(fn, Box(np.zeros(model.nu), np.full(model.nu, np.inf)), ("envelope_open",))]
