@@ -182,6 +182,13 @@ def zero_torque_activations(model, cfg, guess):
     return type(guess)(guess.s, guess.state, guess.s_control, a, guess.final_time)
 
 
+def _rest_width(joints, limits, nu):
+    width = np.ones(nu)
+    for j in joints:
+        width[j.control] = limits[j.positive].T0 + limits[j.negative].T0
+    return width
+
+
 def envelope_open(model, joints, limits) -> list[PathConstraint]:
     """``hi(ω) − lo(ω) ≥ 0`` per component (activation formulation): beyond that speed no torque
     satisfies both directions' limits (the torque formulation is infeasible there), and the
@@ -191,5 +198,6 @@ def envelope_open(model, joints, limits) -> list[PathConstraint]:
     if envelope is None:
         return []
     lo, hi = envelope
-    fn = ca.Function("envelope_open", [x], [hi - lo], ["x"], ["c"])
+    # in units of the open envelope at rest (dimensionless, 1 there) as the other rows are
+    fn = ca.Function("envelope_open", [x], [(hi - lo) / ca.DM(_rest_width(joints, limits, model.nu))], ["x"], ["c"])
     return [PathConstraint(fn, Box(np.zeros(model.nu), np.full(model.nu, np.inf)), ("envelope_open",))]
