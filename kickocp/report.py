@@ -24,7 +24,8 @@ def summary_text(result: Result) -> str:
     if "verdict" in s.get("second_order", {}):
         lines += _second_order_lines(s)
     if "kick" in s:  # an athlete kick's figures (docs/model.md §7)
-        lines += kick_lines(s["kick"]) + discretisation_lines(s) + sensitivity_lines(s)
+        lines += kick_lines(s["kick"]) + sensitivity_lines(s)
+    lines += discretisation_lines(s)  # any config with [mesh] refine (kickocp.mesh_levels)
     if "local_optima" in s:
         lines += _multistart_lines(s)
     return "\n".join(lines)

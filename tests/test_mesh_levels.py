@@ -63,3 +63,11 @@ def test_estimate_richardson_and_fallback():
     # a jump to another optimum claims order 10: not asymptotic, the last difference
     r = estimate([0.0, 1.0, 1.001], 2)
     assert r["error"] == pytest.approx(0.001) and "not in the asymptotic range" in r["method"]
+
+
+def test_summary_prints_the_error_bar(converged):
+    from kickocp.report import discretisation_lines
+
+    (line,) = discretisation_lines(converged.summary)
+    assert "within mesh.tolerance 0.001, meshes N = 5, 15, 45" in line
+    assert "t1 2.000494 ± 0.000496 s" in line
