@@ -1,5 +1,5 @@
-"""Bounds that an equality row already implies, set aside before the second-order certificate
-reads the active set.
+"""The second-order certificate's active set: bounds an equality row already implies set aside,
+and the multiplier scale of "strongly active" read off the inequalities alone.
 
 A variable fixed by an equality row of its own (a row with a single nonzero, ``x_i = c``: the
 start state of every transcription) and also at one of its bounds (the athlete kicks' knee,
@@ -11,6 +11,12 @@ arbitrary number made every genuine bound look weakly active (51 of them at N = 
 verdict "degenerate". Without those implied bounds the same point is certified a strict local
 minimum (tests/test_implied_bounds.py). Dropping them loses nothing: the equality row keeps the
 variable fixed in the tangent space.
+
+The same holds for the constraint rows: the equality rows' multipliers (the discrete costates of
+the dynamics, 1e2 to 1e4 on the athlete kicks) say nothing about how strongly an inequality is
+active, yet they set the scale; on the torque formulation's front min_time the torque-velocity
+rows on the bang-bang arcs (multipliers 1e-6 to 1e-3) were all "weakly active" by it (31 of them,
+"degenerate"). :func:`inequality_scale` takes the largest multiplier of the inequalities only.
 """
 
 from __future__ import annotations
@@ -42,3 +48,10 @@ def without_implied_bounds(J: ca.DM, bounds: dict, lam_x) -> tuple[dict, np.ndar
     lbx, ubx = np.array(bounds["lbx"], float), np.array(bounds["ubx"], float)
     lbx[fixed], ubx[fixed], lam_x[fixed] = -np.inf, np.inf, 0.0
     return {**bounds, "lbx": lbx, "ubx": ubx}, lam_x
+
+
+def inequality_scale(multipliers, equal) -> float:
+    """The scale a multiplier is "strongly active" against: the largest of the inequality rows'
+    (``~equal``), at least 1."""
+    m = np.abs(np.asarray(multipliers, float))[~np.asarray(equal, bool)]
+    return max(1.0, float(np.max(m, initial=0.0)))

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .implied_bounds import without_implied_bounds
+from .implied_bounds import inequality_scale, without_implied_bounds
 
 VERDICTS = ("strict local minimum", "saddle", "degenerate")
 
@@ -94,7 +94,7 @@ class LagrangianDerivatives:
 
 def _active(values, lower, upper, multipliers, active_tol):
     """Rows at a bound: (strongly active, weakly active) masks; equalities are always active."""
-    scale_m = max(1.0, float(np.max(np.abs(multipliers), initial=0.0)))
+    scale_m = inequality_scale(multipliers, lower == upper)  # kickocp.implied_bounds: equalities set no scale
     near_lo = values - lower <= active_tol * np.maximum(1.0, np.abs(lower))
     near_hi = upper - values <= active_tol * np.maximum(1.0, np.abs(upper))
     at_bound = (near_lo & np.isfinite(lower)) | (near_hi & np.isfinite(upper))

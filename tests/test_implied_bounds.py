@@ -31,3 +31,16 @@ def test_athlete_front_kick_is_certified_a_strict_minimum():
     so = result.summary["second_order"]
     assert result.solved and so["verdict"] == "strict local minimum"
     assert so["weakly_active"] == 0 and so["min_eigenvalue"] > 100 * so["tolerance"]
+
+
+def test_equality_multipliers_set_no_scale_for_the_inequalities():
+    from kickocp.implied_bounds import inequality_scale
+
+    assert inequality_scale([1e4, 3e-3, -2.0], [True, False, False]) == 2.0
+    assert inequality_scale([1e4, 3e-3], [True, False]) == 1.0  # at least 1
+    # the torque formulation's front min_time: the torque-velocity rows on the bang-bang arcs were
+    # all weakly active against the dynamics' multipliers (31, "degenerate")
+    cfg = with_values(load_config("configs/athlete_front_kick_min_time.toml"),
+                      {"mesh": {"refine": False}, "strength": {"formulation": "torque"}, "kick": {"start": "guess"}})
+    so = solve(cfg).summary["second_order"]
+    assert so["verdict"] == "strict local minimum" and so["weakly_active"] == 0
