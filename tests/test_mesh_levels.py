@@ -71,3 +71,12 @@ def test_summary_prints_the_error_bar(converged):
     (line,) = discretisation_lines(converged.summary)
     assert "within mesh.tolerance 0.001, meshes N = 5, 15, 45" in line
     assert "t1 2.000494 ± 0.000496 s" in line
+
+
+@pytest.mark.parametrize("changes, match", [({"mesh": {"factor": 7}}, "mesh.factor"), ({"mesh": {"tolerance": -1.0}}, "mesh.tolerance"),
+                                            ({"mesh": {"max_N": 0}}, "mesh.max_N")])
+def test_bad_mesh_keys_are_one_line(changes, match):
+    from kickocp.config import ConfigError
+
+    with pytest.raises(ConfigError, match=match):
+        resolve(changes)
