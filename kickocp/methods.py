@@ -12,9 +12,11 @@ from __future__ import annotations
 
 from typing import Callable
 
+from .athlete_sensitivity import add_sensitivities
 from .athlete_starts import ATHLETE_FAMILIES, solve_athlete
 from .config import ConfigError, resolve
 from .indirect import solve_indirect
+from .mesh_levels import solve_converged
 from .problem import InitialGuess, OptimalControlProblem
 from .result import Result
 from .schema import DIRECT_METHODS
@@ -42,7 +44,13 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     not converge still returns a Result, with ``status == "failed"``.
     """
     cfg = resolve(config)  # idempotent: a resolved config resolves to itself
-    if (cfg["problem"] in ATHLETE_FAMILIES and cfg["kick"]["start"] == "auto" and cfg["method"]["name"] in DIRECT_METHODS
+    athlete_auto = cfg["problem"] in ATHLETE_FAMILIES and cfg["kick"]["start"] == "auto"
+    if cfg["mesh"]["refine"] and cfg["method"]["name"] in DIRECT_METHODS and init is None and guess is None:
+        # finer meshes until mesh.tolerance (docs/direct.md "Converged solves"), the first one by the start strategy
+        first = (lambda c: solve_athlete(c, progress)) if athlete_auto and problem is None else None
+        finish = add_sensitivities if cfg["problem"] in ATHLETE_FAMILIES and problem is None else None
+        return solve_converged(cfg, first, problem, progress, finish=finish)
+    if (athlete_auto and cfg["method"]["name"] in DIRECT_METHODS
             and init is None and guess is None and problem is None):
         return solve_athlete(cfg, progress)  # several starts, the best kept (docs/athlete.md)
     return METHODS[cfg["method"]["name"]](cfg, init=init, problem=problem, guess=guess, progress=progress)

@@ -33,7 +33,8 @@ def summary_text(result: Result) -> str:
     if not result.solved:
         return "\n".join(lines + _failed_starts_line(s))
     if "kick" in s:  # an athlete kick's figures (docs/model.md §7)
-        lines += kick_lines(s["kick"])
+        lines += kick_lines(s["kick"]) + sensitivity_lines(s)
+    lines += discretisation_lines(s)  # any config with [mesh] refine (kickocp.mesh_levels)
     if s.get("local_optima"):
         lines += _multistart_lines(s)
     return "\n".join(lines)
@@ -71,6 +72,32 @@ def kick_lines(k: dict) -> list[str]:
             f"  peak hip speed {k['peak_hip_speed']:.2f} rad/s, knee extension {k['peak_knee_extension_speed']:.2f} rad/s;"
             f" knee at impact {k['knee_extension_at_impact_percent']:.1f} % of full extension",
             f"  peak use of the torque limits (1 = on the limit): {use}"]
+
+
+def discretisation_lines(s: dict) -> list[str]:
+    """The converged solve's error bars (summary key ``discretisation_error``, kickocp.mesh_levels)."""
+    e = s.get("discretisation_error")
+    if not e:
+        return []
+    levels = ", ".join(str(level["N"]) for level in e["levels"])
+    bars = []
+    for name, label, unit, digits in (("toe_speed_at_target", "toe", "m/s", 4), ("toe_speed_along_strike", "along the strike", "m/s", 4),
+                                      ("final_time", "t1", "s", 6), ("cost", "cost", "", 7)):
+        if name in e:
+            bars.append(f"{label} {e[name]['value']:.{digits}f} ± {e[name]['error']:.{digits}f}{' ' + unit if unit else ''}")
+    state = "within" if e["converged"] else "NOT within"
+    return [f"  discretisation error ({state} mesh.tolerance {e['tolerance']:g}, meshes N = {levels}): " + ", ".join(bars)]
+
+
+def sensitivity_lines(s: dict) -> list[str]:
+    """The strength sensitivities (summary key ``sensitivities``, kickocp.athlete_sensitivity), ranked."""
+    sens = s.get("sensitivities")
+    if not sens:
+        return []
+    lines = [f"  what the {sens['figure'].replace('_', ' ')} hinges on ({sens['unit']} strength, envelope theorem):"]
+    for row in sens["parameters"]:
+        lines.append(f"    {row['parameter']:<40} {row['figure_per_percent']:+.5f}")
+    return lines
 
 
 def _headline(result: Result) -> list[str]:

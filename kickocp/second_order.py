@@ -37,6 +37,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .implied_bounds import inequality_scale, without_implied_bounds
+
 VERDICTS = ("strict local minimum", "saddle", "degenerate")
 
 
@@ -92,7 +94,7 @@ class LagrangianDerivatives:
 
 def _active(values, lower, upper, multipliers, active_tol):
     """Rows at a bound: (strongly active, weakly active) masks; equalities are always active."""
-    scale_m = max(1.0, float(np.max(np.abs(multipliers), initial=0.0)))
+    scale_m = inequality_scale(multipliers, lower == upper)  # kickocp.implied_bounds: equalities set no scale
     near_lo = values - lower <= active_tol * np.maximum(1.0, np.abs(lower))
     near_hi = upper - values <= active_tol * np.maximum(1.0, np.abs(upper))
     at_bound = (near_lo & np.isfinite(lower)) | (near_hi & np.isfinite(upper))
@@ -190,6 +192,7 @@ def certificate(derivatives: LagrangianDerivatives, x, p, lam_g, lam_x, bounds: 
     x, lam_g, lam_x = (np.asarray(v, float).ravel() for v in (x, lam_g, lam_x))
     g, J = derivatives._jac(x, p)
     g = np.asarray(g).ravel()
+    bounds, lam_x = without_implied_bounds(J, bounds, lam_x)  # kickocp.implied_bounds: a doubly fixed start sets no scale
     rows, weak_g = _active(g, bounds["lbg"], bounds["ubg"], lam_g, active_tol)
     fixed, weak_x = _active(x, bounds["lbx"], bounds["ubx"], lam_x, active_tol)
     if determining is not None and not np.all(rows[np.asarray(determining)]):

@@ -26,10 +26,11 @@ LAYERS = [
     ("families", ["kickocp.kicks"]),                   # config sections + builders per problem family
     ("config", ["kickocp.config"]),                    # shared sections, resolve, overrides
     ("result", ["kickocp.result", "kickocp.folders"]),  # the Result data class, its files and folders
-    ("verification", ["kickocp.second_order", "kickocp.verify", "kickocp.escape"]),  # what "solved" is checked against
+    ("verification", ["kickocp.implied_bounds", "kickocp.second_order", "kickocp.verify", "kickocp.escape"]),  # what "solved" is checked against
     ("direct", ["kickocp.solve"]),                     # the direct method
     ("indirect", ["kickocp.indirect"]),                # shooting, warm-started by the direct method
-    ("simulation", ["kickocp.simulate", "kickocp.athlete_starts"]),  # athlete_starts: the athlete kicks' default start
+    ("simulation", ["kickocp.simulate", "kickocp.athlete_starts", "kickocp.mesh_levels",
+                    "kickocp.athlete_sensitivity"]),  # athlete_starts: the athlete kicks' default start
     ("methods", ["kickocp.methods"]),                  # method.name -> solve function
     ("starts", ["kickocp.starts"]),                    # initial guesses that need solves (torus map, multi-start)
     ("report", ["kickocp.report"]),                    # every printed summary
@@ -163,6 +164,8 @@ CONFIG_READERS = {
     "kickocp.indirect.method": "resolve() and the warm-start solve's config",
     "kickocp.simulate": "resolve() of a simulate config",
     "kickocp.athlete_starts": "the athlete kicks' start strategy rewrites the config of each start",
+    "kickocp.mesh_levels": "each mesh level is the config with its own method.N (and the near-optimum Ipopt options)",
+    "kickocp.athlete_sensitivity": "the strength parameters are config keys: each is perturbed in the config to rebuild the Lagrangian",
     "kickocp.methods": "resolve() before dispatching on method.name",
     "kickocp.starts": "the torus map and multi-start rewrite configs",
     "kickocp.studies.engine": "each study point is a config",

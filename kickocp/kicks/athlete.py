@@ -22,8 +22,8 @@ from ..schema import ConfigError
 from ..problem import BoundarySet, Box, OptimalControlProblem, Parameters, PathConstraint
 from .athlete_guess import athlete_guess
 from .athlete_reach import check_reach
-from .athlete_limits import (build_model, effort_scales, joints_of, limit_use, strength_limits, torque_box,
-                             torque_velocity_constraint)
+from .athlete_limits import (activation_torque, build_model, effort_scales, envelope_open, joints_of, limit_use,
+                             strength_limits, torque_box, torque_velocity_constraint)
 from ._family import Family
 from .geometry import athlete_geometry
 from .athlete_sections import SECTIONS
@@ -48,7 +48,9 @@ def strike_direction(cfg) -> np.ndarray | None:
     return None if not d else np.asarray(d, float) / np.linalg.norm(d)
 
 
-def athlete_kick(cfg: dict) -> OptimalControlProblem:
+def athlete_kick(cfg: dict, guess=None) -> OptimalControlProblem:
+    """The problem of ``cfg``; ``guess`` instead of the plain swing (which solves an inverse
+    kinematics NLP: the strength sensitivities rebuild the problem with another guess-free strength)."""
     planar = cfg["problem"] == "athlete_front_kick"
     k = cfg["kick"]
     if planar and abs(k["target"][1]) > 0:
@@ -60,7 +62,12 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
     toe_position, toe_velocity = toe_functions(model)
     P = Parameters({"kick.target": list(k["target"]), "kick.effort_weight": k["effort_weight"]})
     scales = ca.DM(effort_scales(joints, limits))
-    effort = ca.sumsqr(u / scales)
+    # strength.formulation = "activation": the controls are activations, the torque limits hold by construction.
+    torque = activation_torque(model, joints, limits) if cfg["strength"]["formulation"] == "activation" else None
+    if cfg["strength"]["formulation"] == "activation" and torque is None:
+        raise ConfigError("strength.formulation = \"activation\" needs a limit (isometric or velocity) switched on")
+    tau = u if torque is None else torque(x, u)
+    effort = ca.sumsqr(tau / scales)
     objective = k["objective"]
     running_expr = (1 + effort / 2) if objective == "time_effort" else (P["kick.effort_weight"] * effort
                                                                           + (1 if objective == "min_time" else 0))
@@ -79,7 +86,7 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
         terminal_constraints.append(PathConstraint(fn, Box([k["min_speed"]], [np.inf]), ("impact_speed",)))
 
     a = cfg["athlete"]
-    path = torque_velocity_constraint(model, joints, limits)
+    path = torque_velocity_constraint(model, joints, limits) if torque is None else envelope_open(model, joints, limits)
     if planar:
         state_bounds = Box([a["hip_range"][0], a["knee_range"][0], -np.inf, -np.inf],
                            [a["hip_range"][1], a["knee_range"][1], np.inf, np.inf])
@@ -100,7 +107,8 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
     outputs = {**model_outputs(model), "toe_position": toe_position, "toe_velocity": toe_velocity}
     problem = OptimalControlProblem(
         name=cfg["problem"],
-        dynamics=model.dynamics,
+        dynamics=model.dynamics if torque is None else ca.Function(
+            "dynamics", [x, u], [model.dynamics(x, tau)], ["x", "u"], ["xdot"]),
         running_cost=running,
         terminal_cost=terminal_cost,
         initial=BoundarySet.point(start, model.state_names),
@@ -109,8 +117,8 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
         control_names=model.control_names,
         final_time=Box([k["final_time"][0]], [k["final_time"][1]]),
         state_bounds=state_bounds,
-        control_bounds=torque_box(joints, limits, model.nu),
-        guess=athlete_guess(model, cfg),
+        control_bounds=torque_box(joints, limits, model.nu) if torque is None else Box(-np.ones(model.nu), np.ones(model.nu)),
+        guess=guess if guess is not None else athlete_guess(model, cfg),
         path_constraints=path,
         terminal_constraints=terminal_constraints,
         outputs=outputs,
@@ -120,6 +128,7 @@ def athlete_kick(cfg: dict) -> OptimalControlProblem:
     )
     problem.report = functools.partial(kick_report, cfg, model, problem)
     problem.geometry = athlete_geometry(cfg, model, joints, limits, problem.control_bounds)  # for the views (kickocp.kicks.geometry)
+    problem.torque = torque  # activations -> torques (None: the controls are the torques)
     return problem
 
 
@@ -141,6 +150,13 @@ def kick_report(cfg, model, problem, arrays, per_interval: int = 20) -> dict:
         basis = transcription.control_basis()
         coeffs = np.asarray(arrays["interval_controls"], float)
         control = np.vstack([coeffs @ np.asarray(basis(0.0)).ravel(), coeffs[-1] @ np.asarray(basis(1.0)).ravel()])
+    if getattr(problem, "torque", None) is not None:  # activations: the torques they give
+        control = np.asarray(problem.torque.map(len(t))(state.T, np.asarray(control).T)).T
+        # The torques at the nodes, each interval's activation from its start node (the last one's
+        # at the end): the result's ``torque`` array (its ``control`` are the activations).
+        nodes, a = np.asarray(arrays["state"], float), np.asarray(arrays["interval_controls"], float)[:, :, 0]
+        a = np.vstack([a, a[-1:]])
+        arrays["torque"] = np.asarray(problem.torque.map(len(nodes))(nodes.T, a.T)).T
     if model.nq == 5:  # CVODES between nodes keeps |w| = 1 to its tolerance; rounding removed
         state[:, :4] /= np.linalg.norm(state[:, :4], axis=1, keepdims=True)
     toe_position, toe_velocity = toe_functions(model)
