@@ -309,6 +309,7 @@ def main(argv=None) -> int:
     from .config import ConfigError
 
     try:
+        __import__("kickocp.threads").threads.limit_process()  # BLAS on KICKOCP_BLAS_THREADS (default 1)
         return {"solve": _solve, "sweep": _sweep, "simulate": _simulate, "animate": _animate, "plot": _plot,
                 "export": _export}[args.command](args)
     except (ConfigError, _BadInput) as exc:  # bad input only: any other error is a bug and shows its traceback

@@ -54,6 +54,7 @@ class Certificate:
     tolerance: float
     time_s: float
     direction: np.ndarray | None = None  # unit direction of most negative curvature, in x (saddles)
+    method: str = "dense"  # "structured" (KKT inertia, kickocp.structured_certificate) or "dense" (this module)
 
     def summary(self) -> dict:
         return {"verdict": self.verdict, "min_eigenvalue": self.min_eigenvalue,
@@ -61,7 +62,7 @@ class Certificate:
                 "active_constraints": self.active_constraints, "active_bounds": self.active_bounds,
                 "weakly_active": self.weakly_active, "licq": self.licq,
                 "redundant_rows": self.redundant_rows, "tolerance": self.tolerance,
-                "time_s": self.time_s}
+                "time_s": self.time_s, "method": self.method}
 
 
 class LagrangianDerivatives:

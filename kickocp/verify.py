@@ -168,13 +168,26 @@ class Certifier:
         self._derivatives = None
 
     def certificate(self, solution, parameters, bounds, settings):
+        """The structured certificate (KKT inertia, linear in N; its symbolic part built on the
+        first call and reused by every re-solve), the dense one where that cannot decide."""
         from .second_order import LagrangianDerivatives, certificate, dynamics_split
+        from .structured_certificate import StructuredCertifier
+        from .threads import blas_threads
 
         if self._derivatives is None:
-            self._derivatives = LagrangianDerivatives(self.nlp), dynamics_split(self.nlp)
+            derivatives = LagrangianDerivatives(self.nlp)
+            self._derivatives = derivatives, dynamics_split(self.nlp)
+            self._structured = StructuredCertifier(derivatives)
         derivatives, (dependent, determining) = self._derivatives
-        return certificate(derivatives, solution.x, parameters, solution.lam_g, solution.lam_x, bounds,
-                           settings["active_tol"], settings["curvature_tol"], dependent, determining)
+        x, lam_g, lam_x = solution.x, solution.lam_g, solution.lam_x
+
+        def dense():
+            return certificate(derivatives, x, parameters, lam_g, lam_x, bounds, settings["active_tol"],
+                               settings["curvature_tol"], dependent, determining)
+
+        with blas_threads():
+            return self._structured.certificate(x, parameters, lam_g, lam_x, bounds, settings["active_tol"],
+                                                settings["curvature_tol"], dense)
 
     def apply(self, result, solution, traj, parameters, bounds, settings, converged: bool):
         """``result`` with its cost re-evaluated, ``second_order`` and ``verification`` added and

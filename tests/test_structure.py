@@ -16,7 +16,8 @@ PACKAGE = Path(kickocp.__file__).parent
 
 # Low to high: a module may import its own layer and the layers below, never one above.
 LAYERS = [
-    ("foundation", ["kickocp._version", "kickocp.schema", "kickocp.lie", "kickocp.derivatives", "kickocp.progress"]),
+    ("foundation", ["kickocp._version", "kickocp.schema", "kickocp.lie", "kickocp.derivatives", "kickocp.progress",
+                    "kickocp.threads", "kickocp.block_ldl"]),
     ("models", ["kickocp.models"]),                    # mechanics only: no problem, no solver
     ("problem", ["kickocp.problem"]),                  # the OCP data types
     ("integrators", ["kickocp.integrators"]),          # every integration scheme
@@ -25,7 +26,7 @@ LAYERS = [
     ("families", ["kickocp.kicks"]),                   # config sections + builders per problem family
     ("config", ["kickocp.config"]),                    # shared sections, resolve, overrides
     ("result", ["kickocp.result", "kickocp.folders"]),  # the Result data class, its files and folders
-    ("verification", ["kickocp.second_order", "kickocp.verify", "kickocp.escape"]),  # what "solved" is checked against
+    ("verification", ["kickocp.second_order", "kickocp.structured_certificate", "kickocp.verify", "kickocp.escape"]),  # what "solved" is checked against
     ("direct", ["kickocp.solve"]),                     # the direct method
     ("indirect", ["kickocp.indirect"]),                # shooting, warm-started by the direct method
     ("simulation", ["kickocp.simulate", "kickocp.athlete_starts"]),  # athlete_starts: the athlete kicks' default start

@@ -32,6 +32,18 @@ _SOLVERS: OrderedDict[str, object] = OrderedDict()
 _LOCK = threading.Lock()  # a DirectSolver is not thread-safe; docs recommend one thread per worker anyway
 
 
+def dask_setup(worker):
+    """Dask's preload hook (the cluster preloads this module): the worker's BLAS on at most its
+    share of the cores, its own thread count (1 in kickocp's LocalCluster), for its lifetime."""
+    from ..threads import limit_process, thread_count
+
+    global _BLAS_LIMIT
+    _BLAS_LIMIT = limit_process(max(1, min(thread_count(), int(getattr(worker, "nthreads", 1) or 1))))
+
+
+_BLAS_LIMIT = None  # the worker's threadpoolctl limit, kept for its lifetime
+
+
 def worker_name() -> str:
     try:
         from distributed import get_worker

@@ -1,0 +1,268 @@
+"""Inertia and solves of a sparse symmetric (indefinite) matrix by block elimination in level order.
+
+A KKT matrix of an optimal-control NLP is a chain of stages: each stage's variables and rows
+couple only to the next stage's, apart from a few global columns (the free final time) that
+couple to all of them. Ordered by the levels of a breadth-first search of its graph (the
+Cuthill-McKee level structure: edges join a level only to itself and its neighbours), with the
+global columns moved to a border at the end, the matrix is block tridiagonal plus a border:
+
+    [D_0  C_0              E_0]
+    [C_0ᵀ D_1  C_1         E_1]
+    [     ...  ...   ...   ...]
+    [E_0ᵀ E_1ᵀ ...         B  ]
+
+:class:`LevelStructure` finds that ordering once from the sparsity (the symbolic part), and
+:meth:`LevelStructure.factor` eliminates the blocks in order (the numeric part). Each front (a
+block, plus the directions delayed from the one before) is diagonalised by ``eigh``, an
+orthogonal congruence (Sylvester's law: inertia unchanged); its eigen-directions with an
+eigenvalue of safe size are pivots, eliminated into the next front and the border by their
+Schur complement; directions whose eigenvalue is tiny against the front's norm are not pivoted
+on but delayed into the next front, where coupling to the next block may make them safe. So a
+singular stage block (a saddle-point block always has some) is harmless; only what is still
+tiny in the last front (with the border) makes the matrix numerically singular. The inertia is
+the count of the pivots' signs. The cost is linear in the number of blocks, cubic in their size.
+
+Numpy only (``eigh`` and matrix products on small blocks); no sparse symmetric-indefinite
+factorisation with inertia is available here (CasADi's "ldl" does not pivot, MUMPS' inertia is
+not exposed).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+DELAY_TOL = 1e-9  # an eigen-direction of a front with |eigenvalue| below this x the front's norm is delayed
+PIVOT_THRESHOLD = 1e-2  # ... and one whose |eigenvalue| is below this x its largest coupling to the rest
+
+
+def _csr(n: int, rows, cols):
+    """Adjacency lists (indptr, indices) of the symmetric graph with edges (rows, cols), no loops."""
+    rows, cols = np.asarray(rows, int), np.asarray(cols, int)
+    off = rows != cols
+    r, c = np.r_[rows[off], cols[off]], np.r_[cols[off], rows[off]]
+    key = np.unique(r * n + c)
+    r, c = np.divmod(key, n)
+    indptr = np.zeros(n + 1, int)
+    np.add.at(indptr, r + 1, 1)
+    return np.cumsum(indptr), c
+
+
+def _bfs_levels(indptr, indices, start: int, allowed: np.ndarray) -> list[np.ndarray]:
+    """Breadth-first levels from ``start`` over the ``allowed`` nodes."""
+    seen = ~allowed.copy()
+    seen[start] = True
+    levels, frontier = [], np.array([start])
+    while frontier.size:
+        levels.append(frontier)
+        counts = indptr[frontier + 1] - indptr[frontier]
+        base = np.repeat(indptr[frontier] - np.cumsum(counts) + counts, counts)
+        neighbours = indices[base + np.arange(counts.sum())]
+        neighbours = np.unique(neighbours[~seen[neighbours]])
+        seen[neighbours] = True
+        frontier = neighbours
+    return levels
+
+
+def level_order(n: int, rows, cols, border: np.ndarray) -> list[np.ndarray]:
+    """Cuthill-McKee levels of the graph without the ``border`` nodes, every component in turn,
+    each from a pseudo-peripheral node (the far end of a search from a node of least degree)."""
+    indptr, indices = _csr(n, rows, cols)
+    degree = np.diff(indptr)
+    remaining = ~border.copy()
+    levels: list[np.ndarray] = []
+    while remaining.any():
+        candidates = np.flatnonzero(remaining)
+        start = int(candidates[np.argmin(degree[candidates])])
+        far = _bfs_levels(indptr, indices, start, remaining)[-1]
+        start = int(far[np.argmin(degree[far])])
+        component = _bfs_levels(indptr, indices, start, remaining)
+        for level in component:
+            remaining[level] = False
+        levels.extend(component)
+    return levels
+
+
+@dataclass
+class Inertia:
+    positive: int
+    negative: int
+    zero: int  # directions still tiny in the last front: the matrix is numerically singular
+
+
+class LevelStructure:
+    """The block ordering of one sparsity pattern (n nodes, entries at (rows, cols), either
+    triangle or both) and the index maps that assemble its blocks from the entries' values.
+
+    ``border``: nodes to order last (dense coupling); ``min_block``: consecutive levels are
+    merged into blocks of at least this many nodes (fewer, larger fronts: less Python per node).
+    """
+
+    def __init__(self, n: int, rows, cols, border=None, min_block: int = 48):
+        rows, cols = np.asarray(rows, int), np.asarray(cols, int)
+        border = np.zeros(n, bool) if border is None else np.asarray(border, bool)
+        blocks, current = [], []
+        for level in level_order(n, rows, cols, border):
+            current.append(level)
+            if sum(map(len, current)) >= min_block:
+                blocks.append(np.concatenate(current))
+                current = []
+        if current:
+            blocks.append(np.concatenate(current))
+        self.n = n
+        self.blocks = blocks
+        self.border = np.flatnonzero(border)
+        self.block_of = np.full(n, len(blocks), int)  # the border is "block" len(blocks)
+        self.local = np.zeros(n, int)
+        for k, nodes in enumerate(blocks):
+            self.block_of[nodes] = k
+            self.local[nodes] = np.arange(len(nodes))
+        self.local[self.border] = np.arange(len(self.border))
+        sizes = np.array([len(b) for b in blocks] + [len(self.border)])
+        self.sizes = sizes
+        nb = len(self.border)
+        # Flat storage: D_k (s_k x s_k), C_k (s_k x s_{k+1}), E_k (s_k x nb), then B (nb x nb).
+        s, s_next = sizes[:-1], np.r_[sizes[1:-1], 0]
+        self._d_off = np.r_[0, np.cumsum(s * s)]
+        self._c_off = self._d_off[-1] + np.r_[0, np.cumsum(s * s_next)]
+        self._e_off = self._c_off[-1] + np.r_[0, np.cumsum(s * nb)]
+        self._b_off = self._e_off[-1]
+        self.storage = int(self._b_off + nb * nb)
+        # entries: both orientations, kept where they land in stored blocks
+        r, c = np.r_[rows, cols[rows != cols]], np.r_[cols, rows[rows != cols]]
+        self._source = np.r_[np.arange(len(rows)), np.flatnonzero(rows != cols)]
+        slot, keep = self._slots(r, c)
+        self._slot, self._source = slot[keep], self._source[keep]
+        self.diagonal_slot = self._slots(np.arange(n), np.arange(n))[0]
+
+    def _slots(self, r, c):
+        """Flat storage position of entries (r, c), and whether that orientation is stored."""
+        br, bc = self.block_of[r], self.block_of[c]
+        lr, lc = self.local[r], self.local[c]
+        nblocks, nb = len(self.blocks), len(self.border)
+        s = self.sizes
+        slot = np.zeros(len(r), int)
+        keep = np.zeros(len(r), bool)
+        same = (br == bc) & (br < nblocks)
+        slot[same] = self._d_off[br[same]] + lr[same] * s[br[same]] + lc[same]
+        nxt = (bc == br + 1) & (bc < nblocks)
+        slot[nxt] = self._c_off[br[nxt]] + lr[nxt] * s[bc[nxt]] + lc[nxt]
+        bord = (br < nblocks) & (bc == nblocks)
+        slot[bord] = self._e_off[br[bord]] + lr[bord] * nb + lc[bord]
+        bb = (br == nblocks) & (bc == nblocks)
+        slot[bb] = self._b_off + lr[bb] * nb + lc[bb]
+        keep = same | nxt | bord | bb
+        far = (br < nblocks) & (bc < nblocks) & (np.abs(br - bc) > 1)
+        if far.any():
+            raise ValueError("the level structure is not block tridiagonal")  # cannot happen for BFS levels
+        return slot, keep
+
+    def assemble(self, values, diagonal=None) -> np.ndarray:
+        """Flat block storage of the matrix with these entry values (in the order of the
+        ``rows, cols`` given at construction; duplicates summed) plus ``diagonal`` (per node)."""
+        flat = np.bincount(self._slot, weights=np.asarray(values, float)[self._source], minlength=self.storage)
+        if diagonal is not None:
+            flat[self.diagonal_slot] += diagonal
+        return flat
+
+    def _views(self, flat):
+        s, nb = self.sizes, len(self.border)
+        D = [flat[self._d_off[k]:self._d_off[k + 1]].reshape(s[k], s[k]) for k in range(len(self.blocks))]
+        C = [flat[self._c_off[k]:self._c_off[k + 1]].reshape(s[k], s[k + 1] if k + 1 < len(self.blocks) else 0)
+             for k in range(len(self.blocks))]
+        E = [flat[self._e_off[k]:self._e_off[k + 1]].reshape(s[k], nb) for k in range(len(self.blocks))]
+        return D, C, E, flat[self._b_off:].reshape(nb, nb)
+
+    def factor(self, flat) -> "BlockFactors":
+        """Eliminate the blocks of the assembled matrix ``flat`` (a copy is modified)."""
+        flat = np.array(flat, float)
+        # Tiny is judged against the front and against the whole matrix: a front whose entries
+        # all cancelled to rounding level is not a pivot of its own size.
+        global_scale = float(np.max(np.abs(flat), initial=0.0))
+        D, C, E, B = self._views(flat)
+        fronts = []
+        positive = negative = 0
+        lam_b, cb, eb = np.zeros(0), None, np.zeros((0, len(self.border)))
+        for k in range(len(self.blocks)):
+            nbad = lam_b.size
+            if nbad:
+                F = np.block([[np.diag(lam_b), cb], [cb.T, D[k]]])
+                Ef = np.vstack([eb, E[k]])
+                Cf = np.vstack([np.zeros((nbad, C[k].shape[1])), C[k]])
+            else:
+                F, Ef, Cf = D[k], E[k], C[k]
+            lam, Q = np.linalg.eigh((F + F.T) / 2)
+            norm = float(np.max(np.abs(lam), initial=0.0))
+            Cp, Ep = Q.T @ Cf, Q.T @ Ef
+            # threshold pivoting: a pivot is taken when it is not small against its coupling to
+            # what is left (bounded growth of the Schur complement), else delayed
+            coupling = np.maximum(np.max(np.abs(Cp), axis=1, initial=0.0), np.max(np.abs(Ep), axis=1, initial=0.0))
+            good = (np.abs(lam) > DELAY_TOL * max(norm, global_scale, 1e-300)) & (np.abs(lam) >= PIVOT_THRESHOLD * coupling)
+            positive += int(np.sum(lam[good] > 0))
+            negative += int(np.sum(lam[good] < 0))
+            lg = lam[good]
+            Cg, Eg = Cp[good], Ep[good]
+            Cs, Es = Cg / lg[:, None], Eg / lg[:, None]
+            if k + 1 < len(self.blocks):
+                D[k + 1] -= Cg.T @ Cs
+                E[k + 1] -= Cg.T @ Es
+            B -= Eg.T @ Es
+            fronts.append((nbad, Q, good, lg, Cg, Eg))
+            lam_b, cb, eb = lam[~good], Cp[~good], Ep[~good]
+        nbad = lam_b.size
+        last = np.block([[np.diag(lam_b), eb], [eb.T, B]]) if nbad else B
+        lam, Q = np.linalg.eigh((last + last.T) / 2) if last.size else (np.zeros(0), np.zeros((0, 0)))
+        scale = max([float(np.max(np.abs(f[3]), initial=0.0)) for f in fronts] + [float(np.max(np.abs(lam), initial=0.0)), global_scale, 1e-300])
+        tiny = np.abs(lam) <= DELAY_TOL * scale
+        inertia = Inertia(positive + int(np.sum(lam[~tiny] > 0)), negative + int(np.sum(lam[~tiny] < 0)), int(tiny.sum()))
+        return BlockFactors(self, fronts, nbad, lam, Q, inertia)
+
+
+@dataclass
+class BlockFactors:
+    structure: LevelStructure
+    fronts: list
+    last_delayed: int
+    last_eigenvalues: np.ndarray
+    last_vectors: np.ndarray
+    inertia: Inertia
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """``K⁻¹ rhs`` (rhs: n or n x k, in node order); K must be nonsingular (inertia.zero == 0)."""
+        st = self.structure
+        r = np.array(rhs, float)
+        vector = r.ndim == 1
+        r = r.reshape(st.n, -1)
+        rB = r[st.border].copy()
+        work = [r[nodes].copy() for nodes in st.blocks]
+        carried = np.zeros((0, r.shape[1]))
+        scaled = []
+        for k, (nbad, Q, good, lg, Cg, Eg) in enumerate(self.fronts):
+            rp = Q.T @ (np.vstack([carried, work[k]]) if nbad else work[k])
+            y = rp[good] / lg[:, None]
+            if k + 1 < len(work):
+                work[k + 1] -= Cg.T @ y
+            rB -= Eg.T @ y
+            scaled.append(y)
+            carried = rp[~good]
+        lam, Q = self.last_eigenvalues, self.last_vectors
+        tail = np.vstack([carried, rB])
+        xl = Q @ ((Q.T @ tail) / lam[:, None]) if lam.size else tail
+        xB = xl[self.last_delayed:]
+        x_delayed = xl[:self.last_delayed]
+        out = np.zeros_like(r)
+        out[st.border] = xB
+        x_next = None
+        for k in range(len(self.fronts) - 1, -1, -1):
+            nbad, Q, good, lg, Cg, Eg = self.fronts[k]
+            coupled = Eg @ xB
+            if x_next is not None:
+                coupled = coupled + Cg @ x_next
+            xp = np.zeros((Q.shape[0], r.shape[1]))
+            xp[good] = scaled[k] - coupled / lg[:, None]
+            xp[~good] = x_delayed
+            xf = Q @ xp
+            out[st.blocks[k]] = xf[nbad:]
+            x_next, x_delayed = xf[nbad:], xf[:nbad]
+        return out.ravel() if vector else out

@@ -1,0 +1,144 @@
+"""The second-order certificate in O(N): the inertia of the KKT matrix on the active set.
+
+With A the active constraint rows (equalities and strongly active inequalities) restricted to the
+variables that no active bound fixes, of full row rank m, and Z an orthonormal basis of its null
+space, the KKT matrix ``K(σ) = [[H - σ I, Aᵀ], [A, 0]]`` has the inertia of ``Zᵀ H Z - σ I`` plus
+``(m, m, 0)`` (Sylvester's law of inertia with the Haynsworth inertia additivity of the Schur
+complement). So ``K(tol)`` nonsingular with exactly m negative eigenvalues proves every
+eigenvalue of the reduced Hessian above ``tol``: the strict local minimum, from one sparse
+factorisation (:mod:`kickocp.block_ldl`), linear in N. Nonsingular K also proves that A has full
+row rank (LICQ on those rows).
+
+Bound-fixed variables and inactive rows are decoupled by value, not by changing the pattern:
+their off-diagonal entries are zeroed and their diagonal set to +1 (each adds one known positive
+eigenvalue), so the sparsity and the block ordering are those of the NLP, built once
+(:class:`StructuredCertifier`) and reused by every re-solve. An active row that only touches
+fixed variables is redundant with those bounds (an initial-state row of a variable at its
+bound); it is decoupled too and counted in ``redundant_rows``, which also clears ``licq``.
+
+``tol`` is ``curvature_tol`` times a bound on the reduced Hessian's norm (the largest absolute
+row sum of H on the free variables, at least the largest |eigenvalue| the dense method scales
+by), so a "strict local minimum" here is one of the dense method too. Any other count (an
+eigenvalue below ``tol``: a saddle or a degenerate point, or a singular K) is decided by the
+dense method (:func:`kickocp.second_order.certificate`), which also gives the saddle's
+negative-curvature direction that the escape needs; the certificate says which method decided.
+
+The smallest eigenvalue: the Rayleigh-Ritz values of H on a block Krylov space of the
+shift-inverted reduced Hessian, ``T = Z (Zᵀ H Z - tol I)⁻¹ Zᵀ``, applied by solves with the
+stored factors (``K(tol) [x; y] = [v; 0]`` gives ``x = T v``). Those Ritz vectors lie in the
+tangent space, so the smallest Ritz value is an upper bound on the smallest eigenvalue, and the
+shift-invert space converges to it first: its sign is proven (positive), its size an estimate.
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from .block_ldl import LevelStructure
+from .second_order import Certificate, _active
+
+ZERO_ROW = 1e-14  # an active row below this (relative) on the free variables is redundant (as the dense method)
+KRYLOV_BLOCK = 4  # start vectors of the block Krylov space
+KRYLOV_STEPS = 3  # solves (each with KRYLOV_BLOCK right-hand sides)
+
+
+def _border(n_var: int, degree: np.ndarray) -> np.ndarray:
+    """Variables coupled to a large part of the NLP (the free final time): ordered last."""
+    threshold = max(64.0, 16.0 * float(np.median(degree)))
+    border = degree > threshold
+    border[n_var:] = False
+    return border
+
+
+class StructuredCertifier:
+    """The symbolic part (the KKT pattern's block ordering) for one NLP's derivative functions."""
+
+    def __init__(self, derivatives, min_block: int = 48):
+        t0 = time.perf_counter()
+        self._jac, self._hess = derivatives._jac, derivatives._hess
+        jsp, hsp = self._jac.sparsity_out(1), self._hess.sparsity_out(0)
+        self.n, self.ng = jsp.size2(), jsp.size1()
+        self._jr, self._jc = (np.asarray(a, int) for a in jsp.get_triplet())
+        self._hr, self._hc = (np.asarray(a, int) for a in hsp.get_triplet())
+        n = self.n
+        rows = np.r_[self._hr, self._jr + n]
+        cols = np.r_[self._hc, self._jc]
+        degree = np.bincount(np.r_[rows, cols], minlength=n + self.ng)
+        self.structure = LevelStructure(n + self.ng, rows, cols, _border(n, degree), min_block)
+        self._off = self._hr != self._hc
+        self.build_time_s = time.perf_counter() - t0
+
+    def certificate(self, x, p, lam_g, lam_x, bounds: dict, active_tol: float = 1e-6,
+                    curvature_tol: float = 1e-8, dense=None) -> Certificate:
+        """The verdict; ``dense()`` (no arguments) computes the dense certificate where this one
+        cannot decide."""
+        t0 = time.perf_counter()
+        x, lam_g, lam_x = (np.asarray(v, float).ravel() for v in (x, lam_g, lam_x))
+        g, J = self._jac(x, p)
+        g = np.asarray(g).ravel()
+        jv = np.asarray(J.nonzeros(), float)
+        hv = np.asarray(ca.DM(self._hess(x, p, 1.0, lam_g)).nonzeros(), float)
+        rows, weak_g = _active(g, bounds["lbg"], bounds["ubg"], lam_g, active_tol)
+        fixed, weak_x = _active(x, bounds["lbx"], bounds["ubx"], lam_x, active_tol)
+        free = ~fixed
+        jv = np.where(rows[self._jr] & free[self._jc], jv, 0.0)
+        # A row whose entries on the free variables are rounding noise (a Radau end-point row
+        # of a variable at its bound has weights ~1e-16 on the others) only restates bounds.
+        row_max = np.zeros(self.ng)
+        np.maximum.at(row_max, self._jr, np.abs(jv))
+        touches_free = row_max > ZERO_ROW * max(1.0, float(np.max(row_max, initial=0.0)))
+        coupled = rows & touches_free
+        redundant = int(np.sum(rows & ~touches_free))
+        m = int(coupled.sum())
+        hv = np.where(free[self._hr] & free[self._hc], hv, 0.0)
+        # |row| sums of the symmetric H on the free variables: a bound on its 2-norm
+        absolute = np.abs(hv)
+        row_sums = np.bincount(self._hr, absolute, self.n) + np.bincount(self._hc[self._off], absolute[self._off], self.n)
+        scale = max(float(np.max(row_sums, initial=0.0)), 1e-300)
+        tol = curvature_tol * scale
+        diagonal = np.r_[np.where(free, -tol, 1.0), np.where(coupled, 0.0, 1.0)]
+        try:
+            factors = self.structure.factor(self.structure.assemble(np.r_[hv, jv], diagonal))
+            undecided = bool(factors.inertia.zero or factors.inertia.negative != m)
+        except np.linalg.LinAlgError:  # eigh did not converge on a front (non-finite values)
+            undecided = True
+        tangent = int(free.sum()) - m
+        weak = int(weak_g.sum() + weak_x.sum())
+        if undecided:
+            if dense is None:
+                raise np.linalg.LinAlgError("the structured certificate cannot decide and no dense method was given")
+            cert = dense()
+            cert.method = "dense"
+            cert.time_s = time.perf_counter() - t0
+            return cert
+        smallest = self._smallest(factors, hv, free, tangent) if tangent else float("inf")
+        return Certificate("strict local minimum", smallest, 0, tangent, int(rows.sum()), int(fixed.sum()), weak,
+                           redundant == 0, redundant, tol, time.perf_counter() - t0, None, "structured")
+
+    def _smallest(self, factors, hv, free, tangent: int) -> float:
+        """The smallest Ritz value of H on the shift-invert block Krylov space (an upper bound on
+        the smallest eigenvalue of the reduced Hessian)."""
+        n, total = self.n, self.structure.n
+        width = min(KRYLOV_BLOCK, tangent)
+        rng = np.random.default_rng(0)  # deterministic: the same start for every certificate
+        block = np.zeros((total, width))
+        block[:n][free] = rng.standard_normal((int(free.sum()), width))
+        spaces = []
+        for _ in range(min(KRYLOV_STEPS, max(1, tangent // width))):
+            block = factors.solve(block)
+            block[n:] = 0.0  # the multiplier part: the next right-hand side is [v; 0]
+            block, _ = np.linalg.qr(block)
+            spaces.append(block[:n])
+        S, _ = np.linalg.qr(np.hstack(spaces))
+        HS = self._hessian_times(hv, S)
+        ritz = np.linalg.eigvalsh((S.T @ HS + HS.T @ S) / 2)
+        return float(ritz[0])
+
+    def _hessian_times(self, hv, V):
+        """Full (symmetric) H, from its upper triangle's values, times V."""
+        off = self._off
+        rows, cols, values = np.r_[self._hr, self._hc[off]], np.r_[self._hc, self._hr[off]], np.r_[hv, hv[off]]
+        return np.column_stack([np.bincount(rows, values * V[cols, j], self.n) for j in range(V.shape[1])])
