@@ -33,6 +33,7 @@ shift-invert space converges to it first: its sign is proven (positive), its siz
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -42,7 +43,22 @@ from .second_order import Certificate, _active
 
 ZERO_ROW = 1e-14  # an active row below this (relative) on the free variables is redundant (as the dense method)
 KRYLOV_BLOCK = 4  # start vectors of the block Krylov space
-KRYLOV_STEPS = 3  # solves (each with KRYLOV_BLOCK right-hand sides)
+KRYLOV_STEPS = 2  # solves (each with KRYLOV_BLOCK right-hand sides)
+
+
+@dataclass
+class ActiveKKT:
+    """The active set's KKT values: H and J nonzeros with decoupled entries zeroed, the free
+    variables, the coupled (active, not redundant) rows, counts, and the curvature tolerance."""
+
+    hv: np.ndarray
+    jv: np.ndarray
+    free: np.ndarray
+    coupled: np.ndarray
+    active_rows: int
+    redundant: int
+    weakly_active: int
+    tol: float
 
 
 def _border(n_var: int, degree: np.ndarray) -> np.ndarray:
@@ -71,11 +87,9 @@ class StructuredCertifier:
         self._off = self._hr != self._hc
         self.build_time_s = time.perf_counter() - t0
 
-    def certificate(self, x, p, lam_g, lam_x, bounds: dict, active_tol: float = 1e-6,
-                    curvature_tol: float = 1e-8, dense=None) -> Certificate:
-        """The verdict; ``dense()`` (no arguments) computes the dense certificate where this one
-        cannot decide."""
-        t0 = time.perf_counter()
+    def active_kkt(self, x, p, lam_g, lam_x, bounds: dict, active_tol: float = 1e-6,
+                   curvature_tol: float = 1e-8) -> "ActiveKKT":
+        """The KKT matrix's values on the active set at ``(x, λ)`` (the numeric part)."""
         x, lam_g, lam_x = (np.asarray(v, float).ravel() for v in (x, lam_g, lam_x))
         g, J = self._jac(x, p)
         g = np.asarray(g).ravel()
@@ -91,32 +105,46 @@ class StructuredCertifier:
         np.maximum.at(row_max, self._jr, np.abs(jv))
         touches_free = row_max > ZERO_ROW * max(1.0, float(np.max(row_max, initial=0.0)))
         coupled = rows & touches_free
-        redundant = int(np.sum(rows & ~touches_free))
-        m = int(coupled.sum())
         hv = np.where(free[self._hr] & free[self._hc], hv, 0.0)
         # |row| sums of the symmetric H on the free variables: a bound on its 2-norm
         absolute = np.abs(hv)
         row_sums = np.bincount(self._hr, absolute, self.n) + np.bincount(self._hc[self._off], absolute[self._off], self.n)
         scale = max(float(np.max(row_sums, initial=0.0)), 1e-300)
-        tol = curvature_tol * scale
-        diagonal = np.r_[np.where(free, -tol, 1.0), np.where(coupled, 0.0, 1.0)]
+        return ActiveKKT(hv, jv, free, coupled, int(rows.sum()), int(np.sum(rows & ~touches_free)),
+                         int(weak_g.sum() + weak_x.sum()), curvature_tol * scale)
+
+    def factor(self, kkt: "ActiveKKT", shift: float):
+        """The factors of ``K(shift)`` and ``#{reduced-Hessian eigenvalues < shift}``, the count
+        None where K(shift) is singular (LICQ fails, or an eigenvalue at the shift)."""
+        diagonal = np.r_[np.where(kkt.free, -shift, 1.0), np.where(kkt.coupled, 0.0, 1.0)]
         try:
-            factors = self.structure.factor(self.structure.assemble(np.r_[hv, jv], diagonal))
-            undecided = bool(factors.inertia.zero or factors.inertia.negative != m)
+            factors = self.structure.factor(self.structure.assemble(np.r_[kkt.hv, kkt.jv], diagonal))
         except np.linalg.LinAlgError:  # eigh did not converge on a front (non-finite values)
-            undecided = True
-        tangent = int(free.sum()) - m
-        weak = int(weak_g.sum() + weak_x.sum())
-        if undecided:
+            return None, None
+        m = int(kkt.coupled.sum())
+        if factors.inertia.zero or factors.inertia.negative < m:
+            return factors, None
+        return factors, factors.inertia.negative - m
+
+    def certificate(self, x, p, lam_g, lam_x, bounds: dict, active_tol: float = 1e-6,
+                    curvature_tol: float = 1e-8, dense=None) -> Certificate:
+        """The verdict; ``dense()`` (no arguments) computes the dense certificate where this one
+        cannot decide."""
+        t0 = time.perf_counter()
+        kkt = self.active_kkt(x, p, lam_g, lam_x, bounds, active_tol, curvature_tol)
+        factors, below = self.factor(kkt, kkt.tol)
+        if below != 0:  # a saddle, a degenerate point, or K singular: the dense method decides
             if dense is None:
                 raise np.linalg.LinAlgError("the structured certificate cannot decide and no dense method was given")
             cert = dense()
             cert.method = "dense"
             cert.time_s = time.perf_counter() - t0
             return cert
-        smallest = self._smallest(factors, hv, free, tangent) if tangent else float("inf")
-        return Certificate("strict local minimum", smallest, 0, tangent, int(rows.sum()), int(fixed.sum()), weak,
-                           redundant == 0, redundant, tol, time.perf_counter() - t0, None, "structured")
+        tangent = int(kkt.free.sum()) - int(kkt.coupled.sum())
+        smallest = self._smallest(factors, kkt.hv, kkt.free, tangent) if tangent else float("inf")
+        return Certificate("strict local minimum", smallest, 0, tangent, kkt.active_rows, int((~kkt.free).sum()),
+                           kkt.weakly_active, kkt.redundant == 0, kkt.redundant, kkt.tol, time.perf_counter() - t0,
+                           None, "structured")
 
     def _smallest(self, factors, hv, free, tangent: int) -> float:
         """The smallest Ritz value of H on the shift-invert block Krylov space (an upper bound on

@@ -1,0 +1,249 @@
+"""The structured second-order certificate (issue 19) against the dense one, its oracle.
+
+The block elimination's inertia is checked against numpy's eigvalsh on random banded KKT
+matrices (singular pivot blocks included); the certificate against the dense null-space
+method (kickocp.second_order.certificate) on small NLPs with known answers and on shipped
+configs: same verdict, same number of negative directions, same sign and order of magnitude of
+the smallest eigenvalue (the structured one is a Ritz value: an upper bound). BLAS threads: the
+limit is checked inside the certificate.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from kickocp import block_ldl, threads
+from kickocp.config import load_config, with_values
+from kickocp.nlp import NLP
+from kickocp.second_order import LagrangianDerivatives, certificate, dynamics_split
+from kickocp.solve import DirectSolver
+from kickocp.structured_certificate import StructuredCertifier
+
+
+# --- the factorisation --------------------------------------------------------------------------
+def _random_kkt(rng, singular_blocks: bool, border: bool):
+    """A banded KKT matrix [[H, Aᵀ], [A, 0]] in a random node order, H zero on a stretch (its
+    stage blocks singular there) when ``singular_blocks``, one dense border column if ``border``."""
+    nv = int(rng.integers(6, 70))
+    m = int(rng.integers(0, nv))
+    bw = int(rng.integers(1, 5))
+    H = np.zeros((nv, nv))
+    for i in range(nv):
+        for j in range(i, min(nv, i + bw)):
+            if rng.random() < 0.6:
+                H[i, j] = H[j, i] = rng.normal()
+    if singular_blocks:
+        a = int(rng.integers(0, nv // 2))
+        H[a:a + nv // 3] = 0.0
+        H[:, a:a + nv // 3] = 0.0
+    A = np.zeros((m, nv))
+    for r in range(m):
+        c = int(r * nv / max(m, 1))
+        A[r, c:c + bw] = rng.normal(size=len(range(c, min(nv, c + bw))))
+    K = np.block([[H, A.T], [A, np.zeros((m, m))]])
+    n = K.shape[0]
+    is_border = np.zeros(n, bool)
+    if border:
+        column = rng.normal(size=n) * (rng.random(n) < 0.5)
+        K[0, :], K[:, 0] = column, column
+        is_border[0] = True
+    order = rng.permutation(n)
+    return K[order][:, order], is_border[order]
+
+
+def _inertia(K):
+    ev = np.linalg.eigvalsh(K)
+    tol = 1e-9 * max(np.abs(ev).max(), 1e-300)
+    return int((ev > tol).sum()), int((ev < -tol).sum()), int((np.abs(ev) <= tol).sum())
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_block_elimination_counts_the_inertia_of_eigvalsh(seed):
+    rng = np.random.default_rng(seed)
+    checked = singular = 0
+    for trial in range(40):
+        K, border = _random_kkt(rng, singular_blocks=trial % 2 == 0, border=trial % 3 == 0)
+        rows, cols = np.nonzero(np.triu(K))
+        structure = block_ldl.LevelStructure(K.shape[0], rows, cols, border, min_block=int(rng.integers(1, 16)))
+        factors = structure.factor(structure.assemble(K[rows, cols]))
+        got = factors.inertia
+        positive, negative, zero = _inertia(K)
+        if zero:  # singular K: detected as singular (the exact zero count is rounding's business)
+            singular += 1
+            assert got.zero > 0
+            continue
+        checked += 1
+        assert (got.positive, got.negative, got.zero) == (positive, negative, 0)
+        rhs = rng.normal(size=(K.shape[0], 2))
+        x = factors.solve(rhs)
+        assert np.linalg.norm(K @ x - rhs) <= 1e-8 * np.linalg.cond(K) * np.linalg.norm(rhs)
+    assert checked >= 10 and singular >= 1  # both kinds were met
+
+
+def test_delayed_directions_carry_a_zero_stage_block_into_the_next_front():
+    """A chain whose every other block is all zero (rows without variables of their own): each
+    such front is delayed whole, and the inertia is still that of eigvalsh."""
+    rng = np.random.default_rng(7)
+    n = 40
+    K = np.zeros((n, n))
+    for i in range(0, n - 1, 2):  # even nodes: variables with curvature; odd: rows
+        K[i, i] = rng.normal()
+        K[i, i + 1] = K[i + 1, i] = rng.normal()
+        if i + 2 < n:
+            K[i + 1, i + 2] = K[i + 2, i + 1] = rng.normal()
+    rows, cols = np.nonzero(np.triu(K))
+    structure = block_ldl.LevelStructure(n, rows, cols, min_block=1)
+    got = structure.factor(structure.assemble(K[rows, cols])).inertia
+    assert (got.positive, got.negative, got.zero) == _inertia(K)
+
+
+# --- small NLPs with known answers ---------------------------------------------------------------
+def _small_nlp(quadratic: float, quartic: float):
+    """min x z + quadratic y^2 + quartic y^4 - w^2  s.t.  x - z = 0,  w <= 1 (test_verify's NLP:
+    tangent space (1, 0, 1, 0)/sqrt 2 and (0, 1, 0, 0) at w = 1, curvatures 1 and 2 quadratic +
+    12 quartic y^2)."""
+    nlp = NLP()
+    v = nlp.variable("v", 4, 1, upper=[np.inf, np.inf, np.inf, 1.0])
+    nlp.parameter("problem", [0.0])
+    nlp.constrain("link", v[0] - v[2])
+    nlp.minimize(v[0] * v[2] + quadratic * v[1] ** 2 + quartic * v[1] ** 4 - v[3] ** 2)
+    return nlp
+
+
+@pytest.mark.parametrize("quadratic, quartic, y, verdict, smallest, negative", [
+    (-1.0, 0.5, 1.0, "strict local minimum", 1.0, 0),
+    (-1.0, 0.5, 0.0, "saddle", -2.0, 1),
+    (0.0, 1.0, 0.0, "degenerate", 0.0, 0),
+    (2.0, 0.0, 0.0, "strict local minimum", 1.0, 0),  # curvatures 1 and 4
+])
+def test_small_nlps_with_a_known_minimum_saddle_and_degenerate_point(quadratic, quartic, y, verdict, smallest, negative):
+    nlp = _small_nlp(quadratic, quartic)
+    d = LagrangianDerivatives(nlp)
+    point, lam_g, lam_x = np.array([0.0, y, 0.0, 1.0]), np.zeros(1), np.array([0, 0, 0, 2.0])
+    oracle = certificate(d, point, [0.0], lam_g, lam_x, nlp.bounds())
+    structured = StructuredCertifier(d)
+    cert = structured.certificate(point, [0.0], lam_g, lam_x, nlp.bounds(), dense=lambda: certificate(
+        d, point, [0.0], lam_g, lam_x, nlp.bounds()))
+    assert cert.verdict == oracle.verdict == verdict
+    assert cert.negative_directions == oracle.negative_directions == negative
+    assert cert.tangent_dimension == oracle.tangent_dimension == 2
+    assert cert.method == ("structured" if verdict == "strict local minimum" else "dense")
+    assert cert.min_eigenvalue == pytest.approx(smallest, abs=1e-9)
+    kkt = structured.active_kkt(point, [0.0], lam_g, lam_x, nlp.bounds())
+    # the saddle count from the inertia alone, at the shifts -tol and +tol
+    assert structured.factor(kkt, -kkt.tol)[1] == negative
+    below_tol = structured.factor(kkt, kkt.tol)[1]
+    assert below_tol == (0 if verdict == "strict local minimum" else 1)  # the zero curvature is below +tol
+    if verdict == "saddle":
+        assert abs(abs(cert.direction[1]) - 1) < 1e-12
+
+
+# --- shipped configs against the dense oracle ------------------------------------------------
+def _compare(solver: DirectSolver, method: str | None = "structured"):
+    """The solver's certificate against the dense one at the same point."""
+    sol, b, p = solver.solution, solver._bounds, solver._parameters
+    d = LagrangianDerivatives(solver.nlp)
+    dep, det = dynamics_split(solver.nlp)
+    oracle = certificate(d, sol.x, p, sol.lam_g, sol.lam_x, b, dependent=dep, determining=det)
+    cert = solver.certificate
+    if method:
+        assert cert.method == method
+    assert cert.verdict == oracle.verdict
+    assert cert.negative_directions == oracle.negative_directions
+    assert cert.tangent_dimension == oracle.tangent_dimension
+    assert np.sign(cert.min_eigenvalue) == np.sign(oracle.min_eigenvalue)
+    if cert.method == "structured":  # a Ritz value: above the smallest eigenvalue, and near it
+        assert oracle.min_eigenvalue * (1 - 1e-6) <= cert.min_eigenvalue < 3 * oracle.min_eigenvalue
+    return cert, oracle
+
+
+@pytest.mark.parametrize("path, method, N, how", [
+    ("configs/planar_front_kick.toml", "collocation", 30, "structured"),
+    ("configs/planar_front_kick.toml", "ms", 30, "structured"),
+    ("configs/planar_front_kick_thesis.toml", "collocation", 30, "structured"),
+    ("configs/planar_front_kick_thesis.toml", "ms", 20, "structured"),
+    # two active path rows are dependent there (LICQ fails): K is singular, the dense method decides
+    ("configs/planar_front_kick_region.toml", "collocation", 30, "dense"),
+    ("configs/roundhouse_kick.toml", "collocation", 20, "structured"),
+])
+def test_shipped_configs_get_the_dense_verdict(path, method, N, how):
+    solver = DirectSolver(with_values(load_config(path), {"method": {"name": method, "N": N}}), resolvable=False)
+    result = solver.solve()
+    assert result.solved
+    cert, oracle = _compare(solver, how)
+    assert result.summary["second_order"]["method"] == how
+    if how == "dense":
+        assert not oracle.licq
+
+
+@pytest.mark.slow
+def test_roundhouse_multiple_shooting_gets_the_dense_verdict():
+    solver = DirectSolver(with_values(load_config("configs/roundhouse_kick.toml"), {"method": {"name": "ms", "N": 20}}),
+                          resolvable=False)
+    assert solver.solve().solved
+    _compare(solver)
+
+
+@pytest.mark.slow
+def test_the_in_plane_roundhouse_saddle_is_counted_by_the_inertia():
+    """The embedded planar kick (test_roundhouse_solve): a saddle. The structured count at
+    σ = -tol gives the dense method's number of negative directions; the verdict and the
+    escape direction come from the dense method."""
+    from kickocp.config import resolve
+    from kickocp.starts import torus_guess
+
+    cfg = resolve({"problem": "roundhouse_kick", "target": {"hip_axis": [0.0, 1.0, 0.0], "hip_angle": math.pi / 2},
+                   "verify": {"max_escapes": 0}})
+    guess, _ = torus_guess(cfg)
+    solver = DirectSolver(cfg, guess=guess, resolvable=False)
+    solver.solve()
+    cert, oracle = _compare(solver, "dense")
+    assert cert.verdict == "saddle" and cert.direction is not None
+    structured = solver._certifier._structured
+    sol = solver.solution
+    kkt = structured.active_kkt(sol.x, solver._parameters, sol.lam_g, sol.lam_x, solver._bounds)
+    assert structured.factor(kkt, -kkt.tol)[1] == oracle.negative_directions
+
+
+# --- BLAS threads ------------------------------------------------------------------------------------
+def test_the_certificate_runs_on_the_configured_blas_threads(monkeypatch):
+    seen = []
+    factor = block_ldl.LevelStructure.factor
+
+    def recording(self, flat):
+        seen.append(threads.current_limit())
+        return factor(self, flat)
+
+    monkeypatch.setattr(block_ldl.LevelStructure, "factor", recording)
+    before = threads.current_limit()
+    solver = DirectSolver(with_values(load_config("configs/planar_front_kick.toml"), {"method": {"N": 10}}))
+    solver.solve()
+    if before is not None:
+        assert seen == [1]
+        assert threads.current_limit() == before  # restored after the certificate
+        monkeypatch.setenv(threads.ENVIRONMENT, "2")
+        solver.solve(cost={"a": 1.1})
+        assert seen[-1] == min(2, max(before, 2))
+
+
+def test_a_bad_thread_setting_is_one_clear_error(monkeypatch):
+    from kickocp.schema import ConfigError
+
+    monkeypatch.setenv(threads.ENVIRONMENT, "many")
+    with pytest.raises(ConfigError, match="KICKOCP_BLAS_THREADS"):
+        threads.thread_count()
+
+
+def test_a_dask_worker_runs_blas_on_its_share():
+    from kickocp.studies import worker
+
+    class Worker:
+        nthreads = 1
+
+    worker.dask_setup(Worker())
+    try:
+        if threads.current_limit() is not None:
+            assert threads.current_limit() == 1
+    finally:
+        worker._BLAS_LIMIT.restore_original_limits()
