@@ -69,9 +69,12 @@ def kickocp_case(method: str, N: int, refine: bool) -> dict:
         cfg["method"]["refine_from"] = 0
     r = kickocp.solve(cfg)
     s = r.summary
+    so = s.get("second_order", {})
     return {"cost": s["cost"], "iterations": s["iterations"], "build_time_s": s["build_time_s"],
             "solve_time_s": s["solve_time_s"], "solved": r.solved,
-            "coarse_iterations": s.get("coarse_start", {}).get("iterations", 0)}
+            "coarse_iterations": s.get("coarse_start", {}).get("iterations", 0),
+            "certificate_s": so.get("time_s", float("nan")), "certificate_method": so.get("method", "none"),
+            "verdict": so.get("verdict", "not computed")}
 
 
 def rockit_case(method: str, N: int) -> dict:
@@ -139,6 +142,36 @@ def end_to_end(N: int, repeat: int, out_dir: Path) -> dict:
     k, r = wall(kick, repeat), (wall(peer, repeat) if have_rockit() else np.nan)
     floor = wall([sys.executable, "-c", "import casadi"], repeat)
     return {"kickocp_s": k, "rockit_s": r, "ratio": r / k, "import_casadi_s": floor, "repeat": repeat}
+
+
+BUSY = ("import numpy as np, time\n"  # one busy process: numpy's BLAS on its default threads
+        "a = np.random.default_rng(0).random((700, 700))\n"
+        "end = time.time() + {seconds}\n"
+        "while time.time() < end:\n"
+        "    a = a @ a; a /= np.abs(a).max()\n")
+
+
+def loaded_case(N: int, repeat: int, out_dir: Path) -> dict:
+    """A whole ``kickocp solve`` with one busy process beside it (matrix products on numpy's
+    default BLAS threads, one per core), against the same command on its own."""
+    compile_bytecode()
+    kick = [sys.executable, "-m", "kickocp", "solve", "--config", str(CONFIG), "--N", str(N), "--set",
+            "verify.max_defect=1.0", "--out", str(out_dir), "-q"]
+    idle = wall(kick, repeat)
+    busy = subprocess.Popen([sys.executable, "-c", BUSY.format(seconds=60 + 10 * repeat * idle)], env=dict(os.environ))
+    try:
+        time.sleep(0.5)  # the busy process is multiplying
+        loaded = []
+        for _ in range(repeat):
+            t = time.perf_counter()
+            subprocess.run(kick, check=True, capture_output=True, env=ENV, cwd=ROOT)
+            loaded.append(time.perf_counter() - t)
+    finally:
+        busy.kill()
+        busy.wait()
+    worst = max(loaded)
+    return {"idle_s": idle, "loaded_s": float(np.median(loaded)), "loaded_worst_s": worst,
+            "ratio": float(np.median(loaded)) / idle, "repeat": repeat}
 
 
 def resolve_case(N: int, repeat: int, out_dir: Path) -> dict:
@@ -272,6 +305,8 @@ def main(argv=None) -> int:
     print(f"  roundhouse ms N={Ns[1]} ...", file=sys.stderr, flush=True)
     roundhouse = roundhouse_case(Ns[1])
     e2e = end_to_end(Ns[1], repeat, Path(args.json).with_suffix(".e2e"))
+    print(f"  loaded N={Ns[1]} ...", file=sys.stderr, flush=True)
+    loaded = loaded_case(Ns[1], min(repeat, 3), Path(args.json).with_suffix(".loaded"))
     print(f"  re-solves N={Ns[1]} ...", file=sys.stderr, flush=True)
     resolve = resolve_case(Ns[1], 5 if not args.quick else 2, Path(args.json).with_suffix(".resolve"))
     exponents = {m: fit_exponent(Ns, [row["kickocp"]["solve_time_s"] for row in rows if row["method"] == m])
@@ -280,7 +315,10 @@ def main(argv=None) -> int:
                          for m in ("collocation", "ms")}
     per_iteration = {m: fit_exponent(Ns, [row["kickocp"]["solve_time_s"] / row["kickocp"]["iterations"]
                                           for row in rows if row["method"] == m]) for m in ("collocation", "ms")}
-    report = {"machine": machine(), "rows": rows, "roundhouse": roundhouse, "end_to_end": e2e, "resolve": resolve, "solve_time_exponent": exponents, "per_iteration_exponent": per_iteration,
+    certificate_exponents = {m: fit_exponent(Ns, [row["kickocp"]["certificate_s"] for row in rows if row["method"] == m])
+                             for m in ("collocation", "ms")}
+    report = {"machine": machine(), "rows": rows, "roundhouse": roundhouse, "end_to_end": e2e, "resolve": resolve,
+              "loaded": loaded, "certificate_exponent": certificate_exponents, "solve_time_exponent": exponents, "per_iteration_exponent": per_iteration,
               "default_solve_time_exponent": default_exponents, "coarse_start": coarse_start(),
               "quick": args.quick, "note": args.note}
     if args.fatrop:
@@ -369,9 +407,34 @@ def markdown(rep: dict) -> str:
               f"iterations from the default guess) | {rs['cold_s']:.3f} s | **{rs['ratio']:.1f}x** |", "",
               f"Costs {'agree with' if rs['agree'] else 'DIFFER from'} the cold solves' to 1e-8 "
               f"(first: {rs['warm_cost']:.10f} against {rs['fresh_cost']:.10f}).", ""]
+    if rep.get("certificate_exponent"):
+        lines += certificate_markdown(rep) + [""]
     if rep.get("fatrop"):
         lines += fatrop_markdown(rep["fatrop"]) + [""]
     return "\n".join(lines)
+
+
+def certificate_markdown(rep: dict) -> list[str]:
+    """The second-order certificate's time beside Ipopt's (the one-NLP rows above), its method,
+    its fitted exponent in N, and a whole ``kickocp solve`` beside a busy process."""
+    cx, ld = rep["certificate_exponent"], rep["loaded"]
+    lines = ["## Second-order certificate", "",
+             "Every result carries a second-order certificate (docs/direct.md): the inertia of the KKT matrix on the "
+             "active set by block elimination in stage order (`structured`), the dense reduced Hessian where that "
+             "cannot decide (`dense`). Its time beside Ipopt's solve time, the rows above (one NLP from the guess):", "",
+             "| method | N | Ipopt solve | certificate | certificate / Ipopt | how | verdict |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for row in rep["rows"]:
+        k = row["kickocp"]
+        lines.append(f"| {row['method']} | {row['N']} | {k['solve_time_s']:.3f} | {k['certificate_s']:.3f} "
+                     f"| {100 * k['certificate_s'] / k['solve_time_s']:.0f} % | {k['certificate_method']} | {k['verdict']} |")
+    lines += ["", f"Fitted exponent of the certificate time in N: collocation **{cx['collocation']:.2f}**, multiple "
+              f"shooting **{cx['ms']:.2f}**.", "",
+              f"With one busy process beside it (numpy matrix products on its default BLAS threads), a whole "
+              f"`kickocp solve` (collocation, N = {rep['rows'][1]['N']}) takes {ld['loaded_s']:.2f} s (median of "
+              f"{ld['repeat']}; worst {ld['loaded_worst_s']:.2f} s) against {ld['idle_s']:.2f} s alone: "
+              f"**{ld['ratio']:.2f}x**. kickocp's own BLAS runs on one thread (`KICKOCP_BLAS_THREADS`, kickocp.threads)."]
+    return lines
 
 
 if __name__ == "__main__":

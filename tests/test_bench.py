@@ -63,3 +63,12 @@ def test_bench_table_has_its_rows_and_the_costs_kickocp_computes(tmp_path):
                else f"kickocp: build {roundhouse['build_time_s']:.2f} s")
     assert roundhouse["solved"] and written in out.read_text()
     assert roundhouse["unit_norm_error"] < 1e-12 and roundhouse["threads2_same_cost"]
+    # The certificate's time beside Ipopt's, per row, with the method that decided and its verdict.
+    text = out.read_text()
+    assert "## Second-order certificate" in text
+    for data in report["rows"]:
+        k = data["kickocp"]
+        assert k["certificate_method"] in ("structured", "dense") and k["certificate_s"] > 0
+        assert f"| {data['method']} | {data['N']} | {k['solve_time_s']:.3f} | {k['certificate_s']:.3f} |" in text
+    assert set(report["certificate_exponent"]) == {"collocation", "ms"}
+    assert report["loaded"]["idle_s"] > 0 and report["loaded"]["loaded_s"] > 0
