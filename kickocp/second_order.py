@@ -19,14 +19,14 @@ of the bound; an inequality at its bound with a smaller multiplier is *weakly* a
 (``weakly_active``) but not imposed: positive curvature on the larger space is still
 sufficient, so the minimum verdict stays a sufficient condition.
 
-Method: a null-space basis from a dense QR factorisation of Aᵀ (numpy only), after the active
-bound rows are eliminated by dropping their variables (a bound's tangent space fixes that
-variable). The KKT-inertia alternative (an LDLᵀ of the sparse KKT matrix, Sylvester's law)
-would be cheaper at large N, but needs a sparse symmetric-indefinite factorisation with inertia,
-which numpy lacks (scipy is a test dependency only); at the shipped N the dense QR costs about a
-second (docs/direct.md), and it also gives the negative-curvature direction the saddle escape
-needs. LICQ is checked on the way: a rank-deficient A (|R_ii| below 1e-10 of the largest) is
-reported (``licq: false``) and the basis then comes from an SVD, whose null space is exact.
+Method (the dense one): a null-space basis from a dense QR factorisation of Aᵀ (numpy only),
+after the active bound rows are eliminated by dropping their variables (a bound's tangent space
+fixes that variable). Its cost grows like N³; results are certified first by the KKT inertia
+(:mod:`kickocp.structured_certificate`, linear in N), and this method decides where that one
+cannot (saddles, whose negative-curvature direction the escape needs; degenerate points; LICQ
+failing) and is its test oracle. LICQ is checked on the way: a rank-deficient A (|R_ii| below
+1e-10 of the largest) is reported (``licq: false``) and the basis then comes from an SVD, whose
+null space is exact.
 """
 
 from __future__ import annotations
