@@ -161,10 +161,14 @@ class LevelStructure:
     def assemble(self, values, diagonal=None) -> np.ndarray:
         """Flat block storage of the matrix with these entry values (in the order of the
         ``rows, cols`` given at construction; duplicates summed) plus ``diagonal`` (per node)."""
-        flat = np.bincount(self._slot, weights=np.asarray(values, float)[self._source], minlength=self.storage)
+        flat = np.bincount(self._slot, weights=np.asarray(values, float)[self._source], minlength=self.storage).astype(float)
         if diagonal is not None:
             flat[self.diagonal_slot] += diagonal
         return flat
+
+    def factor_entries(self, values, diagonal=None) -> "BlockFactors":
+        """:meth:`factor` of the matrix with these entry values plus ``diagonal``."""
+        return self.factor(self.assemble(values, diagonal))
 
     def _views(self, flat):
         s, nb = self.sizes, len(self.border)
@@ -174,13 +178,22 @@ class LevelStructure:
         E = [flat[self._e_off[k]:self._e_off[k + 1]].reshape(s[k], nb) for k in range(len(self.blocks))]
         return D, C, E, flat[self._b_off:].reshape(nb, nb)
 
-    def factor(self, flat) -> "BlockFactors":
-        """Eliminate the blocks of the assembled matrix ``flat`` (a copy is modified)."""
+    def factor(self, flat, isolated=None) -> "BlockFactors":
+        """Eliminate the blocks of the assembled matrix ``flat``. ``isolated`` nodes (a mask)
+        are left out: the caller has eliminated them (their rows and columns must be zero
+        here); the inertia and the solves are those of the rest."""
         flat = np.array(flat, float)
         # Tiny is judged against the front and against the whole matrix: a front whose entries
         # all cancelled to rounding level is not a pivot of its own size.
         global_scale = float(np.max(np.abs(flat), initial=0.0))
         D, C, E, B = self._views(flat)
+        nodes = self.blocks
+        if isolated is not None and np.any(isolated):
+            keep = [np.flatnonzero(~isolated[b]) for b in self.blocks]
+            nodes = [b[k] for b, k in zip(self.blocks, keep)]
+            D = [d[np.ix_(k, k)] for d, k in zip(D, keep)]
+            C = [c[np.ix_(k, keep[i + 1])] if i + 1 < len(keep) else c[k] for i, (c, k) in enumerate(zip(C, keep))]
+            E = [e[k] for e, k in zip(E, keep)]
         fronts = []
         positive = negative = 0
         lam_b, cb, eb = np.zeros(0), None, np.zeros((0, len(self.border)))
@@ -216,7 +229,7 @@ class LevelStructure:
         scale = max([float(np.max(np.abs(f[3]), initial=0.0)) for f in fronts] + [float(np.max(np.abs(lam), initial=0.0)), global_scale, 1e-300])
         tiny = np.abs(lam) <= DELAY_TOL * scale
         inertia = Inertia(positive + int(np.sum(lam[~tiny] > 0)), negative + int(np.sum(lam[~tiny] < 0)), int(tiny.sum()))
-        return BlockFactors(self, fronts, nbad, lam, Q, inertia)
+        return BlockFactors(self, fronts, nbad, lam, Q, inertia, nodes)
 
 
 @dataclass
@@ -227,6 +240,7 @@ class BlockFactors:
     last_eigenvalues: np.ndarray
     last_vectors: np.ndarray
     inertia: Inertia
+    nodes: list  # each block's nodes that were eliminated here (not isolated)
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """``K⁻¹ rhs`` (rhs: n or n x k, in node order); K must be nonsingular (inertia.zero == 0)."""
@@ -235,7 +249,7 @@ class BlockFactors:
         vector = r.ndim == 1
         r = r.reshape(st.n, -1)
         rB = r[st.border].copy()
-        work = [r[nodes].copy() for nodes in st.blocks]
+        work = [r[nodes].copy() for nodes in self.nodes]
         carried = np.zeros((0, r.shape[1]))
         scaled = []
         for k, (nbad, Q, good, lg, Cg, Eg) in enumerate(self.fronts):
@@ -263,6 +277,126 @@ class BlockFactors:
             xp[good] = scaled[k] - coupled / lg[:, None]
             xp[~good] = x_delayed
             xf = Q @ xp
-            out[st.blocks[k]] = xf[nbad:]
+            out[self.nodes[k]] = xf[nbad:]
             x_next, x_delayed = xf[nbad:], xf[:nbad]
         return out.ravel() if vector else out
+
+
+class GroupedStructure:
+    """Pivot groups eliminated first, all in one batch, then the rest by a :class:`LevelStructure`.
+
+    ``groups`` (G x q node ids): sets of nodes coupled only among themselves and to a few
+    neighbours, e.g. one collocation interval's states and the rows that determine them. Each
+    group's block is pivoted on as a whole when it is safely nonsingular (batched ``eigvalsh``
+    and inverse, no Python per group); its Schur complement fills in among its neighbours, a
+    clique in the pattern of the rest, known from the sparsity alone. A group that is not safe
+    at these values (a variable of it fixed by a bound makes it singular) stays in the rest,
+    whose fronts then pivot on it as on any node. Same inertia, smaller fronts.
+    """
+
+    def __init__(self, n: int, rows, cols, groups: np.ndarray, border=None, min_block: int = 48):
+        rows, cols = np.asarray(rows, int), np.asarray(cols, int)
+        groups = np.asarray(groups, int)
+        G, q = groups.shape
+        group_of = np.full(n + 1, -1)
+        group_of[groups] = np.arange(G)[:, None]
+        indptr, indices = _csr(n, rows, cols)
+        neighbours = []
+        for members in groups:
+            adjacent = np.concatenate([indices[indptr[i]:indptr[i + 1]] for i in members])
+            neighbours.append(np.unique(adjacent[group_of[adjacent] < 0]))
+        w = max((len(a) for a in neighbours), default=0)
+        self.neighbours = np.full((G, w), n)  # n: a dummy neighbour (padding)
+        for g, a in enumerate(neighbours):
+            self.neighbours[g, :len(a)] = a
+        # fill: every pair of a group's real neighbours (upper triangle in neighbour order)
+        gi, pi, qi = np.nonzero(np.triu(np.ones((w, w), bool))[None] & (self.neighbours[:, :, None] < n)
+                                & (self.neighbours[:, None, :] < n))
+        self._fill = (gi, pi, qi)
+        self.rest = LevelStructure(n, np.r_[rows, self.neighbours[gi, pi]], np.r_[cols, self.neighbours[gi, qi]],
+                                   border, min_block)
+        self.n, self.groups, self.q, self.w = n, groups, q, w
+        self._n_entries = len(rows)
+        # the original entries' places in the groups' blocks (P: G x q x q) and couplings (B: G x w x q)
+        local = np.zeros(n + 1, int)
+        local[groups] = np.arange(q)[None, :]
+        r, c = np.r_[rows, cols[rows != cols]], np.r_[cols, rows[rows != cols]]
+        source = np.r_[np.arange(len(rows)), np.flatnonzero(rows != cols)]
+        gr, gc = group_of[r], group_of[c]
+        if np.any((gr >= 0) & (gc >= 0) & (gr != gc)):
+            raise ValueError("pivot groups must not be coupled to each other")
+        inside = (gr >= 0) & (gr == gc)
+        self._p = (source[inside], gr[inside] * q * q + local[r[inside]] * q + local[c[inside]])
+        # B[g, p, j]: row neighbour p of group g, column group node j
+        couple = (gc >= 0) & (gr < 0)
+        g_, rr = gc[couple], r[couple]
+        keys = (np.arange(G)[:, None] * (n + 1) + self.neighbours).ravel()  # sorted: each row is, and rows ascend
+        slot = np.searchsorted(keys, g_ * (n + 1) + rr) - g_ * w
+        self._b = (source[couple], g_ * w * q + slot * q + local[c[couple]])
+        self._rows, self._cols = rows, cols
+
+    def factor_entries(self, values, diagonal) -> "GroupedFactors":
+        """Factor the matrix with these entry values (the order of construction) plus ``diagonal``."""
+        values = np.asarray(values, float)
+        diagonal = np.asarray(diagonal, float)
+        G, q, w = len(self.groups), self.q, self.w
+        P = np.bincount(self._p[1], values[self._p[0]], G * q * q).astype(float).reshape(G, q, q)
+        P[:, np.arange(q), np.arange(q)] += diagonal[self.groups]
+        Bm = np.bincount(self._b[1], values[self._b[0]], G * w * q).astype(float).reshape(G, w, q)
+        global_scale = max(float(np.max(np.abs(values), initial=0.0)), float(np.max(np.abs(diagonal), initial=0.0)))
+        lam = np.linalg.eigvalsh(P)
+        smallest, norm = np.min(np.abs(lam), axis=1), np.max(np.abs(lam), axis=1)
+        coupling = np.max(np.abs(Bm), axis=(1, 2), initial=0.0)
+        safe = (smallest > DELAY_TOL * np.maximum(norm, max(global_scale, 1e-300))) & (smallest >= PIVOT_THRESHOLD * coupling)
+        Pinv = np.linalg.inv(P[safe])
+        X = Pinv @ np.swapaxes(Bm[safe], 1, 2)  # P⁻¹ Bᵀ: q x w per group
+        fill = np.zeros((G, w, w))
+        fill[safe] = -Bm[safe] @ X
+        rest_values = np.where(self._touches_group_of(safe), 0.0, values)
+        gi, pi, qi = self._fill
+        isolated = np.zeros(self.n, bool)
+        isolated[self.groups[safe].ravel()] = True
+        rest_diagonal = np.where(isolated, 0.0, diagonal)
+        flat = self.rest.assemble(np.r_[rest_values, fill[gi, pi, qi]], rest_diagonal)
+        factors = self.rest.factor(flat, isolated)
+        inertia = factors.inertia
+        inertia = Inertia(inertia.positive + int(np.sum(lam[safe] > 0)), inertia.negative + int(np.sum(lam[safe] < 0)),
+                          inertia.zero)
+        return GroupedFactors(self, safe, Pinv, Bm[safe], factors, inertia)
+
+    def _touches_group_of(self, safe):
+        """Per original entry: does it touch a group eliminated here (so it is not the rest's)?"""
+        eliminated = np.zeros(self.n + 1, bool)
+        eliminated[self.groups[safe].ravel()] = True
+        return self._entry_touch(eliminated)
+
+    def _entry_touch(self, node_mask):
+        return node_mask[self._rows] | node_mask[self._cols]
+
+
+@dataclass
+class GroupedFactors:
+    structure: GroupedStructure
+    safe: np.ndarray
+    Pinv: np.ndarray
+    B: np.ndarray
+    rest: BlockFactors
+    inertia: Inertia
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        st = self.structure
+        r = np.array(rhs, float)
+        vector = r.ndim == 1
+        r = r.reshape(st.n, -1)
+        k = r.shape[1]
+        members = st.groups[self.safe]  # G' x q
+        near = st.neighbours[self.safe]  # G' x w (n: padding)
+        y = self.Pinv @ r[members]  # G' x q x k
+        reduced = np.vstack([r, np.zeros((1, k))])
+        np.add.at(reduced, near.ravel(), -(self.B @ y).reshape(-1, k))
+        reduced = reduced[:st.n]
+        reduced[members.ravel()] = 0.0
+        z = self.rest.solve(reduced)
+        padded = np.vstack([z, np.zeros((1, k))])
+        z[members.ravel()] = (y - self.Pinv @ (np.swapaxes(self.B, 1, 2) @ padded[near])).reshape(-1, k)
+        return z.ravel() if vector else z

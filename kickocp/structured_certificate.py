@@ -38,12 +38,12 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .block_ldl import LevelStructure
+from .block_ldl import GroupedStructure, LevelStructure
 from .second_order import Certificate, _active
 
 ZERO_ROW = 1e-14  # an active row below this (relative) on the free variables is redundant (as the dense method)
 KRYLOV_BLOCK = 4  # start vectors of the block Krylov space
-KRYLOV_STEPS = 2  # solves (each with KRYLOV_BLOCK right-hand sides)
+KRYLOV_STEPS = 3  # solves (each with KRYLOV_BLOCK right-hand sides)
 
 
 @dataclass
@@ -72,7 +72,7 @@ def _border(n_var: int, degree: np.ndarray) -> np.ndarray:
 class StructuredCertifier:
     """The symbolic part (the KKT pattern's block ordering) for one NLP's derivative functions."""
 
-    def __init__(self, derivatives, min_block: int = 48):
+    def __init__(self, derivatives, groups=None, min_block: int = 48):
         t0 = time.perf_counter()
         self._jac, self._hess = derivatives._jac, derivatives._hess
         jsp, hsp = self._jac.sparsity_out(1), self._hess.sparsity_out(0)
@@ -83,7 +83,15 @@ class StructuredCertifier:
         rows = np.r_[self._hr, self._jr + n]
         cols = np.r_[self._hc, self._jc]
         degree = np.bincount(np.r_[rows, cols], minlength=n + self.ng)
-        self.structure = LevelStructure(n + self.ng, rows, cols, _border(n, degree), min_block)
+        border = _border(n, degree)
+        self.structure = None
+        if groups is not None and len(groups):
+            try:
+                self.structure = GroupedStructure(n + self.ng, rows, cols, groups, border, min_block)
+            except ValueError:  # the groups are coupled: not pivot groups of this pattern
+                self.structure = None
+        if self.structure is None:
+            self.structure = LevelStructure(n + self.ng, rows, cols, border, min_block)
         self._off = self._hr != self._hc
         self.build_time_s = time.perf_counter() - t0
 
@@ -118,7 +126,7 @@ class StructuredCertifier:
         None where K(shift) is singular (LICQ fails, or an eigenvalue at the shift)."""
         diagonal = np.r_[np.where(kkt.free, -shift, 1.0), np.where(kkt.coupled, 0.0, 1.0)]
         try:
-            factors = self.structure.factor(self.structure.assemble(np.r_[kkt.hv, kkt.jv], diagonal))
+            factors = self.structure.factor_entries(np.r_[kkt.hv, kkt.jv], diagonal)
         except np.linalg.LinAlgError:  # eigh did not converge on a front (non-finite values)
             return None, None
         m = int(kkt.coupled.sum())
@@ -149,7 +157,7 @@ class StructuredCertifier:
     def _smallest(self, factors, hv, free, tangent: int) -> float:
         """The smallest Ritz value of H on the shift-invert block Krylov space (an upper bound on
         the smallest eigenvalue of the reduced Hessian)."""
-        n, total = self.n, self.structure.n
+        n, total = self.n, self.n + self.ng
         width = min(KRYLOV_BLOCK, tangent)
         rng = np.random.default_rng(0)  # deterministic: the same start for every certificate
         block = np.zeros((total, width))
@@ -170,3 +178,21 @@ class StructuredCertifier:
         off = self._off
         rows, cols, values = np.r_[self._hr, self._hc[off]], np.r_[self._hc, self._hr[off]], np.r_[hv, hv[off]]
         return np.column_stack([np.bincount(rows, values * V[cols, j], self.n) for j in range(V.shape[1])])
+
+
+def interval_groups(nlp) -> np.ndarray | None:
+    """KKT nodes (variables, then n + rows) of each collocation interval's states and the
+    collocation rows that determine them: pivot groups (:class:`kickocp.block_ldl.GroupedStructure`),
+    or None where the NLP has no such blocks."""
+    states, rows = nlp.variables.get("collocation_state"), nlp.constraints.get("collocation")
+    nodes = nlp.variables.get("state")
+    if states is None or rows is None or nodes is None or states.shape != rows.shape:
+        return None
+    N = nodes.shape[1] - 1
+    if N < 1 or states.shape[1] % N:
+        return None
+    d = states.shape[1] // N
+    n = len(nlp.guess)
+    var = states.index.reshape(states.shape, order="F")
+    row = rows.index.reshape(rows.shape, order="F") + n
+    return np.stack([np.r_[var[:, k * d:(k + 1) * d].ravel(), row[:, k * d:(k + 1) * d].ravel()] for k in range(N)])

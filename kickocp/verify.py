@@ -171,13 +171,13 @@ class Certifier:
         """The structured certificate (KKT inertia, linear in N; its symbolic part built on the
         first call and reused by every re-solve), the dense one where that cannot decide."""
         from .second_order import LagrangianDerivatives, certificate, dynamics_split
-        from .structured_certificate import StructuredCertifier
+        from .structured_certificate import StructuredCertifier, interval_groups
         from .threads import blas_threads
 
         if self._derivatives is None:
             derivatives = LagrangianDerivatives(self.nlp)
             self._derivatives = derivatives, dynamics_split(self.nlp)
-            self._structured = StructuredCertifier(derivatives)
+            self._structured = StructuredCertifier(derivatives, interval_groups(self.nlp))
         derivatives, (dependent, determining) = self._derivatives
         x, lam_g, lam_x = solution.x, solution.lam_g, solution.lam_x
 

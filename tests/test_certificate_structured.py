@@ -58,27 +58,63 @@ def _inertia(K):
     return int((ev > tol).sum()), int((ev < -tol).sum()), int((np.abs(ev) <= tol).sum())
 
 
+def _check_against_eigvalsh(K, factors, rng) -> str:
+    """"singular" (K singular to rounding, and detected), "checked" (inertia and a solve agree)
+    or "ambiguous" (smallest |eigenvalue| below 1e-6 of the largest: counted or called singular)."""
+    got = factors.inertia
+    positive, negative, zero = _inertia(K)
+    ev = np.abs(np.linalg.eigvalsh(K))
+    assert got.positive + got.negative + got.zero == K.shape[0]
+    if ev.min() < 1e-13 * ev.max():  # singular to rounding: detected as singular
+        assert got.zero > 0, ev.min() / ev.max()
+        return "singular"
+    if ev.min() < 1e-6 * ev.max():  # nearly singular: counted (with the tiny one either way) or called singular
+        assert got.zero or abs(got.negative - negative) <= zero
+        return "ambiguous"
+    assert (got.positive, got.negative, got.zero) == (positive, negative, 0)
+    rhs = rng.normal(size=(K.shape[0], 2))
+    x = factors.solve(rhs)
+    assert np.linalg.norm(K @ x - rhs) <= 1e-8 * np.linalg.cond(K) * np.linalg.norm(rhs)
+    return "checked"
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_the_block_elimination_counts_the_inertia_of_eigvalsh(seed):
     rng = np.random.default_rng(seed)
-    checked = singular = 0
+    outcomes = []
     for trial in range(40):
         K, border = _random_kkt(rng, singular_blocks=trial % 2 == 0, border=trial % 3 == 0)
         rows, cols = np.nonzero(np.triu(K))
         structure = block_ldl.LevelStructure(K.shape[0], rows, cols, border, min_block=int(rng.integers(1, 16)))
-        factors = structure.factor(structure.assemble(K[rows, cols]))
-        got = factors.inertia
-        positive, negative, zero = _inertia(K)
-        if zero:  # singular K: detected as singular (the exact zero count is rounding's business)
-            singular += 1
-            assert got.zero > 0
+        outcomes.append(_check_against_eigvalsh(K, structure.factor(structure.assemble(K[rows, cols])), rng))
+    assert outcomes.count("checked") >= 10 and outcomes.count("singular") >= 1  # both kinds were met
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_pivot_groups_eliminated_first_keep_the_inertia(seed):
+    """Groups of nodes coupled only to themselves and a few neighbours (an interval's
+    collocation states and rows), pivoted on in one batch where safe, the rest by blocks."""
+    rng = np.random.default_rng(10 + seed)
+    outcomes, pivoted = [], 0
+    for trial in range(40):
+        K, border = _random_kkt(rng, singular_blocks=trial % 2 == 0, border=trial % 3 == 0)
+        n = K.shape[0]
+        q = int(rng.integers(1, 4))
+        candidates = rng.permutation(np.flatnonzero(~border))
+        G = min(len(candidates) // (2 * q), int(rng.integers(1, 6)))
+        if G < 1:
             continue
-        checked += 1
-        assert (got.positive, got.negative, got.zero) == (positive, negative, 0)
-        rhs = rng.normal(size=(K.shape[0], 2))
-        x = factors.solve(rhs)
-        assert np.linalg.norm(K @ x - rhs) <= 1e-8 * np.linalg.cond(K) * np.linalg.norm(rhs)
-    assert checked >= 10 and singular >= 1  # both kinds were met
+        groups = candidates[:G * q].reshape(G, q)
+        for g in range(G):  # no coupling between different groups (by value)
+            others = np.setdiff1d(groups.ravel(), groups[g])
+            K[np.ix_(groups[g], others)] = 0.0
+            K[np.ix_(others, groups[g])] = 0.0
+        rows, cols = np.nonzero(np.triu(K))
+        structure = block_ldl.GroupedStructure(n, rows, cols, groups, border, min_block=int(rng.integers(1, 12)))
+        factors = structure.factor_entries(K[rows, cols], np.zeros(n))
+        pivoted += int(factors.safe.sum())
+        outcomes.append(_check_against_eigvalsh(K, factors, rng))
+    assert outcomes.count("checked") >= 5 and pivoted >= 5
 
 
 def test_delayed_directions_carry_a_zero_stage_block_into_the_next_front():
@@ -211,9 +247,9 @@ def test_the_certificate_runs_on_the_configured_blas_threads(monkeypatch):
     seen = []
     factor = block_ldl.LevelStructure.factor
 
-    def recording(self, flat):
+    def recording(self, *args):
         seen.append(threads.current_limit())
-        return factor(self, flat)
+        return factor(self, *args)
 
     monkeypatch.setattr(block_ldl.LevelStructure, "factor", recording)
     before = threads.current_limit()
