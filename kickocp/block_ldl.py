@@ -241,6 +241,19 @@ class BlockFactors:
     last_vectors: np.ndarray
     inertia: Inertia
     nodes: list  # each block's nodes that were eliminated here (not isolated)
+    _ops: list | None = None
+
+    def _operators(self):
+        """Per front, the matrices of its forward and backward solve steps (built on the first solve)."""
+        if self._ops is None:
+            ops = []
+            for nbad, Q, good, lg, Cg, Eg in self.fronts:
+                Qg, Qb = Q[:, good], Q[:, ~good]
+                scaled = Qg / lg
+                ops.append((nbad, np.ascontiguousarray(scaled.T), np.ascontiguousarray(Qb.T), np.ascontiguousarray(Cg.T),
+                            np.ascontiguousarray(Eg.T), Qg, scaled @ Cg, scaled @ Eg, Qb))
+            self._ops = ops
+        return self._ops
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """``K⁻¹ rhs`` (rhs: n or n x k, in node order); K must be nonsingular (inertia.zero == 0)."""
@@ -249,17 +262,18 @@ class BlockFactors:
         vector = r.ndim == 1
         r = r.reshape(st.n, -1)
         rB = r[st.border].copy()
-        work = [r[nodes].copy() for nodes in self.nodes]
+        work = [r[nodes] for nodes in self.nodes]
         carried = np.zeros((0, r.shape[1]))
-        scaled = []
-        for k, (nbad, Q, good, lg, Cg, Eg) in enumerate(self.fronts):
-            rp = Q.T @ (np.vstack([carried, work[k]]) if nbad else work[k])
-            y = rp[good] / lg[:, None]
+        ops = self._operators()
+        ys = []
+        for k, (nbad, W, QbT, CgT, EgT, _, _, _, _) in enumerate(ops):
+            rf = np.vstack([carried, work[k]]) if nbad else work[k]
+            y = W @ rf
             if k + 1 < len(work):
-                work[k + 1] -= Cg.T @ y
-            rB -= Eg.T @ y
-            scaled.append(y)
-            carried = rp[~good]
+                work[k + 1] = work[k + 1] - CgT @ y
+            rB -= EgT @ y
+            ys.append(y)
+            carried = QbT @ rf
         lam, Q = self.last_eigenvalues, self.last_vectors
         tail = np.vstack([carried, rB])
         xl = Q @ ((Q.T @ tail) / lam[:, None]) if lam.size else tail
@@ -268,15 +282,13 @@ class BlockFactors:
         out = np.zeros_like(r)
         out[st.border] = xB
         x_next = None
-        for k in range(len(self.fronts) - 1, -1, -1):
-            nbad, Q, good, lg, Cg, Eg = self.fronts[k]
-            coupled = Eg @ xB
+        for k in range(len(ops) - 1, -1, -1):
+            nbad, _, _, _, _, Qg, MC, ME, Qb = ops[k]
+            xf = Qg @ ys[k] - ME @ xB
             if x_next is not None:
-                coupled = coupled + Cg @ x_next
-            xp = np.zeros((Q.shape[0], r.shape[1]))
-            xp[good] = scaled[k] - coupled / lg[:, None]
-            xp[~good] = x_delayed
-            xf = Q @ xp
+                xf -= MC @ x_next
+            if Qb.shape[1]:
+                xf += Qb @ x_delayed
             out[self.nodes[k]] = xf[nbad:]
             x_next, x_delayed = xf[nbad:], xf[:nbad]
         return out.ravel() if vector else out
