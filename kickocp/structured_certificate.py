@@ -15,6 +15,8 @@ eigenvalue), so the sparsity and the block ordering are those of the NLP, built 
 (:class:`StructuredCertifier`) and reused by every re-solve. An active row that only touches
 fixed variables is redundant with those bounds (an initial-state row of a variable at its
 bound); it is decoupled too and counted in ``redundant_rows``, which also clears ``licq``.
+Collocation intervals' states and rows are pivot groups (:func:`interval_groups`), eliminated
+first in one batch (:class:`kickocp.block_ldl.GroupedStructure`).
 
 ``tol`` is ``curvature_tol`` times a bound on the reduced Hessian's norm (the largest absolute
 row sum of H on the free variables, at least the largest |eigenvalue| the dense method scales

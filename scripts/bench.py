@@ -151,21 +151,29 @@ BUSY = ("import numpy as np, time\n"  # one busy process: numpy's BLAS on its de
         "    a = a @ a; a /= np.abs(a).max()\n")
 
 
+BLAS_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "KICKOCP_BLAS_THREADS")
+
+
+def _timed(cmd: list[str], env: dict) -> float:
+    t = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True, env=env, cwd=ROOT)
+    return time.perf_counter() - t
+
+
 def loaded_case(N: int, repeat: int, out_dir: Path) -> dict:
     """A whole ``kickocp solve`` with one busy process beside it (matrix products on numpy's
     default BLAS threads, one per core), against the same command on its own."""
     compile_bytecode()
     kick = [sys.executable, "-m", "kickocp", "solve", "--config", str(CONFIG), "--N", str(N), "--set",
             "verify.max_defect=1.0", "--out", str(out_dir), "-q"]
-    idle = wall(kick, repeat)
-    busy = subprocess.Popen([sys.executable, "-c", BUSY.format(seconds=60 + 10 * repeat * idle)], env=dict(os.environ))
+    # Neither process inherits a BLAS thread setting from this shell: the busy one runs numpy's
+    # default (a thread per core), kickocp its own (kickocp.threads).
+    plain = {k: v for k, v in ENV.items() if k not in BLAS_VARIABLES}
+    idle = min(_timed(kick, plain) for _ in range(repeat))
+    busy = subprocess.Popen([sys.executable, "-c", BUSY.format(seconds=60 + 10 * repeat * idle)], env=plain)
     try:
         time.sleep(0.5)  # the busy process is multiplying
-        loaded = []
-        for _ in range(repeat):
-            t = time.perf_counter()
-            subprocess.run(kick, check=True, capture_output=True, env=ENV, cwd=ROOT)
-            loaded.append(time.perf_counter() - t)
+        loaded = [_timed(kick, plain) for _ in range(repeat)]
     finally:
         busy.kill()
         busy.wait()
