@@ -191,6 +191,10 @@ def _compare(solver: DirectSolver, method: str | None = "structured"):
     assert np.sign(cert.min_eigenvalue) == np.sign(oracle.min_eigenvalue)
     if cert.method == "structured":  # a Ritz value: above the smallest eigenvalue, and near it
         assert oracle.min_eigenvalue * (1 - 1e-6) <= cert.min_eigenvalue < 3 * oracle.min_eigenvalue
+    else:  # the dense method decided because the inertia proved no minimum: something below tol, or K singular
+        structured = solver._certifier._structured
+        kkt = structured.active_kkt(sol.x, p, sol.lam_g, sol.lam_x, b)
+        assert structured.factor(kkt, kkt.tol)[1] != 0
     return cert, oracle
 
 
@@ -202,6 +206,8 @@ def _compare(solver: DirectSolver, method: str | None = "structured"):
     # two active path rows are dependent there (LICQ fails): K is singular, the dense method decides
     ("configs/planar_front_kick_region.toml", "collocation", 30, "dense"),
     ("configs/roundhouse_kick.toml", "collocation", 20, "structured"),
+    # the athlete front kick on a coarse mesh: zero curvature on its 6-dimensional tangent space
+    ("configs/athlete_front_kick.toml", "collocation", 20, "dense"),
 ])
 def test_shipped_configs_get_the_dense_verdict(path, method, N, how):
     solver = DirectSolver(with_values(load_config(path), {"method": {"name": method, "N": N}}), resolvable=False)
@@ -209,8 +215,10 @@ def test_shipped_configs_get_the_dense_verdict(path, method, N, how):
     assert result.solved
     cert, oracle = _compare(solver, how)
     assert result.summary["second_order"]["method"] == how
-    if how == "dense":
+    if "region" in path:
         assert not oracle.licq
+    if "athlete" in path:
+        assert cert.verdict == "degenerate"
 
 
 @pytest.mark.slow
@@ -243,7 +251,7 @@ def test_the_in_plane_roundhouse_saddle_is_counted_by_the_inertia():
 
 
 # --- BLAS threads ------------------------------------------------------------------------------------
-def test_the_certificate_runs_on_the_configured_blas_threads(monkeypatch):
+def test_the_certificate_runs_on_the_configured_blas_threads_and_reuses_its_structure(monkeypatch):
     seen = []
     factor = block_ldl.LevelStructure.factor
 
@@ -255,6 +263,11 @@ def test_the_certificate_runs_on_the_configured_blas_threads(monkeypatch):
     before = threads.current_limit()
     solver = DirectSolver(with_values(load_config("configs/planar_front_kick.toml"), {"method": {"N": 10}}))
     solver.solve()
+    built = solver._certifier._structured
+    assert solver.certificate.method == "structured"
+    solver.solve(cost={"a": 1.05})  # a warm re-solve reuses the symbolic structure
+    assert solver._certifier._structured is built and solver.certificate.method == "structured"
+    seen = seen[:1]
     if before is not None:
         assert seen == [1]
         assert threads.current_limit() == before  # restored after the certificate
