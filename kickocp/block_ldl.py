@@ -328,7 +328,6 @@ class GroupedStructure:
         self.rest = LevelStructure(n, np.r_[rows, self.neighbours[gi, pi]], np.r_[cols, self.neighbours[gi, qi]],
                                    border, min_block)
         self.n, self.groups, self.q, self.w = n, groups, q, w
-        self._n_entries = len(rows)
         # the original entries' places in the groups' blocks (P: G x q x q) and couplings (B: G x w x q)
         local = np.zeros(n + 1, int)
         local[groups] = np.arange(q)[None, :]
@@ -380,10 +379,7 @@ class GroupedStructure:
         """Per original entry: does it touch a group eliminated here (so it is not the rest's)?"""
         eliminated = np.zeros(self.n + 1, bool)
         eliminated[self.groups[safe].ravel()] = True
-        return self._entry_touch(eliminated)
-
-    def _entry_touch(self, node_mask):
-        return node_mask[self._rows] | node_mask[self._cols]
+        return eliminated[self._rows] | eliminated[self._cols]
 
 
 @dataclass
@@ -396,6 +392,7 @@ class GroupedFactors:
     inertia: Inertia
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """``K⁻¹ rhs``: the groups' part forward, the rest's solve, the groups' part back."""
         st = self.structure
         r = np.array(rhs, float)
         vector = r.ndim == 1
