@@ -143,6 +143,14 @@ class StructuredCertifier:
         t0 = time.perf_counter()
         kkt = self.active_kkt(x, p, lam_g, lam_x, bounds, active_tol, curvature_tol)
         factors, below = self.factor(kkt, kkt.tol)
+        tangent = int(kkt.free.sum()) - int(kkt.coupled.sum())
+        smallest = float("inf")
+        if below == 0 and tangent:
+            # a Ritz value at or below tol would contradict the count: rounding decided it, so
+            # the dense method decides instead
+            smallest = self._smallest(factors, kkt.hv, kkt.free, tangent)
+            if not smallest > kkt.tol:
+                below = None
         if below != 0:  # a saddle, a degenerate point, or K singular: the dense method decides
             if dense is None:
                 raise np.linalg.LinAlgError("the structured certificate cannot decide and no dense method was given")
@@ -150,8 +158,6 @@ class StructuredCertifier:
             cert.method = "dense"
             cert.time_s = time.perf_counter() - t0
             return cert
-        tangent = int(kkt.free.sum()) - int(kkt.coupled.sum())
-        smallest = self._smallest(factors, kkt.hv, kkt.free, tangent) if tangent else float("inf")
         return Certificate("strict local minimum", smallest, 0, tangent, kkt.active_rows, int((~kkt.free).sum()),
                            kkt.weakly_active, kkt.redundant == 0, kkt.redundant, kkt.tol, time.perf_counter() - t0,
                            None, "structured")

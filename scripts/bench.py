@@ -283,7 +283,7 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="tiny N and one repeat (checks the script only)")
     parser.add_argument("--out", default=str(ROOT / "BENCHMARKS.md"))
     parser.add_argument("--json", default=str(ROOT / "bench.json"))
-    parser.add_argument("--repeat", type=int, default=5, help="end-to-end runs per tool (best is kept)")
+    parser.add_argument("--repeat", type=int, default=3, help="end-to-end runs per tool (best is kept)")
     parser.add_argument("--note", default="", help="a sentence on the conditions of the run, printed under the title")
     parser.add_argument("--fatrop", action="store_true", help="add the multiple-shooting rows solved by fatrop")
     parser.add_argument("--athlete", action="store_true",
