@@ -314,7 +314,7 @@ def main(argv=None) -> int:
     roundhouse = roundhouse_case(Ns[1])
     e2e = end_to_end(Ns[1], repeat, Path(args.json).with_suffix(".e2e"))
     print(f"  loaded N={Ns[1]} ...", file=sys.stderr, flush=True)
-    loaded = loaded_case(Ns[1], min(repeat, 3), Path(args.json).with_suffix(".loaded"))
+    loaded = loaded_case(Ns[1], min(repeat, 3), Path(args.json).with_suffix(".e2e"))  # the same scratch result folder
     print(f"  re-solves N={Ns[1]} ...", file=sys.stderr, flush=True)
     resolve = resolve_case(Ns[1], 5 if not args.quick else 2, Path(args.json).with_suffix(".resolve"))
     exponents = {m: fit_exponent(Ns, [row["kickocp"]["solve_time_s"] for row in rows if row["method"] == m])
