@@ -196,6 +196,7 @@ class LevelStructure:
             E = [e[k] for e, k in zip(E, keep)]
         fronts = []
         positive = negative = 0
+        pivot_scale = 0.0
         lam_b, cb, eb = np.zeros(0), None, np.zeros((0, len(self.border)))
         for k in range(len(self.blocks)):
             nbad = lam_b.size
@@ -206,11 +207,12 @@ class LevelStructure:
             else:
                 F, Ef, Cf = D[k], E[k], C[k]
             lam, Q = np.linalg.eigh((F + F.T) / 2)
-            norm = float(np.max(np.abs(lam), initial=0.0))
+            norm = float(np.abs(lam).max(initial=0.0))
+            pivot_scale = max(pivot_scale, norm)
             Cp, Ep = Q.T @ Cf, Q.T @ Ef
             # threshold pivoting: a pivot is taken when it is not small against its coupling to
             # what is left (bounded growth of the Schur complement), else delayed
-            coupling = np.maximum(np.max(np.abs(Cp), axis=1, initial=0.0), np.max(np.abs(Ep), axis=1, initial=0.0))
+            coupling = np.abs(np.hstack([Cp, Ep])).max(axis=1, initial=0.0)
             good = (np.abs(lam) > DELAY_TOL * max(norm, global_scale, 1e-300)) & (np.abs(lam) >= PIVOT_THRESHOLD * coupling)
             positive += int(np.sum(lam[good] > 0))
             negative += int(np.sum(lam[good] < 0))
@@ -226,7 +228,7 @@ class LevelStructure:
         nbad = lam_b.size
         last = np.block([[np.diag(lam_b), eb], [eb.T, B]]) if nbad else B
         lam, Q = np.linalg.eigh((last + last.T) / 2) if last.size else (np.zeros(0), np.zeros((0, 0)))
-        scale = max([float(np.max(np.abs(f[3]), initial=0.0)) for f in fronts] + [float(np.max(np.abs(lam), initial=0.0)), global_scale, 1e-300])
+        scale = max(pivot_scale, float(np.abs(lam).max(initial=0.0)), global_scale, 1e-300)
         tiny = np.abs(lam) <= DELAY_TOL * scale
         inertia = Inertia(positive + int(np.sum(lam[~tiny] > 0)), negative + int(np.sum(lam[~tiny] < 0)), int(tiny.sum()))
         return BlockFactors(self, fronts, nbad, lam, Q, inertia, nodes)
