@@ -167,16 +167,24 @@ class StructuredCertifier:
         the smallest eigenvalue of the reduced Hessian)."""
         n, total = self.n, self.n + self.ng
         width = min(KRYLOV_BLOCK, tangent)
-        rng = np.random.default_rng(0)  # deterministic: the same start for every certificate
+        # Deterministic pseudo-random start vectors: an integer hash of the indices (numpy.random
+        # would be imported for them: 10 ms in the first certificate of a process).
+        count = int(free.sum())
         block = np.zeros((total, width))
-        block[:n][free] = rng.standard_normal((int(free.sum()), width))
+        block[:n][free] = _hashed(count, width)
         spaces = []
         for _ in range(min(KRYLOV_STEPS, max(1, tangent // width))):
             block = factors.solve(block)
             block[n:] = 0.0  # the multiplier part: the next right-hand side is [v; 0]
-            block, _ = np.linalg.qr(block)
+            block = _orthonormal(block)
+            if not block.shape[1]:
+                break
             spaces.append(block[:n])
-        S, _ = np.linalg.qr(np.hstack(spaces))
+        # Only directions the solves produced (in the tangent space): a rank-deficient block's
+        # QR would add rounding noise from outside it, where H may curve down.
+        S = _orthonormal(np.hstack(spaces)) if spaces else np.zeros((n, 0))
+        if not S.shape[1]:
+            return -np.inf  # nothing to bound the eigenvalue with: the dense method decides
         HS = self._hessian_times(hv, S)
         ritz = np.linalg.eigvalsh((S.T @ HS + HS.T @ S) / 2)
         return float(ritz[0])
@@ -204,3 +212,22 @@ def interval_groups(nlp) -> np.ndarray | None:
     var = states.index.reshape(states.shape, order="F")
     row = rows.index.reshape(rows.shape, order="F") + n
     return np.stack([np.r_[var[:, k * d:(k + 1) * d].ravel(), row[:, k * d:(k + 1) * d].ravel()] for k in range(N)])
+
+
+def _hashed(rows: int, cols: int) -> np.ndarray:
+    """Uniform pseudo-random numbers in [-1/2, 1/2) from an integer hash of the positions."""
+    x = (np.arange(rows, dtype=np.uint64)[:, None] * np.uint64(cols) + np.arange(cols, dtype=np.uint64)[None, :]
+         + np.uint64(1))
+    mask, k = np.uint64(0xFFFFFFFF), np.uint64(0x45D9F3B)
+    for _ in range(2):
+        x = (((x >> np.uint64(16)) ^ x) * k) & mask
+    x = (x >> np.uint64(16)) ^ x
+    return x.astype(float) / 2.0**32 - 0.5
+
+
+def _orthonormal(block: np.ndarray) -> np.ndarray:
+    """An orthonormal basis of the columns' span, without the directions of (numerically) zero
+    length (a QR's |R_jj| below 1e-10 of the largest)."""
+    Q, R = np.linalg.qr(block)
+    diagonal = np.abs(np.diag(R))
+    return Q[:, diagonal > 1e-10 * max(float(diagonal.max(initial=0.0)), 1e-300)]
