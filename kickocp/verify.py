@@ -166,6 +166,7 @@ class Certifier:
         self.verifier = Verifier(problem, transcription, nlp)
         self.nlp = nlp
         self._derivatives = None
+        self._structured = None  # kickocp.structured_certificate.StructuredCertifier, on the first certificate
 
     def certificate(self, solution, parameters, bounds, settings):
         """The structured certificate (KKT inertia, linear in N; its symbolic part built on the
