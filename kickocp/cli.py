@@ -326,6 +326,7 @@ def main(argv=None) -> int:
     from .schema import ConfigError  # not .config: plot and animate never load the problem families
 
     try:
+        __import__("kickocp.threads").threads.limit_process()  # BLAS on KICKOCP_BLAS_THREADS (default 1)
         return {"solve": _solve, "sweep": _sweep, "simulate": _simulate, "animate": _animate, "plot": _plot,
                 "export": _export}[args.command](args)
     except (ConfigError, _BadInput) as exc:  # bad input only: any other error is a bug and shows its traceback
