@@ -36,10 +36,11 @@ _LAZY = {
     "DirectSolver": "kickocp.solve",
     "solve": "kickocp.methods",
     "sweep": "kickocp.studies",
+    "replan": "kickocp.replan",
 }
 
 __all__ = ["ConfigError", "DirectSolver", "Result", "animate", "apply_override", "load", "load_config", "plot",
-           "resolve", "solve", "sweep", "__version__"]
+           "replan", "resolve", "solve", "sweep", "__version__"]
 
 
 def plot(result, out, formats=("png",), dpi: int | None = None) -> list:
@@ -78,9 +79,10 @@ def __dir__():
 class _Package(types.ModuleType):
     # Importing the submodule kickocp.solve (the direct method) binds the package's ``solve`` to
     # that module; ``kickocp.solve`` stays the function (the module is sys.modules["kickocp.solve"],
-    # reached by ``from kickocp.solve import ...``). Renaming the module would end this (lead's note).
+    # reached by ``from kickocp.solve import ...``). The same for kickocp.replan (the function; the
+    # package kickocp.replan holds it). Renaming the modules would end this.
     def __setattr__(self, name, value):
-        if name == "solve" and isinstance(value, types.ModuleType):
+        if name in ("solve", "replan") and isinstance(value, types.ModuleType):
             return
         super().__setattr__(name, value)
 

@@ -61,6 +61,16 @@ def _parser() -> argparse.ArgumentParser:
 
     add_sweep_parser(sub)
 
+    replan = sub.add_parser("replan", help="re-plan an athlete kick in closed loop at a moving target (docs/replan.md)")
+    replan.add_argument("--config", required=True, help="TOML config with a [replan] section (configs/replan_*.toml)")
+    replan.add_argument("--out", default=None, help="folder for replan.json, trajectory.npz, plans.npz, replan.png "
+                        "(default: results/<config name>)")
+    replan.add_argument("--runs", type=int, help="seeded target paths to run as a study (overrides replan.runs)")
+    replan.add_argument("--workers", type=int, help="study worker processes (overrides replan.workers)")
+    replan.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                        help="override any config key, e.g. --set replan.period=0.01 (repeatable)")
+    replan.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+
     animate = sub.add_parser("animate", help="play a result in the browser (meshcat), live or as one HTML file")
     animate.add_argument("result", metavar="RESULT_DIR", help="folder written by kickocp solve")
     animate.add_argument("--speed", type=float, default=1.0, help="playback speed (0.5 = half speed)")
@@ -305,6 +315,21 @@ def _solve_roundhouse_starts(args, cfg):
     return solve(cfg, guess=guess)
 
 
+def _replan(args) -> int:
+    from .config import apply_override, load_config
+    from .replan.cli import run_command
+
+    cfg = load_config(args.config)
+    for assignment in args.set:
+        cfg = apply_override(cfg, assignment)
+    try:
+        return run_command(cfg, args.config, args.out, args.runs, args.workers, args.quiet)
+    except RuntimeError as exc:  # the offline plan failed (SetupFailed): nothing to re-plan from
+        if type(exc).__name__ != "SetupFailed":
+            raise
+        raise _SolverFailed(str(exc)) from None
+
+
 class _BadInput(Exception):
     """Bad input found by the CLI itself: one line, exit 2."""
 
@@ -328,7 +353,7 @@ def main(argv=None) -> int:
     try:
         __import__("kickocp.threads").threads.limit_process()  # BLAS on KICKOCP_BLAS_THREADS (default 1)
         return {"solve": _solve, "sweep": _sweep, "simulate": _simulate, "animate": _animate, "plot": _plot,
-                "export": _export}[args.command](args)
+                "export": _export, "replan": _replan}[args.command](args)
     except (ConfigError, _BadInput) as exc:  # bad input only: any other error is a bug and shows its traceback
         print(f"kickocp: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

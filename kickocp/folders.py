@@ -136,8 +136,9 @@ def default_folder(config_path, cfg: dict, tag: str, extras: dict, as_written: d
     decides the result), and the alias ``root/<stem>`` to point at it when the run is the config
     file as written, ``as_written`` (the file as the caller loaded it; None: no alias)."""
     stem = Path(config_path).stem
-    # How a study would run it ([sweep], kickocp.studies) is no part of what a run computes.
-    computed = {k: v for k, v in cfg.items() if k != "sweep"}
+    # How a study would run it ([sweep], kickocp.studies) or a closed loop re-plan it ([replan],
+    # kickocp.replan) is no part of what a solve computes.
+    computed = {k: v for k, v in cfg.items() if k not in ("sweep", "replan")}
     folder = run_folder(stem, tag, {"config": computed, **extras}, root)
     plain = as_written is not None and not extras and digest(cfg) == digest(as_written)
     return folder, (Path(root) / stem if plain else None)

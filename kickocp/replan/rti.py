@@ -1,0 +1,213 @@
+"""The real-time iteration (RTI) on :class:`~kickocp.replan.ocp.ReplanNLP`, and the full re-solve.
+
+One SQP step per controller period, split as acados splits it (Diehl, Bock, Schlöder 2005):
+
+* **preparation** (before the new state arrives): shift the last plan by one period, predict the
+  state at the next sampling instant with the model, linearise the NLP there (Jacobian, gradient,
+  the Lagrangian's Hessian at the last multipliers), convexify the Hessian stage block by stage
+  block (eigenvalues clipped below at ``regularisation``) and form the QP's constant parts;
+* **feedback** (when the state and the target arrive): only the QP's bounds move (x_0 is a
+  bound, the target enters the terminal row ``toe(x_N) - target`` affinely, so both updates are
+  exact), then one structure-exploiting QP solve (HPIPM, Riccati-based, on the stage layout) and
+  the full step ``w + Δw``, the QP's multipliers as the next ones.
+
+:class:`FullResolve` is the baseline: Ipopt to convergence on the same NLP every period, warm
+started from the shifted plan and its multipliers.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..integrators import rk4_step
+from .ocp import ReplanNLP
+
+
+@dataclass
+class Plan:
+    """One plan: its start time on the clock, the remaining time, nodes and interval torques."""
+
+    t0: float
+    T: float
+    states: np.ndarray  # (N+1, nx)
+    controls: np.ndarray  # (N, nu)
+
+    def times(self) -> np.ndarray:
+        return self.t0 + np.linspace(0.0, self.T, len(self.states))
+
+
+def shifted(nlp: ReplanNLP, w: np.ndarray, dt: float, lower: float) -> np.ndarray:
+    """The plan ``w`` as seen ``dt`` later: the same motion on the grid of the remaining
+    ``T - dt`` (states interpolated, each new interval's torque the old plan's at its start)."""
+    L = nlp.layout
+    states, controls, T = L.unpack(w)
+    T_new = max(T - dt, lower)
+    old = np.linspace(0.0, T, L.N + 1)
+    new = dt + np.linspace(0.0, T_new, L.N + 1)
+    new = np.minimum(new, T)
+    states_new = np.column_stack([np.interp(new, old, states[:, i]) for i in range(L.nx)])
+    index = np.clip(np.searchsorted(old, new[:-1], side="right") - 1, 0, L.N - 1)
+    for b in nlp.problem.rotor_blocks:  # interpolated quaternions back on the unit sphere
+        states_new[:, b:b + 4] /= np.linalg.norm(states_new[:, b:b + 4], axis=1, keepdims=True)
+    return L.pack(states_new, controls[index], T_new)
+
+
+def clip_eigenvalues(blocks: np.ndarray, floor: float) -> np.ndarray:
+    """Each symmetric block (stacked ``(n, m, m)``) with its eigenvalues raised to at least ``floor``."""
+    sym = 0.5 * (blocks + np.swapaxes(blocks, 1, 2))
+    values, vectors = np.linalg.eigh(sym)
+    # Clipping (not reflecting) measured best: from the optimum for a target 10 cm lower, 15
+    # iterations reach 4e-2 relative with a floor of 1e-8, 1.2e-1 reflected.
+    return np.einsum("kij,kj,klj->kil", vectors, np.maximum(values, floor), vectors)
+
+
+class RTIController:
+    """Real-time iterations of one :class:`ReplanNLP`; the QP solver built once."""
+
+    def __init__(self, nlp: ReplanNLP, regularisation: float = 1e-8, qp_solver: str = "hpipm", mode: str = "robust"):
+        self.nlp, self.floor = nlp, regularisation
+        opts = {"error_on_fail": False, "print_time": False}
+        if qp_solver == "hpipm":
+            # "robust" by default: "speed" stopped at its minimum step (status 2) on every roundhouse QP
+            opts.update(nlp.structure, hpipm={"mode": mode, "iter_max": 50})
+        elif qp_solver == "qrqp":
+            opts.update(print_iter=False, print_header=False, print_info=False)
+        self.qp = ca.conic("rti_qp", qp_solver, {"h": nlp.hessian_sparsity, "a": nlp.jacobian_sparsity}, opts)
+        L = nlp.layout
+        self.model_step = rk4_step(nlp.problem.dynamics, None, 4)
+        self.w = np.zeros(L.nw)
+        self.lam = np.zeros(nlp.ng)
+        self._prepared = None
+        self.qp_failures, self.qp_statuses = 0, {}
+
+    def start(self, w: np.ndarray, lam: np.ndarray | None = None):
+        self.w = np.array(w, float)
+        self.lam = np.zeros(self.nlp.ng) if lam is None else np.array(lam, float)
+        self.qp_failures, self.qp_statuses = 0, {}
+
+    def predict(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """The model's state ``dt`` after ``x`` under the held torque ``u`` (RK4, 4 steps)."""
+        return np.asarray(self.model_step(x, u, dt, ca.DM())[0]).ravel()
+
+    def prepare(self, target, remaining: tuple[float, float]):
+        """Linearise at the current guess (its x_0 the predicted state) for the target expected."""
+        nlp, L = self.nlp, self.nlp.layout
+        target = np.asarray(target, float)
+        Hs, HN, grad, J, g, f = nlp.linearisation(self.w, target, self.lam)
+        stages = np.asarray(Hs).reshape(L.stage, L.stage, L.N, order="F").transpose(2, 0, 1)
+        stages = clip_eigenvalues(stages, self.floor)
+        end = clip_eigenvalues(np.asarray(HN)[None], self.floor)[0]
+        nonzeros = np.concatenate([stages.transpose(0, 2, 1).ravel(), end.T.ravel()])
+        lbx, ubx = nlp.bounds(self.w[L.x(0)], remaining)
+        g = np.asarray(g).ravel()
+        self._prepared = dict(h=ca.DM(nlp.hessian_sparsity, nonzeros), g=grad, a=J,
+                              lba=nlp.lbg - g, uba=nlp.ubg - g, lbx=lbx - self.w, ubx=ubx - self.w, target=target)
+
+    def feedback(self, x0, target) -> np.ndarray:
+        """One QP with the measured ``x0`` and the ``target``; returns the torque to apply now."""
+        qp, L = dict(self._prepared), self.nlp.layout
+        shift = qp.pop("target") - np.asarray(target, float)
+        rows = self.nlp.end_rows
+        qp["lba"], qp["uba"] = qp["lba"].copy(), qp["uba"].copy()
+        # toe(x_N) - target: a new target moves the row's constant only.
+        qp["lba"][rows] -= shift[self.nlp.end_components]
+        qp["uba"][rows] -= shift[self.nlp.end_components]
+        dx0 = np.asarray(x0, float) - self.w[L.x(0)]
+        qp["lbx"], qp["ubx"] = qp["lbx"].copy(), qp["ubx"].copy()
+        qp["lbx"][L.x(0)] = qp["ubx"][L.x(0)] = dx0
+        out = self.qp(**qp)
+        stats = self.qp.stats()
+        if not stats["success"]:
+            self.qp_failures += 1
+            status = str(stats.get("return_status", "unknown"))
+            self.qp_statuses[status] = self.qp_statuses.get(status, 0) + 1
+        dw = np.asarray(out["x"]).ravel()
+        if np.all(np.isfinite(dw)):
+            self.w = self.w + dw
+            self.lam = np.asarray(out["lam_a"]).ravel()
+        else:  # keep the last plan, from the measured state: the torque stays feasible for the box
+            self.w[L.x(0)] = x0
+        return self.w[L.u(0)].copy()
+
+    def step(self, x0, target, remaining) -> np.ndarray:
+        """Preparation and feedback in one call (for the tests: one SQP step from the guess)."""
+        self.w[self.nlp.layout.x(0)] = x0
+        self.prepare(target, remaining)
+        return self.feedback(x0, target)
+
+    def advance(self, dt: float, u_applied, lower: float):
+        """After a period: the shifted plan, its x_0 the model's prediction under ``u_applied``."""
+        L = self.nlp.layout
+        x_pred = self.predict(self.w[L.x(0)], u_applied, dt)
+        self.w = shifted(self.nlp, self.w, dt, lower)
+        self.w[L.x(0)] = x_pred
+
+    @property
+    def remaining(self) -> float:
+        return float(self.w[self.nlp.layout.T(0)])
+
+
+class FullResolve:
+    """Ipopt to convergence on the same NLP each period, warm-started (the baseline)."""
+
+    def __init__(self, nlp: ReplanNLP, tol: float = 1e-8, max_iter: int = 200, ipopt: dict | None = None):
+        self.nlp = nlp
+        options = {"print_level": 0, "sb": "yes", "tol": tol, "max_iter": max_iter, "bound_relax_factor": 0.0,
+                   "warm_start_init_point": "yes", "mu_init": 1e-6, "warm_start_bound_push": 1e-8,
+                   "warm_start_mult_bound_push": 1e-8, "warm_start_slack_bound_push": 1e-8,
+                   **(ipopt or {})}
+        self.solver = ca.nlpsol("replan_ipopt", "ipopt", {"x": nlp.w, "p": nlp.p, "f": nlp.f, "g": nlp.g},
+                                {"ipopt": options, "print_time": False, "error_on_fail": False, "expand": True})
+        self.w = np.zeros(nlp.layout.nw)
+        self.lam, self.lam_x = np.zeros(nlp.ng), np.zeros(nlp.layout.nw)
+        self.model_step = rk4_step(nlp.problem.dynamics, None, 4)
+        self.failures = 0
+        self.iterations: list[int] = []
+
+    def start(self, w, lam=None, lam_x=None):
+        self.w = np.array(w, float)
+        self.lam = np.zeros(self.nlp.ng) if lam is None else np.array(lam, float)
+        self.lam_x = np.zeros(self.nlp.layout.nw) if lam_x is None else np.array(lam_x, float)
+        self.failures, self.iterations = 0, []
+
+    def solve(self, x0, target, remaining) -> dict:
+        lbx, ubx = self.nlp.bounds(x0, remaining)
+        w = np.clip(self.w, lbx, ubx)
+        out = self.solver(x0=w, p=np.asarray(target, float), lbx=lbx, ubx=ubx, lbg=self.nlp.lbg, ubg=self.nlp.ubg,
+                          lam_g0=self.lam, lam_x0=self.lam_x)
+        stats = self.solver.stats()
+        self.iterations.append(int(stats.get("iter_count", 0)))
+        if not stats["success"]:
+            self.failures += 1
+        w_new = np.asarray(out["x"]).ravel()
+        if np.all(np.isfinite(w_new)):
+            self.w = w_new
+            self.lam, self.lam_x = np.asarray(out["lam_g"]).ravel(), np.asarray(out["lam_x"]).ravel()
+        return {"success": bool(stats["success"]), "status": stats["return_status"]}
+
+    def predict(self, x, u, dt) -> np.ndarray:
+        return np.asarray(self.model_step(x, u, dt, ca.DM())[0]).ravel()
+
+    def feedback(self, x0, target, remaining) -> np.ndarray:
+        self.solve(x0, target, remaining)
+        return self.w[self.nlp.layout.u(0)].copy()
+
+    def advance(self, dt, u_applied, lower):
+        L = self.nlp.layout
+        x_pred = np.asarray(self.model_step(self.w[L.x(0)], u_applied, dt, ca.DM())[0]).ravel()
+        self.w = shifted(self.nlp, self.w, dt, lower)
+        self.w[L.x(0)] = x_pred
+
+    @property
+    def remaining(self) -> float:
+        return float(self.w[self.nlp.layout.T(0)])
+
+
+def timed(fn, *args):
+    start = time.perf_counter()
+    out = fn(*args)
+    return out, time.perf_counter() - start

@@ -1,0 +1,117 @@
+"""From a config to what every closed-loop run shares (:class:`~kickocp.replan.loop.Setup`).
+
+The first plan is the offline optimum: the athlete kick solved by kickocp's direct method on the
+config's ``[method]`` mesh (coarse), moved onto the re-planning NLP's grid and polished there by
+Ipopt, so that the loop starts at a KKT point of the very NLP the controller iterates on.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..config import resolve
+from ..kicks import build_problem
+from ..schema import ConfigError
+from ..solve import solve
+from .loop import Plant, Setup
+from .ocp import ReplanNLP
+from .rti import FullResolve, RTIController
+
+KICKS = ("athlete_front_kick", "athlete_roundhouse_kick")
+
+
+class SetupFailed(RuntimeError):
+    """The offline plan could not be found: there is nothing to re-plan from."""
+
+
+def grid_plan(nlp: ReplanNLP, result) -> np.ndarray:
+    """A solved Result on the NLP's grid: states interpolated at N + 1 even nodes, each interval's
+    torque the result's at the interval's middle."""
+    a, N = result.arrays, nlp.N
+    t, x = np.asarray(a["t"], float), np.asarray(a["state"], float)
+    T = float(t[-1])
+    nodes = np.linspace(0.0, T, N + 1)
+    states = np.column_stack([np.interp(nodes, t, x[:, i]) for i in range(x.shape[1])])
+    for b in nlp.problem.rotor_blocks:
+        states[:, b:b + 4] /= np.linalg.norm(states[:, b:b + 4], axis=1, keepdims=True)
+    tc, uc = np.asarray(a["t_control"], float), np.asarray(a["control"], float)
+    mids = 0.5 * (nodes[:-1] + nodes[1:])
+    index = np.clip(np.searchsorted(tc, mids, side="right") - 1, 0, len(uc) - 1)
+    return nlp.layout.pack(states, uc[index], T)
+
+
+def start_state(problem) -> np.ndarray:
+    """The initial set's point (an athlete kick starts at a point: at rest, hanging)."""
+    return -np.asarray(problem.initial.residual(np.zeros(problem.nx))).ravel()
+
+
+def check(cfg: dict):
+    """Refuse what cannot be re-planned, before anything slow."""
+    if cfg["problem"] not in KICKS:
+        raise ConfigError(f"kickocp replan re-plans an athlete kick (problem = {' or '.join(map(repr, KICKS))}), "
+                          f"not {cfg['problem']!r}")
+    r = cfg["replan"]
+    if r["sensing_delay"] > 0 and abs(r["sensing_delay"] / r["period"] - round(r["sensing_delay"] / r["period"])) > 1e-9:
+        raise ConfigError(f"replan.sensing_delay = {r['sensing_delay']:g} s must be a multiple of replan.period = {r['period']:g} s")
+    if r["period"] >= cfg["kick"]["final_time"][1]:
+        raise ConfigError(f"replan.period = {r['period']:g} s is not shorter than the kick's time budget "
+                          f"{cfg['kick']['final_time'][1]:g} s")
+
+
+def build_setup(config: dict, log=None) -> Setup:
+    cfg = resolve(config)
+    check(cfg)
+    r = cfg["replan"]
+    problem = build_problem(cfg)
+    offline_cfg = {**cfg, "verify": {**cfg["verify"], "second_order": False}}
+    offline = solve(offline_cfg, problem=problem)
+    if offline.status != "solved":
+        raise SetupFailed(f"the offline plan ({cfg['method']['name']}, N = {cfg['method']['N']}) did not solve: "
+                          f"{offline.status}")
+    nlp = ReplanNLP(problem, r["N"], r["substeps"], r["hessian"], r["jit"], r["period"], r["limit_margin"])
+    full = FullResolve(nlp)
+    full.start(grid_plan(nlp, offline))
+    x_start = start_state(problem)
+    lo, hi = problem.final_time.lower[0], problem.final_time.upper[0]
+    polished = full.solve(x_start, np.asarray(cfg["kick"]["target"], float), (lo, hi))
+    if not polished["success"]:
+        raise SetupFailed(f"the offline plan did not polish on the re-planning grid (N = {r['N']}): {polished['status']}")
+    rti = RTIController(nlp, r["regularisation"], r["qp_solver"], r["hpipm_mode"])
+    limits = problem.mixed_path_constraints
+    return Setup(cfg, problem, nlp, rti, full, Plant(problem, r["plant_integrator"], r["plant_step"]),
+                 full.w.copy(), full.lam.copy(), full.lam_x.copy(), x_start, limits)
+
+
+def reference_optimum(setup: Setup, target) -> dict:
+    """The offline optimum for ``target`` by kickocp's direct method with a torque per controller
+    period (collocation, one interval per period of the time budget, piecewise-constant torques):
+    what the closed loop, whose torques change once a period, could at best have done had it
+    known the final target from the start."""
+    cfg = setup.cfg
+    N = int(np.ceil(setup.problem.final_time.upper[0] / setup.period))
+    ref = {**cfg, "kick": {**cfg["kick"], "target": [float(v) for v in target]},
+           "method": {**cfg["method"], "name": "collocation", "N": N, "controls": "intervals", "refine_from": 0},
+           "verify": {**cfg["verify"], "second_order": False}}
+    result = solve(ref)
+    kick = result.summary.get("kick", {})
+    return {"status": result.status, "N": N, "toe_speed": kick.get("toe_speed_at_target", float("nan")),
+            **({"toe_speed_along_strike": kick["toe_speed_along_strike"]} if "toe_speed_along_strike" in kick else {}),
+            "time_s": float(result.final_time)}
+
+
+def optimum_for(setup: Setup, target) -> dict:
+    """The offline optimum of the re-planning NLP from the start for ``target`` (the benchmark's
+    reference for the toe speed): Ipopt from the nominal plan; its toe speed as the plant makes
+    it (``toe_speed``: the torques replayed) and as planned on the NLP's RK4 grid."""
+    lo, hi = setup.problem.final_time.lower[0], setup.problem.final_time.upper[0]
+    setup.full.start(setup.w0, setup.lam0, setup.lam_x0)
+    out = setup.full.solve(setup.x_start, np.asarray(target, float), (lo, hi))
+    states, _, T = setup.nlp.layout.unpack(setup.full.w)
+    v = np.asarray(setup.nlp.toe_velocity(states[-1])).ravel()
+    from .loop import open_loop
+    from .targets import TargetPath
+
+    fixed = TargetPath(np.array([0.0]), np.asarray(target, float)[None], "fixed")
+    replayed = open_loop(setup, fixed, w=setup.full.w)  # the optimum's torques on the plant
+    return {"success": out["success"], "toe_speed_planned": float(np.linalg.norm(v)), "time_s": T,
+            "toe_speed": replayed.toe_speed, "miss_m": replayed.miss_m}

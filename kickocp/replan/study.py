@@ -1,0 +1,138 @@
+"""How often it hits: many seeded target paths, closed loop and open loop, on Dask.
+
+The sweep engine (:mod:`kickocp.studies.engine`) schedules solves along a continuation forest;
+these runs are independent, so this is a plain map over chunks of seeds on the same kind of
+local cluster (:func:`~kickocp.studies.engine.open_client`). Each worker process builds the
+setup (the offline plan, the NLP, the compiled functions) once and keeps it for every chunk it
+gets; run ``seed`` uses target path ``replan.seed + seed``, so the rows do not depend on the
+number of workers or on which worker ran what.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..folders import digest
+from ..result import _atomic_write, _jsonable
+
+CHUNK = 10  # runs per task: a run takes ~0.1-1 s, a task's round trip a few ms
+_SETUPS: dict[str, object] = {}
+
+
+def _setup_for(cfg: dict):
+    key = digest(cfg)
+    if key not in _SETUPS:
+        from .setup import build_setup
+
+        _SETUPS.clear()
+        _SETUPS[key] = build_setup(cfg)
+    return _SETUPS[key]
+
+
+def run_seeds(cfg: dict, seeds: list[int]) -> list[dict]:
+    """One row per seed: the closed loop's and the open loop's miss and toe speed."""
+    from .episode import run_once
+
+    setup = _setup_for(cfg)
+    rows = []
+    for seed in seeds:
+        runs = run_once(setup, seed=cfg["replan"]["seed"] + seed, baselines=False)
+        rti, ol = runs["rti"], runs["open_loop"]
+        rows.append({"run": seed, "miss_m": rti.miss_m, "toe_speed": rti.toe_speed,
+                     "limits_honoured": rti.limits_honoured, "latency_p99_ms": float(np.percentile(1e3 * rti.latency_s, 99)),
+                     "cpu_p99_ms": float(np.percentile(1e3 * rti.cpu_s, 99)), "replans": len(rti.plans),
+                     "open_loop_miss_m": ol.miss_m, "open_loop_toe_speed": ol.toe_speed})
+    return rows
+
+
+def distribution(values) -> dict:
+    v = np.asarray(values, float)
+    return {"p5": float(np.percentile(v, 5)), "p50": float(np.percentile(v, 50)), "p95": float(np.percentile(v, 95)),
+            "max": float(v.max()), "mean": float(v.mean())}
+
+
+def figures_of(cfg: dict, rows: list[dict]) -> dict:
+    radius = cfg["replan"]["hit_radius"]
+    miss = np.array([r["miss_m"] for r in rows])
+    open_miss = np.array([r["open_loop_miss_m"] for r in rows])
+    from .targets import target_path
+
+    return _jsonable({
+        "kickocp_replan_study": 1, "problem": cfg["problem"], "runs": len(rows), "hit_radius_m": radius,
+        "target_motion": target_path(cfg, 0.0).description.rsplit(",", 1)[0] + ", seeds "
+                         f"{cfg['replan']['seed']}..{cfg['replan']['seed'] + len(rows) - 1}",
+        "hit_rate": float(np.mean(miss < radius)), "miss_m": distribution(miss),
+        "toe_speed": distribution([r["toe_speed"] for r in rows]),
+        "limits_honoured_rate": float(np.mean([r["limits_honoured"] for r in rows])),
+        "latency_p99_ms": distribution([r["latency_p99_ms"] for r in rows]),
+        "cpu_p99_ms": distribution([r["cpu_p99_ms"] for r in rows]),
+        "open_loop": {"hit_rate": float(np.mean(open_miss < radius)), "miss_m": distribution(open_miss),
+                      "toe_speed": distribution([r["open_loop_toe_speed"] for r in rows])},
+        "units": {"miss_m": "m", "toe_speed": "m/s", "latency_p99_ms": "ms"},
+        "load_average": list(os.getloadavg())})
+
+
+def study(cfg: dict, runs: int, workers: int, out=None, log=None) -> dict:
+    from ..studies.engine import open_client
+
+    seeds = list(range(runs))
+    chunks = [seeds[i:i + CHUNK] for i in range(0, runs, CHUNK)]
+    client, cluster = open_client("", workers)
+    try:
+        futures = client.map(run_seeds, [cfg] * len(chunks), chunks, pure=False)
+        rows = [row for chunk in client.gather(futures) for row in chunk]
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    rows.sort(key=lambda r: r["run"])
+    figures = figures_of(cfg, rows)
+    if out is not None:
+        write(Path(out), rows, figures, cfg)
+    return figures
+
+
+def write(out: Path, rows: list[dict], figures: dict, cfg: dict):
+    out.mkdir(parents=True, exist_ok=True)
+    _atomic_write(out / "replan_study.json", lambda fh: fh.write((json.dumps(figures, indent=2) + "\n").encode()))
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    _atomic_write(out / "runs.csv", lambda fh: fh.write(text.getvalue().encode()))
+    _atomic_write(out / "replan_study.png", lambda fh: plot(fh, rows, figures, cfg))
+
+
+def plot(fh, rows, figures, cfg):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2))
+    miss = 1e3 * np.array([r["miss_m"] for r in rows])
+    open_miss = 1e3 * np.array([r["open_loop_miss_m"] for r in rows])
+    top = max(open_miss.max(), miss.max(), 1e-3)
+    bins = np.linspace(0, top, 40)
+    a.hist(open_miss, bins=bins, color="tab:gray", alpha=0.7, label=f"open loop: {100 * figures['open_loop']['hit_rate']:.0f} % hits")
+    a.hist(miss, bins=bins, color="tab:blue", alpha=0.8, label=f"closed loop: {100 * figures['hit_rate']:.0f} % hits")
+    a.axvline(1e3 * cfg["replan"]["hit_radius"], color="tab:red", ls="--", label="hit radius")
+    a.set_xlabel("miss at impact (mm)")
+    a.set_ylabel("runs")
+    a.legend(fontsize=8)
+    speeds = [r["toe_speed"] for r in rows], [r["open_loop_toe_speed"] for r in rows]
+    b.hist(speeds[1], bins=30, color="tab:gray", alpha=0.7, label="open loop")
+    b.hist(speeds[0], bins=30, color="tab:blue", alpha=0.8, label="closed loop")
+    b.set_xlabel("toe speed at impact (m/s)")
+    b.set_ylabel("runs")
+    b.legend(fontsize=8)
+    fig.suptitle(f"{cfg['problem']}: {figures['runs']} seeded random target paths", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(fh, format="png", dpi=110)
+    plt.close(fig)

@@ -1,0 +1,123 @@
+"""Target motions (``replan.target_motion``): where the target is at each time.
+
+* ``jump``: at rest, moved by ``replan.jump_offset`` at ``replan.jump_time`` (a feint);
+* ``constant_velocity``: ``target + replan.velocity · t``;
+* ``random``: an Ornstein–Uhlenbeck process per coordinate about the nominal target,
+  ``dX = -X/τ dt + σ √(2/τ) dW`` (stationary standard deviation σ = ``replan.ou_sigma``,
+  correlation time τ = ``replan.ou_time``), sampled exactly on a fine grid from ``replan.seed``;
+* ``csv``: times and positions read from ``replan.target_csv`` (columns t, x, y, z; linear
+  interpolation, held constant outside the table).
+
+The planar front kick's target stays in its plane: its e2 offsets are zero whatever the motion.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..schema import ConfigError
+
+MOTIONS = ("jump", "constant_velocity", "random", "csv")
+OU_STEP = 1e-3  # s: the grid the random path is sampled on (exactly: the OU transition is Gaussian)
+
+
+@dataclass(frozen=True)
+class TargetPath:
+    """Piecewise-linear target positions ``positions[i]`` at ``times[i]`` (held outside)."""
+
+    times: np.ndarray
+    positions: np.ndarray  # (len(times), 3)
+    description: str
+
+    def __call__(self, t: float) -> np.ndarray:
+        return np.array([np.interp(t, self.times, self.positions[:, i]) for i in range(3)])
+
+    def sampled(self, times) -> np.ndarray:
+        return np.column_stack([np.interp(times, self.times, self.positions[:, i]) for i in range(3)])
+
+
+def jump(target, offset, at: float, horizon: float) -> TargetPath:
+    target, offset = np.asarray(target, float), np.asarray(offset, float)
+    eps = 1e-9  # a step: the new position from t = at on
+    times = np.array([0.0, max(at - eps, 0.0), at, max(horizon, at) + 1.0])
+    positions = np.array([target, target, target + offset, target + offset])
+    return TargetPath(times, positions, f"jump by ({_text(offset)}) m at t = {at:g} s")
+
+
+def constant_velocity(target, velocity, horizon: float) -> TargetPath:
+    target, velocity = np.asarray(target, float), np.asarray(velocity, float)
+    times = np.array([0.0, horizon + 1.0])
+    return TargetPath(times, np.array([target, target + velocity * times[1]]),
+                      f"constant velocity ({_text(velocity)}) m/s")
+
+
+def ornstein_uhlenbeck(target, sigma, tau: float, horizon: float, seed: int, planar: bool) -> TargetPath:
+    """Exact OU samples: ``X_{k+1} = a X_k + σ √(1 - a²) ξ``, ``a = exp(-Δ/τ)``, ``X_0 = 0``."""
+    target, sigma = np.asarray(target, float), np.broadcast_to(np.asarray(sigma, float), (3,)).copy()
+    if planar:
+        sigma[1] = 0.0
+    n = int(math.ceil((horizon + 1.0) / OU_STEP)) + 1
+    rng = np.random.default_rng(seed)
+    a = math.exp(-OU_STEP / tau)
+    noise = rng.standard_normal((n - 1, 3)) * sigma * math.sqrt(1 - a * a)
+    x = np.zeros((n, 3))
+    for k in range(n - 1):  # the AR(1) recursion (a kick's path: about 1500 steps)
+        x[k + 1] = a * x[k] + noise[k]
+    return TargetPath(OU_STEP * np.arange(n), target + x, f"Ornstein–Uhlenbeck σ = ({_text(sigma)}) m, τ = {tau:g} s, seed {seed}")
+
+
+def from_csv(path) -> TargetPath:
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"replan.target_csv: cannot read {path}: {exc.strerror or exc}") from None
+    rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
+    if rows and not _numeric(rows[0]):
+        rows = rows[1:]  # a header line
+    try:
+        table = np.array([[float(v) for v in r] for r in rows], float)
+    except ValueError:
+        raise ConfigError(f"replan.target_csv: {path} must hold numbers: t, x, y, z per line") from None
+    if table.ndim != 2 or table.shape[1] != 4 or len(table) < 1:
+        raise ConfigError(f"replan.target_csv: {path} needs lines of 4 columns (t, x, y, z), got {table.shape}")
+    if not np.all(np.isfinite(table)) or np.any(np.diff(table[:, 0]) <= 0):
+        raise ConfigError(f"replan.target_csv: {path}: the times must be finite and increasing")
+    return TargetPath(table[:, 0], table[:, 1:], f"table {path.name} ({len(table)} points)")
+
+
+def target_path(cfg: dict, horizon: float, seed: int | None = None) -> TargetPath:
+    """The target path of a config (``seed`` overrides ``replan.seed``: the study's runs)."""
+    r, target = cfg["replan"], cfg["kick"]["target"]
+    planar = cfg["problem"] == "athlete_front_kick"
+    motion = r["target_motion"]
+    if motion == "jump":
+        path = jump(target, r["jump_offset"], r["jump_time"], horizon)
+    elif motion == "constant_velocity":
+        path = constant_velocity(target, r["velocity"], horizon)
+    elif motion == "random":
+        path = ornstein_uhlenbeck(target, r["ou_sigma"], r["ou_time"], horizon, r["seed"] if seed is None else seed, planar)
+    else:
+        if not r["target_csv"]:
+            raise ConfigError("replan.target_motion = 'csv' needs replan.target_csv (a file of t, x, y, z lines)")
+        path = from_csv(r["target_csv"])
+    if planar and np.any(np.abs(path.positions[:, 1]) > 0):
+        raise ConfigError("replan: the planar front kick's target moves in the e1-e3 plane; its e2 must stay 0")
+    return path
+
+
+def _numeric(row) -> bool:
+    try:
+        [float(v) for v in row]
+        return True
+    except ValueError:
+        return False
+
+
+def _text(v) -> str:
+    return ", ".join(f"{c:g}" for c in np.asarray(v, float))

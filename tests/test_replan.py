@@ -1,0 +1,210 @@
+"""kickocp.replan: the re-planning NLP's derivatives, the RTI step against independent QP and NLP
+solves, the plant against kickocp's simulation, the target motions, the closed loop, bad input.
+
+Small meshes (offline N = 20, re-planning N = 8), no JIT: every test here runs in seconds.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from kickocp.config import apply_override, load_config
+from kickocp.replan import targets
+from kickocp.replan.loop import closed_loop, open_loop
+from kickocp.replan.episode import run_once
+from kickocp.replan.setup import build_setup
+from kickocp.schema import ConfigError
+
+NOMINAL = np.array([-1.0, 0.0, 0.1])
+
+
+def small_config(**replan):
+    cfg = load_config("configs/replan_front_jump.toml")
+    for key, value in {"N": 8, "jit": False, "period": 0.01, **replan}.items():
+        cfg = apply_override(cfg, f"replan.{key}={value!r}".replace("'", '"').replace("True", "true").replace("False", "false"))
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return build_setup(small_config())
+
+
+def test_derivatives_against_finite_differences(setup):
+    """The assembled J, gradient and the Hessian blocks (built from mapped stage functions) agree
+    with central differences of f and g (and of the Lagrangian's gradient) at a perturbed plan."""
+    from kickocp.replan.ocp import ReplanNLP
+
+    nlp = ReplanNLP(setup.problem, setup.nlp.N, 2, "exact", False, setup.period, 0.005)
+    rng = np.random.default_rng(3)
+    w = setup.w0 * (1 + 0.01 * rng.standard_normal(setup.w0.size))
+    lam = rng.standard_normal(nlp.ng)
+    Hs, HN, grad, J, g, f = (np.asarray(ca.densify(v)) for v in nlp.linearisation(w, NOMINAL, lam))
+    fg = nlp.functions
+    h = 1e-6
+    J_fd, grad_fd = np.zeros((nlp.ng, w.size)), np.zeros(w.size)
+    for i in range(w.size):
+        e = np.zeros(w.size)
+        e[i] = h * max(1.0, abs(w[i]))
+        fp, gp = fg(w + e, NOMINAL)
+        fm, gm = fg(w - e, NOMINAL)
+        J_fd[:, i] = (np.asarray(gp) - np.asarray(gm)).ravel() / (2 * e[i])
+        grad_fd[i] = (float(fp) - float(fm)) / (2 * e[i])
+    assert np.allclose(J, J_fd, rtol=1e-5, atol=1e-5 * np.abs(J).max())
+    assert np.allclose(grad.ravel(), grad_fd, rtol=1e-5, atol=1e-7)
+    # The Hessian of the Lagrangian: differences of its gradient grad f + J' lam, block by block.
+    L = nlp.layout
+    lag_grad = ca.Function("lg", [nlp.w, nlp.p], [ca.gradient(nlp.f + ca.dot(ca.DM(lam), nlp.g), nlp.w)])
+    k = 2  # one interior stage block
+    block = Hs[:, k * L.stage:(k + 1) * L.stage]
+    cols = range(k * L.stage, (k + 1) * L.stage)
+    fd = np.column_stack([(np.asarray(lag_grad(w + _unit(w, i, h), NOMINAL))
+                           - np.asarray(lag_grad(w - _unit(w, i, h), NOMINAL))).ravel()
+                          / (2 * h * max(1.0, abs(w[i]))) for i in cols])
+    assert np.allclose(block, fd[k * L.stage:(k + 1) * L.stage], rtol=1e-4, atol=1e-6 * max(1.0, np.abs(block).max()))
+
+
+def _unit(w, i, h):
+    e = np.zeros(w.size)
+    e[i] = h * max(1.0, abs(w[i]))
+    return e
+
+
+def test_rti_qp_against_an_independent_qp_solver(setup):
+    """The QP the RTI hands HPIPM (structure-exploiting interior point) has the solution that
+    qpOASES (dense active set) finds for the same data."""
+    rti, nlp = setup.rti, setup.nlp
+    rti.start(setup.w0, setup.lam0)
+    x0 = setup.x_start.copy()
+    rti.prepare(NOMINAL + [0.0, 0.0, 0.05], setup.window(0.0))
+    qp = dict(rti._prepared)
+    qp.pop("target")
+    qp["lbx"][nlp.layout.x(0)] = qp["ubx"][nlp.layout.x(0)] = x0 - setup.w0[nlp.layout.x(0)]
+    hpipm = np.asarray(rti.qp(**qp)["x"]).ravel()
+    oracle = ca.conic("oracle", "qpoases", {"h": nlp.hessian_sparsity, "a": nlp.jacobian_sparsity},
+                      {"printLevel": "none", "error_on_fail": True})
+    reference = np.asarray(oracle(**qp)["x"]).ravel()
+    assert np.max(np.abs(hpipm - reference)) <= 1e-5 * max(1.0, np.abs(reference).max())
+
+
+def test_rti_step_is_still_at_the_nlp_optimum(setup):
+    """At Ipopt's optimum of the NLP (a KKT point), one SQP step of the RTI does not move: the
+    same NLP, derivatives and multiplier convention on both sides."""
+    target = NOMINAL + [0.0, 0.0, 0.05]
+    setup.full.start(setup.w0, setup.lam0, setup.lam_x0)
+    assert setup.full.solve(setup.x_start, target, setup.window(0.0))["success"]
+    w_star = setup.full.w.copy()
+    setup.rti.start(w_star, setup.full.lam)
+    setup.rti.step(setup.x_start, target, setup.window(0.0))
+    assert np.max(np.abs(setup.rti.w - w_star) / np.maximum(1.0, np.abs(w_star))) < 1e-5
+    # and from the nominal plan, the RTI iterates approach the moved target's optimum
+    setup.rti.start(setup.w0, setup.lam0)
+    gaps = []
+    for _ in range(6):
+        setup.rti.step(setup.x_start, target, setup.window(0.0))
+        states, _, _ = setup.nlp.layout.unpack(setup.rti.w)
+        gaps.append(np.linalg.norm(np.asarray(setup.nlp.toe_position(states[-1])).ravel() - target))
+    assert gaps[-1] < 1e-6
+
+
+def test_plant_against_kickocp_simulate(setup):
+    """The plant (CVODES) under held torques against kickocp.simulate's Gauss-Legendre order 6."""
+    from kickocp.simulate import ReplayedTorque, simulate
+    from kickocp.kicks.athlete_limits import build_model
+
+    _, controls, T = setup.nlp.layout.unpack(setup.w0)
+    h = T / len(controls)
+    x, times, states = setup.x_start.copy(), [], []
+    for k, u in enumerate(controls):
+        ts, xs = setup.plant.hold(x, k * h, h, u)
+        x = xs[-1]
+    model = build_model(setup.cfg)
+    nodes = h * np.arange(len(controls) + 1)
+    s = ca.SX.sym("s")
+    constant = ca.Function("constant", [s], [ca.SX(1)])  # a piecewise-constant basis: one coefficient
+    torque = ReplayedTorque(nodes, controls[:, :, None], constant)
+    sim = simulate(model, setup.x_start, torque, T, 1e-4, "gauss6")
+    assert np.allclose(sim.state[-1], x, rtol=1e-7, atol=1e-7)
+
+
+def test_target_motions():
+    path = targets.jump(NOMINAL, [0.0, 0.0, 0.1], 0.2, 0.5)
+    assert np.allclose(path(0.1999), NOMINAL) and np.allclose(path(0.2), NOMINAL + [0, 0, 0.1])
+    path = targets.constant_velocity(NOMINAL, [0.1, 0.0, -0.2], 0.5)
+    assert np.allclose(path(0.3), NOMINAL + 0.3 * np.array([0.1, 0.0, -0.2]))
+
+
+def test_ornstein_uhlenbeck_statistics_and_seed():
+    """Stationary standard deviation σ and autocorrelation exp(-lag/τ), from one long seeded path."""
+    sigma, tau = 0.03, 0.05
+    path = targets.ornstein_uhlenbeck(NOMINAL, [sigma, 0.0, sigma], tau, 100.0, seed=7, planar=True)
+    x = path.positions[:, 0] - NOMINAL[0]
+    n = len(x)
+    assert abs(x.std() / sigma - 1) < 0.05  # 100 s / 0.05 s: about 2000 correlation times
+    lag = int(tau / targets.OU_STEP)
+    rho = np.corrcoef(x[: n - lag], x[lag:])[0, 1]
+    assert abs(rho - math.exp(-1)) < 0.05
+    assert np.all(path.positions[:, 1] == 0.0)  # planar: e2 stays
+    again = targets.ornstein_uhlenbeck(NOMINAL, [sigma, 0.0, sigma], tau, 100.0, seed=7, planar=True)
+    other = targets.ornstein_uhlenbeck(NOMINAL, [sigma, 0.0, sigma], tau, 100.0, seed=8, planar=True)
+    assert np.array_equal(path.positions, again.positions) and not np.array_equal(path.positions, other.positions)
+
+
+def test_csv_target(tmp_path):
+    f = tmp_path / "target.csv"
+    f.write_text("t,x,y,z\n0.0,-1.0,0.0,0.1\n0.2,-1.0,0.0,0.2\n")
+    path = targets.from_csv(f)
+    assert np.allclose(path(0.1), [-1.0, 0.0, 0.15]) and np.allclose(path(1.0), [-1.0, 0.0, 0.2])
+    f.write_text("0.0,-1.0,0.0\n")
+    with pytest.raises(ConfigError):
+        targets.from_csv(f)
+    f.write_text("0.2,-1,0,0.1\n0.1,-1,0,0.1\n")
+    with pytest.raises(ConfigError):
+        targets.from_csv(f)
+
+
+def test_closed_loop_hits_where_the_open_loop_misses(setup):
+    """The target jumps 10 cm: the re-planned kick still arrives, within the strength limits, and
+    runs with the same seed (torque noise on) are identical."""
+    runs = run_once(setup, baselines=False)
+    assert runs["open_loop"].miss_m > 0.09
+    assert runs["rti"].miss_m < 0.01
+    assert runs["rti"].limit_violation < 1e-3
+    noisy = build_setup(small_config(torque_noise=0.01, seed=3))
+    a, b = run_once(noisy, baselines=False), run_once(noisy, baselines=False)
+    assert np.array_equal(a["rti"].state, b["rti"].state) and a["rti"].miss_m == b["rti"].miss_m
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--set", "replan.period=-1"], "replan.period"),
+    (["--set", "replan.target_motion=\"spiral\""], "replan.target_motion"),
+    (["--set", "replan.target_motion=\"csv\""], "replan.target_csv"),
+    (["--set", "replan.target_motion=\"csv\"", "--set", "replan.target_csv=\"/nonexistent.csv\""], "cannot read"),
+    (["--set", "replan.sensing_delay=0.0037"], "multiple of replan.period"),
+    (["--runs", "-1"], "--runs"),
+])
+def test_bad_input_is_one_line_and_exit_2(args, words, capsys, tmp_path):
+    from kickocp.cli import main
+
+    code = main(["replan", "--config", "configs/replan_front_jump.toml", "--out", str(tmp_path / "o"), *args])
+    err = capsys.readouterr().err
+    assert code == 2 and words in err and len(err.strip().splitlines()) == 1
+
+
+def test_replan_refuses_a_thesis_kick(capsys, tmp_path):
+    from kickocp.cli import main
+
+    assert main(["replan", "--config", "configs/planar_front_kick.toml", "--out", str(tmp_path / "o")]) == 2
+    assert "athlete kick" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("replan", [{"sensing_delay": 0.02}, {"target_motion": "constant_velocity", "velocity": [0.0, 0.0, 0.2]}])
+def test_delay_carried_forward_and_a_moving_target(replan):
+    """A state two periods old, carried forward by the model under the commanded torques, still
+    hits; so does a target moving at 0.2 m/s that the open loop misses by several cm."""
+    runs = run_once(build_setup(small_config(**replan)), baselines=False)
+    assert runs["rti"].miss_m < 0.01 < runs["open_loop"].miss_m
