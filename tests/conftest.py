@@ -1,14 +1,62 @@
-"""Shared fixtures: a real planar result (solved once per session) and a synthetic spatial one."""
+"""Shared fixtures: a real planar result (solved once per session), the shipped configs' default
+solves (each once per session), and a synthetic spatial one.
+
+Every test process does its dense linear algebra on one BLAS thread: the athlete optima differ in
+the sixth digit between one and two OpenBLAS threads (roundhouse at 1.050 m: t1 0.302433 s against
+0.303212 s), and docs/ quote the one-thread figures. The variables are set before numpy is imported
+here, so they also reach every subprocess a test starts (CLI runs, scripts, Dask workers, pytest-xdist
+workers); threadpoolctl covers a BLAS that a plugin loaded earlier.
+"""
 
 from __future__ import annotations
 
 import math
+import os
 
-import numpy as np
-import pytest
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_variable] = "1"
 
-from kickocp import load, load_config, solve
-from kickocp.result import Result
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
+
+from kickocp import load, load_config, solve  # noqa: E402
+from kickocp.result import Result  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+#: pytest-xdist group of the tests that use ``default_solve``: one worker, so one solve each.
+DEFAULT_SOLVES = "default_solves"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def one_blas_thread():
+    with threadpool_limits(limits=1):
+        yield
+
+
+def pytest_collection_modifyitems(items):
+    """Tests that share the default solves run on one pytest-xdist worker (``--dist loadgroup``),
+    so each config is solved once per run, not once per worker."""
+    for item in items:
+        if "default_solve" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group(DEFAULT_SOLVES))
+
+
+@pytest.fixture(scope="session")
+def default_solve():
+    """``default_solve(name)``: ``kickocp.solve`` of configs/<name>.toml as shipped (the default
+    start strategy included), solved on first use and shared for the session. Read-only: a test
+    that changes the config solves its own."""
+    solved = {}
+
+    def default_solve(name: str) -> Result:
+        if name not in solved:
+            solved[name] = solve(load_config(ROOT / "configs" / f"{name}.toml"))
+        return solved[name]
+
+    return default_solve
 
 
 @pytest.fixture(scope="session")

@@ -129,9 +129,9 @@ def _reintegrated_limit_use(directory, joints, samples=30):
 
 
 @pytest.fixture(scope="module")
-def front_kick(tmp_path_factory):
+def front_kick(tmp_path_factory, default_solve):
     out = tmp_path_factory.mktemp("front")
-    result = solve(cfg_of("athlete_front_kick"))
+    result = default_solve("athlete_front_kick")
     result.save(out)
     return result, out
 
@@ -162,8 +162,8 @@ def test_torque_limits_hold_on_the_saved_front_kick_at_a_fine_sampling(front_kic
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", CONFIGS)
-def test_collocation_and_multiple_shooting_agree_on_each_optimum(name, tmp_path):
-    col = solve(cfg_of(name))
+def test_collocation_and_multiple_shooting_agree_on_each_optimum(name, tmp_path, default_solve):
+    col = default_solve(name)
     ms = solve(cfg_of(name, method={"name": "ms"}), init=col)  # the same optimum, by the other transcription
     assert col.solved and ms.solved
     assert ms.cost == pytest.approx(col.cost, rel=1e-3)

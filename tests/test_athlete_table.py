@@ -8,7 +8,6 @@ from pathlib import Path
 import pytest
 
 from kickocp.config import load_config
-from kickocp import solve
 
 ROOT = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- athlete-table: scripts/athlete_table.py -->", "<!-- /athlete-table -->"
@@ -47,9 +46,8 @@ def speed_rows() -> dict[str, str]:
     return {r[0]: r[3] for r in rows if r[1] == "kickocp solve (default)"}
 
 
-def _verify(name):
+def _verify(name, result):
     row = doc_rows()[name]
-    result = solve(load_config(ROOT / "configs" / f"{name}.toml"))
     assert result.solved
     _check(speed_rows()[name], result.cost)
     k = result.summary["kick"]
@@ -67,14 +65,14 @@ def test_table_lists_the_four_configs():
 
 
 @pytest.mark.parametrize("name", ["athlete_front_kick", "athlete_front_kick_min_time"])
-def test_front_kick_rows(name):
-    _verify(name)
+def test_front_kick_rows(name, default_solve):
+    _verify(name, default_solve(name))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["athlete_roundhouse_kick", "athlete_roundhouse_kick_min_time"])
-def test_roundhouse_rows(name):
-    _verify(name)
+def test_roundhouse_rows(name, default_solve):
+    _verify(name, default_solve(name))
 
 
 def optima_costs(config_label: str) -> list[float]:
@@ -89,32 +87,24 @@ def optima_costs(config_label: str) -> list[float]:
     return costs
 
 
-def _optimum_from(name, rounding, **guess):
-    from kickocp.config import with_values
-    from kickocp.kicks import build_model
-    from kickocp.kicks.athlete_guess import athlete_guess
-    from kickocp.solve import guess_from_result
-    from kickocp.solve import solve as solve_direct
-
-    cfg = with_values(load_config(ROOT / "configs" / f"{name}.toml"), {"kick": {"start": "guess"}})
-    model = build_model(cfg)
-    if guess.pop("from_min_time", False):
-        first = solve_direct(with_values(cfg, {"kick": {"objective": "min_time"}}), guess=athlete_guess(model, cfg))
-        r = solve_direct(cfg, guess=guess_from_result(first))
-    else:
-        r = solve_direct(cfg, guess=athlete_guess(model, cfg, **guess))
-    assert r.solved
-    return round(r.cost, rounding)
+def _start_cost(result, start, rounding=6):
+    """The cost the default strategy's start ``start`` reached (kickocp/athlete_starts.py records
+    each start's own solve in ``starts``), rounded as the doc prints it."""
+    (entry,) = [e for e in result.summary["starts"] if e["start"] == start]
+    assert entry["status"] == "solved", entry
+    return round(entry["cost"], rounding)
 
 
-def test_front_kick_optima_of_the_doc():
+def test_front_kick_optima_of_the_doc(default_solve):
+    """The two optima: from the min_time optimum and from the plain swing (athlete_guess's defaults)."""
     quoted = optima_costs("front max_speed, collocation")
-    assert sorted(quoted) == sorted([_optimum_from("athlete_front_kick", 6, from_min_time=True),
-                                     _optimum_from("athlete_front_kick", 6)])
+    result = default_solve("athlete_front_kick")
+    assert sorted(quoted) == sorted([_start_cost(result, "min_time optimum"), _start_cost(result, "guess")])
 
 
 @pytest.mark.slow
-def test_roundhouse_optima_of_the_doc():
+def test_roundhouse_optima_of_the_doc(default_solve):
+    """The two optima: from the quick swing (guessed t1 0.3 s) and from the plain swing."""
     quoted = optima_costs("roundhouse max_speed, collocation")
-    assert sorted(quoted) == sorted([_optimum_from("athlete_roundhouse_kick", 6, t1=0.3),
-                                     _optimum_from("athlete_roundhouse_kick", 6)])
+    result = default_solve("athlete_roundhouse_kick")
+    assert sorted(quoted) == sorted([_start_cost(result, "quick swing"), _start_cost(result, "guess")])

@@ -347,7 +347,7 @@ ATHLETE_KICKS = ("athlete_front_kick", "athlete_roundhouse_kick")
 @needs_opensim
 @pytest.mark.slow
 @pytest.mark.parametrize("problem", ATHLETE_KICKS)
-def test_athlete_kicks_agree_with_opensim(problem, tmp_path):
+def test_athlete_kicks_agree_with_opensim(problem, tmp_path, default_solve):
     """The athlete kicks (general segments, torque limits, piecewise-constant torques) where
     this checkout has them: the model to 1e-12, inverse dynamics below 1 % at the default
     spacing, the forward miss within twice kickocp's interpolation prediction."""
@@ -359,7 +359,7 @@ def test_athlete_kicks_agree_with_opensim(problem, tmp_path):
     config = Path(__file__).resolve().parents[1] / "configs" / f"{problem}.toml"
     if not config.exists():
         pytest.skip(f"{config.name} is not in this checkout (the athlete kicks)")
-    result = solve(load_config(config))
+    result = default_solve(problem)
     assert result.solved
     export = to_opensim(result, tmp_path)
     nodes = np.array(result["state"], float)

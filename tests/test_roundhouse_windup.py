@@ -20,10 +20,8 @@ def _script():
 
 
 @pytest.mark.slow
-def test_the_doc_quotes_the_optimums_wind_up():
-    from kickocp import load_config, solve
-
-    result = solve(load_config(ROOT / "configs" / "athlete_roundhouse_kick.toml"))
+def test_the_doc_quotes_the_optimums_wind_up(default_solve):
+    result = default_solve("athlete_roundhouse_kick")
     assert result.solved
     w = _script().windup(result)
     text = (ROOT / "docs" / "athlete.md").read_text()
