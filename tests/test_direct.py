@@ -59,6 +59,7 @@ def test_different_initial_guesses_reach_the_same_optimum(guess):
     assert abs(r.final_time - reference.final_time) < 1e-6
 
 
+@pytest.mark.slow
 def test_collocation_cost_converges_at_the_declared_order():
     """Radau degree 3 is of order 2d - 1 = 5 in the cost; regress the error on N."""
     reference = solved(CONFIGS[0], "collocation", N=320).cost

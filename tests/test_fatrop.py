@@ -117,6 +117,7 @@ def test_a_warm_resolve_with_fatrop_matches_a_fresh_solve():
     assert abs(again.cost - fresh.cost) <= 1e-9 * abs(fresh.cost)
 
 
+@pytest.mark.slow
 def test_fatrop_on_the_roundhouse_kick_matches_ipopt():
     from kickocp.starts import torus_guess
 
@@ -187,6 +188,7 @@ def test_nlp_stage_arguments_are_checked():
     assert nlp.equality == [True, True, True]
 
 
+@pytest.mark.slow
 def test_the_indirect_warm_start_takes_fatrops_multipliers():
     """The costate estimate reads the continuity multipliers: fatrop's serve as well as Ipopt's."""
     results = {}

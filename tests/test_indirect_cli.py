@@ -25,6 +25,7 @@ def direct_dir(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_indirect_from_the_command_line(tmp_path):
     run = kickocp("solve", "--config", "configs/planar_front_kick.toml", "--method", "indirect", "--out", str(tmp_path))
     assert run.returncode == 0, run.stderr
@@ -79,6 +80,7 @@ def test_bad_indirect_config_key_is_one_line(tmp_path):
     assert run.returncode == 2 and "indirect.nodes" in run.stderr and len(run.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_a_shooting_that_does_not_converge_is_kept_and_labelled_failed(direct_dir, tmp_path):
     run = kickocp("solve", "--config", "configs/planar_front_kick.toml", "--method", "indirect", "--init", str(direct_dir),
                   "--set", "indirect.max_newton=1", "--set", "indirect.tolerance=1e-30", "--out", str(tmp_path), "-q")
@@ -88,6 +90,7 @@ def test_a_shooting_that_does_not_converge_is_kept_and_labelled_failed(direct_di
     assert s["newton_iterations"] == 1 and np.isfinite(s["shooting_residual"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("failed_method", ["collocation", "indirect"])
 def test_indirect_from_a_failed_result_solves_directly_from_it_first(tmp_path, failed_method):
     """A failed direct iterate, or an indirect result that failed in its direct stage, is a start

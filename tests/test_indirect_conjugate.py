@@ -73,6 +73,7 @@ def test_the_free_final_time_test_differs_from_the_fixed_one():
     assert first_conjugate_time(harmonic, [0.0], [0.3], 3.0).time == pytest.approx(np.pi / 2, abs=1e-10)
 
 
+@pytest.mark.slow
 def test_the_embedded_planar_kick_is_not_a_local_minimum_of_the_roundhouse_problem():
     """With an in-plane target the roundhouse problem contains the planar extremal, embedded on the
     maximal torus (q = exp(α e2), p_α = (0, λ_α, 0), p_η = (0, λ_η, 0); the flows agree to 1e-10,
@@ -119,6 +120,7 @@ def test_the_embedded_planar_kick_is_not_a_local_minimum_of_the_roundhouse_probl
     assert f"planar cost {planar.cost:.10f}" in doc and "no conjugate\npoint before 4.813582" in doc
 
 
+@pytest.mark.slow
 def test_the_saddle_conjugate_time_by_finite_differences_of_the_flow():
     """The sign change of D that the variational equations find at 2.280522 is there too with the
     Jacobi fields replaced by central differences of the flow itself (CVODES Adams at 1e-12: another

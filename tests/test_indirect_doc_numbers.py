@@ -67,9 +67,8 @@ def test_the_table_lists_every_shipped_kick_with_both_ends():
     assert all(r[2] == "solved" for r in ROWS)
 
 
-@pytest.mark.parametrize("row", [pytest.param(r, id=f"{r[0]}-{r[1]}",
-                                              marks=[pytest.mark.slow] if r[0].startswith("roundhouse") else [])
-                                 for r in ROWS])
+@pytest.mark.slow
+@pytest.mark.parametrize("row", [pytest.param(r, id=f"{r[0]}-{r[1]}") for r in ROWS])
 def test_quoted_row_is_the_computed_one(row):
     config, mode, status, cost, t1, conj, conj3, J, model, spread, ratio, tau, history, reeval = row
     m = measured(config, mode)
@@ -127,6 +126,7 @@ def _without_scaling(monkeypatch, config):
     return solve_indirect(indirect_trust.indirect_config(config, "soft"))
 
 
+@pytest.mark.slow
 def test_the_fixed_tolerance_stalled_on_the_planar_soft_end(monkeypatch):
     r = _without_scaling(monkeypatch, "configs/planar_front_kick.toml")
     assert r.status == "failed" and "no convergence in 30 Newton steps" in r.summary["message"]

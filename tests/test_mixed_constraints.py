@@ -50,6 +50,7 @@ VARIANTS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", list(VARIANTS))
 def test_mixed_constraint_holds_where_the_dynamics_is_evaluated(variant, unconstrained_cost):
     cfg = _config(**VARIANTS[variant])

@@ -147,6 +147,7 @@ def test_opensim_inverse_dynamics_misreads_a_ball_joint(results, tmp_path):
     assert got["relative_rms"] > 0.5
 
 
+@pytest.mark.slow
 @needs_opensim
 @pytest.mark.parametrize("problem", ["planar_front_kick", "roundhouse_kick"])
 def test_opensim_forward_simulation_reaches_the_final_state(results, problem, tmp_path):
@@ -325,6 +326,7 @@ def test_export_refuses_bad_spacings(results, tmp_path):
             uniform_motion(results["planar_front_kick"], model, step)
 
 
+@pytest.mark.slow
 @needs_opensim
 def test_an_indirect_result_exports_on_its_samples(tmp_path):
     """An indirect result's torques are its samples, piecewise linear: OpenSim's replay of them

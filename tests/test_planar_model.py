@@ -94,6 +94,7 @@ def test_energy_changes_by_the_work_of_the_torques(convention):
     assert abs(float(model.power(z[:4], u)) - expected) < 1e-13
 
 
+@pytest.mark.slow
 def test_uncontrolled_flow_conserves_energy():
     model = PlanarFrontKick(PARAMS)
     f = lambda t, x: np.asarray(model.dynamics(x, [0, 0])).ravel()  # noqa: E731

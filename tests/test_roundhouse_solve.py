@@ -54,6 +54,7 @@ def test_roundhouse_config_solves_on_the_group(tmp_path, method):
     assert summary["cost"] < 3.43
 
 
+@pytest.mark.slow
 def test_a_changed_target_is_re_solved_without_a_rebuild_and_matches_a_fresh_solve():
     """The target (axis and angle) is an NLP parameter: the re-solve ends at the new target
     (checked on the end rotor against target_rotor of the changed config, not the solver's own
@@ -101,6 +102,7 @@ def test_planar_restriction_in_the_nlp_and_the_cheaper_out_of_plane_kick():
     assert np.max(np.abs(off["state"][:, [1, 3]])) > 0.5  # far out of the plane
 
 
+@pytest.mark.slow
 def test_planar_restriction_in_the_multiple_shooting_nlp():
     """The same embedding check for multiple shooting on the group (RKMK4 on SO(3) x SO(2)):
     restricted to the plane it is the planar RK4 multiple shooting, terminal knee-rate

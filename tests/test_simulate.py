@@ -157,6 +157,7 @@ def test_replay_miss_shrinks_at_the_collocation_order(planar_solutions):
     assert misses[1] < misses[0] / 2**4  # Radau degree 3: order 5 in the cost, at least 4 here
 
 
+@pytest.mark.slow
 def test_replay_of_an_indirect_result_is_piecewise_linear_between_its_samples():
     """An indirect result has no transcription: its torques are samples of the extremal's
     closed-form control, replayed linearly in between. The miss is then second order in the

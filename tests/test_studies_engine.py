@@ -19,6 +19,8 @@ from kickocp.studies import open_client, sweep
 from kickocp.studies import table
 
 pytest.importorskip("distributed")
+#: Dask clusters, one at a time: the whole file on one pytest-xdist worker (--dist loadgroup).
+pytestmark = pytest.mark.xdist_group("dask")
 
 VARY = {"cost.a": "0.5:2.0:6"}
 
@@ -204,6 +206,7 @@ def test_external_scheduler_and_two_workers_give_the_local_table(cfg, reference,
                 p.wait(timeout=10)
 
 
+@pytest.mark.slow
 def test_cli_sweep_plot_and_errors(tmp_path):
     from kickocp.cli import main
 

@@ -13,6 +13,9 @@ import pytest
 from kickocp.config import load_config, resolve
 from kickocp.studies.grid import parse_values
 
+#: Dask clusters, one at a time: on the pytest-xdist worker of tests/test_studies_engine.py.
+pytestmark = pytest.mark.xdist_group("dask")
+
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "study_athlete_time_budget.toml"
 MIN_TIME_T1 = 0.4154  # docs/athlete.md: the min_time optimum's t1 for this target

@@ -41,6 +41,7 @@ def test_a_trajectory_that_does_not_follow_the_dynamics_is_failed():
     assert "\n" not in r.summary["message"]
 
 
+@pytest.mark.slow
 def test_thin_limbs_are_solved_only_on_a_mesh_that_follows_them():
     """Thin limbs spin the thigh fast: the N = 15 coarse start misses the dynamics (it was used,
     and its 1.2e-3 defect carried into a "solved" N = 60 result); now it is refused, and the N = 60
