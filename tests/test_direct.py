@@ -70,7 +70,9 @@ def test_collocation_cost_converges_at_the_declared_order():
     assert -slope > 5 - 0.5, (errors, slope)
 
 
-@pytest.mark.parametrize("scheme,degree", [("legendre", 1), ("legendre", 3), ("radau", 1), ("radau", 2), ("radau", 5)])
+@pytest.mark.parametrize("scheme,degree", [pytest.param("legendre", 1, marks=pytest.mark.slow),
+                                           pytest.param("legendre", 3, marks=pytest.mark.slow),
+                                           pytest.param("radau", 1, marks=pytest.mark.slow), ("radau", 2), ("radau", 5)])
 def test_every_scheme_solves_and_converges(scheme, degree):
     """Each scheme converges to the Radau-3 N = 320 cost (the order itself is checked above)."""
     reference = solved(CONFIGS[0], "collocation", N=320).cost

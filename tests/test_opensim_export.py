@@ -22,7 +22,12 @@ from kickocp.export.opensim import opensim_importable
 from kickocp.kicks import build_model
 
 needs_opensim = pytest.mark.skipif(not opensim_importable(),
-                                   reason="opensim is not importable (pip install '.[opensim]')")
+                                   reason="needs opensim, which does not import here: pip install '.[opensim]' to run the OpenSim checks")
+
+
+def test_the_opensim_skip_says_how_to_run_the_checks():
+    """Under `pip install '.[dev]'` these checks skip; the reason pytest prints names the extra."""
+    assert "pip install '.[opensim]'" in needs_opensim.kwargs["reason"]
 
 
 def _config(name, N):

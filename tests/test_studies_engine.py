@@ -166,13 +166,15 @@ def test_external_scheduler_and_two_workers_give_the_local_table(cfg, reference,
         procs.append(subprocess.Popen([*dask, "scheduler", *loopback, "--port", "0",
                                        "--scheduler-file", str(scheduler_file)], env=env, start_new_session=True,
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        deadline = time.monotonic() + 60
-        while not scheduler_file.is_file() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert scheduler_file.is_file(), "the scheduler did not start in 60 s"
         import json
 
-        address = json.loads(scheduler_file.read_text())["address"]
+        deadline, address = time.monotonic() + 60, None
+        while address is None and time.monotonic() < deadline:
+            try:  # the scheduler writes the file in place: it can exist empty, or half written
+                address = json.loads(scheduler_file.read_text())["address"]
+            except (FileNotFoundError, json.JSONDecodeError, KeyError):
+                time.sleep(0.1)
+        assert address, "the scheduler did not write its address in 60 s"
         assert address.startswith("tcp://127.0.0.1:")
         for name in ("w1", "w2"):
             procs.append(subprocess.Popen([*dask, "worker", address, *loopback, "--nthreads", "1", "--nworkers", "1",

@@ -159,6 +159,7 @@ def test_kick3d_of_roundhouse(roundhouse_result):
     np.testing.assert_array_equal(np.column_stack([x, y, z]), roundhouse_result["knee_position"])
 
 
+@pytest.mark.slow
 def test_plot_results_writes_every_figure(planar_result, roundhouse_result, tmp_path):
     written = F.plot_results([planar_result, roundhouse_result], ["front", "round"], tmp_path,
                              formats=("png", "svg"), overlay=True, announce=lambda m: None)
