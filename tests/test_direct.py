@@ -59,6 +59,7 @@ def test_different_initial_guesses_reach_the_same_optimum(guess):
     assert abs(r.final_time - reference.final_time) < 1e-6
 
 
+@pytest.mark.slow
 def test_collocation_cost_converges_at_the_declared_order():
     """Radau degree 3 is of order 2d - 1 = 5 in the cost; regress the error on N."""
     reference = solved(CONFIGS[0], "collocation", N=320).cost
@@ -69,7 +70,9 @@ def test_collocation_cost_converges_at_the_declared_order():
     assert -slope > 5 - 0.5, (errors, slope)
 
 
-@pytest.mark.parametrize("scheme,degree", [("legendre", 1), ("legendre", 3), ("radau", 1), ("radau", 2), ("radau", 5)])
+@pytest.mark.parametrize("scheme,degree", [pytest.param("legendre", 1, marks=pytest.mark.slow),
+                                           pytest.param("legendre", 3, marks=pytest.mark.slow),
+                                           pytest.param("radau", 1, marks=pytest.mark.slow), ("radau", 2), ("radau", 5)])
 def test_every_scheme_solves_and_converges(scheme, degree):
     """Each scheme converges to the Radau-3 N = 320 cost (the order itself is checked above)."""
     reference = solved(CONFIGS[0], "collocation", N=320).cost

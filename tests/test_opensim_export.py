@@ -22,7 +22,12 @@ from kickocp.export.opensim import opensim_importable
 from kickocp.kicks import build_model, build_problem
 
 needs_opensim = pytest.mark.skipif(not opensim_importable(),
-                                   reason="opensim is not importable (pip install '.[opensim]')")
+                                   reason="needs opensim, which does not import here: pip install '.[opensim]' to run the OpenSim checks")
+
+
+def test_the_opensim_skip_says_how_to_run_the_checks():
+    """Under `pip install '.[dev]'` these checks skip; the reason pytest prints names the extra."""
+    assert "pip install '.[opensim]'" in needs_opensim.kwargs["reason"]
 
 
 def _config(name, N):
@@ -147,6 +152,7 @@ def test_opensim_inverse_dynamics_misreads_a_ball_joint(results, tmp_path):
     assert got["relative_rms"] > 0.5
 
 
+@pytest.mark.slow
 @needs_opensim
 @pytest.mark.parametrize("problem", ["planar_front_kick", "roundhouse_kick"])
 def test_opensim_forward_simulation_reaches_the_final_state(results, problem, tmp_path):
@@ -326,6 +332,7 @@ def test_export_refuses_bad_spacings(results, tmp_path):
             uniform_motion(results["planar_front_kick"], model, step)
 
 
+@pytest.mark.slow
 @needs_opensim
 def test_an_indirect_result_exports_on_its_samples(tmp_path):
     """An indirect result's torques are its samples, piecewise linear: OpenSim's replay of them
@@ -348,7 +355,7 @@ ATHLETE_KICKS = ("athlete_front_kick", "athlete_roundhouse_kick")
 @needs_opensim
 @pytest.mark.slow
 @pytest.mark.parametrize("problem", ATHLETE_KICKS)
-def test_athlete_kicks_agree_with_opensim(problem, tmp_path):
+def test_athlete_kicks_agree_with_opensim(problem, tmp_path, default_solve):
     """The athlete kicks (general segments, torque limits, piecewise-constant torques) where
     this checkout has them: the model to 1e-12, inverse dynamics below 1 % at the default
     spacing, the forward miss within twice kickocp's interpolation prediction."""
@@ -360,7 +367,7 @@ def test_athlete_kicks_agree_with_opensim(problem, tmp_path):
     config = Path(__file__).resolve().parents[1] / "configs" / f"{problem}.toml"
     if not config.exists():
         pytest.skip(f"{config.name} is not in this checkout (the athlete kicks)")
-    result = solve(load_config(config))
+    result = default_solve(problem)
     assert result.solved
     export = to_opensim(result, tmp_path)
     nodes = np.array(result["state"], float)
