@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from kickocp.config import ConfigError, load_config, with_values
+from kickocp.config import ConfigError, load_config, resolve, with_values
 from kickocp.kicks import build_model, build_problem
 from kickocp.result import load
 from kickocp import solve
@@ -32,6 +32,16 @@ def cfg_of(name, **changes):
     for section, values in changes.items():
         base[section] = {**base.get(section, {}), **values}
     return with_values(load_config(f"configs/{name}.toml"), base)
+
+
+def torque_solve(name, default_solve):
+    """``kickocp.solve`` of ``cfg_of(name)``: the session's shared default solve where the shipped
+    config already is that (the roundhouse kicks), a solve of its own otherwise (the front kicks
+    ship the activation formulation, refined)."""
+    cfg = cfg_of(name)
+    if resolve(cfg) == resolve(load_config(f"configs/{name}.toml")):
+        return default_solve(name)
+    return solve(cfg)
 
 
 def activation_cfg(name, **changes):
@@ -140,7 +150,7 @@ def _reintegrated_limit_use(directory, joints, samples=30):
 @pytest.fixture(scope="module")
 def front_kick(tmp_path_factory, default_solve):
     out = tmp_path_factory.mktemp("front")
-    result = default_solve("athlete_front_kick")
+    result = torque_solve("athlete_front_kick", default_solve)
     result.save(out)
     return result, out
 
@@ -172,7 +182,7 @@ def test_torque_limits_hold_on_the_saved_front_kick_at_a_fine_sampling(front_kic
 @pytest.mark.slow
 @pytest.mark.parametrize("name", CONFIGS)
 def test_collocation_and_multiple_shooting_agree_on_each_optimum(name, tmp_path, default_solve):
-    col = default_solve(name)
+    col = torque_solve(name, default_solve)
     ms = solve(cfg_of(name, method={"name": "ms"}), init=col)  # the same optimum, by the other transcription
     assert col.solved and ms.solved
     assert ms.cost == pytest.approx(col.cost, rel=1e-3)
