@@ -18,11 +18,11 @@ oscillation: at most the maximum.
 
 from __future__ import annotations
 
-import importlib.util
 import re
 from pathlib import Path
 
 import pytest
+from script_module import load_script
 from test_doc_numbers import table_rows
 
 from kickocp.config import apply_override, load_config
@@ -57,18 +57,11 @@ def close_to_print(computed: float, printed: str) -> bool:
     return abs(computed - float(printed)) <= CHAOTIC_SPREAD * abs(computed)
 
 
-def energy_table_module():
-    spec = importlib.util.spec_from_file_location("energy_table", ROOT / "scripts" / "energy_table.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.slow
 def test_the_planar_energy_table_is_what_scripts_energy_table_prints():
     doc = table_after("Energy error against step")
     assert len(doc) == 22, "docs/simulate.md's energy table lost rows"
-    computed = energy_table_module().rows()
+    computed = load_script("energy_table").rows()
     assert [(r["integrator"], "adaptive" if r["step"] is None else f"{r['step']:g}") for r in computed] == \
         [(row[0], row[1]) for row in doc]
     stale = []
@@ -110,15 +103,8 @@ def test_the_spatial_energy_table_is_what_the_simulator_computes():
         assert same_to_print(s["unit_norm_error_max"], unit_norm), (integrator, step, s["unit_norm_error_max"], unit_norm)
 
 
-def replay_table_module():
-    spec = importlib.util.spec_from_file_location("replay_table", ROOT / "scripts" / "replay_table.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_replay_table_is_what_scripts_replay_table_prints():
-    module = replay_table_module()
+    module = load_script("replay_table")
     doc = table_after("## Replaying a solved kick")
     computed = module.rows()
     assert [(module.LABELS[r["method"]], str(r["N"])) for r in computed] == [tuple(row[:2]) for row in doc]

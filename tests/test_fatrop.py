@@ -202,12 +202,9 @@ def test_the_indirect_warm_start_takes_fatrops_multipliers():
 
 
 def test_the_bench_fatrop_rows_run_on_tiny_N():
-    import importlib.util
-    from pathlib import Path
+    from script_module import load_script
 
-    spec = importlib.util.spec_from_file_location("bench", Path(__file__).parent.parent / "scripts" / "bench.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script("bench")
     rows = bench.fatrop_rows([6])
     assert rows[0]["fatrop"]["solved"] and rows[0]["ipopt"]["solved"]
     assert "| 6 |" in "\n".join(bench.fatrop_markdown(rows)) and "agree" in bench.fatrop_markdown(rows)[-1]

@@ -239,13 +239,13 @@ def _same(doc: str, new: str) -> bool:
 @pytest.mark.slow
 def test_doc_numbers_are_the_measured_ones():
     """docs/opensim.md's tables are what scripts/opensim_agreement.py prints (about 2 minutes)."""
-    import importlib.util
     from pathlib import Path
 
+    from script_module import load_script
+
     root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("opensim_agreement", root / "scripts" / "opensim_agreement.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+
+    script = load_script("opensim_agreement")
     doc = (root / "docs" / "opensim.md").read_text()
     block = doc.split("<!-- opensim-agreement -->")[1].split("<!-- /opensim-agreement -->")[0]
     rows = script.measure()

@@ -3,27 +3,20 @@
 
 from __future__ import annotations
 
-import importlib.util
 import re
 from pathlib import Path
 
 import pytest
+from script_module import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _script():
-    spec = importlib.util.spec_from_file_location("roundhouse_windup", ROOT / "scripts" / "roundhouse_windup.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.mark.slow
 def test_the_doc_quotes_the_optimums_wind_up(default_solve):
     result = default_solve("athlete_roundhouse_kick")
     assert result.solved
-    w = _script().windup(result)
+    w = load_script("roundhouse_windup").windup(result)
     text = (ROOT / "docs" / "athlete.md").read_text()
     para = text[text.index("**Why the roundhouse swings out first.**"):]
     para = para[:para.index("\n\n")]
