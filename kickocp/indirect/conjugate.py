@@ -30,8 +30,12 @@ already among trajectories with its own end point): "none" is a necessary condit
 sufficient for the manifold problem: that needs also no *focal* point (the Jacobi fields
 compared with the terminal Lagrangian subspace at t1), which is not tested here.
 
-Numerics: the fields are integrated with the flow by the same order-12 extrapolation as the
-shooting (:func:`kickocp.integrators.gbs_step`) on ``points`` equal steps over [0, t1]; D is evaluated on
+Numerics: the fields are integrated with the flow by Gragg–Bulirsch–Stoer extrapolation
+(:func:`kickocp.integrators.gbs_step`) on ``points`` equal steps over [0, t1], with the sequence
+2, 4, 6 (order 6, 15 right-hand sides a step) rather than the shooting's 2, …, 12 (order 12, 48):
+only the sign of D is read off the fields, and at the default 1000 steps order 6 already leaves
+them about 1e-14 relative from order 12's (measured on the roundhouse, 1.5e-10 at 200 steps),
+while the step's expression is a third as long; D is evaluated on
 column-normalised matrices (scale-free, |d| ≤ 1 by Hadamard); a sign change of ``d`` between
 two grid points is refined by bisection with a single step from the left grid point. Only sign
 changes are detected: a conjugate point of even multiplicity (no sign change) would be missed.
@@ -46,6 +50,10 @@ import numpy as np
 
 from ..integrators import gbs_step
 from .pmp import PMPSystem
+
+
+#: GBS step sequence of the Jacobi fields: order 6 (see the module's "Numerics").
+JACOBI_SEQUENCE = (2, 4, 6)
 
 
 @dataclass
@@ -68,8 +76,9 @@ class JacobiFields:
         F = pmp.flow(y)
         A = ca.jacobian(F, y)
         v = ca.vertcat(y, ca.vec(Y))
-        rhs = ca.Function("jacobi_rhs", [v, P], [ca.vertcat(P * F, ca.vec(P * ca.mtimes(A, Y)))])
-        self.step = ca.Function("jacobi_step", [v, P, H], [gbs_step(lambda w: rhs(w, P), v, H)])
+        rhs = ca.Function("jacobi_rhs", [v, P], [ca.vertcat(P * F, ca.vec(P * ca.mtimes(A, Y)))], {"cse": True})
+        self.step = ca.Function("jacobi_step", [v, P, H], [gbs_step(lambda w: rhs(w, P), v, H, JACOBI_SEQUENCE)],
+                                {"cse": True})
         # T(x): tangent coordinates of a state variation, from the pairing ⟨λ, T(x) δx⟩.
         x, lam, xd = ca.SX.sym("x", nx), ca.SX.sym("lam", nl), ca.SX.sym("xd", nx)
         T = ca.jacobian(ca.gradient(pmp.space.pairing(x, lam, xd), lam), xd)
