@@ -46,10 +46,11 @@ def measure(steps=STEPS) -> dict:
             forward = []
             for step in steps:
                 e = to_opensim(result, Path(tmp) / f"step{step}", max_step=step)
+                run = forward_agreement(e, e.motion.state[-1])  # one OpenSim run, held against both states
                 forward.append({"spacing": float(e.motion.t[1] - e.motion.t[0]),
-                                "opensim": forward_agreement(e, e.motion.state[-1])["state_error"],
+                                "opensim": run["state_error"],
                                 "predicted": interpolation_error(e)["state_error"],
-                                "vs_nodes": forward_agreement(e, result["state"][-1])["state_error"]})
+                                "vs_nodes": forward_agreement(e, result["state"][-1], forward=run["forward"])["state_error"]})
             rows[kick] = {"model": model, "id": ids, "forward": forward, "samples": len(export.motion.t),
                           "spacing": float(export.motion.t[1] - export.motion.t[0])}
     return rows

@@ -10,6 +10,9 @@ workers); threadpoolctl covers a BLAS that a plugin loaded earlier.
 
 from __future__ import annotations
 
+import fcntl
+import hashlib
+import json
 import math
 import os
 
@@ -22,12 +25,10 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
-from kickocp import load, load_config, solve  # noqa: E402
+from kickocp import load, load_config, resolve, solve  # noqa: E402
 from kickocp.result import Result  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-#: pytest-xdist group of the tests that use ``default_solve``: one worker, so one solve each.
-DEFAULT_SOLVES = "default_solves"
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -36,27 +37,39 @@ def one_blas_thread():
         yield
 
 
-def pytest_collection_modifyitems(items):
-    """Tests that share the default solves run on one pytest-xdist worker (``--dist loadgroup``),
-    so each config is solved once per run, not once per worker."""
-    for item in items:
-        if "default_solve" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group(DEFAULT_SOLVES))
+@pytest.fixture(scope="session")
+def shared_solve(tmp_path_factory):
+    """``shared_solve(config)``: ``kickocp.solve(config)`` (any method), solved on first use and
+    shared for the session by every test and every pytest-xdist worker. Read-only: a test that
+    changes the result copies it.
+
+    The first worker to ask solves and saves the result in the run's common temporary folder,
+    under a lock and a name hashed from the resolved config; the others wait for it and load it (a
+    saved result loads bit for bit: summary.json's floats round-trip, trajectory.npz is binary)."""
+    shared = tmp_path_factory.getbasetemp().parent / "shared_solves"  # one per run, above each worker's
+    shared.mkdir(exist_ok=True)
+    solved = {}
+
+    def shared_solve(config: dict) -> Result:
+        cfg = resolve(config)
+        key = hashlib.sha256(json.dumps(cfg, sort_keys=True, default=repr).encode()).hexdigest()[:16]
+        if key not in solved:
+            folder = shared / key
+            with open(shared / f"{key}.lock", "w") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+                if not (folder / "summary.json").is_file():
+                    solve(cfg).save(folder)
+            solved[key] = load(folder)
+        return solved[key]
+
+    return shared_solve
 
 
 @pytest.fixture(scope="session")
-def default_solve():
-    """``default_solve(name)``: ``kickocp.solve`` of configs/<name>.toml as shipped (the default
-    start strategy included), solved on first use and shared for the session. Read-only: a test
-    that changes the config solves its own."""
-    solved = {}
-
-    def default_solve(name: str) -> Result:
-        if name not in solved:
-            solved[name] = solve(load_config(ROOT / "configs" / f"{name}.toml"))
-        return solved[name]
-
-    return default_solve
+def default_solve(shared_solve):
+    """``default_solve(name)``: :func:`shared_solve` of configs/<name>.toml as shipped (the default
+    start strategy included)."""
+    return lambda name: shared_solve(load_config(ROOT / "configs" / f"{name}.toml"))
 
 
 @pytest.fixture(scope="session")

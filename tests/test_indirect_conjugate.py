@@ -74,7 +74,7 @@ def test_the_free_final_time_test_differs_from_the_fixed_one():
 
 
 @pytest.mark.slow
-def test_the_embedded_planar_kick_is_not_a_local_minimum_of_the_roundhouse_problem():
+def test_the_embedded_planar_kick_is_not_a_local_minimum_of_the_roundhouse_problem(shared_solve):
     """With an in-plane target the roundhouse problem contains the planar extremal, embedded on the
     maximal torus (q = exp(α e2), p_α = (0, λ_α, 0), p_η = (0, λ_η, 0); the flows agree to 1e-10,
     tests/test_indirect_roundhouse.py), a saddle of the 3-D problem by the direct method's second-order
@@ -83,7 +83,6 @@ def test_the_embedded_planar_kick_is_not_a_local_minimum_of_the_roundhouse_probl
     from pathlib import Path
 
     import kickocp
-    from kickocp.indirect import solve_indirect
     from kickocp.indirect.contact import pinned_bounds, with_tangential_arrival
     from kickocp.indirect.method import indirect_result, shooting_problem
     from kickocp.indirect.shooting import newton
@@ -91,7 +90,7 @@ def test_the_embedded_planar_kick_is_not_a_local_minimum_of_the_roundhouse_probl
 
     cfg = kickocp.load_config("configs/planar_front_kick.toml")
     cfg["method"]["name"] = "indirect"
-    planar = solve_indirect(kickocp.resolve(cfg))
+    planar = shared_solve(cfg)  # the shipped planar kick, shot
     la, lb, lpa, lpb = planar.summary["costate_initial"]
     T = planar.final_time
     rh = kickocp.load_config("configs/roundhouse_kick.toml")
@@ -121,19 +120,18 @@ def test_the_embedded_planar_kick_is_not_a_local_minimum_of_the_roundhouse_probl
 
 
 @pytest.mark.slow
-def test_the_saddle_conjugate_time_by_finite_differences_of_the_flow():
+def test_the_saddle_conjugate_time_by_finite_differences_of_the_flow(shared_solve):
     """The sign change of D that the variational equations find at 2.280522 is there too with the
     Jacobi fields replaced by central differences of the flow itself (CVODES Adams at 1e-12: another
     integrator, and no variational equations): D(2.26) and D(2.30), which bracket it, differ in sign."""
     import kickocp
-    from kickocp.indirect import solve_indirect
     from kickocp.indirect.conjugate import JacobiDeterminant, JacobiFields
     from kickocp.indirect.shooting import extremal_flow
     from kickocp.kicks import build_problem
 
     cfg = kickocp.load_config("configs/planar_front_kick.toml")
     cfg["method"]["name"] = "indirect"
-    planar = solve_indirect(kickocp.resolve(cfg))
+    planar = shared_solve(cfg)  # the shipped planar kick, shot
     la, lb, lpa, lpb = planar.summary["costate_initial"]
     rh = kickocp.load_config("configs/roundhouse_kick.toml")
     rh["target"]["hip_axis"], rh["target"]["hip_angle"] = [0.0, 1.0, 0.0], np.pi / 2

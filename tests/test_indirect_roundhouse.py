@@ -7,7 +7,6 @@ torus, and finite differences along ``q ⊗ exp(ε a)``.
 """
 
 from indirect_checks import assert_shooting_converged
-import copy
 
 import casadi as ca
 import numpy as np
@@ -26,6 +25,8 @@ from kickocp.kicks import build_problem
 from kickocp.methods import solve
 
 CONFIG = "configs/roundhouse_kick.toml"
+#: One pytest-xdist worker for the module: its tests share the roundhouse's indirect solve.
+pytestmark = pytest.mark.xdist_group("indirect_roundhouse")
 RNG = np.random.default_rng(7)
 
 
@@ -133,8 +134,27 @@ def test_planar_embedding_reproduces_the_planar_extremal_flow():
 
 
 @pytest.fixture(scope="module")
-def solved():
-    return solve_indirect(config())
+def command_line_run(tmp_path_factory):
+    """``kickocp solve --config configs/roundhouse_kick.toml --method indirect``, run once: the
+    command-line test reads its output, the others its saved result (the module's tests share one
+    pytest-xdist worker, ``pytestmark``, so the roundhouse is shot once)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root, out = Path(__file__).resolve().parents[1], tmp_path_factory.mktemp("roundhouse_indirect")
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    run = subprocess.run([sys.executable, "-m", "kickocp", "solve", "--config", CONFIG, "--method", "indirect",
+                          "--out", str(out)], cwd=root, env=env, capture_output=True, text=True)
+    return run, out
+
+
+@pytest.fixture(scope="module")
+def solved(command_line_run):
+    run, out = command_line_run
+    assert run.returncode == 0, run.stderr
+    return kickocp.load(out)
 
 
 @pytest.mark.slow
@@ -161,8 +181,8 @@ def test_roundhouse_residual_holds_for_an_independent_integrator(solved, problem
 
 
 @pytest.mark.slow
-def test_roundhouse_cost_equals_the_fine_mesh_direct_cost(solved):
-    coarse = solve(kickocp.resolve(kickocp.load_config(CONFIG)))
+def test_roundhouse_cost_equals_the_fine_mesh_direct_cost(solved, default_solve):
+    coarse = default_solve("roundhouse_kick")  # the shipped config's direct solve
     cfg = kickocp.resolve(kickocp.load_config(CONFIG))
     cfg["method"]["N"] = 240
     fine = solve(cfg, init=coarse)
@@ -205,20 +225,13 @@ def test_roundhouse_multiple_shooting_on_the_group(solved):
 
 
 @pytest.mark.slow
-def test_roundhouse_indirect_from_the_command_line(tmp_path):
+def test_roundhouse_indirect_from_the_command_line(command_line_run):
     import json
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1]
-    env = {**os.environ, "PYTHONPATH": str(root)}
-    run = subprocess.run([sys.executable, "-m", "kickocp", "solve", "--config", CONFIG, "--method", "indirect",
-                          "--out", str(tmp_path)], cwd=root, env=env, capture_output=True, text=True)
+    run, out = command_line_run
     assert run.returncode == 0, run.stderr
     assert "SOLVED" in run.stdout and "max unit-norm error" in run.stdout
-    s = json.loads((tmp_path / "summary.json").read_text())
+    s = json.loads((out / "summary.json").read_text())
     for key in ("shooting_residual", "max_hamiltonian", "costate_initial", "newton_iterations", "direct_cost",
                 "max_unit_norm_error"):
         assert key in s

@@ -13,6 +13,9 @@ from kickocp.indirect.shooting import newton
 from kickocp.kicks import build_problem
 from kickocp.methods import solve
 
+#: One pytest-xdist worker for the module: its tests share the module's solves of each planar config.
+pytestmark = pytest.mark.xdist_group("indirect_shooting")
+
 CONFIGS = ["configs/planar_front_kick.toml", "configs/planar_front_kick_thesis.toml"]
 
 
@@ -24,9 +27,8 @@ def config(path, **indirect):
 
 
 @pytest.fixture(scope="module", params=CONFIGS)
-def solved(request):
-    cfg = config(request.param)
-    return request.param, solve_indirect(cfg)
+def solved(request, shared_solve):
+    return request.param, shared_solve(config(request.param))
 
 
 def test_converges_from_the_warm_start(solved):
@@ -104,10 +106,10 @@ def test_plain_extremal_crosses_the_knee_bound():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("path", CONFIGS)
-def test_cost_equals_a_fine_mesh_direct_solve(path):
+def test_cost_equals_a_fine_mesh_direct_solve(path, shared_solve):
     """Radau degree 3, N = 240, of the same problem (tangential arrival at the knee bound)."""
     cfg = config(path)
-    indirect = solve_indirect(cfg)
+    indirect = shared_solve(cfg)
     problem = build_problem(cfg)
     touched = with_tangential_arrival(problem, pinned_bounds(problem, indirect["state"][-1]))
     fine = solve(kickocp.resolve({**cfg, "method": {**cfg["method"], "name": "collocation", "N": 240, "scheme": "radau", "degree": 3}}),

@@ -32,10 +32,10 @@ def test_newton_converged_on_a_coarse_integrator_is_not_solved(tmp_path):
     assert (tmp_path / "trajectory.npz").exists()
 
 
-def test_a_verified_extremal_reports_its_checks():
+def test_a_verified_extremal_reports_its_checks(shared_solve):
     cfg = kickocp.load_config("configs/planar_front_kick.toml")
     cfg["method"]["name"] = "indirect"
-    r = solve_indirect(kickocp.resolve(cfg))
+    r = shared_solve(cfg)
     s = r.summary
     assert r.status == "solved" and s["message"] == "converged and verified"
     v = s["verification"]

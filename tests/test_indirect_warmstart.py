@@ -17,6 +17,9 @@ from kickocp.indirect.warmstart import costate_estimate
 from kickocp.kicks import build_problem
 from kickocp.methods import solve
 
+#: One pytest-xdist worker for the module: its tests share the module's direct and indirect solves.
+pytestmark = pytest.mark.xdist_group("indirect_warmstart")
+
 
 @pytest.fixture(scope="module")
 def reference():

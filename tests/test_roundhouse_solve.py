@@ -106,9 +106,8 @@ def test_planar_restriction_in_the_nlp_and_the_cheaper_out_of_plane_kick():
 def test_planar_restriction_in_the_multiple_shooting_nlp():
     """The same embedding check for multiple shooting on the group (RKMK4 on SO(3) x SO(2)):
     restricted to the plane it is the planar RK4 multiple shooting, terminal knee-rate
-    inequality included. Measured: the costs agree to 7e-16 relative, t1 to 6e-9, and the
-    embedded solve stays exactly in the plane (about 13 s)."""
-    cfg = resolve({"problem": "roundhouse_kick", "target": PLANAR_TARGET, "method": {"name": "ms"},
+    inequality included. The embedding is exact at any N: N = 30 (half the config's) keeps it cheap."""
+    cfg = resolve({"problem": "roundhouse_kick", "target": PLANAR_TARGET, "method": {"name": "ms", "N": 30},
                    "verify": {"max_escapes": 0}})  # the embedded critical point itself, not escaped from
     guess, planar = torus_guess(cfg)
     assert planar.solved and planar.summary["method"] == "ms"

@@ -110,16 +110,22 @@ def inverse_dynamics_agreement(export: Export, skip: int = 10) -> dict:
             "relative_rms": float(np.max(rms) / peak) if peak > 0 else math.inf, "opensim": forces, "t": times, "samples": len(t), "skip": skip}
 
 
-def forward_agreement(export: Export, final_state, accuracy: float = 1e-12) -> dict:
+def opensim_forward(export: Export, accuracy: float = 1e-12) -> dict:
     """OpenSim's forward simulation under the exported controls (piecewise linear between the
-    samples) from the exported start, against kickocp's ``final_state``. (At accuracy 1e-10
-    OpenSim's own integration error shows beside the interpolation's.)"""
+    samples) from the exported start: its final time, coordinates and speeds."""
+    return run_worker("forward", model=str(export.files["model"]), controls=str(export.files["controls"]),
+                      coordinates=export.coordinates[0].tolist(), speeds=export.speeds[0].tolist(), accuracy=accuracy)
+
+
+def forward_agreement(export: Export, final_state, accuracy: float = 1e-12, forward: dict | None = None) -> dict:
+    """:func:`opensim_forward` against kickocp's ``final_state`` (``forward``: a run already made,
+    to hold one simulation against several states). (At accuracy 1e-10 OpenSim's own
+    integration error shows beside the interpolation's.)"""
     cmap = export.coordinate_map
-    got = run_worker("forward", model=str(export.files["model"]), controls=str(export.files["controls"]),
-                     coordinates=export.coordinates[0].tolist(), speeds=export.speeds[0].tolist(), accuracy=accuracy)
+    got = forward if forward is not None else opensim_forward(export, accuracy)
     state = cmap.from_opensim(np.array([got["coordinates"]]), np.array([got["speeds"]]), near=np.atleast_2d(final_state))[0]
     coords, speeds = cmap.to_opensim(np.atleast_2d(final_state))
-    return {"t": got["t"], "state": state, "state_error": float(np.max(np.abs(state - final_state))),
+    return {"forward": got, "t": got["t"], "state": state, "state_error": float(np.max(np.abs(state - final_state))),
             "coordinate_error": float(np.max(np.abs(np.array(got["coordinates"]) - coords[0]
                                                     - 2 * np.pi * np.round((np.array(got["coordinates"]) - coords[0]) / (2 * np.pi))))),
             "speed_error": float(np.max(np.abs(np.array(got["speeds"]) - speeds[0])))}
