@@ -56,7 +56,8 @@ class Certificate:
     tolerance: float
     time_s: float
     direction: np.ndarray | None = None  # unit direction of most negative curvature, in x (saddles)
-    method: str = "dense"  # "structured" (KKT inertia, kickocp.structured_certificate) or "dense" (this module)
+    method: str = "dense"  # "structured" (kickocp.structured_certificate) or "dense" (this module)
+    proof: str = "null space"  # structured: "augmented Hessian" (one sparse Cholesky) or "KKT inertia"
 
     def summary(self) -> dict:
         return {"verdict": self.verdict, "min_eigenvalue": self.min_eigenvalue,
@@ -64,7 +65,7 @@ class Certificate:
                 "active_constraints": self.active_constraints, "active_bounds": self.active_bounds,
                 "weakly_active": self.weakly_active, "licq": self.licq,
                 "redundant_rows": self.redundant_rows, "tolerance": self.tolerance,
-                "time_s": self.time_s, "method": self.method}
+                "time_s": self.time_s, "method": self.method, "proof": self.proof}
 
 
 class LagrangianDerivatives:

@@ -40,12 +40,11 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .augmented_certificate import KRYLOV_BLOCK, KRYLOV_STEPS, AugmentedCertifier, hashed, orthonormal
 from .block_ldl import GroupedStructure, LevelStructure
 from .second_order import Certificate, _active
 
 ZERO_ROW = 1e-14  # an active row below this (relative) on the free variables is redundant (as the dense method)
-KRYLOV_BLOCK = 4  # start vectors of the block Krylov space
-KRYLOV_STEPS = 3  # solves (each with KRYLOV_BLOCK right-hand sides)
 
 
 @dataclass
@@ -61,6 +60,8 @@ class ActiveKKT:
     redundant: int
     weakly_active: int
     tol: float
+    J: ca.DM | None = None  # the Jacobian and the Hessian's upper triangle as evaluated (all entries)
+    H: ca.DM | None = None
 
 
 def _border(n_var: int, degree: np.ndarray) -> np.ndarray:
@@ -95,6 +96,7 @@ class StructuredCertifier:
         if self.structure is None:
             self.structure = LevelStructure(n + self.ng, rows, cols, border, min_block)
         self._off = self._hr != self._hc
+        self.augmented = AugmentedCertifier(jsp, hsp, border[:n])
         self.build_time_s = time.perf_counter() - t0
 
     def active_kkt(self, x, p, lam_g, lam_x, bounds: dict, active_tol: float = 1e-6,
@@ -104,7 +106,8 @@ class StructuredCertifier:
         g, J = self._jac(x, p)
         g = np.asarray(g).ravel()
         jv = np.asarray(J.nonzeros(), float)
-        hv = np.asarray(ca.DM(self._hess(x, p, 1.0, lam_g)).nonzeros(), float)
+        H = ca.DM(self._hess(x, p, 1.0, lam_g))
+        hv = np.asarray(H.nonzeros(), float)
         rows, weak_g = _active(g, bounds["lbg"], bounds["ubg"], lam_g, active_tol)
         fixed, weak_x = _active(x, bounds["lbx"], bounds["ubx"], lam_x, active_tol)
         free = ~fixed
@@ -121,7 +124,7 @@ class StructuredCertifier:
         row_sums = np.bincount(self._hr, absolute, self.n) + np.bincount(self._hc[self._off], absolute[self._off], self.n)
         scale = max(float(np.max(row_sums, initial=0.0)), 1e-300)
         return ActiveKKT(hv, jv, free, coupled, int(rows.sum()), int(np.sum(rows & ~touches_free)),
-                         int(weak_g.sum() + weak_x.sum()), curvature_tol * scale)
+                         int(weak_g.sum() + weak_x.sum()), curvature_tol * scale, J, H)
 
     def factor(self, kkt: "ActiveKKT", shift: float):
         """The factors of ``K(shift)`` and ``#{reduced-Hessian eigenvalues < shift}``, the count
@@ -142,8 +145,12 @@ class StructuredCertifier:
         cannot decide."""
         t0 = time.perf_counter()
         kkt = self.active_kkt(x, p, lam_g, lam_x, bounds, active_tol, curvature_tol)
-        factors, below = self.factor(kkt, kkt.tol)
         tangent = int(kkt.free.sum()) - int(kkt.coupled.sum())
+        if tangent > 0:  # first the one sparse Cholesky of the augmented Hessian (kickocp.augmented_certificate)
+            smallest = self.augmented.smallest(kkt.J, kkt.H, kkt.free, kkt.coupled, kkt.tol)
+            if smallest is not None and smallest > kkt.tol:
+                return self._minimum(kkt, smallest, tangent, t0, "augmented Hessian")
+        factors, below = self.factor(kkt, kkt.tol)
         smallest = float("inf")
         if below == 0 and tangent:
             # a Ritz value at or below tol would contradict the count: rounding decided it, so
@@ -158,9 +165,13 @@ class StructuredCertifier:
             cert.method = "dense"
             cert.time_s = time.perf_counter() - t0
             return cert
+        return self._minimum(kkt, smallest, tangent, t0, "KKT inertia")
+
+    @staticmethod
+    def _minimum(kkt: "ActiveKKT", smallest: float, tangent: int, t0: float, proof: str) -> Certificate:
         return Certificate("strict local minimum", smallest, 0, tangent, kkt.active_rows, int((~kkt.free).sum()),
                            kkt.weakly_active, kkt.redundant == 0, kkt.redundant, kkt.tol, time.perf_counter() - t0,
-                           None, "structured")
+                           None, "structured", proof)
 
     def _smallest(self, factors, hv, free, tangent: int) -> float:
         """The smallest Ritz value of H on the shift-invert block Krylov space (an upper bound on
@@ -171,18 +182,18 @@ class StructuredCertifier:
         # would be imported for them: 10 ms in the first certificate of a process).
         count = int(free.sum())
         block = np.zeros((total, width))
-        block[:n][free] = _hashed(count, width)
+        block[:n][free] = hashed(count, width)
         spaces = []
         for _ in range(min(KRYLOV_STEPS, max(1, tangent // width))):
             block = factors.solve(block)
             block[n:] = 0.0  # the multiplier part: the next right-hand side is [v; 0]
-            block = _orthonormal(block)
+            block = orthonormal(block)
             if not block.shape[1]:
                 break
             spaces.append(block[:n])
         # Only directions the solves produced (in the tangent space): a rank-deficient block's
         # QR would add rounding noise from outside it, where H may curve down.
-        S = _orthonormal(np.hstack(spaces)) if spaces else np.zeros((n, 0))
+        S = orthonormal(np.hstack(spaces)) if spaces else np.zeros((n, 0))
         if not S.shape[1]:
             return -np.inf  # nothing to bound the eigenvalue with: the dense method decides
         HS = self._hessian_times(hv, S)
@@ -212,22 +223,3 @@ def interval_groups(nlp) -> np.ndarray | None:
     var = states.index.reshape(states.shape, order="F")
     row = rows.index.reshape(rows.shape, order="F") + n
     return np.stack([np.r_[var[:, k * d:(k + 1) * d].ravel(), row[:, k * d:(k + 1) * d].ravel()] for k in range(N)])
-
-
-def _hashed(rows: int, cols: int) -> np.ndarray:
-    """Uniform pseudo-random numbers in [-1/2, 1/2) from an integer hash of the positions."""
-    x = (np.arange(rows, dtype=np.uint64)[:, None] * np.uint64(cols) + np.arange(cols, dtype=np.uint64)[None, :]
-         + np.uint64(1))
-    mask, k = np.uint64(0xFFFFFFFF), np.uint64(0x45D9F3B)
-    for _ in range(2):
-        x = (((x >> np.uint64(16)) ^ x) * k) & mask
-    x = (x >> np.uint64(16)) ^ x
-    return x.astype(float) / 2.0**32 - 0.5
-
-
-def _orthonormal(block: np.ndarray) -> np.ndarray:
-    """An orthonormal basis of the columns' span, without the directions of (numerically) zero
-    length (a QR's |R_jj| below 1e-10 of the largest)."""
-    Q, R = np.linalg.qr(block)
-    diagonal = np.abs(np.diag(R))
-    return Q[:, diagonal > 1e-10 * max(float(diagonal.max(initial=0.0)), 1e-300)]

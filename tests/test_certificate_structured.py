@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from kickocp import block_ldl, threads
+from kickocp import augmented_certificate, block_ldl, threads
 from kickocp.config import load_config, with_values
 from kickocp.nlp import NLP
 from kickocp.second_order import LagrangianDerivatives, certificate, dynamics_split
@@ -134,6 +134,64 @@ def test_delayed_directions_carry_a_zero_stage_block_into_the_next_front():
     assert (got.positive, got.negative, got.zero) == _inertia(K)
 
 
+def _reduced_eigenvalues(H, A, free):
+    """The reduced Hessian's eigenvalues by scipy's null space (an independent oracle)."""
+    from scipy.linalg import null_space
+
+    Z = null_space(A[:, free])
+    return np.linalg.eigvalsh(Z.T @ H[np.ix_(free, free)] @ Z)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_augmented_hessian_proves_only_minima_and_bounds_the_smallest_eigenvalue(seed):
+    """Random banded H and full-row-rank A with a dense border column (t1), some variables fixed:
+    shifted so that the reduced Hessian is positive definite by a margin, the one Cholesky
+    decides and its Ritz value is an upper bound near the smallest eigenvalue; shifted so that
+    one eigenvalue is below tol, it decides nothing (the inertia and the dense method do)."""
+    import casadi as ca
+
+    rng = np.random.default_rng(20 + seed)
+    decided = undecided = 0
+    for trial in range(12):
+        n = int(rng.integers(12, 60))
+        m = int(rng.integers(1, n // 2))
+        H = np.zeros((n, n))
+        for i in range(n):
+            for j in range(i, min(n, i + 3)):
+                H[i, j] = H[j, i] = rng.normal()
+        A = np.zeros((m, n))
+        for r in range(m):
+            c = 1 + int(r * (n - 3) / m)
+            A[r, c:c + 3] = rng.normal(size=3)
+        A[:, 0] = rng.normal(size=m)  # the border column, in every row
+        free = rng.random(n) > 0.1
+        free[0] = True
+        if np.linalg.matrix_rank(A[:, free]) < m or free.sum() - m < 2:
+            continue
+        ev = _reduced_eigenvalues(H, A, free)
+        target = [1e-2, -1e-3][trial % 2]  # the smallest reduced eigenvalue after the shift
+        H += (target - ev[0]) * np.eye(n)
+        ev = ev + target - ev[0]
+        hsp = ca.Sparsity.upper(n) if trial % 3 == 0 else ca.DM(np.triu(H)).sparsity()
+        jsp = ca.sparsify(ca.DM(A)).sparsity()
+        border = np.zeros(n, bool)
+        border[0] = True
+        certifier = augmented_certificate.AugmentedCertifier(jsp, hsp, border)
+        scale = np.abs(H[np.ix_(free, free)]).sum(axis=1).max()
+        tol = 1e-8 * scale
+        Hv = ca.DM(hsp, np.triu(H).T[np.asarray(hsp.get_triplet()[1]), np.asarray(hsp.get_triplet()[0])])
+        Jv = ca.DM(jsp, A[np.asarray(jsp.get_triplet()[0]), np.asarray(jsp.get_triplet()[1])])
+        got = certifier.smallest(Jv, Hv, free, np.ones(m, bool), tol)
+        if got is not None:  # a claim: proven by the oracle, and an upper bound near it
+            assert ev[0] > tol
+            assert ev[0] * (1 - 1e-8) <= got < 3 * ev[0]
+            decided += 1
+        if target < 0:
+            assert got is None
+            undecided += 1
+    assert decided >= 2 and undecided >= 2
+
+
 # --- small NLPs with known answers ---------------------------------------------------------------
 def _small_nlp(quadratic: float, quartic: float):
     """min x z + quadratic y^2 + quartic y^4 - w^2  s.t.  x - z = 0,  w <= 1 (test_verify's NLP:
@@ -191,6 +249,10 @@ def _compare(solver: DirectSolver, method: str | None = "structured"):
     assert np.sign(cert.min_eigenvalue) == np.sign(oracle.min_eigenvalue)
     if cert.method == "structured":  # a Ritz value: above the smallest eigenvalue, and near it
         assert oracle.min_eigenvalue * (1 - 1e-6) <= cert.min_eigenvalue < 3 * oracle.min_eigenvalue
+        if cert.proof == "augmented Hessian":  # the one Cholesky's claim, counted by the KKT inertia too
+            structured = solver._certifier._structured
+            kkt = structured.active_kkt(sol.x, p, sol.lam_g, sol.lam_x, b)
+            assert structured.factor(kkt, kkt.tol)[1] == 0
     else:  # the dense method decided because the inertia proved no minimum: something below tol, or K singular
         structured = solver._certifier._structured
         kkt = structured.active_kkt(sol.x, p, sol.lam_g, sol.lam_x, b)
@@ -198,19 +260,20 @@ def _compare(solver: DirectSolver, method: str | None = "structured"):
     return cert, oracle
 
 
-@pytest.mark.parametrize("path, method, N, how", [
-    ("configs/planar_front_kick.toml", "collocation", 30, "structured"),
-    ("configs/planar_front_kick.toml", "ms", 30, "structured"),
-    ("configs/planar_front_kick_thesis.toml", "collocation", 30, "structured"),
-    ("configs/planar_front_kick_thesis.toml", "ms", 20, "structured"),
+@pytest.mark.parametrize("path, method, N, how, proof", [
+    ("configs/planar_front_kick.toml", "collocation", 30, "structured", "augmented Hessian"),
+    ("configs/planar_front_kick.toml", "ms", 30, "structured", "augmented Hessian"),
+    ("configs/planar_front_kick_thesis.toml", "collocation", 30, "structured", "augmented Hessian"),
+    ("configs/planar_front_kick_thesis.toml", "ms", 20, "structured", "augmented Hessian"),
     # two active path rows are dependent there (LICQ fails): K is singular, the dense method decides
-    ("configs/planar_front_kick_region.toml", "collocation", 30, "dense"),
-    ("configs/roundhouse_kick.toml", "collocation", 20, "structured"),
+    ("configs/planar_front_kick_region.toml", "collocation", 30, "dense", "null space"),
+    ("configs/roundhouse_kick.toml", "collocation", 20, "structured", "augmented Hessian"),
     # the athlete front kick on a coarse mesh, torques as controls: with the start's doubly fixed
-    # bounds set aside (kickocp.implied_bounds) its bang-bang arcs are strongly active, and decided
-    ("configs/athlete_front_kick.toml", "collocation", 20, "structured"),
+    # bounds set aside (kickocp.implied_bounds) its bang-bang arcs are strongly active, and decided;
+    # its one tangent direction's curvature (2e-7) is below the augmented test's rounding margin
+    ("configs/athlete_front_kick.toml", "collocation", 20, "structured", "KKT inertia"),
 ])
-def test_shipped_configs_get_the_dense_verdict(path, method, N, how):
+def test_shipped_configs_get_the_dense_verdict(path, method, N, how, proof):
     changes = {"method": {"name": method, "N": N}}
     if "athlete" in path:  # torques as the controls, the formulation whose coarse mesh verifies at N = 20
         changes["strength"] = {"formulation": "torque"}
@@ -219,6 +282,7 @@ def test_shipped_configs_get_the_dense_verdict(path, method, N, how):
     assert result.solved
     cert, oracle = _compare(solver, how)
     assert result.summary["second_order"]["method"] == how
+    assert result.summary["second_order"]["proof"] == proof
     if "region" in path:
         assert not oracle.licq
     if "athlete" in path:
@@ -257,13 +321,13 @@ def test_the_in_plane_roundhouse_saddle_is_counted_by_the_inertia():
 # --- BLAS threads ------------------------------------------------------------------------------------
 def test_the_certificate_runs_on_the_configured_blas_threads_and_reuses_its_structure(monkeypatch):
     seen = []
-    factor = block_ldl.LevelStructure.factor
+    smallest = augmented_certificate.AugmentedCertifier.smallest
 
     def recording(self, *args):
         seen.append(threads.current_limit())
-        return factor(self, *args)
+        return smallest(self, *args)
 
-    monkeypatch.setattr(block_ldl.LevelStructure, "factor", recording)
+    monkeypatch.setattr(augmented_certificate.AugmentedCertifier, "smallest", recording)
     before = threads.current_limit()
     solver = DirectSolver(with_values(load_config("configs/planar_front_kick.toml"), {"method": {"N": 10}}))
     solver.solve()

@@ -27,7 +27,7 @@ LAYERS = [
     ("families", ["kickocp.kicks"]),                   # config sections + builders per problem family
     ("config", ["kickocp.config"]),                    # shared sections, resolve, overrides
     ("result", ["kickocp.result", "kickocp.folders"]),  # the Result data class, its files and folders
-    ("verification", ["kickocp.implied_bounds", "kickocp.second_order", "kickocp.structured_certificate", "kickocp.verify",
+    ("verification", ["kickocp.implied_bounds", "kickocp.second_order", "kickocp.augmented_certificate", "kickocp.structured_certificate", "kickocp.verify",
                       "kickocp.escape"]),  # what "solved" is checked against
     ("direct", ["kickocp.solve"]),                     # the direct method
     ("indirect", ["kickocp.indirect"]),                # shooting, warm-started by the direct method

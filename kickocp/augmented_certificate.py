@@ -1,0 +1,188 @@
+"""The strict local minimum proven by one sparse Cholesky: the augmented Hessian ``H + ρAᵀA``.
+
+Finsler's lemma, the easy direction: if ``M = H - s I + ρ AᵀA`` is positive definite for some
+ρ ≥ 0, then ``dᵀ H d > s |d|²`` for every d with ``A d = 0`` (there ``dᵀ AᵀA d = 0``): every
+eigenvalue of the reduced Hessian ``Zᵀ H Z`` is above s. And where the reduced Hessian is
+positive definite, M is for every ρ above some threshold. So one LDLᵀ factorisation of the
+sparse, positive definite M, which needs no pivoting (CasADi's "ldl" with its fill-reducing
+ordering: a C loop, linear in N for these banded patterns, no Python per block), proves the
+minimum; its count of negative pivots (``Linsol.neig``) is zero and none is zero. A
+factorisation that runs to the end with positive pivots is backward stable whatever the matrix
+(``|L| D |Lᵀ|`` is bounded by the diagonal of M), so the shift s is ``tol`` plus that rounding
+bound (the factor's fill, from CasADi's symbolic LDLᵀ, times the unit round-off times the largest
+diagonal entry): the proof is of ``λ_min(Zᵀ H Z) > tol``, the claim of the KKT inertia
+(:mod:`kickocp.structured_certificate`). A failed test decides nothing (ρ too small, or no
+minimum): that inertia, then the dense method, decide instead.
+
+ρ is one of ``PENALTIES`` times ``|H| / |A|²`` (row-sum bounds of their norms, the rows of A
+curvature, small enough that the rounding bound stays near tol.
+
+LICQ: the active rows' Gram matrix ``A_I A_Iᵀ`` without the border columns (t1, in every row:
+they would make it dense) factored at a shift of ``LICQ_TOL`` times its largest diagonal entry,
+also with no negative and no zero pivot, proves the smallest singular value of A above
+``sqrt(LICQ_TOL)`` of the largest (A's own Gram matrix adds the border's ``A_B A_Bᵀ ⪰ 0``):
+full row rank with a margin, as the inertia's nonsingular K proves. The same Gram matrix, with
+the border columns back by the Woodbury formula, projects onto the tangent space ``{A d = 0}``
+exactly: the smallest eigenvalue is the Rayleigh-Ritz value of H on a block Krylov space of
+``P M⁻¹ P`` (P that projection), an upper bound (the Ritz vectors are in the tangent space),
+converging to it first (shift-invert: ``P M⁻¹ P`` is ``Z (Zᵀ H Z - s I)⁻¹ Zᵀ`` up to O(1/ρ)).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+PENALTIES = (1e4, 1e5)  # ρ |A|² / |H|, tried in turn (the threshold grows with N: 1e5 from about N = 480)
+LICQ_TOL = 1e-12  # A A_Iᵀ above this x its largest diagonal entry: singular values of A above 1e-6 of the largest
+KRYLOV_BLOCK = 4  # start vectors of the block Krylov space
+KRYLOV_STEPS = 3  # solves (each with KRYLOV_BLOCK right-hand sides)
+EPS = np.finfo(float).eps
+
+
+def hashed(rows: int, cols: int) -> np.ndarray:
+    """Uniform pseudo-random numbers in [-1/2, 1/2) from an integer hash of the positions
+    (deterministic; numpy.random would be imported for them: 10 ms in a process's first certificate)."""
+    x = (np.arange(rows, dtype=np.uint64)[:, None] * np.uint64(cols) + np.arange(cols, dtype=np.uint64)[None, :]
+         + np.uint64(1))
+    mask, k = np.uint64(0xFFFFFFFF), np.uint64(0x45D9F3B)
+    for _ in range(2):
+        x = (((x >> np.uint64(16)) ^ x) * k) & mask
+    x = (x >> np.uint64(16)) ^ x
+    return x.astype(float) / 2.0**32 - 0.5
+
+
+def orthonormal(block: np.ndarray) -> np.ndarray:
+    """An orthonormal basis of the columns' span, without the directions of (numerically) zero
+    length (a QR's |R_jj| below 1e-10 of the largest)."""
+    Q, R = np.linalg.qr(block)
+    diagonal = np.abs(np.diag(R))
+    return Q[:, diagonal > 1e-10 * max(float(diagonal.max(initial=0.0)), 1e-300)]
+
+
+def _fill_bound(sparsity: ca.Sparsity) -> float:
+    """A bound on |E|₂ / max diag(M) for the LDLᵀ's backward error E (positive pivots: |E| ≤
+    γ_k |L| D |Lᵀ|, entries at most γ_k sqrt(m_ii m_jj) on the pattern P of L + Lᵀ): γ_k times
+    |P|₂ ≤ (the largest row count without the dense rows) + |dense rows' part|_F, k the longest
+    inner product (row count of L); the dense rows' own diagonal (longer products) adds γ_n."""
+    n = sparsity.size1()
+    upper, _ = sparsity.ldl(True)
+    rows, cols = (np.asarray(v, int) for v in upper.get_triplet())
+    rows, cols = np.r_[rows, cols, np.arange(n)], np.r_[cols, rows, np.arange(n)]
+    count = np.bincount(rows, minlength=n)
+    dense = count > max(64.0, 8.0 * float(np.median(count)))
+    in_dense = dense[rows] | dense[cols]
+    inner = int(np.max(np.bincount(rows[~in_dense], minlength=n), initial=0))
+    k = int(np.max(count[~dense], initial=1)) + 1
+    gamma = lambda m: m * EPS / (1 - m * EPS)  # noqa: E731
+    return gamma(k) * (inner + float(np.sqrt(in_dense.sum()))) + (gamma(n) if dense.any() else 0.0)
+
+
+class AugmentedCertifier:
+    """The symbolic part for one NLP's Jacobian and Hessian sparsities: one CasADi function from
+    their values and the active set to M, the Gram matrices and the Rayleigh-Ritz matrices of the
+    block Krylov space (all in CasADi's virtual machine: numpy arrays never cross into it), and
+    the LDLᵀ solvers' orderings."""
+
+    def __init__(self, jac_sparsity: ca.Sparsity, hess_sparsity: ca.Sparsity, border: np.ndarray):
+        n, ng = jac_sparsity.size2(), jac_sparsity.size1()
+        self.n, self.ng = n, ng
+        J, H = ca.MX.sym("J", jac_sparsity), ca.MX.sym("H", hess_sparsity)
+        free, coupled = ca.MX.sym("free", n), ca.MX.sym("coupled", ng)
+        tol, penalty = ca.MX.sym("tol"), ca.MX.sym("penalty")
+        inner, outer = np.flatnonzero(~border).tolist(), np.flatnonzero(border).tolist()
+        Jm = ca.mtimes(ca.mtimes(ca.diag(coupled), J), ca.diag(free))
+        # rows scaled to unit length: the same tangent space, a better conditioned A (the
+        # collocation rows' scale follows h and the dynamics'), so a smaller ρ suffices
+        length = ca.sqrt(ca.sum2(Jm * Jm))
+        Jm = ca.mtimes(ca.diag(ca.if_else(length > 0, 1 / ca.fmax(length, 1e-300), 0)), Jm)
+        Hf = H + ca.triu(H, False).T
+        Hm = ca.mtimes(ca.mtimes(ca.diag(free), Hf), ca.diag(free))
+        h_scale = ca.fmax(ca.mmax(ca.sum2(ca.fabs(Hm))), 1e-300)
+        a_scale = ca.mmax(ca.sum2(ca.fabs(Jm))) * ca.mmax(ca.sum1(ca.fabs(Jm)))
+        rho = ca.if_else(a_scale > 0, penalty * h_scale / ca.fmax(a_scale, 1e-300), 0)
+        M0 = Hm + rho * ca.mtimes(Jm.T, Jm)
+        Ji = Jm[:, inner]
+        G0 = ca.mtimes(Ji, Ji.T)
+        g_scale = ca.fmax(ca.mmax(ca.diag(G0)), 1e-300)
+        msp = (M0 + ca.diag(free)).sparsity()
+        # the shift: tol, the LDLᵀ's rounding bound and that of forming M (2 ε its row sums)
+        shift = tol + _fill_bound(msp) * ca.mmax(ca.diag(M0)) + 4 * EPS * h_scale * (1 + penalty)
+        M = M0 + ca.diag((1 - free) - shift * free)
+        G = G0 + ca.diag(1 - coupled)
+        G_licq = G - LICQ_TOL * g_scale * ca.diag(coupled)
+        self._values = ca.Function("augmented_kkt", [J, H, free, coupled, tol, penalty], [M, G, G_licq, Jm, Hm],
+                                   ["J", "H", "free", "coupled", "tol", "penalty"], ["M", "G", "G_licq", "Jm", "Hm"])
+        self._m_solver = ca.Linsol("augmented_hessian", "ldl", msp)
+        self._g_solver = ca.Linsol("row_gram", "ldl", G_licq.sparsity())
+        # The Krylov space, evaluated only once M and G_licq passed (a singular G would make
+        # CasADi's LDLᵀ warn on stderr)
+        Mk, Gk = ca.MX.sym("M", M.sparsity()), ca.MX.sym("G", G.sparsity())
+        Jk, Hk, fk = ca.MX.sym("Jm", Jm.sparsity()), ca.MX.sym("Hm", Hm.sparsity()), ca.MX.sym("free", n)
+        Jb = ca.densify(Jk[:, outer])
+        nb = len(outer)
+        if nb:  # Woodbury: (G + Jb Jbᵀ)⁻¹ = G⁻¹ - W C⁻¹ Wᵀ, W = G⁻¹ Jb, C = I + Jbᵀ W
+            W = ca.solve(Gk, Jb, "ldl")
+            C = ca.DM.eye(nb) + ca.mtimes(Jb.T, W)
+
+        def project(V):
+            """``V - Aᵀ (A Aᵀ)⁻¹ A V`` on the free variables."""
+            V = V * ca.repmat(fk, 1, V.size2())
+            z = ca.solve(Gk, ca.mtimes(Jk, V), "ldl")
+            if nb:
+                z = z - ca.mtimes(W, ca.solve(C, ca.mtimes(Jb.T, z)))
+            return V - ca.mtimes(Jk.T, z)
+
+        def normalised(V):
+            return V / ca.repmat(ca.fmax(ca.sqrt(ca.sum1(V * V)), 1e-300), V.size1(), 1)
+
+        # M⁻¹ damps the directions out of the tangent space by about 1/ρ already: the space is
+        # built by M⁻¹ alone and projected once, exactly
+        block = ca.DM(hashed(n, KRYLOV_BLOCK)) * ca.repmat(fk, 1, KRYLOV_BLOCK)
+        spaces = []
+        for _ in range(KRYLOV_STEPS):
+            block = normalised(ca.solve(Mk, block, "ldl"))
+            spaces.append(block)
+        S = project(ca.horzcat(*spaces))
+        self._krylov = ca.Function("augmented_krylov", [Mk, Gk, Jk, Hk, fk],
+                                   [ca.mtimes(S.T, S), ca.mtimes(S.T, ca.mtimes(Hk, S))],
+                                   ["M", "G", "Jm", "Hm", "free"], ["gram", "ritz"])
+        self._warm_up(jac_sparsity, hess_sparsity, M.sparsity(), G.sparsity(), Jm.sparsity(), Hm.sparsity())
+
+    def _warm_up(self, jsp, hsp, msp, gsp, jmsp, hmsp):
+        """Evaluate everything once (part of building it, as the solver's own set-up): a CasADi
+        function's first call sets up its work memory (9 ms for the values at N = 30) and its
+        LDLᵀ nodes their orderings. Identity matrices: no zero pivot, no warning."""
+        n, ng = self.n, self.ng
+        self._values(ca.DM(jsp, 0.0), ca.DM(hsp, 0.0), np.ones(n), np.ones(ng), 1.0, 1.0)
+        M, G = ca.DM(msp, 0.0) + ca.DM.eye(n), ca.DM(gsp, 0.0) + ca.DM.eye(ng)
+        for solver, matrix in ((self._m_solver, M), (self._g_solver, G)):
+            solver.sfact(matrix)
+            solver.nfact(matrix)
+        self._krylov(M, G, ca.DM(jmsp, 0.0), ca.DM(hmsp, 0.0), np.ones(n))
+
+    def smallest(self, J: ca.DM, H: ca.DM, free: np.ndarray, coupled: np.ndarray, tol: float) -> float | None:
+        """The smallest Ritz value where M is positive definite at the shift and the active rows
+        are independent (with the margin); None where this test decides nothing."""
+        free = free.astype(float)
+        for penalty in PENALTIES:
+            M, G, G_licq, Jm, Hm = self._values(J, H, free, coupled.astype(float), tol, penalty)
+            self._g_solver.nfact(G_licq)
+            if self._g_solver.neig(G_licq) != 0 or self._g_solver.rank(G_licq) != self.ng:
+                return None  # the rows: no penalty changes that
+            self._m_solver.nfact(M)
+            if self._m_solver.neig(M) == 0 and self._m_solver.rank(M) == self.n:
+                break
+        else:
+            return None
+        gram, ritz = (np.asarray(v) for v in self._krylov(M, G, Jm, Hm, free))
+        if not (np.all(np.isfinite(gram)) and np.all(np.isfinite(ritz))):
+            return None
+        # Rayleigh-Ritz on the span, from its Gram matrix: the directions of singular value above
+        # 1e-6 of the largest (the columns are normalised, not orthogonal)
+        beta, U = np.linalg.eigh((gram + gram.T) / 2)
+        keep = beta > 1e-12 * max(float(beta.max(initial=0.0)), 1e-300)
+        if not keep.any():
+            return None
+        T = U[:, keep] / np.sqrt(beta[keep])
+        return float(np.linalg.eigvalsh(T.T @ ((ritz + ritz.T) / 2) @ T)[0])
