@@ -25,9 +25,10 @@ import casadi as ca
 import numpy as np
 
 
-def singly_fixed(J: ca.DM, equality) -> np.ndarray:
-    """Mask of the variables some equality row of ``J`` (a row with one nonzero) fixes alone."""
-    rows, cols = (np.asarray(v, int) for v in J.sparsity().get_triplet())
+def singly_fixed(J: ca.DM, equality, triplets=None) -> np.ndarray:
+    """Mask of the variables some equality row of ``J`` (a row with one nonzero) fixes alone;
+    ``triplets``: J's (rows, cols) where the caller has them (the pattern is the NLP's)."""
+    rows, cols = triplets if triplets is not None else (np.asarray(v, int) for v in J.sparsity().get_triplet())
     values = np.asarray(J.nonzeros(), float)
     nonzero = values != 0.0
     rows, cols = rows[nonzero], cols[nonzero]
@@ -38,16 +39,38 @@ def singly_fixed(J: ca.DM, equality) -> np.ndarray:
     return mask
 
 
-def without_implied_bounds(J: ca.DM, bounds: dict, lam_x) -> tuple[dict, np.ndarray]:
+def without_implied_bounds(J: ca.DM, bounds: dict, lam_x, triplets=None) -> tuple[dict, np.ndarray]:
     """``bounds`` with the variable bounds of :func:`singly_fixed` variables made infinite, and
     ``lam_x`` with their multipliers zero (the equality row's multiplier carries the whole share)."""
-    fixed = singly_fixed(J, np.asarray(bounds["lbg"]) == np.asarray(bounds["ubg"]))
+    fixed = singly_fixed(J, np.asarray(bounds["lbg"]) == np.asarray(bounds["ubg"]), triplets)
     lam_x = np.array(lam_x, float).ravel()
     if not fixed.any():
         return bounds, lam_x
     lbx, ubx = np.array(bounds["lbx"], float), np.array(bounds["ubx"], float)
     lbx[fixed], ubx[fixed], lam_x[fixed] = -np.inf, np.inf, 0.0
     return {**bounds, "lbx": lbx, "ubx": ubx}, lam_x
+
+
+def active_set(J: ca.DM, g, x, lam_g, lam_x, bounds: dict, active_tol: float, triplets=None):
+    """The certificates' one active set (the dense and the structured one read the same):
+    ``(rows, weak_g, fixed, weak_x)``, the strongly and weakly active constraint rows and
+    variable bounds, after the implied bounds are set aside (:func:`without_implied_bounds`)."""
+    bounds, lam_x = without_implied_bounds(J, bounds, lam_x, triplets)
+    rows, weak_g = _active(g, bounds["lbg"], bounds["ubg"], lam_g, active_tol)
+    fixed, weak_x = _active(x, bounds["lbx"], bounds["ubx"], lam_x, active_tol)
+    return rows, weak_g, fixed, weak_x
+
+
+def _active(values, lower, upper, multipliers, active_tol):
+    """Rows at a bound: (strongly active, weakly active) masks; equalities are always active."""
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    scale_m = inequality_scale(multipliers, lower == upper)  # equalities set no scale
+    near_lo = values - lower <= active_tol * np.maximum(1.0, np.abs(lower))
+    near_hi = upper - values <= active_tol * np.maximum(1.0, np.abs(upper))
+    at_bound = (near_lo & np.isfinite(lower)) | (near_hi & np.isfinite(upper))
+    equal = lower == upper
+    strong = np.abs(multipliers) > active_tol * scale_m
+    return equal | (at_bound & strong), at_bound & ~strong & ~equal
 
 
 def inequality_scale(multipliers, equal) -> float:

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .implied_bounds import inequality_scale, without_implied_bounds
+from .implied_bounds import active_set
 
 VERDICTS = ("strict local minimum", "saddle", "degenerate")
 
@@ -92,17 +92,6 @@ class LagrangianDerivatives:
     def hessian(self, x, p, lam_g) -> np.ndarray:
         upper = np.asarray(ca.densify(self._hess(x, p, 1.0, lam_g)))
         return upper + np.triu(upper, 1).T
-
-
-def _active(values, lower, upper, multipliers, active_tol):
-    """Rows at a bound: (strongly active, weakly active) masks; equalities are always active."""
-    scale_m = inequality_scale(multipliers, lower == upper)  # kickocp.implied_bounds: equalities set no scale
-    near_lo = values - lower <= active_tol * np.maximum(1.0, np.abs(lower))
-    near_hi = upper - values <= active_tol * np.maximum(1.0, np.abs(upper))
-    at_bound = (near_lo & np.isfinite(lower)) | (near_hi & np.isfinite(upper))
-    equal = lower == upper
-    strong = np.abs(multipliers) > active_tol * scale_m
-    return equal | (at_bound & strong), at_bound & ~strong & ~equal
 
 
 def null_space(A: np.ndarray, n: int, rank_tol: float = 1e-10) -> tuple[np.ndarray, bool]:
@@ -194,9 +183,7 @@ def certificate(derivatives: LagrangianDerivatives, x, p, lam_g, lam_x, bounds: 
     x, lam_g, lam_x = (np.asarray(v, float).ravel() for v in (x, lam_g, lam_x))
     g, J = derivatives._jac(x, p)
     g = np.asarray(g).ravel()
-    bounds, lam_x = without_implied_bounds(J, bounds, lam_x)  # kickocp.implied_bounds: a doubly fixed start sets no scale
-    rows, weak_g = _active(g, bounds["lbg"], bounds["ubg"], lam_g, active_tol)
-    fixed, weak_x = _active(x, bounds["lbx"], bounds["ubx"], lam_x, active_tol)
+    rows, weak_g, fixed, weak_x = active_set(J, g, x, lam_g, lam_x, bounds, active_tol)  # kickocp.implied_bounds
     if determining is not None and not np.all(rows[np.asarray(determining)]):
         dependent = determining = None  # the split needs its rows active (equalities)
     Z, licq, redundant = tangent_basis(J, rows, fixed, dependent, determining)

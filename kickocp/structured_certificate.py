@@ -42,7 +42,8 @@ import numpy as np
 
 from .augmented_certificate import KRYLOV_BLOCK, KRYLOV_STEPS, AugmentedCertifier, hashed, orthonormal
 from .block_ldl import GroupedStructure, LevelStructure
-from .second_order import Certificate, _active
+from .implied_bounds import active_set
+from .second_order import Certificate
 
 ZERO_ROW = 1e-14  # an active row below this (relative) on the free variables is redundant (as the dense method)
 
@@ -62,6 +63,7 @@ class ActiveKKT:
     tol: float
     J: ca.DM | None = None  # the Jacobian and the Hessian's upper triangle as evaluated (all entries)
     H: ca.DM | None = None
+    dependent: int = 0  # active rows that fix a variable another active row fixes alone (decoupled)
 
 
 def _border(n_var: int, degree: np.ndarray) -> np.ndarray:
@@ -108,23 +110,31 @@ class StructuredCertifier:
         jv = np.asarray(J.nonzeros(), float)
         H = ca.DM(self._hess(x, p, 1.0, lam_g))
         hv = np.asarray(H.nonzeros(), float)
-        rows, weak_g = _active(g, bounds["lbg"], bounds["ubg"], lam_g, active_tol)
-        fixed, weak_x = _active(x, bounds["lbx"], bounds["ubx"], lam_x, active_tol)
+        rows, weak_g, fixed, weak_x = active_set(J, g, x, lam_g, lam_x, bounds, active_tol, (self._jr, self._jc))
         free = ~fixed
         jv = np.where(rows[self._jr] & free[self._jc], jv, 0.0)
         # A row whose entries on the free variables are rounding noise (a Radau end-point row
         # of a variable at its bound has weights ~1e-16 on the others) only restates bounds.
-        row_max = np.zeros(self.ng)
-        np.maximum.at(row_max, self._jr, np.abs(jv))
-        touches_free = row_max > ZERO_ROW * max(1.0, float(np.max(row_max, initial=0.0)))
-        coupled = rows & touches_free
+        significant = np.abs(jv) > ZERO_ROW * max(1.0, float(np.max(np.abs(jv), initial=0.0)))
+        count = np.bincount(self._jr[significant], minlength=self.ng)
+        touches_free = count > 0
+        # Rows that fix one and the same free variable alone (the terminal knee angle: its own
+        # row, and the continuity row from the Radau end point at its bound) are dependent: one
+        # is kept, the others restate it (LICQ fails, as the dense method finds).
+        single = np.flatnonzero(significant & (rows & (count == 1))[self._jr])
+        _, first = np.unique(self._jc[single], return_index=True)
+        dependent = np.zeros(self.ng, bool)
+        dependent[self._jr[single]] = True
+        dependent[self._jr[single[first]]] = False
+        jv = np.where(dependent[self._jr], 0.0, jv)
+        coupled = rows & touches_free & ~dependent
         hv = np.where(free[self._hr] & free[self._hc], hv, 0.0)
         # |row| sums of the symmetric H on the free variables: a bound on its 2-norm
         absolute = np.abs(hv)
         row_sums = np.bincount(self._hr, absolute, self.n) + np.bincount(self._hc[self._off], absolute[self._off], self.n)
         scale = max(float(np.max(row_sums, initial=0.0)), 1e-300)
         return ActiveKKT(hv, jv, free, coupled, int(rows.sum()), int(np.sum(rows & ~touches_free)),
-                         int(weak_g.sum() + weak_x.sum()), curvature_tol * scale, J, H)
+                         int(weak_g.sum() + weak_x.sum()), curvature_tol * scale, J, H, int(dependent.sum()))
 
     def factor(self, kkt: "ActiveKKT", shift: float):
         """The factors of ``K(shift)`` and ``#{reduced-Hessian eigenvalues < shift}``, the count
@@ -170,7 +180,7 @@ class StructuredCertifier:
     @staticmethod
     def _minimum(kkt: "ActiveKKT", smallest: float, tangent: int, t0: float, proof: str) -> Certificate:
         return Certificate("strict local minimum", smallest, 0, tangent, kkt.active_rows, int((~kkt.free).sum()),
-                           kkt.weakly_active, kkt.redundant == 0, kkt.redundant, kkt.tol, time.perf_counter() - t0,
+                           kkt.weakly_active, kkt.redundant == 0 and kkt.dependent == 0, kkt.redundant, kkt.tol, time.perf_counter() - t0,
                            None, "structured", proof)
 
     def _smallest(self, factors, hv, free, tangent: int) -> float:
