@@ -9,6 +9,14 @@ limited with threadpoolctl where it runs (the certificate: :func:`blas_threads`)
 worker of a study (one per core, single-threaded: one BLAS thread each, their share).
 Importing kickocp changes nothing: a program that imports it keeps its own setting outside the
 certificate.
+
+CasADi brings its own OpenBLAS (``libcasadi-tp-openblas``, pthreads), loaded with its Ipopt
+plugin for MUMPS' dense kernels, after the command has set its limits, and under a name
+threadpoolctl does not know. It reads its thread count from ``OPENBLAS_NUM_THREADS`` when it
+loads, so :func:`limit_process` sets that variable as well (the command's process and the Dask
+workers, which call it first), and :class:`CasadiOpenBLAS` makes threadpoolctl see and limit the
+library once it is loaded. Measured: a ``kickocp solve`` (planar, N = 60) ran one such worker
+thread per core, which waits for a core beside any busy process.
 """
 
 from __future__ import annotations
@@ -40,10 +48,30 @@ def thread_count() -> int:
 def _blas():
     global _controller
     if _controller is None:
-        from threadpoolctl import ThreadpoolController
+        import threadpoolctl
 
-        _controller = ThreadpoolController()
+        _register(threadpoolctl)
+        _controller = threadpoolctl.ThreadpoolController()
     return _controller
+
+
+_REGISTERED = False
+
+
+def _register(threadpoolctl) -> None:
+    """threadpoolctl learns CasADi's OpenBLAS (the same library and symbols, another file name)."""
+    global _REGISTERED, CasadiOpenBLAS
+    if _REGISTERED:
+        return
+
+    class CasadiOpenBLAS(threadpoolctl.OpenBLASController):
+        filename_prefixes = ("libcasadi-tp-openblas",)
+
+    threadpoolctl.register(CasadiOpenBLAS)
+    _REGISTERED = True
+
+
+CasadiOpenBLAS = None  # the threadpoolctl controller class, defined when threadpoolctl is first used
 
 
 @contextmanager
@@ -54,13 +82,17 @@ def blas_threads(limit: int | None = None):
 
 
 def limit_process(limit: int | None = None):
-    """BLAS on ``limit`` threads (default :func:`thread_count`) from now on, in this process."""
-    return _blas().limit(limits=limit or thread_count(), user_api="blas")
+    """BLAS on ``limit`` threads (default :func:`thread_count`) from now on, in this process, also
+    in BLAS libraries loaded later (``OPENBLAS_NUM_THREADS``: CasADi's, with its Ipopt plugin)."""
+    count = limit or thread_count()
+    os.environ["OPENBLAS_NUM_THREADS"] = str(count)
+    return _blas().limit(limits=count, user_api="blas")
 
 
 def current_limit() -> int | None:
     """The BLAS libraries' thread count now (the largest, if several): what the tests check."""
-    from threadpoolctl import threadpool_info
+    import threadpoolctl
 
-    counts = [info["num_threads"] for info in threadpool_info() if info.get("user_api") == "blas"]
+    _register(threadpoolctl)
+    counts = [info["num_threads"] for info in threadpoolctl.threadpool_info() if info.get("user_api") == "blas"]
     return max(counts) if counts else None

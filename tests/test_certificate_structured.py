@@ -364,3 +364,29 @@ def test_a_dask_worker_runs_blas_on_its_share():
             assert threads.current_limit() == 1
     finally:
         worker._BLAS_LIMIT.restore_original_limits()
+
+
+def test_casadis_own_openblas_runs_on_the_commands_thread_count():
+    """CasADi's OpenBLAS (MUMPS' kernels in Ipopt) loads with the Ipopt plugin, after the command
+    set its limits, under a name threadpoolctl did not know: in a fresh process without any BLAS
+    variable, ``limit_process`` then a solve leave it on the command's one thread (it ran one per
+    core, each waiting for a core beside a busy process)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = ("import json, casadi as ca\n"
+            "from kickocp import threads\n"
+            "threads.limit_process()\n"
+            "x = ca.MX.sym('x')\n"
+            "ca.nlpsol('s', 'ipopt', {'x': x, 'f': (x - 1) ** 2}, {'print_time': False, 'ipopt.print_level': 0,"
+            " 'ipopt.sb': 'yes'})(x0=0)\n"
+            "import threadpoolctl\n"
+            "print(json.dumps({i['filepath'].split('/')[-1]: i['num_threads'] for i in threadpoolctl.threadpool_info()}))\n")
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", threads.ENVIRONMENT)}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    counts = json.loads(out.stdout.strip().splitlines()[-1])
+    casadi = [n for name, n in counts.items() if name.startswith("libcasadi-tp-openblas")]
+    assert casadi == [1] and all(n == 1 for n in counts.values()), counts
