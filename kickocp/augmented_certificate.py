@@ -14,8 +14,9 @@ diagonal entry): the proof is of ``λ_min(Zᵀ H Z) > tol``, the claim of the KK
 (:mod:`kickocp.structured_certificate`). A failed test decides nothing (ρ too small, or no
 minimum): that inertia, then the dense method, decide instead.
 
-ρ is one of ``PENALTIES`` times ``|H| / |A|²`` (row-sum bounds of their norms, the rows of A
-curvature, small enough that the rounding bound stays near tol.
+The rows of A are scaled to unit length (the same tangent space, a better conditioned A) and ρ
+is each of ``PENALTIES`` in turn times ``|H| / |A|²`` (row-sum bounds of their norms): large
+against the curvature, small enough that the rounding bound stays near tol.
 
 LICQ: the active rows' Gram matrix ``A_I A_Iᵀ`` without the border columns (t1, in every row:
 they would make it dense) factored at a shift of ``LICQ_TOL`` times its largest diagonal entry,
@@ -23,9 +24,10 @@ also with no negative and no zero pivot, proves the smallest singular value of A
 ``sqrt(LICQ_TOL)`` of the largest (A's own Gram matrix adds the border's ``A_B A_Bᵀ ⪰ 0``):
 full row rank with a margin, as the inertia's nonsingular K proves. The same Gram matrix, with
 the border columns back by the Woodbury formula, projects onto the tangent space ``{A d = 0}``
-exactly: the smallest eigenvalue is the Rayleigh-Ritz value of H on a block Krylov space of
-``P M⁻¹ P`` (P that projection), an upper bound (the Ritz vectors are in the tangent space),
-converging to it first (shift-invert: ``P M⁻¹ P`` is ``Z (Zᵀ H Z - s I)⁻¹ Zᵀ`` up to O(1/ρ)).
+exactly: the smallest eigenvalue is the Rayleigh-Ritz value of H on P times a block Krylov
+space of M⁻¹ (P that projection), an upper bound (the Ritz vectors are in the tangent space),
+converging to it first (shift-invert: on the tangent space M⁻¹ is ``Z (Zᵀ H Z - s I)⁻¹ Zᵀ`` up
+to O(1/ρ), and it damps the other directions by about 1/ρ).
 """
 
 from __future__ import annotations

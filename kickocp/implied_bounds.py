@@ -27,9 +27,12 @@ import numpy as np
 
 def singly_fixed(J: ca.DM, equality, triplets=None) -> np.ndarray:
     """Mask of the variables some equality row of ``J`` (a row with one nonzero) fixes alone;
-    ``triplets``: J's (rows, cols) where the caller has them (the pattern is the NLP's)."""
-    rows, cols = triplets if triplets is not None else (np.asarray(v, int) for v in J.sparsity().get_triplet())
-    values = np.asarray(J.nonzeros(), float)
+    ``triplets``: J's (rows, cols, values) where the caller has them (the pattern is the NLP's)."""
+    if triplets is None:
+        rows, cols = (np.asarray(v, int) for v in J.sparsity().get_triplet())
+        values = np.asarray(J.nonzeros(), float)
+    else:
+        rows, cols, values = triplets
     nonzero = values != 0.0
     rows, cols = rows[nonzero], cols[nonzero]
     count = np.bincount(rows, minlength=J.size1())

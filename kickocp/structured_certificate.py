@@ -1,5 +1,9 @@
 """The second-order certificate in O(N): the inertia of the KKT matrix on the active set.
 
+First the one sparse Cholesky factorisation of the augmented Hessian
+(:mod:`kickocp.augmented_certificate`), which proves the same claim where it succeeds; the
+inertia below where it does not; the dense method where neither decides.
+
 With A the active constraint rows (equalities and strongly active inequalities) restricted to the
 variables that no active bound fixes, of full row rank m, and Z an orthonormal basis of its null
 space, the KKT matrix ``K(σ) = [[H - σ I, Aᵀ], [A, 0]]`` has the inertia of ``Zᵀ H Z - σ I`` plus
@@ -110,7 +114,7 @@ class StructuredCertifier:
         jv = np.asarray(J.nonzeros(), float)
         H = ca.DM(self._hess(x, p, 1.0, lam_g))
         hv = np.asarray(H.nonzeros(), float)
-        rows, weak_g, fixed, weak_x = active_set(J, g, x, lam_g, lam_x, bounds, active_tol, (self._jr, self._jc))
+        rows, weak_g, fixed, weak_x = active_set(J, g, x, lam_g, lam_x, bounds, active_tol, (self._jr, self._jc, jv))
         free = ~fixed
         jv = np.where(rows[self._jr] & free[self._jc], jv, 0.0)
         # A row whose entries on the free variables are rounding noise (a Radau end-point row

@@ -74,7 +74,7 @@ def kickocp_case(method: str, N: int, refine: bool) -> dict:
             "solve_time_s": s["solve_time_s"], "solved": r.solved,
             "coarse_iterations": s.get("coarse_start", {}).get("iterations", 0),
             "certificate_s": so.get("time_s", float("nan")), "certificate_method": so.get("method", "none"),
-            "verdict": so.get("verdict", "not computed")}
+            "certificate_proof": so.get("proof", ""), "verdict": so.get("verdict", "not computed")}
 
 
 def rockit_case(method: str, N: int) -> dict:
@@ -286,6 +286,8 @@ def main(argv=None) -> int:
     parser.add_argument("--repeat", type=int, default=3, help="end-to-end runs per tool (best is kept)")
     parser.add_argument("--note", default="", help="a sentence on the conditions of the run, printed under the title")
     parser.add_argument("--fatrop", action="store_true", help="add the multiple-shooting rows solved by fatrop")
+    parser.add_argument("--certificate", action="store_true",
+                        help="only the certificate section (one NLP per row, the busy-process row), printed; no file written")
     parser.add_argument("--athlete", action="store_true",
                         help="only the athlete kicks against a plain CasADi Opti script (scripts/bench_athlete.py)")
     args = parser.parse_args(argv)
@@ -297,6 +299,9 @@ def main(argv=None) -> int:
         return 0
     Ns = [6, 12] if args.quick else [30, 60, 120, 240, 480]
     repeat = 1 if args.quick else args.repeat
+    if args.certificate:
+        print("\n".join(certificate_markdown(certificate_report(Ns, repeat, Path(args.json).with_suffix(".e2e")))))
+        return 0
     rockit = have_rockit()
     if not rockit:
         print("rockit is not installed (pip install 'kickocp[bench]'): kickocp columns only", file=sys.stderr)
@@ -422,26 +427,44 @@ def markdown(rep: dict) -> str:
     return "\n".join(lines)
 
 
+def certificate_report(Ns, repeat: int, out_dir: Path) -> dict:
+    """The certificate section's figures alone: kickocp's one-NLP rows and the busy-process row."""
+    rows = []
+    for method in ("collocation", "ms"):
+        for N in Ns:
+            print(f"  {method} N={N} ...", file=sys.stderr, flush=True)
+            rows.append({"method": method, "N": N, "kickocp": kickocp_case(method, N, refine=False)})
+    print(f"  loaded N={Ns[1]} ...", file=sys.stderr, flush=True)
+    exponents = {m: fit_exponent(Ns, [row["kickocp"]["certificate_s"] for row in rows if row["method"] == m])
+                 for m in ("collocation", "ms")}
+    return {"rows": rows, "certificate_exponent": exponents, "loaded": loaded_case(Ns[1], min(repeat, 3), out_dir)}
+
+
 def certificate_markdown(rep: dict) -> list[str]:
     """The second-order certificate's time beside Ipopt's (the one-NLP rows above), its method,
     its fitted exponent in N, and a whole ``kickocp solve`` beside a busy process."""
     cx, ld = rep["certificate_exponent"], rep["loaded"]
     lines = ["## Second-order certificate", "",
-             "Every result carries a second-order certificate (docs/direct.md): the inertia of the KKT matrix on the "
-             "active set by block elimination in stage order (`structured`), the dense reduced Hessian where that "
-             "cannot decide (`dense`). Its time beside Ipopt's solve time, the rows above (one NLP from the guess):", "",
-             "| method | N | Ipopt solve | certificate | certificate / Ipopt | how | verdict |",
+             "Every result carries a second-order certificate (docs/direct.md): one sparse Cholesky factorisation of "
+             "the augmented Hessian on the active set (`structured`, proof `augmented Hessian`), else the inertia of "
+             "the KKT matrix by block elimination in stage order (`structured`, `KKT inertia`), the dense reduced "
+             "Hessian where neither decides (`dense`). Its time beside Ipopt's solve time, the rows above (one NLP "
+             "from the guess; times in s):", "",
+             "| method | N | Ipopt solve (s) | certificate (s) | certificate / Ipopt | how | verdict |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
     for row in rep["rows"]:
         k = row["kickocp"]
+        how = k["certificate_method"] + (f" ({k['certificate_proof']})" if k.get("certificate_proof") and
+                                         k["certificate_method"] == "structured" else "")
         lines.append(f"| {row['method']} | {row['N']} | {k['solve_time_s']:.3f} | {k['certificate_s']:.3f} "
-                     f"| {100 * k['certificate_s'] / k['solve_time_s']:.0f} % | {k['certificate_method']} | {k['verdict']} |")
+                     f"| {100 * k['certificate_s'] / k['solve_time_s']:.0f} % | {how} | {k['verdict']} |")
     lines += ["", f"Fitted exponent of the certificate time in N: collocation **{cx['collocation']:.2f}**, multiple "
               f"shooting **{cx['ms']:.2f}**.", "",
               f"With one busy process beside it (numpy matrix products on its default BLAS threads), a whole "
               f"`kickocp solve` (collocation, N = {rep['rows'][1]['N']}) takes {ld['loaded_s']:.2f} s (median of "
               f"{ld['repeat']}; worst {ld['loaded_worst_s']:.2f} s) against {ld['idle_s']:.2f} s alone: "
-              f"**{ld['ratio']:.2f}x**. kickocp's own BLAS runs on one thread (`KICKOCP_BLAS_THREADS`, kickocp.threads)."]
+              f"**{ld['ratio']:.2f}x**. kickocp's own BLAS runs on one thread (`KICKOCP_BLAS_THREADS`, kickocp.threads), "
+              f"CasADi's OpenBLAS under Ipopt's MUMPS too."]
     return lines
 
 
