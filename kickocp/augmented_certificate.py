@@ -124,13 +124,13 @@ class AugmentedCertifier:
         Jb = ca.densify(Jk[:, outer])
         nb = len(outer)
         if nb:  # Woodbury: (G + Jb Jbᵀ)⁻¹ = G⁻¹ - W C⁻¹ Wᵀ, W = G⁻¹ Jb, C = I + Jbᵀ W
-            W = ca.solve(Gk, Jb, "ldl")
+            W = self._g_solver.solve(Gk, Jb)
             C = ca.DM.eye(nb) + ca.mtimes(Jb.T, W)
 
         def project(V):
             """``V - Aᵀ (A Aᵀ)⁻¹ A V`` on the free variables."""
             V = V * ca.repmat(fk, 1, V.size2())
-            z = ca.solve(Gk, ca.mtimes(Jk, V), "ldl")
+            z = self._g_solver.solve(Gk, ca.mtimes(Jk, V))
             if nb:
                 z = z - ca.mtimes(W, ca.solve(C, ca.mtimes(Jb.T, z)))
             return V - ca.mtimes(Jk.T, z)
@@ -143,7 +143,7 @@ class AugmentedCertifier:
         block = ca.DM(hashed(n, KRYLOV_BLOCK)) * ca.repmat(fk, 1, KRYLOV_BLOCK)
         spaces = []
         for _ in range(KRYLOV_STEPS):
-            block = normalised(ca.solve(Mk, block, "ldl"))
+            block = normalised(self._m_solver.solve(Mk, block))
             spaces.append(block)
         S = project(ca.horzcat(*spaces))
         self._krylov = ca.Function("augmented_krylov", [Mk, Gk, Jk, Hk, fk],

@@ -93,17 +93,28 @@ class StructuredCertifier:
         cols = np.r_[self._hc, self._jc]
         degree = np.bincount(np.r_[rows, cols], minlength=n + self.ng)
         border = _border(n, degree)
-        self.structure = None
-        if groups is not None and len(groups):
-            try:
-                self.structure = GroupedStructure(n + self.ng, rows, cols, groups, border, min_block)
-            except ValueError:  # the groups are coupled: not pivot groups of this pattern
-                self.structure = None
-        if self.structure is None:
-            self.structure = LevelStructure(n + self.ng, rows, cols, border, min_block)
+        self._pattern = (n + self.ng, rows, cols, groups, border, min_block)
+        self._structure = None
         self._off = self._hr != self._hc
         self.augmented = AugmentedCertifier(jsp, hsp, border[:n])
         self.build_time_s = time.perf_counter() - t0
+
+    @property
+    def structure(self):
+        """The block ordering, built on the first use (only where the augmented Hessian did not
+        decide), then kept: its time is added to ``build_time_s``."""
+        if self._structure is None:
+            t0 = time.perf_counter()
+            size, rows, cols, groups, border, min_block = self._pattern
+            if groups is not None and len(groups):
+                try:
+                    self._structure = GroupedStructure(size, rows, cols, groups, border, min_block)
+                except ValueError:  # the groups are coupled: not pivot groups of this pattern
+                    self._structure = None
+            if self._structure is None:
+                self._structure = LevelStructure(size, rows, cols, border, min_block)
+            self.build_time_s += time.perf_counter() - t0
+        return self._structure
 
     def active_kkt(self, x, p, lam_g, lam_x, bounds: dict, active_tol: float = 1e-6,
                    curvature_tol: float = 1e-8) -> "ActiveKKT":
