@@ -1,5 +1,9 @@
 """The second-order certificate in O(N): the inertia of the KKT matrix on the active set.
 
+First the one sparse Cholesky factorisation of the augmented Hessian
+(:mod:`kickocp.augmented_certificate`), which proves the same claim where it succeeds; the
+inertia below where it does not; the dense method where neither decides.
+
 With A the active constraint rows (equalities and strongly active inequalities) restricted to the
 variables that no active bound fixes, of full row rank m, and Z an orthonormal basis of its null
 space, the KKT matrix ``K(σ) = [[H - σ I, Aᵀ], [A, 0]]`` has the inertia of ``Zᵀ H Z - σ I`` plus
@@ -40,12 +44,12 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .augmented_certificate import KRYLOV_BLOCK, KRYLOV_STEPS, AugmentedCertifier, hashed, orthonormal
 from .block_ldl import GroupedStructure, LevelStructure
-from .second_order import Certificate, _active
+from .implied_bounds import active_set
+from .second_order import Certificate
 
 ZERO_ROW = 1e-14  # an active row below this (relative) on the free variables is redundant (as the dense method)
-KRYLOV_BLOCK = 4  # start vectors of the block Krylov space
-KRYLOV_STEPS = 3  # solves (each with KRYLOV_BLOCK right-hand sides)
 
 
 @dataclass
@@ -61,6 +65,9 @@ class ActiveKKT:
     redundant: int
     weakly_active: int
     tol: float
+    J: ca.DM | None = None  # the Jacobian and the Hessian's upper triangle as evaluated (all entries)
+    H: ca.DM | None = None
+    dependent: int = 0  # active rows that fix a variable another active row fixes alone (decoupled)
 
 
 def _border(n_var: int, degree: np.ndarray) -> np.ndarray:
@@ -86,16 +93,28 @@ class StructuredCertifier:
         cols = np.r_[self._hc, self._jc]
         degree = np.bincount(np.r_[rows, cols], minlength=n + self.ng)
         border = _border(n, degree)
-        self.structure = None
-        if groups is not None and len(groups):
-            try:
-                self.structure = GroupedStructure(n + self.ng, rows, cols, groups, border, min_block)
-            except ValueError:  # the groups are coupled: not pivot groups of this pattern
-                self.structure = None
-        if self.structure is None:
-            self.structure = LevelStructure(n + self.ng, rows, cols, border, min_block)
+        self._pattern = (n + self.ng, rows, cols, groups, border, min_block)
+        self._structure = None
         self._off = self._hr != self._hc
+        self.augmented = AugmentedCertifier(jsp, hsp, border[:n])
         self.build_time_s = time.perf_counter() - t0
+
+    @property
+    def structure(self):
+        """The block ordering, built on the first use (only where the augmented Hessian did not
+        decide), then kept: its time is added to ``build_time_s``."""
+        if self._structure is None:
+            t0 = time.perf_counter()
+            size, rows, cols, groups, border, min_block = self._pattern
+            if groups is not None and len(groups):
+                try:
+                    self._structure = GroupedStructure(size, rows, cols, groups, border, min_block)
+                except ValueError:  # the groups are coupled: not pivot groups of this pattern
+                    self._structure = None
+            if self._structure is None:
+                self._structure = LevelStructure(size, rows, cols, border, min_block)
+            self.build_time_s += time.perf_counter() - t0
+        return self._structure
 
     def active_kkt(self, x, p, lam_g, lam_x, bounds: dict, active_tol: float = 1e-6,
                    curvature_tol: float = 1e-8) -> "ActiveKKT":
@@ -104,24 +123,33 @@ class StructuredCertifier:
         g, J = self._jac(x, p)
         g = np.asarray(g).ravel()
         jv = np.asarray(J.nonzeros(), float)
-        hv = np.asarray(ca.DM(self._hess(x, p, 1.0, lam_g)).nonzeros(), float)
-        rows, weak_g = _active(g, bounds["lbg"], bounds["ubg"], lam_g, active_tol)
-        fixed, weak_x = _active(x, bounds["lbx"], bounds["ubx"], lam_x, active_tol)
+        H = ca.DM(self._hess(x, p, 1.0, lam_g))
+        hv = np.asarray(H.nonzeros(), float)
+        rows, weak_g, fixed, weak_x = active_set(J, g, x, lam_g, lam_x, bounds, active_tol, (self._jr, self._jc, jv))
         free = ~fixed
         jv = np.where(rows[self._jr] & free[self._jc], jv, 0.0)
         # A row whose entries on the free variables are rounding noise (a Radau end-point row
         # of a variable at its bound has weights ~1e-16 on the others) only restates bounds.
-        row_max = np.zeros(self.ng)
-        np.maximum.at(row_max, self._jr, np.abs(jv))
-        touches_free = row_max > ZERO_ROW * max(1.0, float(np.max(row_max, initial=0.0)))
-        coupled = rows & touches_free
+        significant = np.abs(jv) > ZERO_ROW * max(1.0, float(np.max(np.abs(jv), initial=0.0)))
+        count = np.bincount(self._jr[significant], minlength=self.ng)
+        touches_free = count > 0
+        # Rows that fix one and the same free variable alone (the terminal knee angle: its own
+        # row, and the continuity row from the Radau end point at its bound) are dependent: one
+        # is kept, the others restate it (LICQ fails, as the dense method finds).
+        single = np.flatnonzero(significant & (rows & (count == 1))[self._jr])
+        _, first = np.unique(self._jc[single], return_index=True)
+        dependent = np.zeros(self.ng, bool)
+        dependent[self._jr[single]] = True
+        dependent[self._jr[single[first]]] = False
+        jv = np.where(dependent[self._jr], 0.0, jv)
+        coupled = rows & touches_free & ~dependent
         hv = np.where(free[self._hr] & free[self._hc], hv, 0.0)
         # |row| sums of the symmetric H on the free variables: a bound on its 2-norm
         absolute = np.abs(hv)
         row_sums = np.bincount(self._hr, absolute, self.n) + np.bincount(self._hc[self._off], absolute[self._off], self.n)
         scale = max(float(np.max(row_sums, initial=0.0)), 1e-300)
         return ActiveKKT(hv, jv, free, coupled, int(rows.sum()), int(np.sum(rows & ~touches_free)),
-                         int(weak_g.sum() + weak_x.sum()), curvature_tol * scale)
+                         int(weak_g.sum() + weak_x.sum()), curvature_tol * scale, J, H, int(dependent.sum()))
 
     def factor(self, kkt: "ActiveKKT", shift: float):
         """The factors of ``K(shift)`` and ``#{reduced-Hessian eigenvalues < shift}``, the count
@@ -142,8 +170,12 @@ class StructuredCertifier:
         cannot decide."""
         t0 = time.perf_counter()
         kkt = self.active_kkt(x, p, lam_g, lam_x, bounds, active_tol, curvature_tol)
-        factors, below = self.factor(kkt, kkt.tol)
         tangent = int(kkt.free.sum()) - int(kkt.coupled.sum())
+        if tangent > 0:  # first the one sparse Cholesky of the augmented Hessian (kickocp.augmented_certificate)
+            smallest = self.augmented.smallest(kkt.J, kkt.H, kkt.free, kkt.coupled, kkt.tol)
+            if smallest is not None and smallest > kkt.tol:
+                return self._minimum(kkt, smallest, tangent, t0, "augmented Hessian")
+        factors, below = self.factor(kkt, kkt.tol)
         smallest = float("inf")
         if below == 0 and tangent:
             # a Ritz value at or below tol would contradict the count: rounding decided it, so
@@ -158,9 +190,13 @@ class StructuredCertifier:
             cert.method = "dense"
             cert.time_s = time.perf_counter() - t0
             return cert
+        return self._minimum(kkt, smallest, tangent, t0, "KKT inertia")
+
+    @staticmethod
+    def _minimum(kkt: "ActiveKKT", smallest: float, tangent: int, t0: float, proof: str) -> Certificate:
         return Certificate("strict local minimum", smallest, 0, tangent, kkt.active_rows, int((~kkt.free).sum()),
-                           kkt.weakly_active, kkt.redundant == 0, kkt.redundant, kkt.tol, time.perf_counter() - t0,
-                           None, "structured")
+                           kkt.weakly_active, kkt.redundant == 0 and kkt.dependent == 0, kkt.redundant, kkt.tol, time.perf_counter() - t0,
+                           None, "structured", proof)
 
     def _smallest(self, factors, hv, free, tangent: int) -> float:
         """The smallest Ritz value of H on the shift-invert block Krylov space (an upper bound on
@@ -171,18 +207,18 @@ class StructuredCertifier:
         # would be imported for them: 10 ms in the first certificate of a process).
         count = int(free.sum())
         block = np.zeros((total, width))
-        block[:n][free] = _hashed(count, width)
+        block[:n][free] = hashed(count, width)
         spaces = []
         for _ in range(min(KRYLOV_STEPS, max(1, tangent // width))):
             block = factors.solve(block)
             block[n:] = 0.0  # the multiplier part: the next right-hand side is [v; 0]
-            block = _orthonormal(block)
+            block = orthonormal(block)
             if not block.shape[1]:
                 break
             spaces.append(block[:n])
         # Only directions the solves produced (in the tangent space): a rank-deficient block's
         # QR would add rounding noise from outside it, where H may curve down.
-        S = _orthonormal(np.hstack(spaces)) if spaces else np.zeros((n, 0))
+        S = orthonormal(np.hstack(spaces)) if spaces else np.zeros((n, 0))
         if not S.shape[1]:
             return -np.inf  # nothing to bound the eigenvalue with: the dense method decides
         HS = self._hessian_times(hv, S)
@@ -212,22 +248,3 @@ def interval_groups(nlp) -> np.ndarray | None:
     var = states.index.reshape(states.shape, order="F")
     row = rows.index.reshape(rows.shape, order="F") + n
     return np.stack([np.r_[var[:, k * d:(k + 1) * d].ravel(), row[:, k * d:(k + 1) * d].ravel()] for k in range(N)])
-
-
-def _hashed(rows: int, cols: int) -> np.ndarray:
-    """Uniform pseudo-random numbers in [-1/2, 1/2) from an integer hash of the positions."""
-    x = (np.arange(rows, dtype=np.uint64)[:, None] * np.uint64(cols) + np.arange(cols, dtype=np.uint64)[None, :]
-         + np.uint64(1))
-    mask, k = np.uint64(0xFFFFFFFF), np.uint64(0x45D9F3B)
-    for _ in range(2):
-        x = (((x >> np.uint64(16)) ^ x) * k) & mask
-    x = (x >> np.uint64(16)) ^ x
-    return x.astype(float) / 2.0**32 - 0.5
-
-
-def _orthonormal(block: np.ndarray) -> np.ndarray:
-    """An orthonormal basis of the columns' span, without the directions of (numerically) zero
-    length (a QR's |R_jj| below 1e-10 of the largest)."""
-    Q, R = np.linalg.qr(block)
-    diagonal = np.abs(np.diag(R))
-    return Q[:, diagonal > 1e-10 * max(float(diagonal.max(initial=0.0)), 1e-300)]
