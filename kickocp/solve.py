@@ -156,6 +156,7 @@ class DirectSolver:
         self._last: NLPSolution | None = None
         self.solution: NLPSolution | None = None
         self._reference: ReferenceIntegrator | None = None
+        self._output_maps: dict = {}  # kickocp.solve._outputs' maps, reused by re-solves
         self._certifier = None  # kickocp.verify.Certifier, built on the first solve
         self.certificate = None  # the last solve's second-order certificate
 
@@ -274,7 +275,7 @@ class DirectSolver:
             self._reference = ReferenceIntegrator(self.problem.dynamics, self.transcription.control_basis())
         block = self.nlp.parameters["problem"]
         result = _result(self.config, self.problem, self.transcription, solution, traj, build_time, solve_time,
-                         self._reference, self._parameters[block.index])
+                         self._reference, self._parameters[block.index], self._output_maps)
         if self._certifier is None:
             from .verify import Certifier
 
@@ -414,10 +415,24 @@ def _defect_of(problem, transcription, traj, reference, success: bool) -> float:
         return float("nan")
 
 
-def _result(cfg, problem, transcription, solution, traj, build_time, solve_time, reference=None, parameters=None) -> Result:
+def _outputs(problem: OptimalControlProblem, states: np.ndarray, maps: dict | None = None) -> dict:
+    """The problem's outputs at every node; ``maps`` keeps each output's map over the nodes (a
+    DirectSolver's: built once, not on every re-solve)."""
+    maps = {} if maps is None else maps
+    values = {}
+    for name, fn in problem.outputs.items():
+        mapped = maps.get((name, len(states)))
+        if mapped is None:
+            mapped = maps[(name, len(states))] = fn.map(len(states))
+        values[name] = np.asarray(mapped(states.T)).T
+    return values
+
+
+def _result(cfg, problem, transcription, solution, traj, build_time, solve_time, reference=None, parameters=None,
+            output_maps: dict | None = None) -> Result:
     stats = solution.stats
     success = converged(stats)
-    outputs = {name: np.asarray(fn.map(len(traj.t))(traj.state.T)).T for name, fn in problem.outputs.items()}
+    outputs = _outputs(problem, traj.state, output_maps)
     summary = {
         "status": "solved" if success else "failed",
         "message": status_message(stats),

@@ -65,7 +65,17 @@ class Verifier:
         sb = problem.state_bounds
         finite = np.flatnonzero(np.isfinite(sb.lower) | np.isfinite(sb.upper))
         self._state_rows = finite
-        self._path = rows
+        # each path constraint mapped over the N (SAMPLES - 1) samples once, not on every check
+        samples = self.N * (SAMPLES - 1)
+        self._path = [(fn.map(samples), box) for fn, box in rows]
+        self._fg_at = None  # (x, p, f, g) of the last evaluation: cost and constraints share it
+
+    def _objective_and_constraints(self, x, p):
+        last = self._fg_at
+        if last is None or not (np.array_equal(last[0], x) and np.array_equal(last[1], p)):
+            f, g = self._fg(x, p)
+            last = self._fg_at = (np.array(x, float), np.array(p, float), float(f), np.asarray(g).ravel())
+        return last[2], last[3]
 
     def _build_sampler(self, problem, basis) -> ca.Function:
         nx, nu, d = problem.nx, problem.nu, basis.size1_out(0)
@@ -81,15 +91,18 @@ class Verifier:
             out.append(zk[:nx])
             controls.append(ca.mtimes(U, basis(j / SAMPLES)))
         # states and controls at the samples (path constraints may be c(x) or c(x, u))
-        return ca.Function("between_nodes", [x0, U, h], [ca.horzcat(*out[:-1]), ca.horzcat(*controls[:-1])]).map(self.N)
+        # cse: the same operations in fewer instructions (planar: 17104 -> 13908), results bit
+        # for bit the same; the sampler runs on every result, warm re-solves included.
+        outputs = ca.cse([ca.horzcat(*out[:-1]), ca.horzcat(*controls[:-1])])
+        return ca.Function("between_nodes", [x0, U, h], outputs).map(self.N)
 
     def cost(self, x, p) -> float:
-        return float(self._fg(x, p)[0])
+        return self._objective_and_constraints(x, p)[0]
 
     def constraint_violation(self, x, p) -> float:
         """The NLP's inequality rows (equalities are the defect and boundary checks' business)."""
         b = self.nlp.bounds()
-        g = np.asarray(self._fg(x, p)[1]).ravel()
+        g = self._objective_and_constraints(x, p)[1]
         inequality = b["lbg"] < b["ubg"]
         return _violation(g[inequality], b["lbg"][inequality], b["ubg"][inequality])
 
@@ -108,7 +121,7 @@ class Verifier:
             worst = max(worst, _violation(states[i], sb.lower[i][:, None], sb.upper[i][:, None]))
         for fn, box in self._path:
             args = (states, controls) if fn.n_in() == 2 else (states,)
-            values = np.asarray(fn.map(states.shape[1])(*args))
+            values = np.asarray(fn(*args))
             worst = max(worst, _violation(values, box.lower[:, None], box.upper[:, None]))
         return worst
 

@@ -278,3 +278,25 @@ def test_the_quoted_verification_table(config, method):
 def test_every_quoted_config_is_a_strict_local_minimum():
     rows = _doc_rows()
     assert len(rows) == 8 and all(r[2] == "solved" and r[8] == "strict local minimum" for r in rows)
+
+
+def test_the_cost_and_constraint_checks_follow_the_variables_and_parameters():
+    """Cost and constraint checks share one evaluation of the NLP per point (kickocp.verify):
+    at a new point, or at new parameters, both are evaluated again, never taken from the last."""
+    solver = DirectSolver(with_values(load_config(PLANAR), {"method": {"N": 12}, "verify": {"max_defect": 1.0}}))
+    solver.solve()
+    verifier = solver._certifier.verifier
+    x, p = solver.solution.x, solver._parameters
+    d = solver.nlp.problem_dict()
+    fg = ca.Function("fg", [d["x"], d["p"]], [d["f"], d["g"]])
+    b = solver.nlp.bounds()
+    inequality = b["lbg"] < b["ubg"]
+    for x_k, p_k in ((x, p), (x * 1.01, p), (x * 1.01, p * 1.5), (x, p)):
+        f, g = (np.asarray(v).ravel() for v in fg(x_k, p_k))
+        assert verifier.cost(x_k, p_k) == float(f[0])
+        g = g[inequality]
+        lo, hi = b["lbg"][inequality], b["ubg"][inequality]
+        with np.errstate(invalid="ignore"):  # the infinite bounds, masked
+            worst = np.max(np.maximum(np.where(np.isfinite(lo), (lo - g) / np.maximum(1, np.abs(lo)), 0),
+                                      np.where(np.isfinite(hi), (g - hi) / np.maximum(1, np.abs(hi)), 0)))
+        assert verifier.constraint_violation(x_k, p_k) == max(0.0, float(worst))
