@@ -111,12 +111,11 @@ class _Layout:
         w = ca.SX.sym("w", self.n_out)
         J = ca.jacobian(outputs, z)
         H, gradient = ca.hessian(ca.dot(w, outputs), z)
-        # Common subexpressions merged: the same operations on the same values, so the same
-        # results bit for bit, in fewer instructions (planar collocation interval: Hessian 4528
-        # -> 3771, Jacobian 1608 -> 1130); these run N times in every Ipopt iteration.
-        jac = ca.Function(f"{f.name()}_jac", inputs, [ca.cse(J.nz[:])])
-        grad = ca.Function(f"{f.name()}_grad", inputs + [w], [ca.cse(ca.densify(gradient))])
-        hess = ca.Function(f"{f.name()}_hess", inputs + [w], [ca.cse(H.nz[:])])
+        # (ca.cse would merge 17 % of the Hessian's instructions and 30 % of the Jacobian's, but
+        # takes 80 ms to: more than it saves in a cold solve's 16 iterations at N = 60.)
+        jac = ca.Function(f"{f.name()}_jac", inputs, [J.nz[:]])
+        grad = ca.Function(f"{f.name()}_grad", inputs + [w], [ca.densify(gradient)])
+        hess = ca.Function(f"{f.name()}_hess", inputs + [w], [H.nz[:]])
         return jac, J.sparsity(), grad, hess, H.sparsity()
 
 

@@ -91,10 +91,8 @@ class Verifier:
             out.append(zk[:nx])
             controls.append(ca.mtimes(U, basis(j / SAMPLES)))
         # states and controls at the samples (path constraints may be c(x) or c(x, u))
-        # cse: the same operations in fewer instructions (planar: 17104 -> 13908), results bit
-        # for bit the same; the sampler runs on every result, warm re-solves included.
-        outputs = ca.cse([ca.horzcat(*out[:-1]), ca.horzcat(*controls[:-1])])
-        return ca.Function("between_nodes", [x0, U, h], outputs).map(self.N)
+        # (ca.cse would merge 19 % of the instructions, but takes 0.2 s to: more than it saves.)
+        return ca.Function("between_nodes", [x0, U, h], [ca.horzcat(*out[:-1]), ca.horzcat(*controls[:-1])]).map(self.N)
 
     def cost(self, x, p) -> float:
         return self._objective_and_constraints(x, p)[0]
