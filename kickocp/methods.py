@@ -12,21 +12,24 @@ from __future__ import annotations
 
 from typing import Callable
 
-from .athlete_sensitivity import add_sensitivities
-from .athlete_starts import ATHLETE_FAMILIES, solve_athlete
+from .athlete_starts import ATHLETE_FAMILIES
 from .config import ConfigError, resolve
-from .indirect import solve_indirect
-from .mesh_levels import solve_converged
 from .problem import InitialGuess, OptimalControlProblem
 from .result import Result
 from .schema import DIRECT_METHODS
 from .solve import solve_direct
+
+# The indirect method, the mesh-level loop and the athlete sensitivities are imported where they
+# run: a plain direct solve (every `kickocp solve` of the shipped planar and roundhouse configs)
+# does not load them (the indirect package alone is ~10 ms of a ~0.5 s process).
 
 
 def _indirect(config, init=None, problem=None, guess=None, progress=False) -> Result:
     if guess is not None:
         raise ConfigError("an explicit initial guess (--init torus, --starts) does not apply to --method indirect; "
                           "solve directly from it first and pass that result with --init RESULT_DIR")
+    from .indirect import solve_indirect
+
     return solve_indirect(config, init=init, problem=problem)
 
 
@@ -47,10 +50,16 @@ def solve(config: dict | None = None, init: Result | None = None, problem: Optim
     athlete_auto = cfg["problem"] in ATHLETE_FAMILIES and cfg["kick"]["start"] == "auto"
     if cfg["mesh"]["refine"] and cfg["method"]["name"] in DIRECT_METHODS and init is None and guess is None:
         # finer meshes until mesh.tolerance (docs/direct.md "Converged solves"), the first one by the start strategy
+        from .athlete_sensitivity import add_sensitivities
+        from .athlete_starts import solve_athlete
+        from .mesh_levels import solve_converged
+
         first = (lambda c: solve_athlete(c, progress)) if athlete_auto and problem is None else None
         finish = add_sensitivities if cfg["problem"] in ATHLETE_FAMILIES and problem is None else None
         return solve_converged(cfg, first, problem, progress, finish=finish)
     if (athlete_auto and cfg["method"]["name"] in DIRECT_METHODS
             and init is None and guess is None and problem is None):
+        from .athlete_starts import solve_athlete
+
         return solve_athlete(cfg, progress)  # several starts, the best kept (docs/athlete.md)
     return METHODS[cfg["method"]["name"]](cfg, init=init, problem=problem, guess=guess, progress=progress)

@@ -14,6 +14,7 @@ import json
 import math
 import os
 import tempfile
+import threading
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -51,6 +52,39 @@ def _atomic_write(path: Path, write):
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _write_durably(folder: Path, writers: dict) -> None:
+    """Write each file of ``writers`` (name -> write(fh)) into ``folder``, a fresh folder no
+    reader sees yet (kickocp.folders.replace_folder renames it into place whole: that is the
+    atomic step), and flush them all to disk before returning. The fsyncs run concurrently: the
+    file system commits them together (measured here: two files 1.9 ms, against 12 ms one after
+    the other, which was a whole ``kickocp solve``'s 2 %)."""
+    handles = []
+    try:
+        for name, write in writers.items():
+            handles.append(open(folder / name, "wb"))
+            write(handles[-1])
+            handles[-1].flush()
+        errors = []
+
+        def sync(fh):
+            try:
+                os.fsync(fh.fileno())
+            except OSError as exc:
+                errors.append(exc)
+
+        others = [threading.Thread(target=sync, args=(fh,)) for fh in handles[1:]]
+        for thread in others:
+            thread.start()
+        sync(handles[0])
+        for thread in others:
+            thread.join()
+        if errors:
+            raise errors[0]
+    finally:
+        for fh in handles:
+            fh.close()
 
 
 def _jsonable(value):
@@ -112,8 +146,8 @@ class Result:
         text = json.dumps(_jsonable(summary), indent=2) + "\n"  # fails before anything is touched
 
         def fill(folder):
-            _atomic_write(folder / TRAJECTORY, lambda fh: np.savez(fh, **self.arrays))
-            _atomic_write(folder / SUMMARY, lambda fh: fh.write(text.encode()))
+            _write_durably(folder, {TRAJECTORY: lambda fh: np.savez(fh, **self.arrays),
+                                    SUMMARY: lambda fh: fh.write(text.encode())})
 
         return replace_folder(directory, fill)
 

@@ -134,3 +134,30 @@ def test_an_older_real_result_folder_at_the_short_name_becomes_the_link(in_tmp, 
     assert not written.is_symlink()  # what an older kickocp wrote by default
     _, plain, alias, _ = cli(capsys, "solve", "--config", PLANAR)
     assert alias.is_symlink() and load(alias).summary["N"] == 60 and alias.resolve() == plain.resolve()
+
+
+def test_a_result_whose_files_cannot_be_flushed_to_disk_is_not_written(tmp_path, monkeypatch, planar_result):
+    """Result.save flushes its files concurrently (kickocp.result._write_durably): a failing
+    flush, in whichever thread, fails the save and leaves the earlier result in place."""
+    import os
+
+    target = tmp_path / "res"
+    planar_result.save(target)
+    before = {p.name: p.read_bytes() for p in target.iterdir()}
+    real = os.fsync
+    calls = []
+
+    def failing_second(fd):
+        calls.append(fd)
+        if len(calls) == 2:
+            raise OSError(5, "Input/output error")
+        return real(fd)
+
+    monkeypatch.setattr(os, "fsync", failing_second)
+    with pytest.raises(OSError):
+        planar_result.save(target)
+    monkeypatch.setattr(os, "fsync", real)
+    assert len(calls) == 2
+    assert {p.name: p.read_bytes() for p in target.iterdir()} == before
+    assert [p.name for p in tmp_path.iterdir()] == ["res"]
+    assert load(target).cost == planar_result.cost
