@@ -79,20 +79,23 @@ class Verifier:
 
     def _build_sampler(self, problem, basis) -> ca.Function:
         nx, nu, d = problem.nx, problem.nu, basis.size1_out(0)
-        x0, U, h = ca.SX.sym("x0", nx), ca.SX.sym("U", nu, d), ca.SX.sym("h")
         # The control depends on time: s is carried as a state so the RK4 step sees u(s).
-        z, v = ca.SX.sym("z", nx + 1), ca.SX.sym("v", 0)
-        rate = ca.vertcat(h * problem.dynamics(z[:nx], ca.mtimes(U, basis(z[nx]))), 1)
-        ode = ca.Function("sampled_rate", [z, ca.vertcat(ca.vec(U), h)], [rate])
+        z, v = ca.SX.sym("z", nx + 1), ca.SX.sym("U", nu, d)
+        h = ca.SX.sym("h")
+        rate = ca.vertcat(h * problem.dynamics(z[:nx], ca.mtimes(v, basis(z[nx]))), 1)
+        ode = ca.Function("sampled_rate", [z, ca.vertcat(ca.vec(v), h)], [rate])
         step = rk4_step(ode, None, RK4_STEPS)
+        # Over MX the step is called, not inlined SAMPLES times into one SX graph: built in a
+        # third of the time (planar collocation 15 ms against 39, the roundhouse 19 against 74;
+        # every process pays it), evaluated a few % slower, the same values bit for bit.
+        x0, U, H = ca.MX.sym("x0", nx), ca.MX.sym("U", nu, d), ca.MX.sym("h")
         zk, out, controls = ca.vertcat(x0, 0), [], []
-        for j in range(1, SAMPLES + 1):
-            zk = step(zk, ca.vertcat(ca.vec(U), h), 1.0 / SAMPLES, v)[0]
+        for j in range(1, SAMPLES):  # the last sample is the next node, checked as a node
+            zk = step(zk, ca.vertcat(ca.vec(U), H), 1.0 / SAMPLES, ca.MX(0, 1))[0]
             out.append(zk[:nx])
             controls.append(ca.mtimes(U, basis(j / SAMPLES)))
         # states and controls at the samples (path constraints may be c(x) or c(x, u))
-        # (ca.cse would merge 19 % of the instructions, but takes 0.2 s to: more than it saves.)
-        return ca.Function("between_nodes", [x0, U, h], [ca.horzcat(*out[:-1]), ca.horzcat(*controls[:-1])]).map(self.N)
+        return ca.Function("between_nodes", [x0, U, H], [ca.horzcat(*out), ca.horzcat(*controls)]).map(self.N)
 
     def cost(self, x, p) -> float:
         return self._objective_and_constraints(x, p)[0]
