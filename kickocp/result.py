@@ -137,9 +137,11 @@ class Result:
     def __getitem__(self, name) -> np.ndarray:
         return self.arrays[name]
 
-    def save(self, directory) -> Path:
+    def save(self, directory, extra_files: dict | None = None) -> Path:
         """Write summary.json and trajectory.npz into a fresh folder that replaces ``directory``
-        whole (kickocp.folders.replace_folder): nothing of an older result stays beside them."""
+        whole (kickocp.folders.replace_folder): nothing of an older result stays beside them.
+        ``extra_files`` (name -> write(fh)) go into the same folder, as durably and in the same
+        rename (a study point's warm start, kickocp.studies.worker)."""
         from .folders import replace_folder
 
         summary = {"schema_version": SCHEMA_VERSION, **{k: v for k, v in self.summary.items() if k != "schema_version"}}
@@ -147,7 +149,7 @@ class Result:
 
         def fill(folder):
             _write_durably(folder, {TRAJECTORY: lambda fh: np.savez(fh, **self.arrays),
-                                    SUMMARY: lambda fh: fh.write(text.encode())})
+                                    SUMMARY: lambda fh: fh.write(text.encode()), **(extra_files or {})})
 
         return replace_folder(directory, fill)
 

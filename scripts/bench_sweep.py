@@ -6,7 +6,10 @@ taken), all in this one run, and prints the speed-up ratio: of the study alone (
 ``elapsed_s``: first submit to last point, the cluster already up) and of the whole command
 (cluster start-up and interpreter included). Then Ipopt iterations per point: the study's
 (continuation from a neighbour, roots cold) against a cold solve of every point from the default
-guess. Timings only; correctness is tested in tests/test_studies_*.py.
+guess. Beside them, after each pair of studies, the machine's own 2-process ceiling (a pure-Python
+loop in two processes against one; the load average is printed with it): a ratio below about 2x
+there means the cores were shared with other jobs, and the study's ratio is bounded by it.
+Timings only; correctness is tested in tests/test_studies_*.py.
 
     python scripts/bench_sweep.py [--vary cost.a=0.5:2.0:16] [--repeat 2] [--json out.json]
 """
@@ -43,6 +46,26 @@ def run_study(vary: str, workers: int, out: Path, extra: list[str]) -> dict:
     return {"workers": workers, "wall_s": wall, "study_s": info["elapsed_s"], "rows": table.read_csv(out)}
 
 
+# The machine's own ceiling, measured beside the studies: the same pure-Python loop twice in one
+# process against once in each of two processes started together. On an idle 2-core machine
+# about 2x; with other jobs on the cores (and the kernel sharing CPU time between sessions, not
+# processes: sched_autogroup) it falls towards 1x, and no study can beat it.
+BURN = "s = 0\nfor i in range({n}): s += i * i\n"
+BURN_N = 4_000_000
+
+
+def parallel_ceiling() -> float:
+    def run(copies: int, units: int) -> float:
+        code = BURN.format(n=BURN_N) * units
+        t0 = time.perf_counter()
+        procs = [subprocess.Popen([sys.executable, "-S", "-c", code]) for _ in range(copies)]
+        for proc in procs:
+            proc.wait()
+        return time.perf_counter() - t0
+
+    return run(1, 2) / run(2, 1)
+
+
 def cold_iterations(rows, keys, sets) -> list[int]:
     """Every point solved cold (from the default guess) by one DirectSolver, as a sweep's root is."""
     from kickocp import DirectSolver, apply_override, load_config
@@ -70,10 +93,13 @@ def main(argv=None):
     args = ap.parse_args(argv)
     extra = [a for s in args.set for a in ("--set", s)]
     runs = {1: [], 2: []}
+    ceilings, loads = [], [os.getloadavg()[0]]
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.repeat):
             for workers in (1, 2):
                 runs[workers].append(run_study(args.vary, workers, Path(tmp) / f"w{workers}-{k}", extra))
+            ceilings.append(parallel_ceiling())
+            loads.append(os.getloadavg()[0])
         if args.figure:
             from kickocp.studies import table
             from kickocp.studies.plot import curve_figure
@@ -99,12 +125,15 @@ def main(argv=None):
         "iterations_per_point_continuation": sum(cont) / len(cont), "iterations_per_warm_point": sum(warm) / max(1, len(warm)),
         "iterations_per_point_cold": sum(cold) / len(cold), "roots": sum(r["start"] == "cold" for r in rows1),
         "retried_cold": sum(r["start"] == "retried cold" for r in rows1), "repeat": args.repeat,
+        "ceiling_speedup": max(ceilings), "load_average": max(loads),
     }
     print(f"{report['command']}: {report['solved']}/{report['points']} solved, {report['cores']} cores, best of {args.repeat}")
     print(f"  study time  1 worker {report['study_s'][1]:.3f} s   2 workers {report['study_s'][2]:.3f} s   "
           f"speed-up {report['speedup_study']:.2f}x")
     print(f"  whole command  1 worker {report['wall_s'][1]:.2f} s   2 workers {report['wall_s'][2]:.2f} s   "
           f"speed-up {report['speedup_wall']:.2f}x (cluster start-up included)")
+    print(f"  the machine's own ceiling in this run: {report['ceiling_speedup']:.2f}x (a pure-Python loop in 2 processes "
+          f"against 1, best of {args.repeat}; load average up to {report['load_average']:.1f})")
     print(f"  costs on 1 and 2 workers bit-identical: {identical}")
     print(f"  Ipopt iterations per point: continuation {report['iterations_per_point_continuation']:.2f} "
           f"({report['roots']} cold roots, warm points {report['iterations_per_warm_point']:.2f}, "

@@ -38,8 +38,8 @@ WRITTEN: list[Path] = []  # every folder saved in this test process
 def validating_saves():
     original = result_module.Result.save
 
-    def save(self, directory):
-        folder = original(self, directory)
+    def save(self, directory, *args, **kwargs):  # (extra_files: a study point's start.npz)
+        folder = original(self, directory, *args, **kwargs)
         check_folder(folder)
         WRITTEN.append(Path(folder))
         return folder

@@ -193,8 +193,10 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
             fn, arg, kind = run_start, task_for(head), "start"
         else:
             fn, arg, kind = run_chain, {"points": [task_for(p) for p in chain], "start": start_of.get(head.index)}, "chain"
+        # Longer chains first: the two workers then end together (planar 16 points: chains of 4, 4,
+        # 3, 3 after the roots run 4 + 3 on each worker, not 3 + 3 on one and 4 + 4 on the other).
         fut = client.submit(fn, arg, key=f"kickocp-{kind}-{head.index}-{head.config_hash[:16]}-{time.time_ns()}",
-                            pure=False)
+                            pure=False, priority=len(chain))
         futures[fut] = [p.index for p in chain]
         submitted.update(futures[fut])
         return fut
@@ -249,8 +251,7 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
                 bar.update(running, row["status"] == "solved")
                 if log:
                     log(_row_line(row, info["keys"]))
-            table.write_csv(folder, info["keys"], list(rows.values()))
-            if not starts_mode:
+            if not starts_mode:  # the children first: the workers need not wait for the table's write
                 for i in indices:
                     for q in _ready([by_index[j] for j in children.get(i, [])], parent, rows, solutions, start_of,
                                     submitted):
@@ -258,6 +259,7 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
                         ac.add(submit(chain))
                         running += len(chain)
                 bar.update(running)
+            table.write_csv(folder, info["keys"], list(rows.values()))
         info["state"] = "finished"
     except KeyboardInterrupt:
         info["state"] = "interrupted"

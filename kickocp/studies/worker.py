@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..schema import ConfigError
-from ..result import Result, _atomic_write
+from ..result import Result
 from ..schema import DIRECT_METHODS
 
 START_FILE = "start.npz"  # a point's NLP primal-dual solution: its children's warm start, after a resume too
@@ -40,6 +40,16 @@ def dask_setup(worker):
 
     global _BLAS_LIMIT
     _BLAS_LIMIT = limit_process(max(1, min(thread_count(), int(getattr(worker, "nthreads", 1) or 1))))
+    # What every point runs, imported as the worker starts (CasADi and kickocp's solver and
+    # certificate: ~0.3 s idle), not inside the study's first task on each worker.
+    import importlib
+
+    for name in SOLVE_MODULES:
+        importlib.import_module(name)
+
+
+SOLVE_MODULES = ("kickocp.solve", "kickocp.verify", "kickocp.second_order", "kickocp.structured_certificate",
+                 "kickocp.escape")
 
 
 _BLAS_LIMIT = None  # the worker's threadpoolctl limit, kept for its lifetime
@@ -75,10 +85,13 @@ def prebuild(key: str, structure: dict) -> str:
 
 
 def _save_point(folder: Path, result: Result, solution):
-    result.save(folder)
+    """The point's result folder, its warm start (start.npz) inside it from the same write: one
+    round of flushes to disk per point, and never a folder without the start its children need."""
+    extra = {}
     if solution is not None:
         arrays = {"x": solution.x, "lam_x": solution.lam_x, "lam_g": solution.lam_g}
-        _atomic_write(folder / START_FILE, lambda fh: np.savez(fh, **arrays))
+        extra[START_FILE] = lambda fh: np.savez(fh, **arrays)
+    result.save(folder, extra)
 
 
 def load_start(folder) -> dict | None:
