@@ -365,5 +365,26 @@ def main(argv=None) -> int:
         return 130
 
 
+# Commands that leave nothing running when main returns: their process ends without the
+# interpreter's teardown (freeing every CasADi function, Ipopt and MUMPS instance one by one:
+# about 40 ms of a ~0.5 s `kickocp solve`, measured). Their files are written, closed and on disk
+# by then (kickocp.result); only the standard streams need flushing. Not sweep or replan (their
+# worker pools), nor --animate (a viewer server).
+QUICK_EXIT = ("solve", "simulate", "export")
+
+
+def run(argv=None) -> None:
+    """The ``kickocp`` command's process entry (``python -m kickocp``, the console script):
+    :func:`main`, then the process's exit."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    code = main(argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    if command in QUICK_EXIT and "--animate" not in argv:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()
