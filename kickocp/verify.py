@@ -80,10 +80,9 @@ class Verifier:
     def _build_sampler(self, problem, basis) -> ca.Function:
         nx, nu, d = problem.nx, problem.nu, basis.size1_out(0)
         # The control depends on time: s is carried as a state so the RK4 step sees u(s).
-        z, v = ca.SX.sym("z", nx + 1), ca.SX.sym("U", nu, d)
-        h = ca.SX.sym("h")
-        rate = ca.vertcat(h * problem.dynamics(z[:nx], ca.mtimes(v, basis(z[nx]))), 1)
-        ode = ca.Function("sampled_rate", [z, ca.vertcat(ca.vec(v), h)], [rate])
+        z, coeffs, h = ca.SX.sym("z", nx + 1), ca.SX.sym("U", nu, d), ca.SX.sym("h")
+        rate = ca.vertcat(h * problem.dynamics(z[:nx], ca.mtimes(coeffs, basis(z[nx]))), 1)
+        ode = ca.Function("sampled_rate", [z, ca.vertcat(ca.vec(coeffs), h)], [rate])
         step = rk4_step(ode, None, RK4_STEPS)
         # Over MX the step is called, not inlined SAMPLES times into one SX graph: built in a
         # third of the time (planar collocation 15 ms against 39, the roundhouse 19 against 74;
