@@ -371,15 +371,25 @@ def main(argv=None) -> int:
 # by then (kickocp.result); only the standard streams need flushing. Not sweep or replan (their
 # worker pools), nor --animate (a viewer server).
 QUICK_EXIT = ("solve", "simulate", "export")
+# Their objects are freed by reference counting as they go; the cyclic collector, run every 700
+# new objects by default, only walks the NLP's, the model's and the imports' objects again and
+# again (a planar `kickocp solve`: 66 collections, ~17 ms of CPU on a busy machine). Every 50000
+# it runs still, bounding what a long multi-start run keeps; a planar solve never reaches it.
+QUICK_GC_THRESHOLD = 50_000
 
 
 def run(argv=None) -> None:
     """The ``kickocp`` command's process entry (``python -m kickocp``, the console script):
     :func:`main`, then the process's exit."""
     argv = sys.argv[1:] if argv is None else list(argv)
-    code = main(argv)
     command = next((a for a in argv if not a.startswith("-")), None)
-    if command in QUICK_EXIT and "--animate" not in argv:
+    quick = command in QUICK_EXIT and "--animate" not in argv
+    if quick:
+        import gc
+
+        gc.set_threshold(QUICK_GC_THRESHOLD, *gc.get_threshold()[1:])
+    code = main(argv)
+    if quick:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)
