@@ -111,6 +111,8 @@ class _Layout:
         w = ca.SX.sym("w", self.n_out)
         J = ca.jacobian(outputs, z)
         H, gradient = ca.hessian(ca.dot(w, outputs), z)
+        # (ca.cse would merge 17 % of the Hessian's instructions and 30 % of the Jacobian's, but
+        # takes 80 ms to: more than it saves in a cold solve's 16 iterations at N = 60.)
         jac = ca.Function(f"{f.name()}_jac", inputs, [J.nz[:]])
         grad = ca.Function(f"{f.name()}_grad", inputs + [w], [ca.densify(gradient)])
         hess = ca.Function(f"{f.name()}_hess", inputs + [w], [H.nz[:]])

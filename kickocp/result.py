@@ -14,6 +14,7 @@ import json
 import math
 import os
 import tempfile
+import threading
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -51,6 +52,39 @@ def _atomic_write(path: Path, write):
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _write_durably(folder: Path, writers: dict) -> None:
+    """Write each file of ``writers`` (name -> write(fh)) into ``folder``, a fresh folder no
+    reader sees yet (kickocp.folders.replace_folder renames it into place whole: that is the
+    atomic step), and flush them all to disk before returning. The fsyncs run concurrently: the
+    file system commits them together (measured here: two files 1.9 ms, against 12 ms one after
+    the other, which was a whole ``kickocp solve``'s 2 %)."""
+    handles = []
+    try:
+        for name, write in writers.items():
+            handles.append(open(folder / name, "wb"))
+            write(handles[-1])
+            handles[-1].flush()
+        errors = []
+
+        def sync(fh):
+            try:
+                os.fsync(fh.fileno())
+            except OSError as exc:
+                errors.append(exc)
+
+        others = [threading.Thread(target=sync, args=(fh,)) for fh in handles[1:]]
+        for thread in others:
+            thread.start()
+        sync(handles[0])
+        for thread in others:
+            thread.join()
+        if errors:
+            raise errors[0]
+    finally:
+        for fh in handles:
+            fh.close()
 
 
 def _jsonable(value):
@@ -103,17 +137,19 @@ class Result:
     def __getitem__(self, name) -> np.ndarray:
         return self.arrays[name]
 
-    def save(self, directory) -> Path:
+    def save(self, directory, extra_files: dict | None = None) -> Path:
         """Write summary.json and trajectory.npz into a fresh folder that replaces ``directory``
-        whole (kickocp.folders.replace_folder): nothing of an older result stays beside them."""
+        whole (kickocp.folders.replace_folder): nothing of an older result stays beside them.
+        ``extra_files`` (name -> write(fh)) go into the same folder, as durably and in the same
+        rename (a study point's warm start, kickocp.studies.worker)."""
         from .folders import replace_folder
 
         summary = {"schema_version": SCHEMA_VERSION, **{k: v for k, v in self.summary.items() if k != "schema_version"}}
         text = json.dumps(_jsonable(summary), indent=2) + "\n"  # fails before anything is touched
 
         def fill(folder):
-            _atomic_write(folder / TRAJECTORY, lambda fh: np.savez(fh, **self.arrays))
-            _atomic_write(folder / SUMMARY, lambda fh: fh.write(text.encode()))
+            _write_durably(folder, {TRAJECTORY: lambda fh: np.savez(fh, **self.arrays),
+                                    SUMMARY: lambda fh: fh.write(text.encode()), **(extra_files or {})})
 
         return replace_folder(directory, fill)
 

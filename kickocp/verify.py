@@ -65,31 +65,44 @@ class Verifier:
         sb = problem.state_bounds
         finite = np.flatnonzero(np.isfinite(sb.lower) | np.isfinite(sb.upper))
         self._state_rows = finite
-        self._path = rows
+        # each path constraint mapped over the N (SAMPLES - 1) samples once, not on every check
+        samples = self.N * (SAMPLES - 1)
+        self._path = [(fn.map(samples), box) for fn, box in rows]
+        self._fg_at = None  # (x, p, f, g) of the last evaluation: cost and constraints share it
+
+    def _objective_and_constraints(self, x, p):
+        last = self._fg_at
+        if last is None or not (np.array_equal(last[0], x) and np.array_equal(last[1], p)):
+            f, g = self._fg(x, p)
+            last = self._fg_at = (np.array(x, float), np.array(p, float), float(f), np.asarray(g).ravel())
+        return last[2], last[3]
 
     def _build_sampler(self, problem, basis) -> ca.Function:
         nx, nu, d = problem.nx, problem.nu, basis.size1_out(0)
-        x0, U, h = ca.SX.sym("x0", nx), ca.SX.sym("U", nu, d), ca.SX.sym("h")
         # The control depends on time: s is carried as a state so the RK4 step sees u(s).
-        z, v = ca.SX.sym("z", nx + 1), ca.SX.sym("v", 0)
-        rate = ca.vertcat(h * problem.dynamics(z[:nx], ca.mtimes(U, basis(z[nx]))), 1)
-        ode = ca.Function("sampled_rate", [z, ca.vertcat(ca.vec(U), h)], [rate])
+        z, coeffs, h = ca.SX.sym("z", nx + 1), ca.SX.sym("U", nu, d), ca.SX.sym("h")
+        rate = ca.vertcat(h * problem.dynamics(z[:nx], ca.mtimes(coeffs, basis(z[nx]))), 1)
+        ode = ca.Function("sampled_rate", [z, ca.vertcat(ca.vec(coeffs), h)], [rate])
         step = rk4_step(ode, None, RK4_STEPS)
+        # Over MX the step is called, not inlined SAMPLES times into one SX graph: built in a
+        # third of the time (planar collocation 15 ms against 39, the roundhouse 19 against 74;
+        # every process pays it), evaluated a few % slower, the same values bit for bit.
+        x0, U, H = ca.MX.sym("x0", nx), ca.MX.sym("U", nu, d), ca.MX.sym("h")
         zk, out, controls = ca.vertcat(x0, 0), [], []
-        for j in range(1, SAMPLES + 1):
-            zk = step(zk, ca.vertcat(ca.vec(U), h), 1.0 / SAMPLES, v)[0]
+        for j in range(1, SAMPLES):  # the last sample is the next node, checked as a node
+            zk = step(zk, ca.vertcat(ca.vec(U), H), 1.0 / SAMPLES, ca.MX(0, 1))[0]
             out.append(zk[:nx])
             controls.append(ca.mtimes(U, basis(j / SAMPLES)))
         # states and controls at the samples (path constraints may be c(x) or c(x, u))
-        return ca.Function("between_nodes", [x0, U, h], [ca.horzcat(*out[:-1]), ca.horzcat(*controls[:-1])]).map(self.N)
+        return ca.Function("between_nodes", [x0, U, H], [ca.horzcat(*out), ca.horzcat(*controls)]).map(self.N)
 
     def cost(self, x, p) -> float:
-        return float(self._fg(x, p)[0])
+        return self._objective_and_constraints(x, p)[0]
 
     def constraint_violation(self, x, p) -> float:
         """The NLP's inequality rows (equalities are the defect and boundary checks' business)."""
         b = self.nlp.bounds()
-        g = np.asarray(self._fg(x, p)[1]).ravel()
+        g = self._objective_and_constraints(x, p)[1]
         inequality = b["lbg"] < b["ubg"]
         return _violation(g[inequality], b["lbg"][inequality], b["ubg"][inequality])
 
@@ -108,7 +121,7 @@ class Verifier:
             worst = max(worst, _violation(states[i], sb.lower[i][:, None], sb.upper[i][:, None]))
         for fn, box in self._path:
             args = (states, controls) if fn.n_in() == 2 else (states,)
-            values = np.asarray(fn.map(states.shape[1])(*args))
+            values = np.asarray(fn(*args))
             worst = max(worst, _violation(values, box.lower[:, None], box.upper[:, None]))
         return worst
 
