@@ -144,11 +144,14 @@ def end_to_end(N: int, repeat: int, out_dir: Path) -> dict:
     return {"kickocp_s": k, "rockit_s": r, "ratio": r / k, "import_casadi_s": floor, "repeat": repeat}
 
 
-BUSY = ("import numpy as np, time\n"  # one busy process: numpy's BLAS on its default threads
+BUSY = ("import numpy as np, time\n"  # a busy process: matrix products on numpy's BLAS
         "a = np.random.default_rng(0).random((700, 700))\n"
         "end = time.time() + {seconds}\n"
         "while time.time() < end:\n"
         "    a = a @ a; a /= np.abs(a).max()\n")
+#: The busy processes of the loaded rows: one core's worth (one BLAS thread: another user's job
+#: on one of the cores) and numpy's default, a BLAS thread on every core (the whole machine).
+BUSY_THREADS = {"one core": "1", "every core": None}
 
 
 BLAS_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "KICKOCP_BLAS_THREADS")
@@ -161,25 +164,28 @@ def _timed(cmd: list[str], env: dict) -> float:
 
 
 def loaded_case(N: int, repeat: int, out_dir: Path) -> dict:
-    """A whole ``kickocp solve`` with one busy process beside it (matrix products on numpy's
-    default BLAS threads, one per core), against the same command on its own."""
+    """A whole ``kickocp solve`` beside one busy process (matrix products, :data:`BUSY_THREADS`),
+    against the same command on its own: medians of ``repeat`` runs each."""
     compile_bytecode()
     kick = [sys.executable, "-m", "kickocp", "solve", "--config", str(CONFIG), "--N", str(N), "--set",
             "verify.max_defect=1.0", "--out", str(out_dir), "-q"]
-    # Neither process inherits a BLAS thread setting from this shell: the busy one runs numpy's
-    # default (a thread per core), kickocp its own (kickocp.threads).
+    # kickocp runs on its own thread setting (kickocp.threads), inheriting none from this shell.
     plain = {k: v for k, v in ENV.items() if k not in BLAS_VARIABLES}
-    idle = min(_timed(kick, plain) for _ in range(repeat))
-    busy = subprocess.Popen([sys.executable, "-c", BUSY.format(seconds=60 + 10 * repeat * idle)], env=plain)
-    try:
-        time.sleep(0.5)  # the busy process is multiplying
-        loaded = [_timed(kick, plain) for _ in range(repeat)]
-    finally:
-        busy.kill()
-        busy.wait()
-    worst = max(loaded)
-    return {"idle_s": idle, "loaded_s": float(np.median(loaded)), "loaded_worst_s": worst,
-            "ratio": float(np.median(loaded)) / idle, "repeat": repeat}
+    idle = [_timed(kick, plain) for _ in range(repeat)]
+    out = {"idle_s": float(np.median(idle)), "repeat": repeat, "busy": {}}
+    for name, threads in BUSY_THREADS.items():
+        env = plain if threads is None else {**plain, "OPENBLAS_NUM_THREADS": threads}
+        busy = subprocess.Popen([sys.executable, "-c", BUSY.format(seconds=60 + 10 * repeat * max(idle))], env=env)
+        try:
+            time.sleep(0.5)  # the busy process is multiplying
+            loaded = [_timed(kick, plain) for _ in range(repeat)]
+        finally:
+            busy.kill()
+            busy.wait()
+        out["busy"][name] = {"loaded_s": float(np.median(loaded)), "loaded_worst_s": max(loaded),
+                             "ratio": float(np.median(loaded)) / out["idle_s"]}
+    out["ratio"] = out["busy"]["one core"]["ratio"]
+    return out
 
 
 def resolve_case(N: int, repeat: int, out_dir: Path) -> dict:
@@ -460,11 +466,15 @@ def certificate_markdown(rep: dict) -> list[str]:
                      f"| {100 * k['certificate_s'] / k['solve_time_s']:.0f} % | {how} | {k['verdict']} |")
     lines += ["", f"Fitted exponent of the certificate time in N: collocation **{cx['collocation']:.2f}**, multiple "
               f"shooting **{cx['ms']:.2f}**.", "",
-              f"With one busy process beside it (numpy matrix products on its default BLAS threads), a whole "
-              f"`kickocp solve` (collocation, N = {rep['rows'][1]['N']}) takes {ld['loaded_s']:.2f} s (median of "
-              f"{ld['repeat']}; worst {ld['loaded_worst_s']:.2f} s) against {ld['idle_s']:.2f} s alone: "
-              f"**{ld['ratio']:.2f}x**. kickocp's own BLAS runs on one thread (`KICKOCP_BLAS_THREADS`, kickocp.threads), "
-              f"CasADi's OpenBLAS under Ipopt's MUMPS too."]
+              f"Beside one busy process (numpy matrix products), a whole `kickocp solve` (collocation, "
+              f"N = {rep['rows'][1]['N']}; medians of {ld['repeat']} runs) takes, against {ld['idle_s']:.2f} s alone:"]
+    for name, b in ld["busy"].items():
+        what = ("one BLAS thread: one of the two cores busy" if name == "one core" else
+                "numpy's default, a BLAS thread on every core: the whole machine busy, so a fair share of the "
+                "cores is 2/3 of one for kickocp's thread, 1.5x at best")
+        lines.append(f"- {name} ({what}): {b['loaded_s']:.2f} s (worst {b['loaded_worst_s']:.2f} s), **{b['ratio']:.2f}x**")
+    lines += ["", "kickocp's own BLAS runs on one thread (`KICKOCP_BLAS_THREADS`, kickocp.threads), CasADi's OpenBLAS "
+              "under Ipopt's MUMPS too."]
     return lines
 
 

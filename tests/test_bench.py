@@ -71,4 +71,7 @@ def test_bench_table_has_its_rows_and_the_costs_kickocp_computes(tmp_path):
         assert k["certificate_method"] in ("structured", "dense") and k["certificate_s"] > 0
         assert f"| {data['method']} | {data['N']} | {k['solve_time_s']:.3f} | {k['certificate_s']:.3f} |" in text
     assert set(report["certificate_exponent"]) == {"collocation", "ms"}
-    assert report["loaded"]["idle_s"] > 0 and report["loaded"]["loaded_s"] > 0
+    loaded = report["loaded"]
+    assert loaded["idle_s"] > 0 and set(loaded["busy"]) == {"one core", "every core"}
+    for name, b in loaded["busy"].items():
+        assert b["loaded_s"] > 0 and f"- {name} (" in text and f"**{b['ratio']:.2f}x**" in text
