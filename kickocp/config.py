@@ -94,6 +94,8 @@ SCHEMA: dict[str, Any] = {
         "max_N": Key("int", 640, _mesh_size, "the finest mesh tried"),
         "coarse_max_defect": Key("float", 1e-2, _positive,
                                  "largest node defect of a coarser level (a start and an error-estimate point, not the answer)"),
+        "cross_check": Key("bool", True, None, "collocation: the finest level re-solved with the other control parametrisation, "
+                           "each error bar at least the difference (docs/direct.md \"Converged solves\")"),
     },
     "sweep": {  # kickocp sweep (docs/studies.md); a solve ignores this section
         "vary": Key("table", {}, None, "key -> 'lo:hi:n', 'v1,v2,...' or a list: the grid's axes"),

@@ -129,6 +129,7 @@ def solve_converged(config: dict, first=None, problem=None, progress: bool = Fal
     N = cfg["method"]["N"]
     # Every finer level is verified in full; one failed only by its defect is still a level
     # of the error estimate (its mesh too coarse), and the next level starts from it.
+    cross = None
     while N * factor <= m["max_N"] and (results[-1].solved or _failed_by_defect(results[-1])):
         N *= factor
         level_cfg = with_values(cfg, {"method": {"N": N}, "solver": {"ipopt": {**cfg["solver"]["ipopt"], **NEAR_OPTIMUM}},
@@ -143,19 +144,72 @@ def solve_converged(config: dict, first=None, problem=None, progress: bool = Fal
             log(f"  mesh N = {N}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")
         figures = [headline_figures(r) for r in results]
         errors = {name: estimate([f[name] for f in figures], factor) for name in figures[-1]}
-        if len(results) >= 3 and all(e["relative"] <= m["tolerance"] for e in errors.values()):
-            converged = True
-            break
+        if len(results) >= 3 and _within(errors, m["tolerance"]):
+            # The levels agree; the other control parametrisation on the same mesh says whether
+            # they agree because they are converged (module docstring).
+            cross = _cross_check(level_cfg, result, problem, progress) if _cross_checked(cfg) else None
+            errors = with_cross_check(errors, cross)
+            if _within(errors, m["tolerance"]):
+                converged = True
+                break
     final = results[-1]
     if len(results) == 1 and final.solved:  # solved with the coarse defect threshold only
         final = _verified_in_full(final, cfg, problem, progress)
     final.summary["discretisation_error"] = {
         **errors, "tolerance": m["tolerance"], "converged": converged and final.solved, "factor": factor,
-        "levels": levels, "time_s": time.perf_counter() - t0}
+        "levels": levels, **({"cross_check": cross} if cross is not None else {}), "time_s": time.perf_counter() - t0}
     final.summary["config"] = cfg
     if finish is not None and solutions[-1] is not None and final is results[-1] and final.solved:
         finish(final, solutions[-1])
     return final
+
+
+def _within(errors: dict, tolerance: float) -> bool:
+    return all(e["relative"] <= tolerance for e in errors.values())
+
+
+def _cross_checked(cfg: dict) -> bool:
+    return cfg["mesh"]["cross_check"] and cfg["method"]["name"] == "collocation"
+
+
+def other_controls(controls: str) -> str:
+    return "points" if controls == "intervals" else "intervals"
+
+
+def _cross_check(level_cfg: dict, level: Result, problem, progress) -> dict:
+    """The finest level re-solved with the other control parametrisation (collocation: one control
+    per interval <-> a control per collocation point), started from it: ``{"controls", "status",
+    "N", figures}``, or only the status when it is no usable level (not converged by Ipopt)."""
+    from .solve import guess_from_result
+
+    controls = other_controls(level_cfg["method"]["controls"])
+    cfg = with_values(level_cfg, {"method": {"controls": controls}, "verify": {"second_order": False}})
+    tic = time.perf_counter()
+    result, _ = _solve_level(cfg, problem, guess_from_result(level), progress)
+    entry = {"controls": controls, "N": result.summary["N"], "status": result.status, "message": result.summary["message"],
+             "iterations": result.summary["iterations"], "time_s": time.perf_counter() - tic}
+    if result.solved or _failed_by_defect(result):
+        entry.update(headline_figures(result))
+    return entry
+
+
+def with_cross_check(errors: dict, cross: dict | None) -> dict:
+    """Each figure's error at least its difference to the same mesh's other control
+    parametrisation (``cross``, :func:`_cross_check`); infinite where that solve is no level."""
+    if cross is None:
+        return errors
+    out = {}
+    for name, e in errors.items():
+        if name not in cross:
+            out[name] = {**e, "error": math.inf, "relative": math.inf,
+                         "method": e["method"] + f"; the cross-check with controls at the {cross['controls']} failed"}
+            continue
+        gap = abs(cross[name] - e["value"])
+        error = max(e["error"], gap)
+        where = "collocation points" if cross["controls"] == "points" else "intervals"
+        out[name] = {**e, "error": error, "relative": error / max(abs(e["value"]), 1e-12), "cross_check_difference": gap,
+                     "method": f"the larger of: {e['method']}; the difference to the same mesh with the controls at the {where} ({gap:.2e})"}
+    return out
 
 
 def _solve_level(cfg, problem, guess, progress):

@@ -1,11 +1,13 @@
 """The convergence tables of docs/athlete.md and docs/direct.md ("Converged solves").
 
-    python scripts/athlete_convergence.py [--configs athlete_front_kick ...] [--toy] [--deep]
+    python scripts/athlete_convergence.py [--configs athlete_front_kick ...] [--toy] [--deep] [--continuous]
 
 For each athlete config: its converged default solve (kickocp.solve: the activation formulation,
 [mesh] refined), one row per mesh level (N, the headline figure, its cost, status, iterations,
 time), then the error bars; and the earlier default (torque formulation, no refinement) at
-N = 40, 80, 160 beside it. ``--toy``: the minimum-time double integrator of
+N = 40, 80, 160 beside it. ``--continuous``: the continuous optimum's evidence, the levels
+refined on to N = 1280 (one control per interval), each level's mesh with the controls at the
+collocation points (the cross-check), and multiple shooting (RK4, 8 steps per interval) at 160 and 320. ``--toy``: the minimum-time double integrator of
 tests/test_mesh_levels.py (t* = 2), levels N = 5, 15, 45.
 """
 
@@ -95,14 +97,51 @@ def deep(name="athlete_front_kick", max_N=640):
         prev = level[figure]
 
 
+def continuous(name="athlete_front_kick", max_N=1280):
+    """docs/athlete.md "The continuous optimum": one control per interval to N = 1280, each from the
+    one before; the same meshes with a control per collocation point and by multiple shooting."""
+    from kickocp.mesh_levels import NEAR_OPTIMUM, _solve_level, refined_guess
+    from kickocp.solve import guess_from_result
+
+    cfg = with_values(load_config(ROOT / "configs" / f"{name}.toml"), {"verify": {"second_order": False}})
+    r = solve(with_values(cfg, {"mesh": {"cross_check": False}}))
+    figure = _headline_name(r.summary)
+    level = with_values(r.summary["config"], {"mesh": {"refine": False}, "method": {"N": r.summary["N"]},
+                                              "solver": {"ipopt": {**cfg["solver"]["ipopt"], **NEAR_OPTIMUM}}})
+    r.summary["config"] = level
+    print(f"| N | one control per interval | a control per collocation point | multiple shooting, RK4 x 8 |")
+    print("| --- | --- | --- | --- |")
+    N = r.summary["N"]
+    while True:
+        cells = [f"{headline_figures(r)[figure]:.6f} ({r.status}, defect {r.summary['max_defect']:.1e})"]
+        for changes in ({"method": {"controls": "points"}}, {"method": {"name": "ms", "substeps": 8}}):
+            if changes["method"].get("name") == "ms" and N > 320:
+                cells.append("-")
+                continue
+            other, _ = _solve_level(with_values(level, changes), None, guess_from_result(r), False)
+            cells.append(f"{headline_figures(other)[figure]:.6f} ({other.status})")
+        print(f"| {N} | " + " | ".join(cells) + " |", flush=True)
+        if N * 2 > max_N:
+            break
+        N *= 2
+        level = with_values(level, {"method": {"N": N}})
+        r, _ = _solve_level(level, None, refined_guess(r, 2), False)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--configs", nargs="*", default=["athlete_front_kick", "athlete_front_kick_min_time"])
     ap.add_argument("--toy", action="store_true")
     ap.add_argument("--deep", action="store_true", help="levels up to N = 640 past the default's stop")
+    ap.add_argument("--continuous", action="store_true", help="the continuous optimum's evidence, N up to 1280")
     a = ap.parse_args(argv)
     if a.toy:
         return toy()
+    if a.continuous:
+        for name in a.configs:
+            print(f"\n{name}:\n")
+            continuous(name)
+        return None
     if a.deep:
         for name in a.configs:
             deep(name)

@@ -80,8 +80,9 @@ def test_activation_torques_hold_the_limits_between_the_nodes(min_time_80):
 
 @pytest.mark.slow
 def test_front_kick_default_is_converged_with_an_error_bar_and_sensitivities():
-    """The shipped front max_speed: meshes 40, 80, 160, within mesh.tolerance; a solve on a mesh
-    twice as fine as its finest (started from it) within the tolerance of it; docs/athlete.md's figures."""
+    """The shipped front max_speed: meshes 40, 80, 160, within mesh.tolerance; its error bar
+    contains the optimum of a mesh four times as fine (started from it, docs/athlete.md "The
+    continuous optimum": N = 640 is 13.748892 m/s, 1280 13.748898); docs/athlete.md's figures."""
     from kickocp.mesh_levels import refined_guess
     from kickocp.solve import solve as solve_direct
 
@@ -90,15 +91,18 @@ def test_front_kick_default_is_converged_with_an_error_bar_and_sensitivities():
     assert result.solved and e["converged"] and [level["N"] for level in e["levels"]] == [40, 80, 160]
     toe = e["toe_speed_at_target"]
     assert toe["value"] == pytest.approx(13.7457, abs=1e-4) and toe["relative"] <= 1e-3
-    finer_cfg = with_values(result.summary["config"], {"method": {"N": 320}, "mesh": {"refine": False},
+    # the bar is the cross-check's (a control per collocation point at N = 160: 13.749577 m/s)
+    assert e["cross_check"]["toe_speed_at_target"] == pytest.approx(13.7496, abs=1e-4)
+    assert toe["error"] == pytest.approx(3.92e-3, abs=1e-5)
+    finer_cfg = with_values(result.summary["config"], {"method": {"N": 640}, "mesh": {"refine": False},
                                                       "solver": {"ipopt": {"bound_relax_factor": 0.0, "mu_strategy": "adaptive",
                                                                            "mu_init": 1e-6, "bound_push": 1e-8, "bound_frac": 1e-8}},
                                                       "verify": {"second_order": False}})
-    finer = solve_direct(finer_cfg, guess=refined_guess(result, 2))
+    finer = solve_direct(finer_cfg, guess=refined_guess(result, 4))
     assert finer.solved
-    # Within mesh.tolerance of the finer solve, which is the claim; the bar itself (|d2| = 2.6e-4 m/s,
-    # the N = 40 level on another optimum) is not a bound: N = 320 is 1.0e-3 m/s above (docs/athlete.md).
-    assert abs(finer.summary["kick"]["toe_speed_at_target"] - toe["value"]) <= 1e-3 * toe["value"]
+    finer_toe = finer.summary["kick"]["toe_speed_at_target"]
+    assert finer_toe == pytest.approx(13.748892, abs=2e-5)
+    assert abs(finer_toe - toe["value"]) <= toe["error"]  # the bar contains it (|d2| = 2.6e-4 alone did not)
     top = result.summary["sensitivities"]["parameters"][:3]
     assert [r["parameter"] for r in top] == ["strength.knee_extension_omega_max", "strength.hip_flexion_omega_max",
                                              "strength.hip_flexion_c"]

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from kickocp.config import resolve
-from kickocp.mesh_levels import estimate, solve_converged
+from kickocp.mesh_levels import estimate, solve_converged, with_cross_check
 from kickocp.problem import BoundarySet, Box, InitialGuess, OptimalControlProblem
 
 
@@ -47,6 +47,13 @@ def test_error_bar_brackets_the_exact_minimum_time(converged):
     assert abs(t1["value"] - 2.0) <= t1["error"]
     assert t1["relative"] <= 1e-3
     assert abs(e["cost"]["value"] - 2.0) <= e["cost"]["error"]  # the cost is t1
+    # the cross-check (a control per collocation point on N = 45): nearer t* = 2 (a switch between
+    # the points), on the same side here, so the difference alone would not bracket: Richardson does
+    cross = e["cross_check"]
+    assert cross["controls"] == "points" and cross["N"] == 45 and cross["status"] == "solved"
+    assert 2.0 < cross["final_time"] < t1["value"] and cross["final_time"] == pytest.approx(2.0000516, abs=1e-6)
+    assert t1["cross_check_difference"] < t1["value"] - 2.0 < t1["error"]
+    assert t1["cross_check_difference"] == pytest.approx(t1["value"] - cross["final_time"])
 
 
 def test_estimate_richardson_and_fallback():
@@ -63,6 +70,18 @@ def test_estimate_richardson_and_fallback():
     # a jump to another optimum claims order 10: not asymptotic, the last difference
     r = estimate([0.0, 1.0, 1.001], 2)
     assert r["error"] == pytest.approx(0.001) and "not in the asymptotic range" in r["method"]
+
+
+def test_cross_check_widens_a_bar_it_exceeds_and_fails_without_a_value():
+    errors = {"final_time": {"value": 1.0, "error": 1e-4, "relative": 1e-4, "method": "m"},
+              "cost": {"value": 2.0, "error": 1e-2, "relative": 5e-3, "method": "m"}}
+    out = with_cross_check(errors, {"controls": "points", "final_time": 1.003, "cost": 2.001})
+    assert out["final_time"]["error"] == pytest.approx(3e-3) and out["final_time"]["relative"] == pytest.approx(3e-3)
+    assert out["cost"]["error"] == 1e-2  # the level estimate was larger: kept
+    assert "collocation points" in out["final_time"]["method"]
+    failed = with_cross_check(errors, {"controls": "points", "status": "failed"})
+    assert all(e["error"] == np.inf for e in failed.values())
+    assert with_cross_check(errors, None) is errors
 
 
 def test_summary_prints_the_error_bar(converged):
