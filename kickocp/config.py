@@ -94,6 +94,8 @@ SCHEMA: dict[str, Any] = {
         "max_N": Key("int", 640, _mesh_size, "the finest mesh tried"),
         "coarse_max_defect": Key("float", 1e-2, _positive,
                                  "largest node defect of a coarser level (a start and an error-estimate point, not the answer)"),
+        "defect_margin": Key("float", 0.5, lambda v: None if 0 < v <= 1 else "must be in (0, 1]",
+                             "the finest level's node defect at most this fraction of verify.max_defect (else refine on)"),
         "cross_check": Key("bool", True, None, "collocation: the finest level re-solved with the other control parametrisation, "
                            "each error bar at least the difference (docs/direct.md \"Converged solves\")"),
     },

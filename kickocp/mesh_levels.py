@@ -13,11 +13,17 @@ estimated from the last three levels:
 * otherwise (not yet in the asymptotic range: d₁, d₂ of opposite signs or growing, or an observed
   order outside [``MIN_ORDER``, 2 ``MAX_ORDER``]) the difference to the coarser level, |d₂|.
 
-Neither is a bound: a sequence that changes optimum or structure between levels can fool both
-(docs/athlete.md "Converged" measures one).
+Neither is a bound: a sequence that changes optimum or structure between levels can fool both,
+and so can a bang-bang switch whose O(h²) cost depends on where it falls in its interval (two
+levels agreeing by coincidence: the athlete front max_speed at N = 80 and 160). So once they
+agree, the finest level is solved again with the other control parametrisation on the same mesh
+(``mesh.cross_check``) and each bar is at least ``CROSS_FACTOR`` times the difference: if the
+second parametrisation's error is at most half the first's (measured 5 to 200 times smaller),
+that is a bound (docs/direct.md "Converged solves").
 
-The levels stop when every estimate is within ``mesh.tolerance`` (relative) and the finest level
-is solved (verified in full), or at ``mesh.max_N``. ``summary["discretisation_error"]`` holds
+The levels stop when every estimate is within ``mesh.tolerance`` (relative), the finest level
+is solved (verified in full) with its node defect within ``mesh.defect_margin`` of the
+verification's threshold, and the cross-check agrees; or at ``mesh.max_N``. ``summary["discretisation_error"]`` holds
 the estimates, the levels and whether the tolerance was met.
 """
 
@@ -40,6 +46,9 @@ from .solve import solve
 MAX_ORDER = 2.0
 MIN_ORDER = 0.5
 NEAR_OPTIMUM = {"mu_init": 1e-6, "bound_push": 1e-8, "bound_frac": 1e-8}
+#: The cross-check's bar is this times the difference between the two control parametrisations:
+#: |e₁| <= |J₁ - J₂| + |e₂| and |e₂| <= |e₁| / 2 give |e₁| <= 2 |J₁ - J₂| (docs/direct.md).
+CROSS_FACTOR = 2.0
 
 
 def headline_figures(result: Result) -> dict[str, float]:
@@ -144,7 +153,7 @@ def solve_converged(config: dict, first=None, problem=None, progress: bool = Fal
             log(f"  mesh N = {N}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")
         figures = [headline_figures(r) for r in results]
         errors = {name: estimate([f[name] for f in figures], factor) for name in figures[-1]}
-        if len(results) >= 3 and _within(errors, m["tolerance"]):
+        if len(results) >= 3 and _within(errors, m["tolerance"]) and _defect_resolved(result, cfg):
             # The levels agree; the other control parametrisation on the same mesh says whether
             # they agree because they are converged (module docstring).
             cross = _cross_check(level_cfg, result, problem, progress) if _cross_checked(cfg) else None
@@ -162,6 +171,13 @@ def solve_converged(config: dict, first=None, problem=None, progress: bool = Fal
     if finish is not None and solutions[-1] is not None and final is results[-1] and final.solved:
         finish(final, solutions[-1])
     return final
+
+
+def _defect_resolved(result: Result, cfg: dict) -> bool:
+    """The level's node defect well inside the verification's threshold: the defect is a
+    discretisation error too (the athlete kicks': the intervals where a joint speed crosses the
+    envelope's corner at zero speed), and a level that passes by a hair is not the answer."""
+    return result.solved and result.summary["max_defect"] <= cfg["mesh"]["defect_margin"] * cfg["verify"]["max_defect"]
 
 
 def _within(errors: dict, tolerance: float) -> bool:
@@ -194,7 +210,7 @@ def _cross_check(level_cfg: dict, level: Result, problem, progress) -> dict:
 
 
 def with_cross_check(errors: dict, cross: dict | None) -> dict:
-    """Each figure's error at least its difference to the same mesh's other control
+    """Each figure's error at least CROSS_FACTOR times its difference to the same mesh's other control
     parametrisation (``cross``, :func:`_cross_check`); infinite where that solve is no level."""
     if cross is None:
         return errors
@@ -205,10 +221,10 @@ def with_cross_check(errors: dict, cross: dict | None) -> dict:
                          "method": e["method"] + f"; the cross-check with controls at the {cross['controls']} failed"}
             continue
         gap = abs(cross[name] - e["value"])
-        error = max(e["error"], gap)
+        error = max(e["error"], CROSS_FACTOR * gap)
         where = "collocation points" if cross["controls"] == "points" else "intervals"
         out[name] = {**e, "error": error, "relative": error / max(abs(e["value"]), 1e-12), "cross_check_difference": gap,
-                     "method": f"the larger of: {e['method']}; the difference to the same mesh with the controls at the {where} ({gap:.2e})"}
+                     "method": f"the larger of: {e['method']}; {CROSS_FACTOR:g} x the difference to the same mesh with the controls at the {where} ({gap:.2e})"}
     return out
 
 

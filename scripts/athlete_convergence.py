@@ -45,6 +45,11 @@ def athlete_rows(name):
     for level in e["levels"]:
         print(f"| {level['N']} | {level[figure]:.6f} | {level['cost']:.8f} | {level['status']} | {level['iterations']} "
               f"| {level['time_s']:.2f} |")
+    cross = e.get("cross_check")
+    if cross:
+        value = f"{cross[figure]:.6f}" if figure in cross else "-"
+        print(f"| {cross['N']} (controls at the {cross['controls']}: the cross-check) | {value} | "
+              f"{cross.get('cost', float('nan')):.8f} | {cross['status']} | {cross['iterations']} | {cross['time_s']:.2f} |")
     for key in ("cost", "final_time", figure):
         est = e[key]
         print(f"\n{key}: {est['value']:.8f} ± {est['error']:.2e} (relative {est['relative']:.1e}; {est['method']})", end="")
@@ -109,17 +114,18 @@ def continuous(name="athlete_front_kick", max_N=1280):
     level = with_values(r.summary["config"], {"mesh": {"refine": False}, "method": {"N": r.summary["N"]},
                                               "solver": {"ipopt": {**cfg["solver"]["ipopt"], **NEAR_OPTIMUM}}})
     r.summary["config"] = level
-    print(f"| N | one control per interval | a control per collocation point | multiple shooting, RK4 x 8 |")
+    digits = 7 if figure == "final_time" else 6
+    print("| N | one control per interval | a control per collocation point | multiple shooting, RK4 x 8 |")
     print("| --- | --- | --- | --- |")
     N = r.summary["N"]
     while True:
-        cells = [f"{headline_figures(r)[figure]:.6f} ({r.status}, defect {r.summary['max_defect']:.1e})"]
+        cells = [f"{headline_figures(r)[figure]:.{digits}f} ({r.status}, defect {r.summary['max_defect']:.1e})"]
         for changes in ({"method": {"controls": "points"}}, {"method": {"name": "ms", "substeps": 8}}):
             if changes["method"].get("name") == "ms" and N > 320:
                 cells.append("-")
                 continue
             other, _ = _solve_level(with_values(level, changes), None, guess_from_result(r), False)
-            cells.append(f"{headline_figures(other)[figure]:.6f} ({other.status})")
+            cells.append(f"{headline_figures(other)[figure]:.{digits}f} ({other.status})")
         print(f"| {N} | " + " | ".join(cells) + " |", flush=True)
         if N * 2 > max_N:
             break

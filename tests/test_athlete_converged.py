@@ -80,25 +80,27 @@ def test_activation_torques_hold_the_limits_between_the_nodes(min_time_80):
 
 @pytest.mark.slow
 def test_front_kick_default_is_converged_with_an_error_bar_and_sensitivities():
-    """The shipped front max_speed: meshes 40, 80, 160, within mesh.tolerance; its error bar
-    contains the optimum of a mesh four times as fine (started from it, docs/athlete.md "The
-    continuous optimum": N = 640 is 13.748892 m/s, 1280 13.748898); docs/athlete.md's figures."""
+    """The shipped front max_speed: meshes 40, 80, 160, 320 (160 passes the defect threshold only
+    by a hair), within mesh.tolerance; its error bar contains the optimum of a mesh twice as fine
+    (started from it, docs/athlete.md "The continuous optimum": N = 640 is 13.748892 m/s, 1280
+    13.748898); docs/athlete.md's figures."""
     from kickocp.mesh_levels import refined_guess
     from kickocp.solve import solve as solve_direct
 
     result = solve(load_config("configs/athlete_front_kick.toml"))
     e = result.summary["discretisation_error"]
-    assert result.solved and e["converged"] and [level["N"] for level in e["levels"]] == [40, 80, 160]
+    assert result.solved and e["converged"] and [level["N"] for level in e["levels"]] == [40, 80, 160, 320]
+    assert result.summary["max_defect"] < 0.5 * 5e-4  # 3.4e-5 (N = 160: 4.7e-4)
     toe = e["toe_speed_at_target"]
-    assert toe["value"] == pytest.approx(13.7457, abs=1e-4) and toe["relative"] <= 1e-3
-    # the bar is the cross-check's (a control per collocation point at N = 160: 13.749577 m/s)
-    assert e["cross_check"]["toe_speed_at_target"] == pytest.approx(13.7496, abs=1e-4)
-    assert toe["error"] == pytest.approx(3.92e-3, abs=1e-5)
+    assert toe["value"] == pytest.approx(13.7467, abs=1e-4) and toe["relative"] <= 1e-3
+    # the bar is the cross-check's (a control per collocation point at N = 320: 13.748891 m/s)
+    assert e["cross_check"]["toe_speed_at_target"] == pytest.approx(13.74889, abs=2e-5)
+    assert toe["error"] == pytest.approx(4.46e-3, abs=1e-5)
     finer_cfg = with_values(result.summary["config"], {"method": {"N": 640}, "mesh": {"refine": False},
                                                       "solver": {"ipopt": {"bound_relax_factor": 0.0, "mu_strategy": "adaptive",
                                                                            "mu_init": 1e-6, "bound_push": 1e-8, "bound_frac": 1e-8}},
                                                       "verify": {"second_order": False}})
-    finer = solve_direct(finer_cfg, guess=refined_guess(result, 4))
+    finer = solve_direct(finer_cfg, guess=refined_guess(result, 2))
     assert finer.solved
     finer_toe = finer.summary["kick"]["toe_speed_at_target"]
     assert finer_toe == pytest.approx(13.748892, abs=2e-5)
@@ -106,4 +108,4 @@ def test_front_kick_default_is_converged_with_an_error_bar_and_sensitivities():
     top = result.summary["sensitivities"]["parameters"][:3]
     assert [r["parameter"] for r in top] == ["strength.knee_extension_omega_max", "strength.hip_flexion_omega_max",
                                              "strength.hip_flexion_c"]
-    assert top[0]["figure_per_percent"] == pytest.approx(0.07114, abs=1e-5)
+    assert top[0]["figure_per_percent"] == pytest.approx(0.07057, abs=1e-5)

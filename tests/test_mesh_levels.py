@@ -48,11 +48,12 @@ def test_error_bar_brackets_the_exact_minimum_time(converged):
     assert t1["relative"] <= 1e-3
     assert abs(e["cost"]["value"] - 2.0) <= e["cost"]["error"]  # the cost is t1
     # the cross-check (a control per collocation point on N = 45): nearer t* = 2 (a switch between
-    # the points), on the same side here, so the difference alone would not bracket: Richardson does
+    # the points), on the same side here, so the difference alone would not bracket; twice it does
+    # (its error, 5.2e-5 s, is within half the level's: docs/direct.md)
     cross = e["cross_check"]
     assert cross["controls"] == "points" and cross["N"] == 45 and cross["status"] == "solved"
     assert 2.0 < cross["final_time"] < t1["value"] and cross["final_time"] == pytest.approx(2.0000516, abs=1e-6)
-    assert t1["cross_check_difference"] < t1["value"] - 2.0 < t1["error"]
+    assert t1["cross_check_difference"] < t1["value"] - 2.0 < t1["error"] == pytest.approx(2 * t1["cross_check_difference"])
     assert t1["cross_check_difference"] == pytest.approx(t1["value"] - cross["final_time"])
 
 
@@ -76,8 +77,8 @@ def test_cross_check_widens_a_bar_it_exceeds_and_fails_without_a_value():
     errors = {"final_time": {"value": 1.0, "error": 1e-4, "relative": 1e-4, "method": "m"},
               "cost": {"value": 2.0, "error": 1e-2, "relative": 5e-3, "method": "m"}}
     out = with_cross_check(errors, {"controls": "points", "final_time": 1.003, "cost": 2.001})
-    assert out["final_time"]["error"] == pytest.approx(3e-3) and out["final_time"]["relative"] == pytest.approx(3e-3)
-    assert out["cost"]["error"] == 1e-2  # the level estimate was larger: kept
+    assert out["final_time"]["error"] == pytest.approx(6e-3) and out["final_time"]["relative"] == pytest.approx(6e-3)
+    assert out["cost"]["error"] == 1e-2  # the level estimate was larger than twice the difference: kept
     assert "collocation points" in out["final_time"]["method"]
     failed = with_cross_check(errors, {"controls": "points", "status": "failed"})
     assert all(e["error"] == np.inf for e in failed.values())
@@ -89,7 +90,7 @@ def test_summary_prints_the_error_bar(converged):
 
     (line,) = discretisation_lines(converged.summary)
     assert "within mesh.tolerance 0.001, meshes N = 5, 15, 45" in line
-    assert "t1 2.000494 ± 0.000496 s" in line
+    assert "t1 2.000494 ± 0.000885 s" in line  # twice the cross-check's difference, 4.42e-4 s
 
 
 @pytest.mark.parametrize("changes, match", [({"mesh": {"factor": 7}}, "mesh.factor"), ({"mesh": {"tolerance": -1.0}}, "mesh.tolerance"),
