@@ -94,13 +94,31 @@ class LagrangianDerivatives:
 
 
 def _active(values, lower, upper, multipliers, active_tol):
-    """Rows at a bound: (strongly active, weakly active) masks; equalities are always active."""
-    scale_m = inequality_scale(multipliers, lower == upper)  # kickocp.implied_bounds: equalities set no scale
-    near_lo = values - lower <= active_tol * np.maximum(1.0, np.abs(lower))
-    near_hi = upper - values <= active_tol * np.maximum(1.0, np.abs(upper))
-    at_bound = (near_lo & np.isfinite(lower)) | (near_hi & np.isfinite(upper))
+    """Rows at a bound: (strongly active, weakly active) masks; equalities are always active.
+
+    Slacks and multipliers are both measured against the bound's own magnitude, m = max(1, |b|):
+    the slack as a fraction of it, the multiplier as the cost's change over it, |λ| m (a torque
+    bound of 90 N m with λ = 5e-7 s per N m weighs 4.5e-5 s, as a dimensionless row's 4.5e-5 does;
+    unscaled, the variables' units decided which bounds counted). A row is at its bound when its
+    slack is within ``active_tol`` or below its weighed multiplier: an interior-point solution has
+    slack x multiplier = the final barrier parameter on every inequality, so the active ones are
+    those whose slack is the smaller of the two (measured on the roundhouse: bounds with
+    multipliers 1e-3 at slacks 1e-6, just outside ``active_tol``, the products all 1.2e-9). Both
+    tests are invariant under a scaling of the variables. Strongly active: the weighed multiplier
+    above ``active_tol`` times the largest of the inequalities' (docs/direct.md)."""
     equal = lower == upper
-    strong = np.abs(multipliers) > active_tol * scale_m
+    magnitude = np.abs(np.asarray(multipliers, float))
+    finite_lo, finite_hi = np.isfinite(lower), np.isfinite(upper)
+    scale_lo = np.where(finite_lo, np.maximum(1.0, np.abs(np.where(finite_lo, lower, 0.0))), 1.0)
+    scale_hi = np.where(finite_hi, np.maximum(1.0, np.abs(np.where(finite_hi, upper, 0.0))), 1.0)
+    slack_lo = np.where(finite_lo, (values - np.where(finite_lo, lower, 0.0)) / scale_lo, np.inf)
+    slack_hi = np.where(finite_hi, (np.where(finite_hi, upper, 0.0) - values) / scale_hi, np.inf)
+    at_lo = finite_lo & ((slack_lo <= active_tol) | (slack_lo < magnitude * scale_lo))
+    at_hi = finite_hi & ((slack_hi <= active_tol) | (slack_hi < magnitude * scale_hi))
+    at_bound = at_lo | at_hi
+    weighed = magnitude * np.where(at_hi & ~at_lo, scale_hi, np.where(at_lo, scale_lo, 1.0))
+    scale_m = inequality_scale(weighed, equal)  # kickocp.implied_bounds: equalities set no scale
+    strong = weighed > active_tol * scale_m
     return equal | (at_bound & strong), at_bound & ~strong & ~equal
 
 
@@ -201,28 +219,90 @@ def certificate(derivatives: LagrangianDerivatives, x, p, lam_g, lam_x, bounds: 
     Z, licq, redundant = tangent_basis(J, rows, fixed, dependent, determining)
     eigenvalues, L, W, scale = _reduced(derivatives, x, p, lam_g, Z)
     tol = curvature_tol * scale
+    cone = None
     if np.any(eigenvalues < -tol) and (weak_g.any() or weak_x.any()):
         # Negative curvature on the space that leaves the weakly active constraints free need not
-        # be a saddle (those constraints may forbid the direction): imposed too, no negative
-        # curvature left means second order decides nothing -> degenerate.
-        Zw, _, _ = tangent_basis(J, rows | weak_g, fixed | weak_x, dependent, determining)
-        ew, _, _, sw = _reduced(derivatives, x, p, lam_g, Zw)
-        if not np.any(ew < -curvature_tol * sw):
-            eigenvalues = np.where(eigenvalues < -tol, 0.0, eigenvalues)  # reported as zero curvature
-    negative = int(np.sum(eigenvalues < -tol))
-    smallest = float(eigenvalues[0]) if eigenvalues.size else float("inf")
+        # be a saddle (those constraints may forbid the direction): decided on the critical cone,
+        # where each weakly active constraint may only be left toward its feasible side.
+        G = _feasible_side_rows(J, g, x, bounds, weak_g, weak_x)
+        cone = critical_cone_minimum(Z, L, W, G, tol)
+        if cone is None:  # too many to enumerate: imposed too, no negative curvature left -> degenerate
+            Zw, _, _ = tangent_basis(J, rows | weak_g, fixed | weak_x, dependent, determining)
+            ew, _, _, sw = _reduced(derivatives, x, p, lam_g, Zw)
+            if not np.any(ew < -curvature_tol * sw):
+                eigenvalues = np.where(eigenvalues < -tol, 0.0, eigenvalues)  # reported as zero curvature
+    if cone is not None:
+        smallest, cone_direction = cone
+        negative = int(smallest < -tol)
+    else:
+        negative = int(np.sum(eigenvalues < -tol))
+        smallest = float(eigenvalues[0]) if eigenvalues.size else float("inf")
     if negative:
         verdict = "saddle"
-    elif eigenvalues.size == 0 or smallest > tol:
-        verdict = "strict local minimum"  # an empty tangent space: an isolated feasible point
+    elif smallest > tol:
+        verdict = "strict local minimum"  # an empty tangent space (or cone): an isolated feasible point
     else:
         verdict = "degenerate"
     direction = None
-    if negative:
+    if negative and cone is not None:
+        direction = cone_direction
+    elif negative:
         direction = Z @ np.linalg.solve(L.T, np.linalg.eigh(W)[1][:, 0])
         direction /= np.linalg.norm(direction)
     return Certificate(verdict, smallest, negative, int(Z.shape[1]), int(rows.sum()), int(fixed.sum()),
                        int(weak_g.sum() + weak_x.sum()), bool(licq), redundant, tol, time.perf_counter() - t0, direction)
+
+
+#: Weakly active constraints whose faces of the critical cone are enumerated (2^k faces).
+MAX_CONE_FACES = 10
+
+
+def _feasible_side_rows(J, g, x, bounds, weak_g, weak_x) -> np.ndarray:
+    """The weakly active constraints' gradients, signed so that ``G d >= 0`` keeps each feasible
+    to first order: +∇g at a lower bound, -∇g at an upper one (unit rows for variable bounds)."""
+    parts = []
+    for mask, values, lower, upper, rows_of in ((weak_g, g, bounds["lbg"], bounds["ubg"], lambda i: _dense(J[i.tolist(), :])),
+                                                (weak_x, x, bounds["lbx"], bounds["ubx"], lambda i: np.eye(x.size)[i])):
+        index = np.flatnonzero(mask)
+        if index.size:
+            at_upper = np.abs(np.asarray(upper)[index] - values[index]) < np.abs(values[index] - np.asarray(lower)[index])
+            parts.append(np.where(at_upper[:, None], -1.0, 1.0) * rows_of(index))
+    return np.vstack(parts) if parts else np.zeros((0, x.size))
+
+
+def critical_cone_minimum(Z, L, W, G, tol: float):
+    """``(min, direction)`` of the curvature d ᵀ∇²L d over unit d in the critical cone
+    ``{d in span Z : G d >= 0}`` (the strongly active constraints' tangent space, each weakly
+    active constraint left only toward its feasible side); None when G has more than
+    ``MAX_CONE_FACES`` rows.
+
+    The minimiser lies in the relative interior of some face {G_S d = 0, G_rest d > 0}, where it
+    is the smallest eigenvector of the reduced Hessian on that face's subspace (a Rayleigh
+    quotient on a subspace has no other local minima): so every face's smallest eigenvector, of
+    either sign, strictly inside the other constraints is a candidate, and the least is the
+    minimum. An empty cone ({0}) gives +inf. ``W`` is the reduced Hessian in the orthonormal
+    basis ``Z L⁻ᵀ`` (:func:`_reduced`)."""
+    if G.shape[0] > MAX_CONE_FACES:
+        return None
+    Q = np.linalg.solve(L, Z.T).T  # orthonormal basis of span Z
+    B = G @ Q
+    norms = np.maximum(np.linalg.norm(B, axis=1), 1e-300)
+    best, best_v = np.inf, None
+    for faces in range(2 ** len(B)):
+        on = np.array([(faces >> i) & 1 for i in range(len(B))], bool)
+        N = null_space(B[on], B.shape[1])[0] if on.any() else np.eye(B.shape[1])
+        if N.shape[1] == 0:
+            continue
+        values, vectors = np.linalg.eigh(N.T @ W @ N)
+        v = N @ vectors[:, 0]
+        for sign in (1.0, -1.0):
+            # strictly inside the others, to rounding (a point on one of them is another face's)
+            if values[0] < best and np.all(sign * (B[~on] @ v) > -1e-12 * norms[~on]):
+                best, best_v = float(values[0]), sign * v
+    if best_v is None:
+        return np.inf, None
+    direction = Q @ best_v
+    return best, direction / np.linalg.norm(direction)
 
 
 def _reduced(derivatives, x, p, lam_g, Z):
