@@ -6,7 +6,7 @@
 ``--converged``: each config's default (the activation formulation, [mesh] refined to
 mesh.tolerance) against the earlier default in the same run (the torque formulation on its one
 N = 40 mesh: ``--set strength.formulation="torque" --set mesh.refine=false``), whole processes:
-wall time, the meshes reached, all Ipopt iterations (starts and levels), the headline figure with
+wall time, the meshes reached, all Ipopt iterations (starts, levels and the cross-check), the headline figure with
 its error bar (docs/athlete.md "Converged").
 
 Planar max_speed (N = 40): ``python -m kickocp solve --config configs/athlete_front_kick.toml``
@@ -49,7 +49,9 @@ def kickocp_row(name, repeat, settings=(), tool="kickocp solve (default)"):
                         repeat)
         s = json.loads((Path(tmp) / "summary.json").read_text())
     levels = s.get("discretisation_error", {}).get("levels", [])
-    iterations = (sum(e["iterations"] for e in s.get("starts", [])) or s["iterations"]) + sum(e["iterations"] for e in levels[1:])
+    cross = s.get("discretisation_error", {}).get("cross_check", {})
+    iterations = ((sum(e["iterations"] for e in s.get("starts", [])) or s["iterations"]) + sum(e["iterations"] for e in levels[1:])
+                  + cross.get("iterations", 0))
     return {"tool": tool, "config": name, "wall_s": wall, "cost": s["cost"], "status": s["status"],
             "iterations": iterations, "summary": s}
 
