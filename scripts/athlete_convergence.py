@@ -109,7 +109,7 @@ def continuous(name="athlete_front_kick", max_N=1280):
     from kickocp.solve import guess_from_result
 
     cfg = with_values(load_config(ROOT / "configs" / f"{name}.toml"), {"verify": {"second_order": False}})
-    r = solve(with_values(cfg, {"mesh": {"cross_check": False}}))
+    r = solve(with_values(cfg, {"mesh": {"cross_check": False, "max_N": 160}}))  # the table starts at N = 160
     figure = _headline_name(r.summary)
     level = with_values(r.summary["config"], {"mesh": {"refine": False}, "method": {"N": r.summary["N"]},
                                               "solver": {"ipopt": {**cfg["solver"]["ipopt"], **NEAR_OPTIMUM}}})
