@@ -91,3 +91,14 @@ def test_active_set_weighs_multipliers_by_their_bounds_and_reads_slack_against_t
     # the same with the first variable in units ten times larger (bound 9, multiplier x 10): same sets
     scaled = _active(values * [0.1, 1, 1, 1], lower, upper * [0.1, 1, 1, 1], multipliers * [10, 1, 1, 1], 1e-6)
     assert [m.tolist() for m in scaled] == [strong.tolist(), weak.tolist()]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["athlete_front_kick", "athlete_front_kick_min_time", "athlete_roundhouse_kick",
+                                  "athlete_roundhouse_kick_min_time"])
+def test_the_four_athlete_defaults_are_decided(name, default_solve):
+    """docs/athlete.md "The second-order verdict": each a strict local minimum (the roundhouse
+    min_time was degenerate: 9 torque bounds weakly active in N m units)."""
+    so = default_solve(name).summary["second_order"]
+    assert so["verdict"] == "strict local minimum" and so["weakly_active"] == 0
+    assert so["min_eigenvalue"] > so["tolerance"]
