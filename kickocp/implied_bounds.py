@@ -65,14 +65,32 @@ def active_set(J: ca.DM, g, x, lam_g, lam_x, bounds: dict, active_tol: float, tr
 
 
 def _active(values, lower, upper, multipliers, active_tol):
-    """Rows at a bound: (strongly active, weakly active) masks; equalities are always active."""
+    """Rows at a bound: (strongly active, weakly active) masks; equalities are always active.
+
+    Slacks and multipliers are both measured against the bound's own magnitude, m = max(1, |b|):
+    the slack as a fraction of it, the multiplier as the cost's change over it, |λ| m (a torque
+    bound of 90 N m with λ = 5e-7 s per N m weighs 4.5e-5 s, as a dimensionless row's 4.5e-5 does;
+    unscaled, the variables' units decided which bounds counted). A row is at its bound when its
+    slack is within ``active_tol`` or below its weighed multiplier: an interior-point solution has
+    slack x multiplier = the final barrier parameter on every inequality, so the active ones are
+    those whose slack is the smaller of the two (measured on the roundhouse: bounds with
+    multipliers 1e-3 at slacks 1e-6, just outside ``active_tol``, the products all 1.2e-9). Both
+    tests are invariant under a scaling of the variables. Strongly active: the weighed multiplier
+    above ``active_tol`` times the largest of the inequalities' (docs/direct.md)."""
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
-    scale_m = inequality_scale(multipliers, lower == upper)  # equalities set no scale
-    near_lo = values - lower <= active_tol * np.maximum(1.0, np.abs(lower))
-    near_hi = upper - values <= active_tol * np.maximum(1.0, np.abs(upper))
-    at_bound = (near_lo & np.isfinite(lower)) | (near_hi & np.isfinite(upper))
     equal = lower == upper
-    strong = np.abs(multipliers) > active_tol * scale_m
+    magnitude = np.abs(np.asarray(multipliers, float))
+    finite_lo, finite_hi = np.isfinite(lower), np.isfinite(upper)
+    scale_lo = np.where(finite_lo, np.maximum(1.0, np.abs(np.where(finite_lo, lower, 0.0))), 1.0)
+    scale_hi = np.where(finite_hi, np.maximum(1.0, np.abs(np.where(finite_hi, upper, 0.0))), 1.0)
+    slack_lo = np.where(finite_lo, (values - np.where(finite_lo, lower, 0.0)) / scale_lo, np.inf)
+    slack_hi = np.where(finite_hi, (np.where(finite_hi, upper, 0.0) - values) / scale_hi, np.inf)
+    at_lo = finite_lo & ((slack_lo <= active_tol) | (slack_lo < magnitude * scale_lo))
+    at_hi = finite_hi & ((slack_hi <= active_tol) | (slack_hi < magnitude * scale_hi))
+    at_bound = at_lo | at_hi
+    weighed = magnitude * np.where(at_hi & ~at_lo, scale_hi, np.where(at_lo, scale_lo, 1.0))
+    scale_m = inequality_scale(weighed, equal)  # equalities set no scale
+    strong = weighed > active_tol * scale_m
     return equal | (at_bound & strong), at_bound & ~strong & ~equal
 
 
