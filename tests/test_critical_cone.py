@@ -76,7 +76,7 @@ def test_the_enumeration_has_a_cap():
 
 
 def test_active_set_weighs_multipliers_by_their_bounds_and_reads_slack_against_them():
-    from kickocp.second_order import _active
+    from kickocp.implied_bounds import _active
 
     inf = np.inf
     lower = np.array([-inf, -inf, -inf, -inf])
