@@ -113,6 +113,8 @@ SCHEMA: dict[str, Any] = {
         "regularisation": Key("float", 1e-8, _positive, "eigenvalue floor of each stage block of the QP's Hessian"),
         "limit_margin": Key("float", 0.005, _non_negative,
                             "the strength rows planned this far inside the limit (torque over T0): one SQP step is exact to first order"),
+        "project_torque": Key("bool", True, None,
+                              "clip the torque sent onto the strength envelope along the model's prediction of the hold (docs/replan.md)"),
         "qp_solver": Key("str", "hpipm", _one_of("hpipm", "qrqp"), "QP solver of the real-time iteration"),
         "hpipm_mode": Key("str", "robust", _one_of("speed_abs", "speed", "balance", "robust"),
                           "HPIPM's mode (speed: front kick 3.8 ms p99; robust: the roundhouse's QPs, which speed stops short on)"),

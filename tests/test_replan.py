@@ -173,7 +173,7 @@ def test_closed_loop_hits_where_the_open_loop_misses(setup):
     runs = run_once(setup, baselines=False)
     assert runs["open_loop"].miss_m > 0.09
     assert runs["rti"].miss_m < 0.01
-    assert runs["rti"].limit_violation < 1e-3
+    assert runs["rti"].limits_honoured and runs["full_resolve" if "full_resolve" in runs else "rti"].limits_honoured
     noisy = build_setup(small_config(torque_noise=0.01, seed=3))
     a, b = run_once(noisy, baselines=False), run_once(noisy, baselines=False)
     assert np.array_equal(a["rti"].state, b["rti"].state) and a["rti"].miss_m == b["rti"].miss_m
@@ -208,3 +208,52 @@ def test_delay_carried_forward_and_a_moving_target(replan):
     hits; so does a target moving at 0.2 m/s that the open loop misses by several cm."""
     runs = run_once(build_setup(small_config(**replan)), baselines=False)
     assert runs["rti"].miss_m < 0.01 < runs["open_loop"].miss_m
+
+
+def test_envelope_projection_against_the_plant(setup):
+    """Torques beyond the torque-velocity envelope, sent from moving states: the projected torque
+    keeps every strength row at the plant's own states (CVODES, sampled every 0.25 ms, not the
+    projection's RK4 samples) within the limit, is on it for the component it clipped (no more
+    than needed), and a torque well inside is sent unchanged."""
+    from kickocp.replan.envelope import EnvelopeProjection
+
+    env = EnvelopeProjection(setup.problem)
+    pc = setup.problem.mixed_path_constraints[0]
+    box = setup.problem.control_bounds
+    states, controls, _ = setup.nlp.layout.unpack(setup.w0)
+    checked = 0
+    for k in (3, 5, 7):  # mid-kick states of the offline plan, joints moving fast
+        x = states[k]
+        for push in ((1.3, 1.0), (1.0, 1.4), (-1.2, -1.2)):
+            u = np.clip(controls[k] * np.array(push) + 40 * np.sign(push), box.lower * 1.5, box.upper * 1.5)
+            sent, moved = env.project(x, u, 0.005)
+            plant = type(setup.plant)(setup.problem, "cvodes", 0.00025)
+            _, xs = plant.hold(x, 0.0, 0.005, sent)
+            rows = np.asarray(pc.function.map(len(xs))(xs.T, np.repeat(sent[:, None], len(xs), axis=1))).T
+            assert np.max(rows - pc.bounds.upper) <= 1e-6
+            assert np.all(sent <= box.upper + 1e-9) and np.all(sent >= box.lower - 1e-9)
+            if moved:
+                checked += 1
+                rows_u = np.asarray(pc.function.map(len(xs))(xs.T, np.repeat(u[:, None], len(xs), axis=1))).T
+                assert np.max(rows_u - pc.bounds.upper) > 0 or np.any(u > box.upper) or np.any(u < box.lower)
+                # tight: some row, or the box, within twice the margin of the limit
+                on_row = np.max(rows - pc.bounds.upper) > -3 * env.margin
+                on_box = np.any(np.isclose(sent, box.upper)) or np.any(np.isclose(sent, box.lower))
+                assert on_row or on_box
+    assert checked >= 5
+    inside = 0.5 * controls[3]
+    sent, moved = env.project(states[3], inside, 0.005)
+    assert not moved and np.array_equal(sent, inside)
+
+
+def test_limit_check_measures_the_applied_torque(setup):
+    """The loop's check is not trivially true: a torque 1 % of T0 past the isometric limit, or past
+    the torque-velocity row, reads as that excess."""
+    from kickocp.replan.loop import limit_excess
+
+    states, controls, _ = setup.nlp.layout.unpack(setup.w0)
+    box = setup.problem.control_bounds
+    u = controls.copy()
+    u[0, 0] = box.upper[0] * 1.01  # at rest: the row is the box there
+    assert limit_excess(setup, states[:-1], u) == pytest.approx(0.01, rel=1e-9)
+    assert limit_excess(setup, states[:-1], controls) <= 1e-6

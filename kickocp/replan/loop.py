@@ -19,6 +19,7 @@ import casadi as ca
 import numpy as np
 
 from ..integrators import make_stepper
+from .envelope import EnvelopeProjection
 from .ocp import ReplanNLP
 from .rti import FullResolve, Plan, RTIController
 from .targets import TargetPath
@@ -45,6 +46,8 @@ class LoopRun:
     plans: list[Plan] = field(default_factory=list)
     failures: int = 0
     failure_statuses: dict = field(default_factory=dict)  # the QP solver's word when it did not succeed
+    projected: int = 0  # periods whose torque the envelope projection moved (.envelope)
+    projection_max: float = 0.0  # the largest such move, torque over T0
 
     @property
     def limits_honoured(self) -> bool:
@@ -56,6 +59,8 @@ class LoopRun:
                "limits_honoured": self.limits_honoured, "max_limit_excess": self.limit_violation,
                "solver_failures": self.failures, **({"solver_failure_statuses": self.failure_statuses}
                                                     if self.failure_statuses else {})}
+        if self.plans:
+            out["projected"] = {"periods": self.projected, "largest_move": self.projection_max}
         if self.toe_speed_along_strike is not None:
             out["toe_speed_along_strike"] = self.toe_speed_along_strike
         if self.latency_s.size:
@@ -104,6 +109,7 @@ class Setup:
     lam_x0: np.ndarray
     x_start: np.ndarray
     limits: object  # (x, u) -> the strength-limit rows, ≤ 1, and the torque box
+    envelope: EnvelopeProjection | None = None  # the sent torque onto the strength envelope (None: sent as planned)
 
     @property
     def period(self) -> float:
@@ -174,6 +180,9 @@ def closed_loop(setup: Setup, path: TargetPath, controller: str = "rti", noise: 
     times, states, controls, plans, latency, feedback = [], [], [], [], [], []
     prep = prep_cpu = 0.0
     cpu = []
+    projected, projection_max = 0, 0.0
+    box = setup.problem.control_bounds
+    scale = np.where(np.isfinite(box.upper), np.abs(box.upper), 1.0)
     if controller == "rti":  # the first preparation happens before the kick starts: not in period 0
         ctrl.prepare(path(0.0), setup.window(0.0))
     while True:
@@ -186,15 +195,23 @@ def closed_loop(setup: Setup, path: TargetPath, controller: str = "rti", noise: 
             u = ctrl.feedback(measured, goal)
         else:
             u = ctrl.feedback(measured, goal, setup.window(t))
+        T = ctrl.remaining
+        last = T <= period * (1 + 1e-9) or t + period >= setup.problem.final_time.upper[0]
+        if setup.envelope is not None:  # the torque the plant will hold, within the limits along the model's prediction
+            sent, moved = setup.envelope.project(measured, u, T if last else period)
+            if moved:
+                projected += 1
+                projection_max = max(projection_max, float(np.max(np.abs(sent - u) / scale)))
+            u = sent
         fb = time.perf_counter() - start
         feedback.append(fb)
         latency.append(fb + prep)
         cpu.append(time.thread_time() - start_cpu + prep_cpu)
-        states_plan, controls_plan, T = setup.nlp.layout.unpack(ctrl.w)
+        states_plan, controls_plan, _ = setup.nlp.layout.unpack(ctrl.w)
         plans.append(Plan(t, T, states_plan, controls_plan))
         applied = u + (noise[k] if noise is not None and k < len(noise) else 0.0)
         commanded.append(u)
-        if T <= period * (1 + 1e-9) or t + period >= setup.problem.final_time.upper[0]:
+        if last:
             x = _segment(setup.plant, x, t, T, applied, times, states, controls)
             t_end = t + T
             break
@@ -209,4 +226,5 @@ def closed_loop(setup: Setup, path: TargetPath, controller: str = "rti", noise: 
     failures = ctrl.qp_failures if controller == "rti" else ctrl.failures
     statuses = dict(ctrl.qp_statuses) if controller == "rti" else {}
     return _finish(setup, controller, times, states, controls, path, t_end, latency_s=np.array(latency),
-                   feedback_s=np.array(feedback), cpu_s=np.array(cpu), plans=plans, failures=failures, failure_statuses=statuses)
+                   feedback_s=np.array(feedback), cpu_s=np.array(cpu), plans=plans, failures=failures,
+                   failure_statuses=statuses, projected=projected, projection_max=projection_max)

@@ -13,6 +13,7 @@ from ..config import resolve
 from ..kicks import build_problem
 from ..schema import ConfigError
 from ..solve import solve
+from .envelope import EnvelopeProjection
 from .loop import Plant, Setup
 from .ocp import ReplanNLP
 from .rti import FullResolve, RTIController
@@ -79,7 +80,8 @@ def build_setup(config: dict, log=None) -> Setup:
     rti = RTIController(nlp, r["regularisation"], r["qp_solver"], r["hpipm_mode"])
     limits = problem.mixed_path_constraints
     return Setup(cfg, problem, nlp, rti, full, Plant(problem, r["plant_integrator"], r["plant_step"]),
-                 full.w.copy(), full.lam.copy(), full.lam_x.copy(), x_start, limits)
+                 full.w.copy(), full.lam.copy(), full.lam_x.copy(), x_start, limits,
+                 EnvelopeProjection(problem, jit=r["jit"]) if r["project_torque"] else None)
 
 
 def reference_optimum(setup: Setup, target) -> dict:
