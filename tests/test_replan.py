@@ -83,6 +83,7 @@ def test_rti_qp_against_an_independent_qp_solver(setup):
     rti.prepare(NOMINAL + [0.0, 0.0, 0.05], setup.window(0.0))
     qp = dict(rti._prepared)
     qp.pop("target")
+    qp.pop("end_block")
     qp["lbx"][nlp.layout.x(0)] = qp["ubx"][nlp.layout.x(0)] = x0 - setup.w0[nlp.layout.x(0)]
     hpipm = np.asarray(rti.qp(**qp)["x"]).ravel()
     oracle = ca.conic("oracle", "qpoases", {"h": nlp.hessian_sparsity, "a": nlp.jacobian_sparsity},
@@ -257,3 +258,100 @@ def test_limit_check_measures_the_applied_torque(setup):
     u[0, 0] = box.upper[0] * 1.01  # at rest: the row is the box there
     assert limit_excess(setup, states[:-1], u) == pytest.approx(0.01, rel=1e-9)
     assert limit_excess(setup, states[:-1], controls) <= 1e-6
+
+
+def test_ou_mean_prediction_against_sampled_paths():
+    """The controller's aim under replan.predict = "ou_mean" is the OU process's conditional mean:
+    checked against the average of many sampled continuations (targets.ornstein_uhlenbeck's own
+    exact sampler) from one seen offset."""
+    sigma, tau, T = 0.03, 0.1, 0.06
+    aim = targets.TargetPredictor("ou_mean", NOMINAL, tau)
+    seen = NOMINAL + [0.04, 0.0, -0.025]
+    a = math.exp(-targets.OU_STEP / tau)
+    rng = np.random.default_rng(11)
+    x = np.tile(seen - NOMINAL, (4000, 1))
+    for _ in range(int(round(T / targets.OU_STEP))):
+        x = a * x + sigma * math.sqrt(1 - a * a) * rng.standard_normal(x.shape) * [1, 0, 1]
+    sampled = NOMINAL + x.mean(axis=0)
+    stderr = sigma / math.sqrt(len(x))
+    assert np.all(np.abs(aim(0.0, seen, T) - sampled) < 4 * stderr)
+    assert np.array_equal(targets.TargetPredictor("none", NOMINAL, tau)(0.0, seen, T), seen)
+    velocity = targets.TargetPredictor("velocity", NOMINAL, tau)
+    velocity(0.0, NOMINAL, T)
+    assert np.allclose(velocity(0.01, NOMINAL + [0.0, 0.0, 0.002], 0.05), NOMINAL + [0.0, 0.0, 0.012])
+
+
+def test_softened_terminal_set(setup):
+    """The softened QP (an unsolvable step re-solved with the miss penalised) is the equality QP's
+    cost plus W |r + J_e dz_N|², checked on random steps against the residual and Jacobian rows
+    computed here; at a reachable target HPIPM's solution of it is qpOASES's and it is the equality
+    step up to the penalty's O(1/W) miss; at a target out of reach (2 m away) the equality QP is
+    infeasible for qpOASES while the softened one solves (HPIPM's miss within 5 % of qpOASES's),
+    the toe's linearised end closer to the target."""
+    rti, nlp, L = setup.rti, setup.nlp, setup.nlp.layout
+    rows, tail = nlp.end_rows, slice(L.N * L.stage, L.nw)
+    oracle = ca.conic("oracle_soft", "qpoases", {"h": nlp.hessian_sparsity, "a": nlp.jacobian_sparsity},
+                      {"printLevel": "none", "error_on_fail": False})
+    rng = np.random.default_rng(5)
+    for offset, reachable in (([0.0, 0.0, 0.05], True), ([-2.0, 0.0, 0.5], False)):
+        rti.start(setup.w0, setup.lam0)
+        rti.prepare(NOMINAL + offset, setup.window(0.0))
+        qp = dict(rti._prepared)
+        qp.pop("target")
+        end_block = qp.pop("end_block")
+        qp["lbx"][L.x(0)] = qp["ubx"][L.x(0)] = 0.0
+        soft = rti._softened(qp, end_block)
+        J = np.asarray(ca.densify(qp["a"]))
+        r = -qp["lba"][rows]
+        H, Hs = np.asarray(ca.densify(qp["h"])), np.asarray(ca.densify(soft["h"]))
+        g, gs = np.asarray(qp["g"]).ravel(), np.asarray(soft["g"]).ravel()
+        for _ in range(3):
+            d = rng.standard_normal(L.nw)
+            added = 0.5 * d @ (Hs - H) @ d + (gs - g) @ d
+            W = rti.miss_weight
+            assert added == pytest.approx(W * np.sum((r + J[rows] @ d) ** 2) - W * np.sum(r ** 2), rel=1e-8)
+        assert np.all(J[rows][:, :tail.start] == 0)  # the terminal rows see z_N only
+        x_soft = np.asarray(rti.qp(**soft)["x"]).ravel()
+        status = str(rti.qp.stats()["return_status"])
+        reference = np.asarray(oracle(**soft)["x"]).ravel()
+        assert oracle.stats()["success"]
+        end_miss = np.linalg.norm(r + J[rows] @ x_soft)
+        if reachable:
+            assert status == "0"
+            assert np.max(np.abs(x_soft - reference)) <= 1e-4 * max(1.0, np.abs(reference).max())
+            x_eq = np.asarray(rti.qp(**qp)["x"]).ravel()
+            assert rti.qp.stats()["success"] and end_miss < 1e-4
+            assert np.linalg.norm(x_soft - x_eq) < 1e-2 * np.linalg.norm(x_eq)
+        else:  # HPIPM (speed mode) may stop at its iteration limit (status 1, used as it is): near the oracle's miss
+            assert status in ("0", "1")
+            assert end_miss <= 1.05 * np.linalg.norm(r + J[rows] @ reference) + 1e-4
+            assert end_miss < 0.9 * np.linalg.norm(r)
+            oracle(**qp)
+            assert not oracle.stats()["success"]
+
+
+def test_replan_animation_draws_the_moving_target(setup, tmp_path):
+    """DIR/replan.html (written offline, no server): the leg's foot keys are the plant's toe at
+    every sample, the target's keys its path as the loop saw it (the 10 cm jump included), and
+    the page holds the target's whole track."""
+    from kickocp.replan.run import animate
+    from kickocp.viz.html import read_commands
+
+    runs = run_once(setup, baselines=False)
+    rti = runs["rti"]
+    path = animate(tmp_path / "replan.html", setup, runs, {})
+    assert path.exists()
+    commands = read_commands(path)
+    objects = {c["path"].rsplit("/", 1)[-1]: c for c in commands if c["type"] == "set_object"}
+    assert "moving_target" in objects and "target_track" in objects
+    attributes = objects["target_track"]["object"]["geometries"][0]["data"]["attributes"]
+    track = np.frombuffer(attributes["position"]["array"].data, dtype=np.float32).reshape(-1, 3)
+    assert np.allclose(track, rti.target, atol=1e-6)
+    clips = {a["path"].rsplit("/", 1)[-1]: a["clip"]["tracks"] for c in commands if c["type"] == "set_animation"
+             for a in c["animations"]}
+    target_keys = np.array([k["value"] for k in clips["moving_target"][0]["keys"]])[: len(rti.t)]
+    assert np.allclose(target_keys, rti.target)
+    assert np.ptp(target_keys[:, 2]) == pytest.approx(0.1, abs=1e-9)  # the jump is drawn
+    toe = np.asarray(setup.nlp.toe_position.map(len(rti.t))(rti.state.T)).T
+    foot_keys = np.array([k["value"] for k in clips["foot"][0]["keys"]])[: len(rti.t)]
+    assert np.allclose(foot_keys, toe, atol=1e-9)

@@ -22,7 +22,7 @@ from ..integrators import make_stepper
 from .envelope import EnvelopeProjection
 from .ocp import ReplanNLP
 from .rti import FullResolve, Plan, RTIController
-from .targets import TargetPath
+from .targets import TargetPath, predictor
 
 MIN_REMAINING = 1e-3  # s: the shortest remaining time a plan may have
 LIMIT_TOL = 1e-6  # dimensionless (torque over T0): what "within the strength limits" allows for rounding
@@ -46,6 +46,7 @@ class LoopRun:
     plans: list[Plan] = field(default_factory=list)
     failures: int = 0
     failure_statuses: dict = field(default_factory=dict)  # the QP solver's word when it did not succeed
+    softened: int = 0  # periods whose QP was unsolved and re-solved with the terminal set softened (.rti)
     projected: int = 0  # periods whose torque the envelope projection moved (.envelope)
     projection_max: float = 0.0  # the largest such move, torque over T0
 
@@ -61,6 +62,7 @@ class LoopRun:
                                                     if self.failure_statuses else {})}
         if self.plans:
             out["projected"] = {"periods": self.projected, "largest_move": self.projection_max}
+            out["softened_periods"] = self.softened
         if self.toe_speed_along_strike is not None:
             out["toe_speed_along_strike"] = self.toe_speed_along_strike
         if self.latency_s.size:
@@ -183,14 +185,16 @@ def closed_loop(setup: Setup, path: TargetPath, controller: str = "rti", noise: 
     projected, projection_max = 0, 0.0
     box = setup.problem.control_bounds
     scale = np.where(np.isfinite(box.upper), np.abs(box.upper), 1.0)
+    aim = predictor(setup.cfg)
     if controller == "rti":  # the first preparation happens before the kick starts: not in period 0
-        ctrl.prepare(path(0.0), setup.window(0.0))
+        ctrl.prepare(aim(0.0, path(0.0), ctrl.remaining), setup.window(0.0))
+        aim.reset()
     while True:
         start, start_cpu = time.perf_counter(), time.thread_time()
         measured = measured_states[max(0, len(measured_states) - 1 - delay)]
         for u_past in commanded[len(commanded) - min(delay, len(commanded)):]:  # carried forward by the model
             measured = ctrl.predict(measured, u_past, period)
-        goal = path(t)
+        goal = aim(t, path(t), ctrl.remaining)  # the shifted plan's remaining time: the impact expected
         if controller == "rti":
             u = ctrl.feedback(measured, goal)
         else:
@@ -221,10 +225,11 @@ def closed_loop(setup: Setup, path: TargetPath, controller: str = "rti", noise: 
         start, start_cpu = time.perf_counter(), time.thread_time()
         ctrl.advance(period, u, MIN_REMAINING)
         if controller == "rti":
-            ctrl.prepare(path(t - period), setup.window(t))  # the target last seen: the new one comes with the state
+            ctrl.prepare(goal, setup.window(t))  # the last aim: the new one comes with the state
         prep, prep_cpu = time.perf_counter() - start, time.thread_time() - start_cpu
     failures = ctrl.qp_failures if controller == "rti" else ctrl.failures
     statuses = dict(ctrl.qp_statuses) if controller == "rti" else {}
+    softened = ctrl.softened if controller == "rti" else 0
     return _finish(setup, controller, times, states, controls, path, t_end, latency_s=np.array(latency),
                    feedback_s=np.array(feedback), cpu_s=np.array(cpu), plans=plans, failures=failures,
-                   failure_statuses=statuses, projected=projected, projection_max=projection_max)
+                   failure_statuses=statuses, softened=softened, projected=projected, projection_max=projection_max)

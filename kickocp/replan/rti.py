@@ -65,11 +65,15 @@ def clip_eigenvalues(blocks: np.ndarray, floor: float) -> np.ndarray:
     return np.einsum("kij,kj,klj->kil", vectors, np.maximum(values, floor), vectors)
 
 
+UNSOLVED = ("2", "3", "4")  # HPIPM: minimum step, NaN in the solution, inconsistent equalities
+
+
 class RTIController:
     """Real-time iterations of one :class:`ReplanNLP`; the QP solver built once."""
 
-    def __init__(self, nlp: ReplanNLP, regularisation: float = 1e-8, qp_solver: str = "hpipm", mode: str = "robust"):
-        self.nlp, self.floor = nlp, regularisation
+    def __init__(self, nlp: ReplanNLP, regularisation: float = 1e-8, qp_solver: str = "hpipm", mode: str = "robust",
+                 miss_weight: float = 1e5):
+        self.nlp, self.floor, self.miss_weight = nlp, regularisation, miss_weight
         opts = {"error_on_fail": False, "print_time": False}
         if qp_solver == "hpipm":
             # "robust" by default: "speed" stopped at its minimum step (status 2) on every roundhouse QP
@@ -82,12 +86,12 @@ class RTIController:
         self.w = np.zeros(L.nw)
         self.lam = np.zeros(nlp.ng)
         self._prepared = None
-        self.qp_failures, self.qp_statuses = 0, {}
+        self.qp_failures, self.qp_statuses, self.softened = 0, {}, 0
 
     def start(self, w: np.ndarray, lam: np.ndarray | None = None):
         self.w = np.array(w, float)
         self.lam = np.zeros(self.nlp.ng) if lam is None else np.array(lam, float)
-        self.qp_failures, self.qp_statuses = 0, {}
+        self.qp_failures, self.qp_statuses, self.softened = 0, {}, 0
 
     def predict(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
         """The model's state ``dt`` after ``x`` under the held torque ``u`` (RK4, 4 steps)."""
@@ -105,12 +109,22 @@ class RTIController:
         lbx, ubx = nlp.bounds(self.w[L.x(0)], remaining)
         g = np.asarray(g).ravel()
         self._prepared = dict(h=ca.DM(nlp.hessian_sparsity, nonzeros), g=grad, a=J,
-                              lba=nlp.lbg - g, uba=nlp.ubg - g, lbx=lbx - self.w, ubx=ubx - self.w, target=target)
+                              lba=nlp.lbg - g, uba=nlp.ubg - g, lbx=lbx - self.w, ubx=ubx - self.w, target=target,
+                              end_block=end)
 
     def feedback(self, x0, target) -> np.ndarray:
-        """One QP with the measured ``x0`` and the ``target``; returns the torque to apply now."""
+        """One QP with the measured ``x0`` and the ``target``; returns the torque to apply now.
+
+        A QP that HPIPM cannot solve (status 2, minimum step; 3, NaN; 4, inconsistent
+        equalities): measured at the end of random-target kicks, when the target moved further
+        in one period than the leg can follow in the time left (qpOASES on the same data:
+        infeasible; the iterate had a negative remaining time). Then the same step is solved once
+        more with the terminal set softened (:meth:`_softened`): the toe as close to the target
+        as the linearised limits allow, the miss penalised by ``miss_weight`` instead.
+        """
         qp, L = dict(self._prepared), self.nlp.layout
         shift = qp.pop("target") - np.asarray(target, float)
+        end_block = qp.pop("end_block")
         rows = self.nlp.end_rows
         qp["lba"], qp["uba"] = qp["lba"].copy(), qp["uba"].copy()
         # toe(x_N) - target: a new target moves the row's constant only.
@@ -121,9 +135,14 @@ class RTIController:
         qp["lbx"][L.x(0)] = qp["ubx"][L.x(0)] = dx0
         out = self.qp(**qp)
         stats = self.qp.stats()
+        status = str(stats.get("return_status", "unknown"))
+        if not stats["success"] and status in UNSOLVED:
+            self.softened += 1
+            out = self.qp(**self._softened(qp, end_block))
+            stats = self.qp.stats()
+            status = str(stats.get("return_status", "unknown"))
         if not stats["success"]:
             self.qp_failures += 1
-            status = str(stats.get("return_status", "unknown"))
             self.qp_statuses[status] = self.qp_statuses.get(status, 0) + 1
         dw = np.asarray(out["x"]).ravel()
         if np.all(np.isfinite(dw)):
@@ -132,6 +151,25 @@ class RTIController:
         else:  # keep the last plan, from the measured state: the torque stays feasible for the box
             self.w[L.x(0)] = x0
         return self.w[L.u(0)].copy()
+
+    def _softened(self, qp: dict, end_block: np.ndarray) -> dict:
+        """The QP with the terminal rows ``r + J_e dz_N = 0`` freed and ``W |r + J_e dz_N|²`` added
+        to its cost (Gauss–Newton: ``2W J_eᵀJ_e`` to the terminal block, ``2W J_eᵀ r`` to the gradient)."""
+        L, rows, W = self.nlp.layout, self.nlp.end_rows, self.miss_weight
+        tail = slice(L.N * L.stage, L.nw)
+        J_end = np.asarray(ca.densify(qp["a"][rows.start:rows.stop, tail.start:tail.stop]))
+        residual = -qp["lba"][rows]  # the rows' constant, the new target in it
+        soft = dict(qp)
+        soft["lba"], soft["uba"] = qp["lba"].copy(), qp["uba"].copy()
+        soft["lba"][rows], soft["uba"][rows] = -np.inf, np.inf
+        block = end_block + 2 * W * J_end.T @ J_end
+        nonzeros = np.asarray(qp["h"].nonzeros())
+        nonzeros[-block.size:] = block.T.ravel()
+        soft["h"] = ca.DM(self.nlp.hessian_sparsity, nonzeros)
+        grad = np.asarray(qp["g"]).ravel().copy()
+        grad[tail] += 2 * W * J_end.T @ residual
+        soft["g"] = grad
+        return soft
 
     def step(self, x0, target, remaining) -> np.ndarray:
         """Preparation and feedback in one call (for the tests: one SQP step from the guess)."""

@@ -5,7 +5,8 @@ DIR/replan.json: the real-time iteration's figures at the top (``status``, ``rep
 ``open_loop`` and ``full_resolve``, and ``offline_optimum``: kickocp's direct method from the
 start for the target where it ended up, one torque per controller period (:func:`reference_optimum`). DIR/trajectory.npz holds each
 controller's plant samples, DIR/plans.npz every plan of the real-time iteration, DIR/replan.png
-the target path, the toe paths and the successive plans fading in.
+the target path, the toe paths and the successive plans fading in, DIR/replan.html the kick and
+the moving target as a meshcat animation (one self-contained page).
 """
 
 from __future__ import annotations
@@ -70,6 +71,27 @@ def write(out: Path, setup, runs: dict, figures: dict):
     from .figure import plot_run
 
     _atomic_write(out / "replan.png", lambda fh: plot_run(fh, setup, runs))
+    animate(out / "replan.html", setup, runs, figures)
+
+
+def leg_track(setup, run: LoopRun):
+    """The closed loop's plant samples as the viewer's leg track (hip at the origin)."""
+    from ..viz.kinematics import LegTrack
+
+    n = len(run.t)
+    knee = np.asarray(setup.problem.outputs["knee_position"].map(n)(run.state.T)).T
+    foot = np.asarray(setup.problem.outputs["foot_position"].map(n)(run.state.T)).T
+    return LegTrack(run.t, np.zeros_like(knee), knee, foot, setup.cfg["problem"])
+
+
+def animate(path: Path, setup, runs: dict, figures: dict, speed: float = 0.25):
+    """DIR/replan.html: the real-time iteration's kick and the moving target, at ``speed``."""
+    from ..viz.moving_target import write_replan_html
+
+    rti = runs["rti"]
+    caption = (f"{setup.cfg['problem']} re-planned every {1e3 * setup.period:g} ms, target {runs['path'].description}: "
+               f"miss {1e3 * rti.miss_m:.1f} mm at {rti.toe_speed:.2f} m/s (played at {speed:g}x)")
+    return write_replan_html(path, leg_track(setup, rti), rti.target, caption, speed)
 
 
 def _savez(fh, arrays):

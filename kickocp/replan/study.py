@@ -43,8 +43,15 @@ def run_seeds(cfg: dict, seeds: list[int]) -> list[dict]:
     rows = []
     for seed in seeds:
         runs = run_once(setup, seed=cfg["replan"]["seed"] + seed, baselines=False)
-        rti, ol = runs["rti"], runs["open_loop"]
+        rti, ol, path = runs["rti"], runs["open_loop"], runs["path"]
+        toe = np.asarray(setup.nlp.toe_position(rti.state[-1])).ravel()
+        last_seen = path(rti.plans[-1].t0)  # where the target was at the last measurement
         rows.append({"run": seed, "miss_m": rti.miss_m, "toe_speed": rti.toe_speed,
+                     # the miss's parts: the target's move during the last hold (no controller
+                     # measuring once a period sees it) and the toe's distance to the target last seen
+                     "target_last_hold_m": float(np.linalg.norm(path(rti.impact_time) - last_seen)),
+                     "miss_last_seen_m": float(np.linalg.norm(toe - last_seen)),
+                     "softened_periods": rti.softened, "projected_periods": rti.projected,
                      "limits_honoured": rti.limits_honoured, "latency_p99_ms": float(np.percentile(1e3 * rti.latency_s, 99)),
                      "cpu_p99_ms": float(np.percentile(1e3 * rti.cpu_s, 99)), "replans": len(rti.plans),
                      "open_loop_miss_m": ol.miss_m, "open_loop_toe_speed": ol.toe_speed})
@@ -68,6 +75,12 @@ def figures_of(cfg: dict, rows: list[dict]) -> dict:
         "target_motion": target_path(cfg, 0.0).description.rsplit(",", 1)[0] + ", seeds "
                          f"{cfg['replan']['seed']}..{cfg['replan']['seed'] + len(rows) - 1}",
         "hit_rate": float(np.mean(miss < radius)), "miss_m": distribution(miss),
+        # had the toe been exactly at the target last seen, the miss would be the target's move
+        # during the last hold: the rate at which that alone stays inside the hit radius
+        "hit_rate_if_at_last_seen": float(np.mean(np.array([r["target_last_hold_m"] for r in rows]) < radius)),
+        "target_last_hold_m": distribution([r["target_last_hold_m"] for r in rows]),
+        "miss_last_seen_m": distribution([r["miss_last_seen_m"] for r in rows]),
+        "runs_softened": float(np.mean([r["softened_periods"] > 0 for r in rows])),
         "toe_speed": distribution([r["toe_speed"] for r in rows]),
         "limits_honoured_rate": float(np.mean([r["limits_honoured"] for r in rows])),
         "latency_p99_ms": distribution([r["latency_p99_ms"] for r in rows]),

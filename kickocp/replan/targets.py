@@ -23,6 +23,7 @@ import numpy as np
 from ..schema import ConfigError
 
 MOTIONS = ("jump", "constant_velocity", "random", "csv")
+PREDICTIONS = ("none", "ou_mean", "velocity")
 OU_STEP = 1e-3  # s: the grid the random path is sampled on (exactly: the OU transition is Gaussian)
 
 
@@ -109,6 +110,39 @@ def target_path(cfg: dict, horizon: float, seed: int | None = None) -> TargetPat
     if planar and np.any(np.abs(path.positions[:, 1]) > 0):
         raise ConfigError("replan: the planar front kick's target moves in the e1-e3 plane; its e2 must stay 0")
     return path
+
+
+class TargetPredictor:
+    """Where the controller aims: the target's predicted position at the plan's impact time.
+
+    ``none``: where the target is now (no model of its motion). ``ou_mean``: the conditional mean
+    of the Ornstein–Uhlenbeck model the random motion is drawn from, ``m + (X_t - m) e^{-T/τ}``
+    (the controller knows the nominal target m and the correlation time τ: an assumption, the
+    best predictor in the mean-square sense for that process). ``velocity``: the latest position
+    moved on by the velocity estimated from the last two measurements (one period apart), for
+    ``T``: exact for a constant velocity, noise for a path that is not differentiable.
+    """
+
+    def __init__(self, kind: str, nominal, tau: float):
+        self.kind, self.nominal, self.tau = kind, np.asarray(nominal, float), tau
+        self.last: tuple[float, np.ndarray] | None = None
+
+    def reset(self):
+        self.last = None
+
+    def __call__(self, t: float, seen, remaining: float) -> np.ndarray:
+        seen = np.asarray(seen, float)
+        previous, self.last = self.last, (t, seen)
+        if self.kind == "ou_mean":
+            return self.nominal + (seen - self.nominal) * math.exp(-max(remaining, 0.0) / self.tau)
+        if self.kind == "velocity" and previous is not None and t > previous[0]:
+            return seen + (seen - previous[1]) / (t - previous[0]) * max(remaining, 0.0)
+        return seen
+
+
+def predictor(cfg: dict) -> TargetPredictor:
+    r = cfg["replan"]
+    return TargetPredictor(r["predict"], cfg["kick"]["target"], r["ou_time"])
 
 
 def _numeric(row) -> bool:
