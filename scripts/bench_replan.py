@@ -15,6 +15,7 @@ within 5 % of the offline optimum; front random 200 runs: hit rate >= 95 %.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -46,7 +47,10 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--no-peer", action="store_true", help="skip do-mpc")
     parser.add_argument("--kicks", default="front,roundhouse")
+    parser.add_argument("--json", default=str(ROOT / "results" / "bench_replan.json"),
+                        help="where the figures go (scripts/replan_tables.py reads them)")
     args = parser.parse_args(argv)
+    record = {"load_average_start": list(os.getloadavg()), "kicks": {}}
     print(f"load average at start: {', '.join(f'{v:.1f}' for v in os.getloadavg())} (2 cores)")
     configs = {"front": "configs/replan_front_jump.toml", "roundhouse": "configs/replan_roundhouse_jump.toml"}
     for kick in args.kicks.split(","):
@@ -71,6 +75,12 @@ def main(argv=None) -> int:
             peer = run_peer(setup, runs["path"])
             print(row("do-mpc (Ipopt, collocation) wall", ms(peer["step_s"])))
             print(row("do-mpc CPU", ms(peer["cpu_s"])))
+        record["kicks"][kick] = {"config": configs[kick], "rti_wall_ms": ms(rti.latency_s), "rti_cpu_ms": ms(rti.cpu_s),
+                                 "full_resolve_cpu_ms": ms(full.cpu_s),
+                                 "full_over_rti_median_cpu": float(np.median(full.cpu_s) / np.median(rti.cpu_s)),
+                                 **({"dompc_cpu_ms": ms(peer["cpu_s"]), "dompc_wall_ms": ms(peer["step_s"]),
+                                     "dompc_over_rti_median_cpu": float(np.median(peer["cpu_s"]) / np.median(rti.cpu_s)),
+                                     "dompc_miss_m": float(peer["miss_m"])} if peer else {})}
         p99 = np.percentile(rti.cpu_s, 99)
         print(f"\nRTI p99 CPU {1e3 * p99:.2f} ms against the period {1e3 * setup.period:g} ms; full re-solve / RTI "
               f"(median CPU): {np.median(full.cpu_s) / np.median(rti.cpu_s):.1f}x"
@@ -93,6 +103,10 @@ def main(argv=None) -> int:
               f"{1e3 * f['miss_m']['p95']:.2f} mm, open {1e3 * f['open_loop']['miss_m']['p50']:.1f}/"
               f"{1e3 * f['open_loop']['miss_m']['p95']:.1f} mm")
     print(f"\nload average at end: {', '.join(f'{v:.1f}' for v in os.getloadavg())}")
+    record["load_average_end"] = list(os.getloadavg())
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(record, indent=2) + "\n")
+    print(f"written: {args.json}")
     return 0
 
 

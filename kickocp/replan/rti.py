@@ -72,12 +72,12 @@ class RTIController:
     """Real-time iterations of one :class:`ReplanNLP`; the QP solver built once."""
 
     def __init__(self, nlp: ReplanNLP, regularisation: float = 1e-8, qp_solver: str = "hpipm", mode: str = "robust",
-                 miss_weight: float = 1e5):
-        self.nlp, self.floor, self.miss_weight = nlp, regularisation, miss_weight
+                 miss_weight: float = 1e5, hpipm: dict | None = None, soften: bool = True):
+        self.nlp, self.floor, self.miss_weight, self.soften = nlp, regularisation, miss_weight, soften
         opts = {"error_on_fail": False, "print_time": False}
         if qp_solver == "hpipm":
             # "robust" by default: "speed" stopped at its minimum step (status 2) on every roundhouse QP
-            opts.update(nlp.structure, hpipm={"mode": mode, "iter_max": 50})
+            opts.update(nlp.structure, hpipm={"mode": mode, "iter_max": 50, **(hpipm or {})})
         elif qp_solver == "qrqp":
             opts.update(print_iter=False, print_header=False, print_info=False)
         self.qp = ca.conic("rti_qp", qp_solver, {"h": nlp.hessian_sparsity, "a": nlp.jacobian_sparsity}, opts)
@@ -118,9 +118,12 @@ class RTIController:
         A QP that HPIPM cannot solve (status 2, minimum step; 3, NaN; 4, inconsistent
         equalities): measured at the end of random-target kicks, when the target moved further
         in one period than the leg can follow in the time left (qpOASES on the same data:
-        infeasible; the iterate had a negative remaining time). Then the same step is solved once
-        more with the terminal set softened (:meth:`_softened`): the toe as close to the target
-        as the linearised limits allow, the miss penalised by ``miss_weight`` instead.
+        infeasible; the iterate had a negative remaining time). Then (``soften``) the same step
+        is solved once more with the terminal set softened (:meth:`_softened`): the toe as close to the target
+        as the linearised limits allow, the miss penalised by ``miss_weight`` instead. The
+        roundhouse's QPs, which HPIPM often stops on a few 1e-3 from feasible, measured worse
+        softened (miss 31.9 mm against 6.6 mm with the iterates used as they are): its config
+        sets ``replan.soften = false``.
         """
         qp, L = dict(self._prepared), self.nlp.layout
         shift = qp.pop("target") - np.asarray(target, float)
@@ -136,7 +139,7 @@ class RTIController:
         out = self.qp(**qp)
         stats = self.qp.stats()
         status = str(stats.get("return_status", "unknown"))
-        if not stats["success"] and status in UNSOLVED:
+        if self.soften and not stats["success"] and status in UNSOLVED:
             self.softened += 1
             out = self.qp(**self._softened(qp, end_block))
             stats = self.qp.stats()

@@ -77,7 +77,8 @@ def build_setup(config: dict, log=None) -> Setup:
     polished = full.solve(x_start, np.asarray(cfg["kick"]["target"], float), (lo, hi))
     if not polished["success"]:
         raise SetupFailed(f"the offline plan did not polish on the re-planning grid (N = {r['N']}): {polished['status']}")
-    rti = RTIController(nlp, r["regularisation"], r["qp_solver"], r["hpipm_mode"], r["miss_weight"])
+    rti = RTIController(nlp, r["regularisation"], r["qp_solver"], r["hpipm_mode"], r["miss_weight"], r["hpipm"],
+                        r["soften"])
     limits = problem.mixed_path_constraints
     return Setup(cfg, problem, nlp, rti, full, Plant(problem, r["plant_integrator"], r["plant_step"]),
                  full.w.copy(), full.lam.copy(), full.lam_x.copy(), x_start, limits,
