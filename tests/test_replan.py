@@ -355,3 +355,17 @@ def test_replan_animation_draws_the_moving_target(setup, tmp_path):
     toe = np.asarray(setup.nlp.toe_position.map(len(rti.t))(rti.state.T)).T
     foot_keys = np.array([k["value"] for k in clips["foot"][0]["keys"]])[: len(rti.t)]
     assert np.allclose(foot_keys, toe, atol=1e-9)
+
+
+def test_doc_tables_are_the_scripts_rendering():
+    """docs/replan.md's measured block is scripts/replan_tables.py's rendering of the figures kept
+    in docs/replan_figures.json (copied from the runs' replan.json files): no number typed by hand."""
+    import json
+    from pathlib import Path
+
+    from script_module import load_script
+
+    script = load_script("replan_tables")
+    figures = json.loads(script.FIGURES.read_text())
+    assert {"front_jump", "roundhouse_jump", "front_random"} <= set(figures)
+    assert script.render(figures) in Path(script.DOC).read_text()
