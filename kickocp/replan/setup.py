@@ -77,8 +77,12 @@ def build_setup(config: dict, log=None) -> Setup:
     polished = full.solve(x_start, np.asarray(cfg["kick"]["target"], float), (lo, hi))
     if not polished["success"]:
         raise SetupFailed(f"the offline plan did not polish on the re-planning grid (N = {r['N']}): {polished['status']}")
-    rti = RTIController(nlp, r["regularisation"], r["qp_solver"], r["hpipm_mode"], r["miss_weight"], r["hpipm"],
-                        r["soften"])
+    try:
+        rti = RTIController(nlp, r["regularisation"], r["qp_solver"], r["hpipm_mode"], r["miss_weight"], r["hpipm"],
+                            r["soften"])
+    except RuntimeError as exc:  # an option HPIPM does not know (replan.hpipm is passed through)
+        reason = str(exc).strip().splitlines()[-1].rsplit(": ", 1)[-1]
+        raise ConfigError(f"replan.hpipm = {r['hpipm']!r}: HPIPM refused it ({reason})") from None
     limits = problem.mixed_path_constraints
     return Setup(cfg, problem, nlp, rti, full, Plant(problem, r["plant_integrator"], r["plant_step"]),
                  full.w.copy(), full.lam.copy(), full.lam_x.copy(), x_start, limits,
