@@ -41,7 +41,7 @@ def _per(f, key) -> str:
 def kick_table(name: str, f: dict) -> list[str]:
     c = f["controller"]
     load = ", ".join(f"{v:.1f}" for v in f["load_average"])
-    lines = [f"**{name}** (`{f['config']}`: period {1e3 * c['period']:g} ms, N = {c['N']}, HPIPM `{c['hpipm_mode']}`; "
+    lines = [f"**{name}** (`{f['config']}`: period {1e3 * c['period']:g} ms, N = {c['N']}, HPIPM `{c['hpipm_mode']}`, eigenvalue floor {c['regularisation']:g}; "
              f"load average at the end {load} on 2 cores):", "",
              "| | miss at impact | toe speed | strength limits | per period CPU p50 / p99 / max | wall p50 / p99 / max |",
              "|---|---|---|---|---|---|",
