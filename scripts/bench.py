@@ -77,6 +77,21 @@ def kickocp_case(method: str, N: int, refine: bool) -> dict:
             "certificate_proof": so.get("proof", ""), "verdict": so.get("verdict", "not computed")}
 
 
+#: Rows up to this N (a solve of a few tenths of a second, whose time one scheduler hiccup can
+#: double) are solved this many times, each time the best kept: solves are deterministic (the same
+#: iterations and cost bit for bit), so only the times differ.
+BEST_OF = (120, 3)
+
+
+def one_nlp_case(method: str, N: int) -> dict:
+    """:func:`kickocp_case` of one NLP from the guess (the first run's figures, which the rockit
+    columns compare), with the best solve and certificate times of :data:`BEST_OF` runs for small N
+    (the certificate section's)."""
+    runs = [kickocp_case(method, N, refine=False) for _ in range(BEST_OF[1] if N <= BEST_OF[0] else 1)]
+    return {**runs[0], "best_solve_time_s": min(r["solve_time_s"] for r in runs),
+            "best_certificate_s": min(r["certificate_s"] for r in runs), "runs": len(runs)}
+
+
 def rockit_case(method: str, N: int) -> dict:
     out = subprocess.run([sys.executable, str(PEER), method, str(N)], capture_output=True, text=True, env=ENV,
                          cwd=ROOT, check=True)
@@ -316,7 +331,7 @@ def main(argv=None) -> int:
     for method in ("collocation", "ms"):
         for N in Ns:
             print(f"  {method} N={N} ...", file=sys.stderr, flush=True)
-            k = kickocp_case(method, N, refine=False)
+            k = one_nlp_case(method, N)
             # kickocp's default differs only where it starts from a coarse mesh
             default = kickocp_case(method, N, refine=True) if N >= coarse_start()[1] else k
             r = rockit_case(method, N) if rockit else {}
@@ -334,7 +349,7 @@ def main(argv=None) -> int:
                          for m in ("collocation", "ms")}
     per_iteration = {m: fit_exponent(Ns, [row["kickocp"]["solve_time_s"] / row["kickocp"]["iterations"]
                                           for row in rows if row["method"] == m]) for m in ("collocation", "ms")}
-    certificate_exponents = {m: fit_exponent(Ns, [row["kickocp"]["certificate_s"] for row in rows if row["method"] == m])
+    certificate_exponents = {m: fit_exponent(Ns, [row["kickocp"]["best_certificate_s"] for row in rows if row["method"] == m])
                              for m in ("collocation", "ms")}
     report = {"machine": machine(), "rows": rows, "roundhouse": roundhouse, "end_to_end": e2e, "resolve": resolve,
               "loaded": loaded, "certificate_exponent": certificate_exponents, "solve_time_exponent": exponents, "per_iteration_exponent": per_iteration,
@@ -439,9 +454,9 @@ def certificate_report(Ns, repeat: int, out_dir: Path) -> dict:
     for method in ("collocation", "ms"):
         for N in Ns:
             print(f"  {method} N={N} ...", file=sys.stderr, flush=True)
-            rows.append({"method": method, "N": N, "kickocp": kickocp_case(method, N, refine=False)})
+            rows.append({"method": method, "N": N, "kickocp": one_nlp_case(method, N)})
     print(f"  loaded N={Ns[1]} ...", file=sys.stderr, flush=True)
-    exponents = {m: fit_exponent(Ns, [row["kickocp"]["certificate_s"] for row in rows if row["method"] == m])
+    exponents = {m: fit_exponent(Ns, [row["kickocp"]["best_certificate_s"] for row in rows if row["method"] == m])
                  for m in ("collocation", "ms")}
     return {"rows": rows, "certificate_exponent": exponents, "loaded": loaded_case(Ns[1], min(repeat, 3), out_dir)}
 
@@ -455,15 +470,15 @@ def certificate_markdown(rep: dict) -> list[str]:
              "the augmented Hessian on the active set (`structured`, proof `augmented Hessian`), else the inertia of "
              "the KKT matrix by block elimination in stage order (`structured`, `KKT inertia`), the dense reduced "
              "Hessian where neither decides (`dense`). Its time beside Ipopt's solve time, the rows above (one NLP "
-             "from the guess; times in s):", "",
+             f"from the guess; times in s, each the best of {BEST_OF[1]} identical solves up to N = {BEST_OF[0]}):", "",
              "| method | N | Ipopt solve (s) | certificate (s) | certificate / Ipopt | how | verdict |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
     for row in rep["rows"]:
         k = row["kickocp"]
         how = k["certificate_method"] + (f" ({k['certificate_proof']})" if k.get("certificate_proof") and
                                          k["certificate_method"] == "structured" else "")
-        lines.append(f"| {row['method']} | {row['N']} | {k['solve_time_s']:.3f} | {k['certificate_s']:.3f} "
-                     f"| {100 * k['certificate_s'] / k['solve_time_s']:.0f} % | {how} | {k['verdict']} |")
+        lines.append(f"| {row['method']} | {row['N']} | {k['best_solve_time_s']:.3f} | {k['best_certificate_s']:.3f} "
+                     f"| {100 * k['best_certificate_s'] / k['best_solve_time_s']:.0f} % | {how} | {k['verdict']} |")
     lines += ["", f"Fitted exponent of the certificate time in N: collocation **{cx['collocation']:.2f}**, multiple "
               f"shooting **{cx['ms']:.2f}**.", "",
               f"Beside one busy process (numpy matrix products), a whole `kickocp solve` (collocation, "

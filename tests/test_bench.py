@@ -69,7 +69,8 @@ def test_bench_table_has_its_rows_and_the_costs_kickocp_computes(tmp_path):
     for data in report["rows"]:
         k = data["kickocp"]
         assert k["certificate_method"] in ("structured", "dense") and k["certificate_s"] > 0
-        assert f"| {data['method']} | {data['N']} | {k['solve_time_s']:.3f} | {k['certificate_s']:.3f} |" in text
+        assert 0 < k["best_certificate_s"] <= k["certificate_s"] and 0 < k["best_solve_time_s"] <= k["solve_time_s"]
+        assert f"| {data['method']} | {data['N']} | {k['best_solve_time_s']:.3f} | {k['best_certificate_s']:.3f} |" in text
     assert set(report["certificate_exponent"]) == {"collocation", "ms"}
     loaded = report["loaded"]
     assert loaded["idle_s"] > 0 and set(loaded["busy"]) == {"one core", "every core"}

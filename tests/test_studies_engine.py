@@ -298,7 +298,7 @@ def test_ctrl_c_leaves_a_consistent_table(tmp_path):
     state "interrupted", and the rerun finishes the study reusing them."""
     out = tmp_path / "study"
     cmd = [sys.executable, "-m", "kickocp", "sweep", "--config", "configs/planar_front_kick.toml", "--set", "method.N=30",
-           "--vary", "cost.a=0.5:3.0:200", "--workers", "2", "--out", str(out), "-q"]
+           "--vary", "cost.a=0.5:3.0:60", "--workers", "2", "--out", str(out), "-q"]  # ~0.1 s a point
     p = subprocess.Popen(cmd, env=_free_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
@@ -315,11 +315,11 @@ def test_ctrl_c_leaves_a_consistent_table(tmp_path):
             p.wait()
     assert p.returncode == 130, err[-2000:]
     rows = table.read_csv(out)
-    assert 1 <= len(rows) < 200 and table.read_study(out)["state"] == "interrupted"
+    assert 1 <= len(rows) < 60 and table.read_study(out)["state"] == "interrupted"
     for r in rows:
         assert r["status"] == "solved" and load(out / r["folder"]).cost == r["cost"]
     again = sweep(apply_override(load_config("configs/planar_front_kick.toml"), "method.N=30"),
-                  {"cost.a": "0.5:3.0:200"}, out, workers=2)
+                  {"cost.a": "0.5:3.0:60"}, out, workers=2)
     assert again.solved and sum(r["resumed"] for r in again.rows) >= len(rows)
 
 
