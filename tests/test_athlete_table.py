@@ -62,6 +62,7 @@ def test_table_lists_the_four_configs():
     assert all(re.fullmatch(r"[0-9.]+|-", c) for r in doc_rows().values() for c in r[2:])
 
 
+@pytest.mark.slow  # the converged default solves (N up to 320 and the cross-check): 10-25 s each
 @pytest.mark.parametrize("name", ["athlete_front_kick", "athlete_front_kick_min_time"])
 def test_front_kick_rows(name, default_solve):
     _verify(name, default_solve(name))

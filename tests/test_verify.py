@@ -34,6 +34,7 @@ def solved(path, **sections):
 
 
 # --- item 1: verification decides the status -------------------------------------------------
+@pytest.mark.slow  # Ipopt wanders about 20 s before it stops on this infeasible budget
 def test_a_trajectory_that_does_not_follow_the_dynamics_is_failed():
     r = solved(PLANAR, bounds={"hip_torque": [-1.0, 1.0], "final_time": [0.1, 0.5]})
     assert r.status == "failed"
@@ -92,6 +93,7 @@ def test_cli_exit_code_1_with_the_reason(tmp_path, capsys):
     assert saved.status == "failed" and saved.summary["verification"]["checks"]["max_defect"]["pass"] is False
 
 
+@pytest.mark.slow  # two roundhouse solves
 def test_the_coarse_start_is_verified_against_its_own_defect_threshold():
     r = solved(ROUNDHOUSE)  # its N = 15 start misses the dynamics by 3.3e-4: below start_max_defect
     assert r.solved and r.summary["coarse_start"]["status"] == "solved"
@@ -102,7 +104,7 @@ def test_the_coarse_start_is_verified_against_its_own_defect_threshold():
 
 # --- item 2: the cost of what is returned -----------------------------------------------------
 @pytest.mark.parametrize("path, sections, quoted", [  # the costs docs/direct.md quotes
-    (ROUNDHOUSE, {"target": {"hip_angle": 0.0}}, "0.100000001"),
+    pytest.param(ROUNDHOUSE, {"target": {"hip_angle": 0.0}}, "0.100000001", marks=pytest.mark.slow),
     (PLANAR, {"bounds": {"final_time": [0.05, 0.1]}}, "11813.52478"),
 ])
 def test_the_cost_is_at_least_t1(path, sections, quoted):
