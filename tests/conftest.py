@@ -11,8 +11,6 @@ workers); threadpoolctl covers a BLAS that a plugin loaded earlier.
 from __future__ import annotations
 
 import fcntl
-import hashlib
-import json
 import math
 import os
 
@@ -26,6 +24,7 @@ import pytest  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
 from kickocp import load, load_config, resolve, solve  # noqa: E402
+from kickocp.folders import digest  # noqa: E402
 from kickocp.result import Result  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -46,13 +45,16 @@ def shared_solve(tmp_path_factory):
     The first worker to ask solves and saves the result in the run's common temporary folder,
     under a lock and a name hashed from the resolved config; the others wait for it and load it (a
     saved result loads bit for bit: summary.json's floats round-trip, trajectory.npz is binary)."""
-    shared = tmp_path_factory.getbasetemp().parent / "shared_solves"  # one per run, above each worker's
+    run_temp = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):  # each worker's folder sits in the run's
+        run_temp = run_temp.parent
+    shared = run_temp / "shared_solves"
     shared.mkdir(exist_ok=True)
     solved = {}
 
     def shared_solve(config: dict) -> Result:
         cfg = resolve(config)
-        key = hashlib.sha256(json.dumps(cfg, sort_keys=True, default=repr).encode()).hexdigest()[:16]
+        key = digest(cfg)  # the result folders' hash of a resolved config
         if key not in solved:
             folder = shared / key
             with open(shared / f"{key}.lock", "w") as lock:
