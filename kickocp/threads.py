@@ -14,15 +14,17 @@ CasADi brings its own OpenBLAS (``libcasadi-tp-openblas``, pthreads), loaded wit
 plugin for MUMPS' dense kernels, after the command has set its limits, and under a name
 threadpoolctl does not know. It reads its thread count from ``OPENBLAS_NUM_THREADS`` when it
 loads, so :func:`limit_process` sets that variable as well (the command's process and the Dask
-workers, which call it first), and :class:`CasadiOpenBLAS` makes threadpoolctl see and limit the
-library once it is loaded. Measured: a ``kickocp solve`` (planar, N = 60) ran one such worker
-thread per core, which waits for a core beside any busy process.
+workers, which call it first), and a threadpoolctl controller class for it
+(:func:`_threadpoolctl`) makes threadpoolctl see and limit the library once it is loaded.
+Measured: a ``kickocp solve`` (planar, N = 60) ran one such worker thread per core, which waits
+for a core beside any busy process.
 """
 
 from __future__ import annotations
 
 import os
 from contextlib import contextmanager
+from functools import lru_cache
 
 ENVIRONMENT = "KICKOCP_BLAS_THREADS"
 DEFAULT = 1
@@ -48,30 +50,21 @@ def thread_count() -> int:
 def _blas():
     global _controller
     if _controller is None:
-        import threadpoolctl
-
-        _register(threadpoolctl)
-        _controller = threadpoolctl.ThreadpoolController()
+        _controller = _threadpoolctl().ThreadpoolController()
     return _controller
 
 
-_REGISTERED = False
-
-
-def _register(threadpoolctl) -> None:
-    """threadpoolctl learns CasADi's OpenBLAS (the same library and symbols, another file name)."""
-    global _REGISTERED, CasadiOpenBLAS
-    if _REGISTERED:
-        return
+@lru_cache(maxsize=None)
+def _threadpoolctl():
+    """threadpoolctl, imported on first use, with CasADi's OpenBLAS registered: the same library
+    and symbols as OpenBLAS under another file name."""
+    import threadpoolctl
 
     class CasadiOpenBLAS(threadpoolctl.OpenBLASController):
         filename_prefixes = ("libcasadi-tp-openblas",)
 
     threadpoolctl.register(CasadiOpenBLAS)
-    _REGISTERED = True
-
-
-CasadiOpenBLAS = None  # the threadpoolctl controller class, defined when threadpoolctl is first used
+    return threadpoolctl
 
 
 @contextmanager
@@ -91,8 +84,5 @@ def limit_process(limit: int | None = None):
 
 def current_limit() -> int | None:
     """The BLAS libraries' thread count now (the largest, if several): what the tests check."""
-    import threadpoolctl
-
-    _register(threadpoolctl)
-    counts = [info["num_threads"] for info in threadpoolctl.threadpool_info() if info.get("user_api") == "blas"]
+    counts = [info["num_threads"] for info in _threadpoolctl().threadpool_info() if info.get("user_api") == "blas"]
     return max(counts) if counts else None
