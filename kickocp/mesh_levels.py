@@ -37,7 +37,7 @@ import numpy as np
 from .config import resolve, with_values
 from .problem import InitialGuess
 from .result import Result
-from .solve import solve
+from .solve import guess_from_result, solve
 
 #: Ipopt near the coarse optimum (measured on the athlete front kick: the same optimum in
 #: 121 iterations at N = 480 where the default barrier took 1002 or drifted to a worse optimum).
@@ -196,8 +196,6 @@ def _cross_check(level_cfg: dict, level: Result, problem, progress) -> dict:
     """The finest level re-solved with the other control parametrisation (collocation: one control
     per interval <-> a control per collocation point), started from it: ``{"controls", "status",
     "N", figures}``, or only the status when it is no usable level (not converged by Ipopt)."""
-    from .solve import guess_from_result
-
     controls = other_controls(level_cfg["method"]["controls"])
     cfg = with_values(level_cfg, {"method": {"controls": controls}, "verify": {"second_order": False}})
     tic = time.perf_counter()
@@ -247,8 +245,6 @@ def _failed_by_defect(result: Result) -> bool:
 def _verified_in_full(result: Result, cfg: dict, problem, progress) -> Result:
     """The finest level re-checked against the config's own verification (the levels ran with the
     coarse defect threshold): a warm solve from it at the same N, a few iterations."""
-    from .solve import guess_from_result
-
     level_cfg = with_values(cfg, {"method": {"N": result.summary["N"]},
                                   "solver": {"ipopt": {**cfg["solver"]["ipopt"], **NEAR_OPTIMUM}}})
     return solve(level_cfg, problem=problem, guess=guess_from_result(result), progress=progress)
