@@ -10,7 +10,6 @@ workers); threadpoolctl covers a BLAS that a plugin loaded earlier.
 
 from __future__ import annotations
 
-import fcntl
 import math
 import os
 
@@ -23,8 +22,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
-from kickocp import load, load_config, resolve, solve  # noqa: E402
-from kickocp.folders import digest  # noqa: E402
+import shared_solves  # noqa: E402
+from kickocp import load, load_config, solve  # noqa: E402
 from kickocp.result import Result  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,35 +35,25 @@ def one_blas_thread():
         yield
 
 
-@pytest.fixture(scope="session")
-def shared_solve(tmp_path_factory):
-    """``shared_solve(config)``: ``kickocp.solve(config)`` (any method), solved on first use and
-    shared for the session by every test and every pytest-xdist worker. Read-only: a test that
-    changes the result copies it.
-
-    The first worker to ask solves and saves the result in the run's common temporary folder,
-    under a lock and a name hashed from the resolved config; the others wait for it and load it (a
-    saved result loads bit for bit: summary.json's floats round-trip, trajectory.npz is binary)."""
+@pytest.fixture(scope="session", autouse=True)
+def shared_solves_folder(tmp_path_factory):
+    """The run's common folder of shared solves (shared_solves.shared_solve), one for every
+    pytest-xdist worker: each worker's temporary folder sits in the run's."""
     run_temp = tmp_path_factory.getbasetemp()
-    if os.environ.get("PYTEST_XDIST_WORKER"):  # each worker's folder sits in the run's
+    if os.environ.get("PYTEST_XDIST_WORKER"):
         run_temp = run_temp.parent
-    shared = run_temp / "shared_solves"
-    shared.mkdir(exist_ok=True)
-    solved = {}
+    folder = run_temp / "shared_solves"
+    folder.mkdir(exist_ok=True)
+    os.environ[shared_solves.FOLDER] = str(folder)
+    return folder
 
-    def shared_solve(config: dict) -> Result:
-        cfg = resolve(config)
-        key = digest(cfg)  # the result folders' hash of a resolved config
-        if key not in solved:
-            folder = shared / key
-            with open(shared / f"{key}.lock", "w") as lock:
-                fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
-                if not (folder / "summary.json").is_file():
-                    solve(cfg).save(folder)
-            solved[key] = load(folder)
-        return solved[key]
 
-    return shared_solve
+@pytest.fixture(scope="session")
+def shared_solve(shared_solves_folder):
+    """``shared_solve(config)``: ``kickocp.solve(config)`` (any method), solved on first use and
+    shared for the session by every test and every pytest-xdist worker (tests/shared_solves.py;
+    a module's own helper can call it directly). Read-only: a test that changes the result copies it."""
+    return shared_solves.shared_solve
 
 
 @pytest.fixture(scope="session")

@@ -12,6 +12,7 @@ from kickocp.config import ConfigError, load_config, resolve, with_values
 from kickocp.kicks import build_model, build_problem
 from kickocp.result import load
 from kickocp import solve
+from shared_solves import shared_solve
 
 CONFIGS = ["athlete_front_kick", "athlete_front_kick_min_time", "athlete_roundhouse_kick", "athlete_roundhouse_kick_min_time"]
 M, H, G = 70.0, 1.75, 9.81
@@ -34,14 +35,11 @@ def cfg_of(name, **changes):
     return with_values(load_config(f"configs/{name}.toml"), base)
 
 
-def torque_solve(name, default_solve):
-    """``kickocp.solve`` of ``cfg_of(name)``: the session's shared default solve where the shipped
-    config already is that (the roundhouse kicks), a solve of its own otherwise (the front kicks
-    ship the activation formulation, refined)."""
-    cfg = cfg_of(name)
-    if resolve(cfg) == resolve(load_config(f"configs/{name}.toml")):
-        return default_solve(name)
-    return solve(cfg)
+def torque_solve(name):
+    """``kickocp.solve`` of ``cfg_of(name)`` (the torque formulation on one mesh), once per test run:
+    for the roundhouse kicks the shipped config as it is (the session's default solve), for the
+    front kicks (shipped in the activation formulation, refined) a solve of its own."""
+    return shared_solve(cfg_of(name))
 
 
 def activation_cfg(name, **changes):
@@ -148,9 +146,9 @@ def _reintegrated_limit_use(directory, joints, samples=30):
 
 
 @pytest.fixture(scope="module")
-def front_kick(tmp_path_factory, default_solve):
+def front_kick(tmp_path_factory):
     out = tmp_path_factory.mktemp("front")
-    result = torque_solve("athlete_front_kick", default_solve)
+    result = torque_solve("athlete_front_kick")
     result.save(out)
     return result, out
 
@@ -181,8 +179,8 @@ def test_torque_limits_hold_on_the_saved_front_kick_at_a_fine_sampling(front_kic
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", CONFIGS)
-def test_collocation_and_multiple_shooting_agree_on_each_optimum(name, tmp_path, default_solve):
-    col = torque_solve(name, default_solve)
+def test_collocation_and_multiple_shooting_agree_on_each_optimum(name, tmp_path):
+    col = torque_solve(name)
     ms = solve(cfg_of(name, method={"name": "ms"}), init=col)  # the same optimum, by the other transcription
     assert col.solved and ms.solved
     assert ms.cost == pytest.approx(col.cost, rel=1e-3)

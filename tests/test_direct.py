@@ -7,20 +7,19 @@ import pytest
 
 import kickocp
 from kickocp.config import load_config
+from shared_solves import shared_solve
 
 CONFIGS = ["configs/planar_front_kick.toml", "configs/planar_front_kick_thesis.toml"]
-_cache = {}
 
 
 def solved(config_path, method, N=60, **sections):
-    key = (config_path, method, N, json.dumps(sections, sort_keys=True))
-    if key not in _cache:
-        cfg = load_config(config_path)
-        cfg["method"].update(name=method, N=N)
-        for section, values in sections.items():
-            cfg[section].update(values)
-        _cache[key] = kickocp.solve(cfg)
-    return _cache[key]
+    """``kickocp.solve`` of the config at ``config_path`` by ``method`` on N intervals, ``sections``
+    changed, once per test run."""
+    cfg = load_config(config_path)
+    cfg["method"].update(name=method, N=N)
+    for section, values in sections.items():
+        cfg[section].update(values)
+    return shared_solve(cfg)
 
 
 @pytest.mark.parametrize("method", ["collocation", "ms"])

@@ -16,6 +16,7 @@ from kickocp.cli import main
 from kickocp.models import PlanarFrontKick
 from kickocp.result import load
 from kickocp.simulate import ConstantTorque, configuration_blocks, initial_state, run, simulate
+from shared_solves import shared_solve
 from standin_models import HeavySymmetricTop, SpatialLeg
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -134,7 +135,7 @@ def planar_solutions():
     out = {}
     for method, N in [("collocation", 20), ("collocation", 40), ("ms", 20)]:
         c = kickocp.apply_override(kickocp.apply_override(cfg, f"method.name={method}"), f"method.N={N}")
-        out[method, N] = kickocp.solve(c)
+        out[method, N] = shared_solve(c)
         assert out[method, N].solved
     return out
 
@@ -164,7 +165,7 @@ def test_replay_of_an_indirect_result_is_piecewise_linear_between_its_samples():
     sample spacing: halving the samples multiplies it by about 4 (measured 2.8e-6 with all 2001)."""
     cfg = kickocp.load_config("configs/planar_front_kick.toml")
     cfg["method"]["name"] = "indirect"
-    extremal = kickocp.solve(cfg)
+    extremal = shared_solve(cfg)
     assert extremal.solved and "interval_controls" not in extremal.arrays
     step = f"simulate.step={extremal.final_time / 2000!r}"
     misses = []

@@ -59,16 +59,10 @@ def test_the_study_reproduces_the_doc_table_and_kickocp_solve(tmp_path):
     from kickocp.studies import sweep
 
     cfg = load_config(CONFIG)
-    # The doc's rows from the last infeasible budget on (0.4091 s, the closest to the min_time
-    # optimum's t1, and the six solved ones): each infeasible point costs three failed solves of
-    # 180-280 Ipopt iterations, and the five below it are the same failure further from the edge
-    # (which budgets fail is checked against t1 above, on the doc's table).
-    budgets = cfg["sweep"]["vary"]["kick.final_time"]
-    first = max(i for i, b in enumerate(budgets) if b[1] < MIN_TIME_T1)
-    cfg["sweep"]["vary"]["kick.final_time"] = budgets[first:]
     study = sweep(cfg, out=tmp_path / "study", workers=2)
     rows = sorted(study.rows, key=lambda r: r["index"])
-    for row, (budget, status, cost, t1, toe, peak) in zip(rows, doc_table()[first:], strict=True):
+    # every row of the doc's table, the six infeasible budgets too
+    for row, (budget, status, cost, t1, toe, peak) in zip(rows, doc_table(), strict=True):
         b = json.loads(row["kick.final_time"]) if isinstance(row["kick.final_time"], str) else row["kick.final_time"]
         assert b[1] == pytest.approx(float(budget), abs=5e-5)
         assert row["status"] == status.split(" ")[0], (budget, row["message"])
@@ -84,7 +78,7 @@ def test_the_study_reproduces_the_doc_table_and_kickocp_solve(tmp_path):
         assert row["boundary_residual"] < 1e-6 and row["max_defect"] < 1e-5
     # the default `kickocp solve` of the same config, at the budget where the plain guess alone
     # stopped at a worse optimum (-13.10736): the same result, bit for bit
-    point = rows[8 - first]
+    point = rows[8]
     b = json.loads(point["kick.final_time"]) if isinstance(point["kick.final_time"], str) else point["kick.final_time"]
     direct = solve({**resolve(cfg), "kick": {**resolve(cfg)["kick"], "final_time": b}})
     assert direct.solved and direct.cost == point["cost"]

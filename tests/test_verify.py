@@ -16,21 +16,16 @@ from kickocp.nlp import NLP
 from kickocp.report import summary_text
 from kickocp.second_order import LagrangianDerivatives, certificate, dynamics_split, null_space
 from kickocp.solve import DirectSolver
-
-#: One pytest-xdist worker for the module: its tests share the solves of ``solved``'s cache.
-pytestmark = pytest.mark.xdist_group("verify")
+from shared_solves import shared_solve
 
 PLANAR, ROUNDHOUSE = "configs/planar_front_kick.toml", "configs/roundhouse_kick.toml"
 IN_PLANE = {"target": {"hip_axis": [0.0, 1.0, 0.0], "hip_angle": math.pi / 2}}
 EMBEDDED_PLANAR_COST = 4.0232  # the planar optimum, a saddle of the roundhouse NLP for this target
-_cache = {}
 
 
 def solved(path, **sections):
-    key = (path, repr(sorted(sections.items())))
-    if key not in _cache:
-        _cache[key] = kickocp.solve(with_values(load_config(path), sections))
-    return _cache[key]
+    """``kickocp.solve`` of the config at ``path`` with ``sections`` changed, once per test run."""
+    return shared_solve(with_values(load_config(path), sections))
 
 
 # --- item 1: verification decides the status -------------------------------------------------

@@ -1,0 +1,37 @@
+"""``shared_solve(config)``: ``kickocp.solve(config)`` (any method), solved once per test run and
+shared by every test and every pytest-xdist worker, also from a test module's own helpers (where
+the ``shared_solve`` fixture of conftest.py cannot reach).
+
+The first worker to ask solves and saves the result in the run's common folder (conftest.py's
+``shared_solves_folder`` puts its path in the environment), under a lock and a name hashed from
+the resolved config; the others wait for it and load it (a saved result loads bit for bit:
+summary.json's floats round-trip, trajectory.npz is binary). Read-only: a test that changes the
+result copies it.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+from pathlib import Path
+
+from kickocp import load, resolve, solve
+from kickocp.folders import digest
+from kickocp.result import Result
+
+FOLDER = "KICKOCP_TEST_SHARED_SOLVES"
+_loaded: dict[str, Result] = {}  # this process's results, by the folders' hash of the resolved config
+
+
+def shared_solve(config: dict) -> Result:
+    cfg = resolve(config)
+    key = digest(cfg)
+    if key not in _loaded:
+        shared = Path(os.environ[FOLDER])
+        folder = shared / key
+        with open(shared / f"{key}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+            if not (folder / "summary.json").is_file():
+                solve(cfg).save(folder)
+        _loaded[key] = load(folder)
+    return _loaded[key]
