@@ -98,7 +98,6 @@ class DirectSolver:
         self._given_problem = problem is not None
         self._last: NLPSolution | None = None
         self.solution: NLPSolution | None = None
-        self._reference: ReferenceIntegrator | None = None
         self._output_maps: dict = {}  # kickocp.solve._outputs' maps, reused by re-solves
         self._certifier = None  # kickocp.verify.Certifier, built on the first solve
         self.certificate = None  # the last solve's second-order certificate
@@ -199,22 +198,27 @@ class DirectSolver:
         build_time, self.build_time = self.build_time, 0.0  # a re-solve builds nothing
         return self.certify(self.report(solution, build_time, solve_time), solution)
 
-    def report(self, solution: NLPSolution, build_time: float, solve_time: float) -> Result:
-        """The Result of ``solution`` before it is certified (its status: the solver's word)."""
-        traj = self.transcription.trajectory(solution)
-        if self._reference is None:
-            self._reference = ReferenceIntegrator(self.problem.dynamics, self.transcription.control_basis())
-        block = self.nlp.parameters["problem"]
-        return _result(self.spec, self.problem, self.transcription, solution, traj, build_time, solve_time,
-                       self._reference, self.data.p[block.index], self._output_maps)
-
-    def certify(self, result: Result, solution: NLPSolution) -> Result:
-        """The certify stage: cost re-evaluated, second-order certificate, verification of the
-        returned trajectory against this solve's data; decides ``result.status``."""
+    @property
+    def certifier(self):
+        """The certify stage's checks for this NLP (:class:`kickocp.verify.Certifier`), built on
+        first use; its CVODES integration of the returned motion serves the report's defect and
+        the between-node check alike."""
         if self._certifier is None:
             from .verify import Certifier
 
             self._certifier = Certifier(self.problem, self.transcription, self.nlp)
+        return self._certifier
+
+    def report(self, solution: NLPSolution, build_time: float, solve_time: float) -> Result:
+        """The Result of ``solution`` before it is certified (its status: the solver's word)."""
+        traj = self.transcription.trajectory(solution)
+        block = self.nlp.parameters["problem"]
+        return _result(self.spec, self.problem, self.transcription, solution, traj, build_time, solve_time,
+                       self.certifier.verifier.max_defect, self.data.p[block.index], self._output_maps)
+
+    def certify(self, result: Result, solution: NLPSolution) -> Result:
+        """The certify stage: cost re-evaluated, second-order certificate, verification of the
+        returned trajectory against this solve's data; decides ``result.status``."""
         traj = self.transcription.trajectory(solution)
         result, self.certificate = self._certifier.apply(result, solution, traj, self.data, self.problem,
                                                          self.spec.verify, converged(solution.stats))
@@ -326,11 +330,12 @@ def status_message(stats: dict) -> str:
     return stats.get("return_status", "unknown")
 
 
-def _defect_of(problem, transcription, traj, reference, success: bool) -> float:
-    """max_defect, or NaN for a failed iterate CVODES cannot integrate (one that diverged towards
-    overflow): the failed result is still kept. A solution it cannot integrate is a bug: raised."""
+def _defect_of(problem, transcription, traj, defect, success: bool) -> float:
+    """max_defect (``defect(traj)``, a Verifier's; default :func:`max_defect`), or NaN for a failed
+    iterate CVODES cannot integrate (one that diverged towards overflow): the failed result is
+    still kept. A solution it cannot integrate is a bug: raised."""
     try:
-        return max_defect(problem, transcription, traj, reference)
+        return defect(traj) if defect is not None else max_defect(problem, transcription, traj)
     except RuntimeError:
         if success:
             raise
@@ -350,7 +355,7 @@ def _outputs(problem: OptimalControlProblem, states: np.ndarray, maps: dict | No
     return values
 
 
-def _result(cfg, problem, transcription, solution, traj, build_time, solve_time, reference=None, parameters=None,
+def _result(cfg, problem, transcription, solution, traj, build_time, solve_time, defect=None, parameters=None,
             output_maps: dict | None = None) -> Result:
     stats = solution.stats
     success = converged(stats)
@@ -361,7 +366,7 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
         "cost": solution.objective,
         "final_time": traj.final_time,
         "boundary_residual": boundary_residual(problem, traj, parameters),
-        "max_defect": _defect_of(problem, transcription, traj, reference, success),
+        "max_defect": _defect_of(problem, transcription, traj, defect, success),
         **({"max_unit_norm_error": transcription.unit_norm_error(solution)} if problem.rotor_blocks else {}),
         "iterations": int(stats.get("iter_count", -1)),
         "solve_time_s": solve_time,

@@ -13,7 +13,8 @@ solver converged *and* the variables it returned pass checks made on them here, 
 * ``constraints``: every inequality of the NLP (path constraints at the nodes, terminal
   constraints such as the knee rate n(t1) >= 0) evaluated on the returned variables;
 * ``path_between_nodes``: the path constraints and state bounds at ``SAMPLES`` points inside
-  every interval of the motion the returned controls produce from each node (RK4, below);
+  every interval of the motion the returned controls produce from each node (the defect check's
+  CVODES integration, its states read at those points: below);
 * ``second_order``: not a saddle point (:mod:`kickocp.second_order`; a degenerate verdict passes,
   labelled: second order then certifies nothing either way).
 
@@ -27,16 +28,18 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .integrators import rk4_step
+from .integrators import ReferenceIntegrator
 
 # Between-node sampling: the motion inside each interval from its start node under the returned
-# control polynomial, by RK4 with RK4_STEPS steps between samples. Integrating, not
+# control polynomial, read at SAMPLES - 1 points inside it from the defect check's own CVODES
+# integration (tol 1e-12; the last point is the interval's end, the defect). Integrating, not
 # interpolating the transcription's own polynomial, makes the check the same for collocation,
 # multiple shooting and the group-preserving variants (whose polynomials live in a chart), and
-# it samples the motion the controls actually produce; the defect check bounds how far that
-# motion is from the nodes. 8 samples x 4 steps: RK4 at h/32, errors ~1e-10 at the shipped N.
+# it samples the motion the controls actually produce. One integration serves both checks: an
+# RK4 sampler of its own (h/32) cost more than the defects' CVODES did (planar collocation
+# N = 60: 7.6 ms against 0.8 ms more for CVODES's outputs inside the intervals), and 15 ms to build.
 SAMPLES = 8
-RK4_STEPS = 4
+GRID = tuple(j / SAMPLES for j in range(1, SAMPLES + 1))
 
 
 def _violation(values, lower, upper) -> float:
@@ -56,11 +59,12 @@ def _violation(values, lower, upper) -> float:
 class Verifier:
     """The checks for one NLP (its functions built once, reused by re-solves)."""
 
-    def __init__(self, problem, transcription, nlp):
+    def __init__(self, problem, transcription, nlp, reference: ReferenceIntegrator | None = None):
         d = nlp.problem_dict(evaluated_only=True)
         self._fg = ca.Function("objective_and_constraints", [d["x"], d["p"]], [d["f"], d["g"]], ["x", "p"], ["f", "g"])
         self.nlp, self.problem, self.N = nlp, problem, transcription.N
-        self._sampler = self._build_sampler(problem, transcription.control_basis())
+        self.reference = reference or ReferenceIntegrator(problem.dynamics, transcription.control_basis())
+        self._motion_of = None  # (key, motion) of the last trajectory integrated: the two checks share it
         # each path constraint mapped over the N (SAMPLES - 1) samples once, not on every check
         samples = self.N * (SAMPLES - 1)
         self._path = [pc.function.map(samples) for pc in problem.path_constraints]
@@ -73,24 +77,25 @@ class Verifier:
             last = self._fg_at = (np.array(x, float), np.array(p, float), float(f), np.asarray(g).ravel())
         return last[2], last[3]
 
-    def _build_sampler(self, problem, basis) -> ca.Function:
-        nx, nu, d = problem.nx, problem.nu, basis.size1_out(0)
-        # The control depends on time: s is carried as a state so the RK4 step sees u(s).
-        z, coeffs, h = ca.SX.sym("z", nx + 1), ca.SX.sym("U", nu, d), ca.SX.sym("h")
-        rate = ca.vertcat(h * problem.dynamics(z[:nx], ca.mtimes(coeffs, basis(z[nx]))), 1)
-        ode = ca.Function("sampled_rate", [z, ca.vertcat(ca.vec(coeffs), h)], [rate])
-        step = rk4_step(ode, None, RK4_STEPS)
-        # Over MX the step is called, not inlined SAMPLES times into one SX graph: built in a
-        # third of the time (planar collocation 15 ms against 39, the roundhouse 19 against 74;
-        # every process pays it), evaluated a few % slower, the same values bit for bit.
-        x0, U, H = ca.MX.sym("x0", nx), ca.MX.sym("U", nu, d), ca.MX.sym("h")
-        zk, out, controls = ca.vertcat(x0, 0), [], []
-        for j in range(1, SAMPLES):  # the last sample is the next node, checked as a node
-            zk = step(zk, ca.vertcat(ca.vec(U), H), 1.0 / SAMPLES, ca.MX(0, 1))[0]
-            out.append(zk[:nx])
-            controls.append(ca.mtimes(U, basis(j / SAMPLES)))
-        # states and controls at the samples (path constraints may be c(x) or c(x, u))
-        return ca.Function("between_nodes", [x0, U, H], [ca.horzcat(*out), ca.horzcat(*controls)]).map(self.N)
+    def motion(self, traj) -> tuple[np.ndarray, np.ndarray]:
+        """States and controls of the motion from every node under the returned controls, at
+        :data:`GRID` (arrays (N, SAMPLES, nx) and (N, SAMPLES, nu); the last point is the
+        interval's end). Integrated once per trajectory: the defect and between-node checks
+        read the same integration. CVODES's RuntimeError (a diverged iterate) propagates."""
+        state = np.asarray(traj.state, float)
+        coeffs = np.asarray(traj.interval_controls, float)
+        key = (state.tobytes(), coeffs.tobytes(), float(traj.final_time))
+        if self._motion_of is None or self._motion_of[0] != key:
+            self._motion_of = None
+            motion = self.reference.samples(state[:-1], coeffs, traj.final_time / self.N, GRID)
+            self._motion_of = (key, motion)
+        return self._motion_of[1]
+
+    def max_defect(self, traj) -> float:
+        """Largest gap between each node and a tight CVODES integration of its interval from the
+        previous node (:func:`kickocp.solve.max_defect`, read off :meth:`motion`)."""
+        states, _ = self.motion(traj)
+        return float(np.max(np.abs(states[:, -1, :] - np.asarray(traj.state, float)[1:])))
 
     def cost(self, x, p) -> float:
         return self._objective_and_constraints(x, p)[0]
@@ -111,10 +116,9 @@ class Verifier:
         state_rows = np.flatnonzero(np.isfinite(sb.lower) | np.isfinite(sb.upper))
         if not self._path and not state_rows.size:
             return 0.0
-        coeffs = np.asarray(traj.interval_controls, float)  # (N, nu, d)
-        U = np.hstack([c for c in coeffs])
-        h = traj.final_time / self.N
-        states, controls = (np.asarray(a) for a in self._sampler(traj.state[:-1].T, U, h))  # (nx | nu) x N (SAMPLES - 1)
+        xs, us = self.motion(traj)  # the points inside the intervals: all but the last (the next node)
+        states = xs[:, :-1, :].reshape(-1, xs.shape[2]).T  # nx x N (SAMPLES - 1)
+        controls = us[:, :-1, :].reshape(-1, us.shape[2]).T
         worst = 0.0
         if state_rows.size:
             i = state_rows
@@ -177,8 +181,8 @@ class Certifier:
     """Cost re-evaluation, second-order certificate and verification of one NLP's solutions:
     decides a result's status (the hook of :class:`kickocp.solve.DirectSolver`)."""
 
-    def __init__(self, problem, transcription, nlp):
-        self.verifier = Verifier(problem, transcription, nlp)
+    def __init__(self, problem, transcription, nlp, reference=None):
+        self.verifier = Verifier(problem, transcription, nlp, reference)
         self.nlp = nlp
         self._derivatives = None
         self._structured = None  # kickocp.structured_certificate.StructuredCertifier, on the first certificate

@@ -5,8 +5,9 @@
 
 Each re-solve changes the effort weight a by 10 % (as scripts/bench.py's warm row) and runs the
 stages one by one: ``update`` (the data: parameters), the solver call (Ipopt, warm), ``report``
-(the Result, with the CVODES defect check) and ``certify`` (the second-order certificate and the
-verification of the returned trajectory); the NLP evaluations inside the solver call (Ipopt's
+(the Result, with the CVODES integration of the returned motion and the defect check) and
+``certify`` (the second-order certificate and the verification of the returned trajectory, the
+between-node check reading that same integration); the NLP evaluations inside the solver call (Ipopt's
 own CPU record), the certificate and the between-node check are timed again on their own. CPU
 times (time.process_time: less sensitive to other processes than wall time), medians, in ms;
 the cold in-process solve of the same problem is the peer the ratio is against.
@@ -61,8 +62,12 @@ def breakdown(N: int, repeat: int) -> dict:
         _, dt = _cpu(lambda: certifier.certificate(solution, d.p, d.bounds(), solver.config["verify"]))
         rows.setdefault("  of it: second-order certificate", []).append(dt)
         traj = solver.transcription.trajectory(solution)
-        _, dt = _cpu(lambda: certifier.verifier.between_nodes(traj, solver.problem))
-        rows.setdefault("  of it: path between nodes", []).append(dt)
+        verifier = certifier.verifier
+        _, dt = _cpu(lambda: verifier.between_nodes(traj, solver.problem))
+        rows.setdefault("  of it: path between nodes (report's motion)", []).append(dt)
+        verifier._motion_of = None  # integrated again, as a new trajectory is: the CVODES run alone
+        _, dt = _cpu(lambda: verifier.motion(traj))
+        rows.setdefault("  of report: CVODES motion (defects, between nodes)", []).append(dt)
     colds = []
     for k in range(1, min(repeat, 5) + 1):
         _, dt = _cpu(lambda: kickocp.solve(with_values(cfg, {"cost": {"a": a * 1.1**k}})))
@@ -80,7 +85,7 @@ def main(argv=None) -> int:
     rows = breakdown(args.N, args.repeat)
     print(f"warm re-solve, planar kick, collocation N = {args.N}: CPU time, median of {args.repeat} (ms)")
     for name, value in rows.items():
-        print(f"  {name:40s} {1e3 * value:8.2f}")
+        print(f"  {name:52s} {1e3 * value:8.2f}")
     ratio = rows["cold in-process solve (kickocp.solve)"] / rows["whole re-solve"]
     print(f"  cold / warm: {ratio:.1f}x")
     return 0

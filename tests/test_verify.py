@@ -4,6 +4,7 @@ Checks made on the returned trajectory decide the status; the cost is that of th
 variables; every result carries a second-order certificate; saddles are escaped.
 """
 
+import dataclasses
 import math
 
 import casadi as ca
@@ -305,3 +306,35 @@ def test_the_cost_and_constraint_checks_follow_the_variables_and_parameters():
             worst = np.max(np.maximum(np.where(np.isfinite(lo), (lo - g) / np.maximum(1, np.abs(lo)), 0),
                                       np.where(np.isfinite(hi), (g - hi) / np.maximum(1, np.abs(hi)), 0)))
         assert verifier.constraint_violation(x_k, p_k) == max(0.0, float(worst))
+
+
+def test_the_defect_and_between_node_checks_read_one_integration_of_the_returned_motion():
+    """The verifier integrates the motion from every node once (CVODES at the sample points) and
+    both checks read it: its ends against kickocp.solve.max_defect's own CVODES run, its inner
+    points against scipy's integration of the same dynamics and control polynomials; a moved
+    trajectory is integrated again, never read from the last."""
+    from scipy.integrate import solve_ivp
+
+    from kickocp.solve import max_defect
+    from kickocp.verify import GRID
+
+    solver = DirectSolver(with_values(load_config(PLANAR), {"method": {"N": 12}, "verify": {"max_defect": 1.0}}))
+    result = solver.solve()
+    verifier, problem = solver.certifier.verifier, solver.problem
+    traj = solver.transcription.trajectory(solver.solution)
+    assert result.summary["max_defect"] == verifier.max_defect(traj)
+    assert verifier.max_defect(traj) == pytest.approx(max_defect(problem, solver.transcription, traj), abs=1e-10)
+    states, controls = verifier.motion(traj)
+    basis, h = solver.transcription.control_basis(), traj.final_time / solver.transcription.N
+    for k in (0, 5, 11):
+        U = np.asarray(traj.interval_controls[k], float)
+
+        def rate(s, x):
+            return h * np.asarray(problem.dynamics(x, U @ np.asarray(basis(s)).ravel())).ravel()
+
+        ivp = solve_ivp(rate, (0.0, 1.0), traj.state[k], t_eval=GRID, rtol=1e-12, atol=1e-12, method="DOP853")
+        assert np.max(np.abs(ivp.y.T - states[k])) < 1e-9
+        assert np.allclose(controls[k], [U @ np.asarray(basis(s)).ravel() for s in GRID], rtol=0, atol=1e-14)
+    moved = dataclasses.replace(traj, state=traj.state + 1e-3)
+    assert not np.array_equal(verifier.motion(moved)[0], states)
+    assert verifier.max_defect(moved) != verifier.max_defect(traj)
