@@ -78,6 +78,20 @@ def test_one_and_two_workers_give_bit_identical_costs(cfg, reference, tmp_path):
     assert [r["iterations"] for r in one.rows] == [r["iterations"] for r in reference.rows]
 
 
+def test_with_a_root_per_worker_each_subtree_stays_on_its_roots_worker(cfg, client2, tmp_path):
+    """Two roots on two workers: every point runs on the worker that solved its root (the load
+    balanced by the forest, not by which worker the scheduler found free)."""
+    study = sweep(cfg, {"cost.a": "0.5:2.0:8"}, tmp_path, client=client2, roots=2)
+    parent = study.info["parent"]
+    worker = {r["index"]: r["worker"] for r in study.rows}
+
+    def root(i):
+        return i if parent[i] is None else root(parent[i])
+
+    assert study.solved and len(set(root(i) for i in worker)) == 2
+    assert all(worker[i] == worker[root(i)] for i in worker)
+
+
 def test_resume_skips_solved_points_and_reruns_the_rest(cfg, client2, reference, tmp_path):
     first = sweep(cfg, VARY, tmp_path, client=client2)
     victims = [first.rows[1]["folder"], first.rows[4]["folder"]]

@@ -176,6 +176,17 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
         if q is not None:
             children.setdefault(q, []).append(i)
     start_of: dict[int, dict | None] = {}  # the warm start a point is submitted with
+    # With at least as many roots as workers, each root's subtree stays on the worker that solved
+    # the root (a preference: another worker takes it if that one is gone). Left to the
+    # scheduler, planar 16 points on 2 workers ran its chains 4 + 4 on one worker and 3 + 3 on
+    # the other after the roots (9 points against 7); kept home, 8 and 8. Where it runs never
+    # changes a point's result (its inputs are fixed by the grid).
+    root_of = list(range(len(parent)))
+    for i in range(len(parent)):
+        while parent[root_of[i]] is not None:
+            root_of[i] = parent[root_of[i]]
+    home: dict[int, str] = {}  # root -> the address of the worker that solved it
+    keep_home = not starts_mode and parent.count(None) >= len(client.nthreads())
 
     def task_for(p: Point) -> dict:
         task = {"index": p.index, "config": p.config, "config_hash": p.config_hash, "structure": p.structure,
@@ -195,8 +206,10 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
             fn, arg, kind = run_chain, {"points": [task_for(p) for p in chain], "start": start_of.get(head.index)}, "chain"
         # Longer chains first: the two workers then end together (planar 16 points: chains of 4, 4,
         # 3, 3 after the roots run 4 + 3 on each worker, not 3 + 3 on one and 4 + 4 on the other).
+        where = home.get(root_of[head.index]) if keep_home else None
+        placed = {"workers": [where], "allow_other_workers": True} if where else {}
         fut = client.submit(fn, arg, key=f"kickocp-{kind}-{head.index}-{head.config_hash[:16]}-{time.time_ns()}",
-                            pure=False, priority=len(chain))
+                            pure=False, priority=len(chain), **placed)
         futures[fut] = [p.index for p in chain]
         submitted.update(futures[fut])
         return fut
@@ -248,6 +261,8 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
                 row = {**out["row"], "resumed": False, "folder": p.folder_name, **_values_of(p)}
                 rows[i] = row
                 solutions[i] = out["solution"]
+                if keep_home and parent[i] is None and out.get("address"):
+                    home[i] = out["address"]
                 bar.update(running, row["status"] == "solved")
                 if log:
                     log(_row_line(row, info["keys"]))

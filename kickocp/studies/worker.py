@@ -64,6 +64,16 @@ def worker_name() -> str:
         return "local"
 
 
+def worker_address() -> str | None:
+    """This Dask worker's address (where the driver may send a task back), None outside one."""
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return None
+
+
 def cached_solver(key: str, structure: dict):
     """The worker's DirectSolver for ``structure`` (built on first use) and whether it was built now."""
     from ..solve import DirectSolver
@@ -201,10 +211,10 @@ def run_chain(chain: dict) -> list[dict]:
     """Points each the continuation child of the one before, the first from ``chain["start"]``:
     each warm from its parent's solution, or, after a failed parent, from the start that parent
     had (its nearest solved ancestor's), as the driver would have given it."""
-    start, outs = chain["start"], []
+    start, outs, address = chain["start"], [], worker_address()
     for task in chain["points"]:
         out = run_point({**task, "start": start})
-        outs.append(out)
+        outs.append({**out, "address": address})
         if out["solution"] is not None:
             start = out["solution"]
     return outs
