@@ -178,27 +178,47 @@ def _timed(cmd: list[str], env: dict) -> float:
     return time.perf_counter() - t
 
 
+#: The machine's own ratio beside the same busy process: a pure-Python loop (one thread, no BLAS,
+#: no I/O, about as long as the solve) timed alone and beside it, in the same run. A single-threaded
+#: program beside one busy process on 2 cores should run at 1x; where this loop slows down too, the
+#: cores are not the machine's alone (other jobs, the hypervisor's sharing of the physical cores)
+#: and kickocp's ratio is read against it.
+REFERENCE = "s = 0\nfor i in range(3_000_000): s += i * i\n"
+
+
 def loaded_case(N: int, repeat: int, out_dir: Path) -> dict:
     """A whole ``kickocp solve`` beside one busy process (matrix products, :data:`BUSY_THREADS`),
-    against the same command on its own: medians of ``repeat`` runs each."""
+    against the same command on its own: medians of ``repeat`` runs each, the idle runs before and
+    after the loaded ones (the machine's drift), each run beside the :data:`REFERENCE` loop's."""
     compile_bytecode()
     kick = [sys.executable, "-m", "kickocp", "solve", "--config", str(CONFIG), "--N", str(N), "--set",
             "verify.max_defect=1.0", "--out", str(out_dir), "-q"]
+    reference = [sys.executable, "-S", "-c", REFERENCE]
     # kickocp runs on its own thread setting (kickocp.threads), inheriting none from this shell.
     plain = {k: v for k, v in ENV.items() if k not in BLAS_VARIABLES}
-    idle = [_timed(kick, plain) for _ in range(repeat)]
-    out = {"idle_s": float(np.median(idle)), "repeat": repeat, "busy": {}}
+
+    def runs() -> tuple[list[float], list[float]]:
+        pairs = [(_timed(kick, plain), _timed(reference, plain)) for _ in range(repeat)]
+        return [k for k, _ in pairs], [r for _, r in pairs]
+
+    idle, idle_reference = runs()
+    out = {"repeat": repeat, "busy": {}}
     for name, threads in BUSY_THREADS.items():
         env = plain if threads is None else {**plain, "OPENBLAS_NUM_THREADS": threads}
-        busy = subprocess.Popen([sys.executable, "-c", BUSY.format(seconds=60 + 10 * repeat * max(idle))], env=env)
+        busy = subprocess.Popen([sys.executable, "-c", BUSY.format(seconds=60 + 20 * repeat * max(idle))], env=env)
         try:
             time.sleep(0.5)  # the busy process is multiplying
-            loaded = [_timed(kick, plain) for _ in range(repeat)]
+            loaded, loaded_reference = runs()
         finally:
             busy.kill()
             busy.wait()
         out["busy"][name] = {"loaded_s": float(np.median(loaded)), "loaded_worst_s": max(loaded),
-                             "ratio": float(np.median(loaded)) / out["idle_s"]}
+                             "reference_s": float(np.median(loaded_reference))}
+    after, after_reference = runs()
+    out["idle_s"], out["reference_idle_s"] = float(np.median(idle + after)), float(np.median(idle_reference + after_reference))
+    for b in out["busy"].values():
+        b["ratio"] = b["loaded_s"] / out["idle_s"]
+        b["machine_ratio"] = b["reference_s"] / out["reference_idle_s"]
     out["ratio"] = out["busy"]["one core"]["ratio"]
     return out
 
@@ -311,6 +331,8 @@ def main(argv=None) -> int:
     parser.add_argument("--fatrop", action="store_true", help="add the multiple-shooting rows solved by fatrop")
     parser.add_argument("--certificate", action="store_true",
                         help="only the certificate section (one NLP per row, the busy-process row), printed; no file written")
+    parser.add_argument("--busy", action="store_true",
+                        help="only the busy-process row, with the machine's own ratio beside it, printed; no file written")
     parser.add_argument("--athlete", action="store_true",
                         help="only the athlete kicks against a plain CasADi Opti script (scripts/bench_athlete.py)")
     args = parser.parse_args(argv)
@@ -322,6 +344,13 @@ def main(argv=None) -> int:
         return 0
     Ns = [6, 12] if args.quick else [30, 60, 120, 240, 480]
     repeat = 1 if args.quick else args.repeat
+    if args.busy:
+        ld = loaded_case(60 if not args.quick else Ns[1], repeat, Path(args.json).with_suffix(".e2e"))
+        print(f"kickocp solve alone {ld['idle_s']:.3f} s; the reference loop alone {ld['reference_idle_s']:.3f} s")
+        for name, b in ld["busy"].items():
+            print(f"  beside a busy process ({name}): kickocp {b['loaded_s']:.3f} s, {b['ratio']:.2f}x; "
+                  f"the reference loop {b['reference_s']:.3f} s, {b['machine_ratio']:.2f}x")
+        return 0
     if args.certificate:
         print("\n".join(certificate_markdown(certificate_report(Ns, repeat, Path(args.json).with_suffix(".e2e")))))
         return 0
@@ -492,7 +521,9 @@ def certificate_markdown(rep: dict) -> list[str]:
         what = ("one BLAS thread: one of the two cores busy" if name == "one core" else
                 "numpy's default, a BLAS thread on every core: the whole machine busy, so a fair share of the "
                 "cores is 2/3 of one for kickocp's thread, 1.5x at best")
-        lines.append(f"- {name} ({what}): {b['loaded_s']:.2f} s (worst {b['loaded_worst_s']:.2f} s), **{b['ratio']:.2f}x**")
+        lines.append(f"- {name} ({what}): {b['loaded_s']:.2f} s (worst {b['loaded_worst_s']:.2f} s), **{b['ratio']:.2f}x**"
+                     + (f"; the machine's own ratio, a pure-Python loop alone and beside the same busy process: "
+                        f"{b['machine_ratio']:.2f}x" if "machine_ratio" in b else ""))
     lines += ["", "kickocp's own BLAS runs on one thread (`KICKOCP_BLAS_THREADS`, kickocp.threads), CasADi's OpenBLAS "
               "under Ipopt's MUMPS too."]
     return lines

@@ -76,6 +76,8 @@ def test_bench_table_has_its_rows_and_the_costs_kickocp_computes(tmp_path):
     assert loaded["idle_s"] > 0 and set(loaded["busy"]) == {"one core", "every core"}
     for name, b in loaded["busy"].items():
         assert b["loaded_s"] > 0 and f"- {name} (" in text and f"**{b['ratio']:.2f}x**" in text
+        # the machine's own ratio beside the same busy process, measured in the same run
+        assert b["reference_s"] > 0 and f"the same busy process: {b['machine_ratio']:.2f}x" in text
 
 
 def test_the_warm_breakdown_times_every_stage_of_a_resolve():
