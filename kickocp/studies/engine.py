@@ -59,10 +59,25 @@ def open_client(scheduler: str = "", workers: int = 0):
     # Loopback only, the scheduler's HTTP endpoints (it has them without a dashboard) on a free
     # port rather than 8787 (taken by any other cluster); each worker imports kickocp (CasADi: a
     # third of a second) as it starts, not in its first task.
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           host="127.0.0.1", scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                           silence_logs=logging.ERROR, preload=["kickocp.studies.worker"])
+    import dask
+
+    with dask.config.set(QUIET_CLUSTER):  # read by the scheduler here and sent to each worker by its nanny
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               host="127.0.0.1", scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                               silence_logs=logging.ERROR, preload=["kickocp.studies.worker"])
     return Client(cluster), cluster
+
+
+# The local cluster's own periodic work, made rare: with one worker per core there is no spare core
+# for it, and every CPU-second it takes is the study's. Dask's defaults (a statistical profiler
+# sampling each worker's task thread every 10 ms, event-loop health checks every 20 ms, system
+# metrics every 500 ms, memory checks every 100 ms) kept an idle 2-worker cluster at 0.11 cores
+# (0.21 s of the driver's and 0.33 s of the workers' CPU in 5 s), and cost the planar 16-point
+# study 0.2 s of its 1.6 s of CPU (driver 0.22 -> 0.15 s, workers 1.38 -> 1.2 s; loaded machine,
+# CPU times). Idle with these: 0.012 cores. No dashboard profile; a worker over its memory limit
+# is still stopped, within a second.
+QUIET_CLUSTER = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+                 "distributed.admin.system-monitor.interval": "5s", "distributed.worker.memory.monitor-interval": "1s"}
 
 
 def _earlier(folder: Path) -> dict[str, list[str]]:
