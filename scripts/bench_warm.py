@@ -86,8 +86,12 @@ def main(argv=None) -> int:
     print(f"warm re-solve, planar kick, collocation N = {args.N}: CPU time, median of {args.repeat} (ms)")
     for name, value in rows.items():
         print(f"  {name:52s} {1e3 * value:8.2f}")
-    ratio = rows["cold in-process solve (kickocp.solve)"] / rows["whole re-solve"]
-    print(f"  cold / warm: {ratio:.1f}x")
+    cold = rows["cold in-process solve (kickocp.solve)"]
+    print(f"  cold / warm: {cold / rows['whole re-solve']:.1f}x")
+    # Ipopt's warm call alone (its 3 iterations, and a fixed cost of its own per call: the
+    # algorithm and MUMPS set up afresh by every CasADi call) bounds what any certify or report
+    # stage could reach: the ratio if everything after the solver call took no time.
+    print(f"  ceiling, cold / the solver call alone: {cold / rows['solver call (Ipopt)']:.1f}x")
     return 0
 
 
