@@ -59,10 +59,25 @@ def open_client(scheduler: str = "", workers: int = 0):
     # Loopback only, the scheduler's HTTP endpoints (it has them without a dashboard) on a free
     # port rather than 8787 (taken by any other cluster); each worker imports kickocp (CasADi: a
     # third of a second) as it starts, not in its first task.
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           host="127.0.0.1", scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                           silence_logs=logging.ERROR, preload=["kickocp.studies.worker"])
+    import dask
+
+    with dask.config.set(QUIET_CLUSTER):  # read by the scheduler here and sent to each worker by its nanny
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               host="127.0.0.1", scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                               silence_logs=logging.ERROR, preload=["kickocp.studies.worker"])
     return Client(cluster), cluster
+
+
+# The local cluster's own periodic work, made rare: with one worker per core there is no spare core
+# for it, and every CPU-second it takes is the study's. Dask's defaults (a statistical profiler
+# sampling each worker's task thread every 10 ms, event-loop health checks every 20 ms, system
+# metrics every 500 ms, memory checks every 100 ms) kept an idle 2-worker cluster at 0.11 cores
+# (0.21 s of the driver's and 0.33 s of the workers' CPU in 5 s), and cost the planar 16-point
+# study 0.2 s of its 1.6 s of CPU (driver 0.22 -> 0.15 s, workers 1.38 -> 1.2 s; loaded machine,
+# CPU times). Idle with these: 0.012 cores. No dashboard profile; a worker over its memory limit
+# is still stopped, within a second.
+QUIET_CLUSTER = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+                 "distributed.admin.system-monitor.interval": "5s", "distributed.worker.memory.monitor-interval": "1s"}
 
 
 def _earlier(folder: Path) -> dict[str, list[str]]:
@@ -176,6 +191,17 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
         if q is not None:
             children.setdefault(q, []).append(i)
     start_of: dict[int, dict | None] = {}  # the warm start a point is submitted with
+    # With at least as many roots as workers, each root's subtree stays on the worker that solved
+    # the root (a preference: another worker takes it if that one is gone). Left to the
+    # scheduler, planar 16 points on 2 workers ran its chains 4 + 4 on one worker and 3 + 3 on
+    # the other after the roots (9 points against 7); kept home, 8 and 8. Where it runs never
+    # changes a point's result (its inputs are fixed by the grid).
+    root_of = list(range(len(parent)))
+    for i in range(len(parent)):
+        while parent[root_of[i]] is not None:
+            root_of[i] = parent[root_of[i]]
+    home: dict[int, str] = {}  # root -> the address of the worker that solved it
+    keep_home = not starts_mode and parent.count(None) >= len(client.nthreads())
 
     def task_for(p: Point) -> dict:
         task = {"index": p.index, "config": p.config, "config_hash": p.config_hash, "structure": p.structure,
@@ -195,8 +221,10 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
             fn, arg, kind = run_chain, {"points": [task_for(p) for p in chain], "start": start_of.get(head.index)}, "chain"
         # Longer chains first: the two workers then end together (planar 16 points: chains of 4, 4,
         # 3, 3 after the roots run 4 + 3 on each worker, not 3 + 3 on one and 4 + 4 on the other).
+        where = home.get(root_of[head.index]) if keep_home else None
+        placed = {"workers": [where], "allow_other_workers": True} if where else {}
         fut = client.submit(fn, arg, key=f"kickocp-{kind}-{head.index}-{head.config_hash[:16]}-{time.time_ns()}",
-                            pure=False, priority=len(chain))
+                            pure=False, priority=len(chain), **placed)
         futures[fut] = [p.index for p in chain]
         submitted.update(futures[fut])
         return fut
@@ -248,6 +276,8 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
                 row = {**out["row"], "resumed": False, "folder": p.folder_name, **_values_of(p)}
                 rows[i] = row
                 solutions[i] = out["solution"]
+                if keep_home and parent[i] is None and out.get("address"):
+                    home[i] = out["address"]
                 bar.update(running, row["status"] == "solved")
                 if log:
                     log(_row_line(row, info["keys"]))
