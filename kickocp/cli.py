@@ -86,8 +86,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="roundhouse hip as a CustomJoint of X-Y-Z rotations (default; OpenSim's inverse "
                              "dynamics works on it) or a BallJoint")
     export.add_argument("--samples", choices=["replay", "result"], default="replay",
-                        help="the motion: the solved torques integrated on a fine grid (default; rebuilds the model, "
-                             "loads CasADi), or the result's own samples (reads the result alone, no CasADi)")
+                        help="the motion: the solved torques integrated on a fine grid (default; saved with the result, "
+                             "else the model is rebuilt), or the result's own samples")
 
     plot = sub.add_parser("plot", help="thesis chapter 3 figures of one or more results, or a study's curve or heat map")
     plot.add_argument("results", metavar="RESULT_DIR", nargs="+", help="folders written by kickocp solve (or one by kickocp sweep)")
@@ -192,6 +192,9 @@ def _simulate(args) -> int:
     controls_spec = build_spec(controls.config) if controls is not None else None
     result = run(cfg, controls, controls_source=args.controls or "a result", controls_spec=controls_spec)
     from .folders import simulate_tag, trajectory_digest
+    from .replay import defer
+
+    defer(result)  # what kickocp export reads, written with it (kickocp.replay)
 
     extras = {"controls": trajectory_digest(controls)} if controls is not None else {}
     _save(result, args, cfg, simulate_tag(cfg, controls is not None), extras)

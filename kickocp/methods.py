@@ -14,6 +14,7 @@ from typing import Callable
 
 from .kicks import family
 from .problem import InitialGuess, OptimalControlProblem
+from .replay import defer
 from .result import Result
 from .schema import DIRECT_METHODS, ConfigError
 from .solve import solve_direct
@@ -74,6 +75,11 @@ def solve(config: RunSpec, init: Result | None = None, problem: OptimalControlPr
     from a config dict), or a config dict already resolved.
     """
     cfg = as_spec(config)
+    # the dense replay kickocp export reads, computed if the result is saved (kickocp.replay)
+    return defer(_solve(cfg, init, problem, guess, progress))
+
+
+def _solve(cfg: RunSpec, init, problem, guess, progress) -> Result:
     strategy = start_strategy(cfg)  # the family's own (kickocp.kicks.Family): no family is named here
     direct = cfg.method.name in DIRECT_METHODS
     if cfg.mesh.refine and direct and init is None and guess is None:

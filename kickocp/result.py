@@ -19,7 +19,7 @@ import zipfile
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -108,6 +108,9 @@ class Result:
 
     summary: dict[str, Any]
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    #: Arrays computed only when they are needed, by :meth:`complete` (a solve's dense replay,
+    #: :func:`kickocp.replay.defer`: what ``kickocp export`` reads, too costly for every solve).
+    deferred: Callable[[], dict[str, np.ndarray]] | None = field(default=None, repr=False, compare=False)
 
     @property
     def status(self) -> str:
@@ -137,6 +140,18 @@ class Result:
     def __getitem__(self, name) -> np.ndarray:
         return self.arrays[name]
 
+    def complete(self) -> "Result":
+        """The deferred arrays computed (once) and added to :attr:`arrays`; returns ``self``."""
+        if self.deferred is not None:
+            deferred, self.deferred = self.deferred, None
+            self.arrays.update(deferred())
+        return self
+
+    @property
+    def has_replay(self) -> bool:
+        """Whether the dense replay is at hand (:data:`REPLAY_ARRAYS`), computed or saved."""
+        return self.deferred is not None or all(name in self.arrays for name in REPLAY_ARRAYS)
+
     def save(self, directory, extra_files: dict | None = None) -> Path:
         """Write summary.json and trajectory.npz into a fresh folder that replaces ``directory``
         whole (kickocp.folders.replace_folder): nothing of an older result stays beside them.
@@ -146,6 +161,7 @@ class Result:
 
         summary = {"schema_version": SCHEMA_VERSION, **{k: v for k, v in self.summary.items() if k != "schema_version"}}
         text = json.dumps(_jsonable(summary), indent=2) + "\n"  # fails before anything is touched
+        self.complete()
 
         def fill(folder):
             _write_durably(folder, {TRAJECTORY: lambda fh: np.savez(fh, **self.arrays),
@@ -171,9 +187,14 @@ class ResultFileError(ValueError):
 # What every result's summary has, the arrays sampled on each time grid (same number of rows),
 # and the dimensions of the arrays that solves, replays and figures read.
 SUMMARY_KEYS = {"status": str, "problem": str, "final_time": (int, float), "config": dict}
-SAMPLED_ON = {"t": ("state", "hamiltonian", "velocities", "knee_position", "foot_position"), "t_control": ("control",)}
+#: The dense replay (:mod:`kickocp.replay`): the solved torques integrated on a fine uniform grid
+#: and what OpenSim's files need at its samples, saved with a solve's result.
+REPLAY_ARRAYS = ("replay_t", "replay_state", "replay_control", "replay_velocities", "replay_generalized_force",
+                 "replay_knee_position", "replay_foot_position", "replay_node_indices")
+SAMPLED_ON = {"t": ("state", "hamiltonian", "velocities", "knee_position", "foot_position"), "t_control": ("control",),
+              "replay_t": REPLAY_ARRAYS[1:-1]}
 NDIM = {"t": 1, "t_control": 1, "state": 2, "control": 2, "hamiltonian": 2, "velocities": 2, "knee_position": 2,
-        "foot_position": 2}
+        "foot_position": 2, "replay_node_indices": 1, "replay_t": 1, **{name: 2 for name in REPLAY_ARRAYS[1:-1]}}
 
 
 def load(directory) -> Result:

@@ -60,7 +60,11 @@ def shared_solve(tmp_path_factory):
             with open(shared / f"{key}.lock", "w") as lock:
                 fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
                 if not (folder / "summary.json").is_file():
-                    solve(cfg).save(folder)
+                    # saved without the dense replay (kickocp.replay: 0.1-0.25 s a result): a test
+                    # that exports one replays it then, as for a result of an earlier kickocp
+                    result = solve(cfg)
+                    result.deferred = None
+                    result.save(folder)
             solved[key] = load(folder)
         return solved[key]
 

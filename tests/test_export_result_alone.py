@@ -88,3 +88,69 @@ def test_export_of_a_saved_result_never_loads_casadi(solved, tmp_path):
         assert f"{len(solved['t'])} samples" in proc.stdout
     else:  # refused in one line (exit 2), still without CasADi
         assert proc.stdout.split()[-1] == "2" and "pip install 'kickocp[opensim]'" in proc.stderr
+
+
+def _with_replay(result):
+    """A copy of a loaded (shared) result with the dense replay a solve saves (kickocp.replay)."""
+    from kickocp.replay import defer
+    from kickocp.result import Result
+
+    return defer(Result(dict(result.summary), dict(result.arrays))).complete()
+
+
+def test_the_dense_replay_is_the_simulators_step_for_step(solved):
+    """Batched into one call, the replay must be kickocp.simulate.simulate's integration bit for
+    bit (the same Gauss-6 steps), and the saved velocities and generalized forces the model's."""
+    from kickocp.replay import default_spacing, dense_replay
+    from kickocp.simulate import ReplayedTorque, simulate
+
+    model = build_model(as_spec(solved.config))
+    replay = dense_replay(solved, model)
+    t = solved["t"]
+    h = t[1] - t[0]
+    step = h / max(1, int(np.ceil(h / default_spacing(t[-1]) * (1 - 1e-12))))
+    sim = simulate(model, solved["state"][0], ReplayedTorque.from_result(solved), float(t[-1]), step, "gauss6")
+    assert np.array_equal(replay["replay_t"], sim.t) and np.array_equal(replay["replay_state"], sim.state)
+    assert list(replay["replay_node_indices"]) == list(sim.node_indices)
+    by_model = CoordinateMap(model)
+    states, controls = replay["replay_state"], replay["replay_control"]
+    assert np.array_equal(replay["replay_velocities"], np.asarray(model.velocities.map(len(states))(states.T)).T)
+    rows = [0, len(states) // 2, len(states) - 1]
+    forces = by_model.generalized_forces(states[rows], controls[rows])
+    assert np.array_equal(by_model.opensim_forces(states[rows], replay["replay_generalized_force"][rows]), forces)
+
+
+NO_CASADI_DEFAULT = """
+import sys
+from kickocp.cli import main
+code = main(["export", sys.argv[1], "--opensim", sys.argv[2]])
+heavy = sorted(m for m in sys.modules if m.split(".")[0] == "casadi" or m in ("kickocp.config", "kickocp.kicks", "kickocp.simulate"))
+assert not heavy, heavy
+print("exit", code)
+"""
+
+
+def test_the_default_export_reads_the_saved_replay_without_casadi(solved, tmp_path):
+    """The default export (the replayed torques) of a result saved with its replay never loads
+    CasADi, and writes the same files to the last digit as one replayed now on the model (a
+    result saved without it: an earlier kickocp's, which still exports)."""
+    from kickocp.export.opensim import opensim_available
+    from kickocp.result import REPLAY_ARRAYS
+
+    folder = _with_replay(solved).save(tmp_path / "kick")
+    proc = subprocess.run([sys.executable, "-c", NO_CASADI_DEFAULT, str(folder), str(tmp_path / "out")],
+                          capture_output=True, text=True, env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    if not opensim_available():
+        assert proc.stdout.split()[-1] == "2" and "pip install 'kickocp[opensim]'" in proc.stderr
+        return
+    assert proc.stdout.split()[-1] == "0", proc.stderr[-3000:]
+    from kickocp.cli import main
+    from kickocp.result import load
+
+    old = load(folder)
+    old.arrays = {k: v for k, v in old.arrays.items() if k not in REPLAY_ARRAYS}
+    old.save(tmp_path / "old")
+    assert main(["export", str(tmp_path / "old"), "--opensim", str(tmp_path / "old_out")]) == 0
+    for name in ("leg.osim", "kinematics.mot", "controls.sto", "markers.trc"):
+        assert (tmp_path / "out" / name).read_bytes() == (tmp_path / "old_out" / name).read_bytes(), name

@@ -124,7 +124,7 @@ def test_opensim_model_matches_kickocp(results, problem, rotor_joint, tmp_path, 
     nodes = result["state"].copy()
     if problem == "roundhouse_kick":  # the solved rotors are unit to 1e-13; OpenSim normalises
         nodes[:, :4] /= np.linalg.norm(nodes[:, :4], axis=1, keepdims=True)
-    for states in (_random_states(export.coordinate_map.model, rng), nodes):
+    for states in (_random_states(export.model_map.model, rng), nodes):
         got = model_agreement(export, states)
         for key in ("knee", "toe", "total_mass", "com", "mass_matrix", "thigh_rotation", "thigh_angular_velocity",
                     "round_trip"):

@@ -31,7 +31,7 @@ LAYERS = [
                       "kickocp.escape"]),  # what "solved" is checked against
     ("direct", ["kickocp.nlp_structure", "kickocp.solve"]),  # the direct method: NLP structure and solvers, then the stages
     ("indirect", ["kickocp.indirect"]),                # shooting, warm-started by the direct method
-    ("simulation", ["kickocp.simulate", "kickocp.athlete_starts", "kickocp.mesh_levels",
+    ("simulation", ["kickocp.simulate", "kickocp.replay", "kickocp.athlete_starts", "kickocp.mesh_levels",
                     "kickocp.athlete_sensitivity"]),  # athlete_starts: the athlete kicks' default start
     ("methods", ["kickocp.methods"]),                  # method.name -> solve function
     ("starts", ["kickocp.starts"]),                    # initial guesses that need solves (torus map, multi-start)

@@ -38,7 +38,8 @@ def kickocp_mass_properties(model: HamiltonianModel, q) -> tuple[float, np.ndarr
 
 def model_agreement(export: Export, states) -> dict:
     """Largest differences between OpenSim and kickocp at ``states`` (kickocp states, rows)."""
-    cmap, model = export.coordinate_map, export.coordinate_map.model
+    cmap = export.model_map
+    model = cmap.model
     states = np.atleast_2d(states)
     coords, speeds = cmap.to_opensim(states)
     got = run_worker("inspect", model=str(export.files["model"]), coordinates=coords.tolist(), speeds=speeds.tolist())
@@ -81,7 +82,7 @@ def interpolation_error(export: Export) -> dict:
     linear between the exported samples, integrated accurately (Gauss–Legendre 6 on the samples'
     grid), against the motion's final state. OpenSim interpolates the generalized forces
     instead, the same quantity on a pin hip and of the same second order on a rotor hip."""
-    motion, model = export.motion, export.coordinate_map.model
+    motion, model = export.motion, export.model_map.model
     torque = ReplayedTorque.from_samples(motion.t, motion.control)
     sim = simulate(model, motion.state[0], torque, float(motion.t[-1]), float(motion.t[1] - motion.t[0]), "gauss6")
     return {"state": sim.state[-1], "state_error": float(np.max(np.abs(sim.state[-1] - motion.state[-1])))}
@@ -121,7 +122,7 @@ def forward_agreement(export: Export, final_state, accuracy: float = 1e-12, forw
     """:func:`opensim_forward` against kickocp's ``final_state`` (``forward``: a run already made,
     to hold one simulation against several states). (At accuracy 1e-10 OpenSim's own
     integration error shows beside the interpolation's.)"""
-    cmap = export.coordinate_map
+    cmap = export.model_map
     got = forward if forward is not None else opensim_forward(export, accuracy)
     state = cmap.from_opensim(np.array([got["coordinates"]]), np.array([got["speeds"]]), near=np.atleast_2d(final_state))[0]
     coords, speeds = cmap.to_opensim(np.atleast_2d(final_state))

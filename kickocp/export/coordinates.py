@@ -245,7 +245,12 @@ class CoordinateMap:
         ``states`` (rows): the model's generalized forces (its torque convention applied),
         mapped by :meth:`forces_of`."""
         states, controls = np.atleast_2d(states), np.atleast_2d(controls)
-        return np.array([self.forces_of(x[: self.nq], self._force(x, u)) for x, u in zip(states, controls)])
+        return self.opensim_forces(states, [self._force(x, u) for x, u in zip(states, controls)])
+
+    def opensim_forces(self, states, generalized) -> np.ndarray:
+        """The forces conjugate to OpenSim's speeds for kickocp's generalized forces
+        ``generalized`` (rows, conjugate to the body velocities) at ``states`` (rows)."""
+        return np.array([self.forces_of(x[: self.nq], f) for x, f in zip(np.atleast_2d(states), generalized)])
 
     def speed_matrix(self, q) -> np.ndarray:
         """``P`` with kickocp's body velocities ``v = P u`` for OpenSim's speeds ``u``."""

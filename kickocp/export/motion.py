@@ -3,8 +3,8 @@
 :func:`result_motion` reads the result alone (its states, body velocities, knee and foot
 positions and control samples, all written at solve time): no model is rebuilt and CasADi is
 not imported, so ``kickocp export --samples result`` runs where only the result is at hand. The
-default export instead integrates the solved torques on a fine uniform grid
-(:func:`kickocp.export.trajectory.uniform_motion`, which needs the model and CasADi).
+default export instead writes the solved torques integrated on a fine uniform grid, saved with the
+result (:func:`kickocp.export.trajectory.replayed_motion`; CasADi only for a result without it).
 """
 
 from __future__ import annotations
@@ -21,11 +21,12 @@ from ..schema import ConfigError
 class Motion:
     t: np.ndarray
     state: np.ndarray  # (n, nx) kickocp states
-    control: np.ndarray  # (n, nu) kickocp torques; at a node the mean of both sides (trajectory.uniform_motion)
+    control: np.ndarray  # (n, nu) kickocp torques; at a node the mean of both sides (kickocp.replay)
     knee: np.ndarray  # (n, 3) world positions
     toe: np.ndarray
     node_indices: list[int]
-    velocity: np.ndarray | None = None  # (n, nv) body velocities, where the motion carries them (result_motion)
+    velocity: np.ndarray | None = None  # (n, nv) body velocities
+    generalized_force: np.ndarray | None = None  # (n, nv) the model's generalized forces (a replay carries them)
 
 
 RESULT_ARRAYS = ("t", "state", "t_control", "control", "velocities", "knee_position", "foot_position")

@@ -7,8 +7,10 @@ OpenSim itself runs in a separate process (:mod:`kickocp.export.opensim_worker` 
 
 The model file comes from the result alone (its ``geometry`` block: segments, joints, gravity,
 torque bounds and convention). The motion is, by default, the solved torques integrated on a fine
-uniform grid (``samples="replay"``: the model rebuilt from the saved config, CasADi loaded), or
-the result's own samples (``samples="result"``: nothing rebuilt, CasADi never imported).
+uniform grid (``samples="replay"``), saved with the result at solve time (:mod:`kickocp.replay`):
+read as saved, CasADi never imported; the model is rebuilt from the saved config only for another
+spacing (``max_step``) or a result saved without it. Or the motion is the result's own samples
+(``samples="result"``: nothing rebuilt).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from ..schema import ConfigError
 from .coordinates import GROUND_FROM_WORLD, CoordinateMap, xyz_from_matrix
 from .files import atomic_path_write, write_storage, write_trc
 from .motion import Motion, result_motion
+from .trajectory import replayed_motion
 
 MODEL, KINEMATICS, CONTROLS, MARKERS = "leg.osim", "kinematics.mot", "controls.sto", "markers.trc"
 # Each segment hangs along -e3 of its body frame; the knee hinge (and the planar hip) is e2.
@@ -73,7 +76,19 @@ class Export:
     coordinates: np.ndarray  # OpenSim coordinates on the motion's grid
     speeds: np.ndarray
     forces: np.ndarray  # generalized forces conjugate to the speeds (= the actuators' controls)
-    coordinate_map: CoordinateMap
+    coordinate_map: CoordinateMap  # from the result's geometry (no CasADi)
+    result: Result | None = None
+
+    @property
+    def model_map(self) -> CoordinateMap:
+        """The coordinate map on the result's leg rebuilt from its config (CasADi): what the
+        checks against the model need (:mod:`.checks`), built on first use."""
+        if self.coordinate_map.model is None:
+            from ..replay import model_of
+
+            rotor = next((kind for _, kind, _ in self.coordinate_map.joints if kind != "pin"), "gimbal")
+            self.coordinate_map = CoordinateMap(model_of(self.result), rotor_joint=rotor)
+        return self.coordinate_map
 
 
 def actuator_name(coordinate: str) -> str:
@@ -162,25 +177,14 @@ def write_model(spec: dict, path) -> Path:
     return atomic_path_write(Path(path), lambda tmp: run_worker("build", **{**spec, "path": str(tmp)}))
 
 
-def _replayed(result: Result, max_step, rotor_joint) -> tuple[Motion, CoordinateMap]:
-    """The solved torques integrated on a fine uniform grid: the model rebuilt from the saved
-    config (CasADi)."""
-    from ..kicks import build_model
-    from ..spec import as_spec
-    from .trajectory import uniform_motion
-
-    model = build_model(as_spec(result.config))
-    return uniform_motion(result, model, max_step), CoordinateMap(model, rotor_joint=rotor_joint)
-
-
 def to_opensim(result: Result, directory, max_step: float | None = None, rotor_joint: str = "gimbal",
                samples: str = "replay") -> Export:
     """Write the four files of ``result`` into ``directory`` (each atomically) and return what
     was written with the arrays behind it. ``max_step``: the largest sample spacing (default
-    :func:`~.trajectory.default_spacing`: 0.002, or finer for kicks shorter than 2);
+    :func:`kickocp.replay.default_spacing`: 0.002, or finer for kicks shorter than 2);
     ``rotor_joint``: how the roundhouse hip is exported (:data:`~.coordinates.ROTOR_JOINTS`);
-    ``samples``: ``"replay"`` the torques integrated on that grid (the model rebuilt, CasADi),
-    ``"result"`` the result's own samples (:func:`~.motion.result_motion`: the result alone)."""
+    ``samples``: ``"replay"`` the torques integrated on that grid (:func:`~.trajectory.replayed_motion`:
+    as saved, or the model rebuilt), ``"result"`` the result's own samples (:func:`~.motion.result_motion`)."""
     if samples not in SAMPLES:
         raise ConfigError(f"export: samples must be one of {', '.join(map(repr, SAMPLES))} (got {samples!r})")
     if samples == "result" and max_step is not None:
@@ -191,12 +195,13 @@ def to_opensim(result: Result, directory, max_step: float | None = None, rotor_j
         raise ConfigError(f"export: the result of {result.summary.get('problem', '?')} has no leg geometry to export")
     if not np.all(np.isfinite(result["state"])):
         raise ConfigError("export: the result has non-finite states (a diverged iterate): nothing to export")
-    if samples == "replay":
-        motion, cmap = _replayed(result, max_step, rotor_joint)
-    else:
-        motion, cmap = result_motion(result), CoordinateMap(rotor_joint=rotor_joint, geometry=result.geometry)
+    motion = replayed_motion(result, max_step) if samples == "replay" else result_motion(result)
+    cmap = CoordinateMap(rotor_joint=rotor_joint, geometry=result.geometry)
     coords, speeds = cmap.to_opensim(motion.state, motion.velocity)
-    forces = cmap.generalized_forces(motion.state, motion.control)
+    if motion.generalized_force is not None:  # the model's own, saved with the replay
+        forces = cmap.opensim_forces(motion.state, motion.generalized_force)
+    else:
+        forces = cmap.generalized_forces(motion.state, motion.control)
     for (name, kind, names), start in zip(cmap.joints, np.cumsum([0] + [len(j[2]) for j in cmap.joints])):
         if kind != "pin" and np.min(np.abs(np.cos(coords[:, start + 1]))) < GIMBAL_LOCK:
             raise ConfigError(f"export: the {name} passes within {GIMBAL_LOCK:g} of the X-Y-Z angles' singularity "
@@ -211,4 +216,4 @@ def to_opensim(result: Result, directory, max_step: float | None = None, rotor_j
         "markers": write_trc(directory / MARKERS, motion.t,
                              {"knee": motion.knee @ GROUND_FROM_WORLD.T, "toe": motion.toe @ GROUND_FROM_WORLD.T}),
     }
-    return Export(directory, files, motion, coords, speeds, forces, cmap)
+    return Export(directory, files, motion, coords, speeds, forces, cmap, result)

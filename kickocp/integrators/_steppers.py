@@ -59,6 +59,24 @@ class OneStepMethod(Stepper):
         return ca.Function(f"{self.name}_step", [z, t, dt, p], list(self.step_expression(z, t, dt, p, effort)),
                            ["z", "t", "dt", "p"], ["zf", "residual"])
 
+    def steps(self, z0, times, dts, ps) -> np.ndarray | None:
+        """The states after each of the steps from ``z0`` that start at ``times`` with lengths
+        ``dts`` and parameters ``ps`` (one column each), all in one call at the first effort:
+        step for step the states :meth:`segment` computes over the same steps (the same
+        function on the same inputs), without a round trip per segment. None when a step's
+        residual is not below ``residual_tol``: :meth:`segment` then retries its chunk with
+        more effort, which this batch cannot reproduce."""
+        times = np.asarray(times, float).reshape(1, -1)
+        try:
+            out, residual = self._step(self.efforts[0]).mapaccum(times.shape[1])(
+                np.asarray(z0, float), times, np.asarray(dts, float).reshape(1, -1), np.asarray(ps, float))
+        except RuntimeError:  # e.g. an exactly singular Newton matrix: segment() retries with more effort
+            return None
+        out, residual = np.asarray(out).T, np.asarray(residual).ravel()
+        if not (np.all(np.isfinite(out)) and np.all(np.isfinite(residual)) and np.all(residual <= self.residual_tol)):
+            return None
+        return out
+
     def segment(self, z0, t0, dt, n, p):
         states = np.asarray(z0, float).reshape(1, -1)
         p = np.asarray(p, float).ravel()
