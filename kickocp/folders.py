@@ -60,10 +60,13 @@ def digest(identity) -> str:
 
 
 def trajectory_digest(result) -> str:
-    """Digest of a result's config and arrays: what a warm start or a replay takes from it."""
+    """Digest of a result's config and arrays: what a warm start or a replay takes from it (not
+    its dense replay, derived from the rest: a result has the digest it had before it was saved
+    with one)."""
+    arrays = result.primary_arrays
     h = hashlib.sha256(json.dumps(_canonical(result.summary.get("config", {})), sort_keys=True).encode())
-    for name in sorted(result.arrays):
-        a = np.asarray(result.arrays[name])
+    for name in sorted(arrays):
+        a = np.asarray(arrays[name])
         h.update(name.encode() + str(a.dtype).encode() + str(a.shape).encode())
         h.update(np.ascontiguousarray(a).tobytes() if a.dtype.kind != "O" else repr(a.tolist()).encode())
     return h.hexdigest()[:HASH_LENGTH]

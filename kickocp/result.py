@@ -148,9 +148,9 @@ class Result:
         return self
 
     @property
-    def has_replay(self) -> bool:
-        """Whether the dense replay is at hand (:data:`REPLAY_ARRAYS`), computed or saved."""
-        return self.deferred is not None or all(name in self.arrays for name in REPLAY_ARRAYS)
+    def primary_arrays(self) -> dict[str, np.ndarray]:
+        """The arrays without the dense replay (:data:`REPLAY_ARRAYS`, derived from them)."""
+        return {name: a for name, a in self.arrays.items() if name not in REPLAY_ARRAYS}
 
     def save(self, directory, extra_files: dict | None = None) -> Path:
         """Write summary.json and trajectory.npz into a fresh folder that replaces ``directory``

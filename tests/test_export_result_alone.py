@@ -137,7 +137,13 @@ def test_the_default_export_reads_the_saved_replay_without_casadi(solved, tmp_pa
     from kickocp.export.opensim import opensim_available
     from kickocp.result import REPLAY_ARRAYS
 
-    folder = _with_replay(solved).save(tmp_path / "kick")
+    from kickocp.folders import trajectory_digest
+
+    with_replay = _with_replay(solved)
+    assert all(name in with_replay.arrays for name in REPLAY_ARRAYS)
+    # --init and --controls name their folders by the digest: the replay leaves it as it was
+    assert trajectory_digest(with_replay) == trajectory_digest(solved)
+    folder = with_replay.save(tmp_path / "kick")
     proc = subprocess.run([sys.executable, "-c", NO_CASADI_DEFAULT, str(folder), str(tmp_path / "out")],
                           capture_output=True, text=True, env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
     assert proc.returncode == 0, proc.stderr[-3000:]
