@@ -24,6 +24,9 @@ its relaxed iterate, is kept as ``ipopt_objective``).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Callable
+
 import casadi as ca
 import numpy as np
 
@@ -131,6 +134,35 @@ def check(value, threshold) -> dict:
     return {"value": value, "threshold": threshold, "pass": ok}
 
 
+@dataclass(frozen=True)
+class Check:
+    """One check a method measured on its returned solution: its name, whether it passed, and
+    the one line that says why not."""
+
+    name: str
+    passed: bool
+    reason: str = ""
+
+
+def certify(result, checks: list[Check], failure_message: Callable[[list[Check]], str]):
+    """The certify stage, one for the direct and the indirect methods (DESIGN.md: certify is a
+    stage, not a side effect of solving). ``result`` comes from a method's report stage, its
+    status the solver's own word (``"solved"`` only when it converged: necessary, never
+    sufficient); ``checks``: what the method measured on the solution it returned (the direct
+    method's :class:`Certifier`, the indirect one's ``kickocp.indirect.verification``), in its
+    order. A solved result with a failed check is failed, ``failure_message`` of the failed ones
+    saying why. Returns ``result``."""
+    failed = [c for c in checks if not c.passed]
+    s = result.summary
+    if s["status"] == "solved" and failed:
+        s["status"], s["message"] = "failed", failure_message(failed)
+    return result
+
+
+def _all_failed(failed: list[Check]) -> str:
+    return f"verification failed: {'; '.join(c.reason for c in failed)}"
+
+
 REASONS = {"max_defect": "max defect", "boundary_residual": "boundary residual", "bounds": "bound violation",
            "constraints": "constraint violation", "path_between_nodes": "path violation between nodes"}
 
@@ -152,17 +184,27 @@ def verification(verifier: Verifier, settings: dict, solution, traj, parameters,
     }
     if certificate is not None:
         checks["second_order"] = {"value": certificate.verdict, "pass": certificate.verdict != "saddle"}
-    reasons = []
+    failed = [c for c in _checks(checks, certificate) if not c.passed]
+    return {"passed": all(c["pass"] for c in checks.values()), "reason": "; ".join(c.reason for c in failed),
+            "checks": checks}
+
+
+def _checks(checks: dict, certificate=None) -> list[Check]:
+    """The certify stage's checks of a direct solve's ``verification`` block (the solver's own
+    verdict is the status already: not one of them)."""
+    out = []
     for name, c in checks.items():
-        if c["pass"] or name == "solver":
+        if name == "solver":
             continue
-        if name == "second_order":
-            reasons.append(f"a saddle point ({certificate.negative_directions} negative curvature direction"
-                           f"{'s' if certificate.negative_directions > 1 else ''}, min eigenvalue "
-                           f"{certificate.min_eigenvalue:.2e})")
+        if c["pass"]:
+            out.append(Check(name, True))
+        elif name == "second_order":
+            out.append(Check(name, False, f"a saddle point ({certificate.negative_directions} negative curvature direction"
+                                          f"{'s' if certificate.negative_directions > 1 else ''}, min eigenvalue "
+                                          f"{certificate.min_eigenvalue:.2e})"))
         else:
-            reasons.append(f"{REASONS[name]} {c['value']:.3g} > {c['threshold']:g}")
-    return {"passed": all(c["pass"] for c in checks.values()), "reason": "; ".join(reasons), "checks": checks}
+            out.append(Check(name, False, f"{REASONS[name]} {c['value']:.3g} > {c['threshold']:g}"))
+    return out
 
 
 def _safe(fn, *args) -> float:
@@ -226,7 +268,5 @@ class Certifier:
             s["second_order"] = cert.summary() if cert is not None else {"verdict": "not computed"}
         v = verification(self.verifier, settings, solution, traj, parameters, s, cert, converged, bounds, problem)
         s["verification"] = v
-        if s["status"] == "solved" and not v["passed"]:
-            s["status"], s["message"] = "failed", f"verification failed: {v['reason']}"
-        return result, cert
+        return certify(result, _checks(v["checks"], cert), _all_failed), cert
 

@@ -305,3 +305,21 @@ def test_the_cost_and_constraint_checks_follow_the_variables_and_parameters():
             worst = np.max(np.maximum(np.where(np.isfinite(lo), (lo - g) / np.maximum(1, np.abs(lo)), 0),
                                       np.where(np.isfinite(hi), (g - hi) / np.maximum(1, np.abs(hi)), 0)))
         assert verifier.constraint_violation(x_k, p_k) == max(0.0, float(worst))
+
+
+def test_the_certify_stage_fails_a_solved_result_on_a_failed_check_only():
+    """kickocp.verify.certify, the stage the direct and the indirect methods both hand their
+    results to: the solver's word is necessary (a failed result stays as it is), a failed check
+    fails a solved one with the method's message, passing checks change nothing."""
+    from kickocp.result import Result
+    from kickocp.verify import Check, certify
+
+    def result(status):
+        return Result({"status": status, "message": "solver said"})
+
+    checks = [Check("a", True), Check("b", False, "b too large"), Check("c", False, "c too small")]
+    first, joined = (lambda failed: failed[0].reason), (lambda failed: "; ".join(c.reason for c in failed))
+    assert certify(result("solved"), checks, first).summary == {"status": "failed", "message": "b too large"}
+    assert certify(result("solved"), checks, joined).summary["message"] == "b too large; c too small"
+    assert certify(result("failed"), checks, first).summary == {"status": "failed", "message": "solver said"}
+    assert certify(result("solved"), checks[:1], first).summary == {"status": "solved", "message": "solver said"}

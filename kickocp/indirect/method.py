@@ -18,7 +18,8 @@ from .conjugate import first_conjugate_time
 from .contact import pinned_bounds, with_tangential_arrival, wrong_way
 from .pmp import PMPRefused, PMPSystem, pmp_system
 from .shooting import NewtonReport, ShootingProblem, extremal_flow, newton
-from .verification import THRESHOLDS, bound_violation, verify_extremal
+from ..verify import Check, certify
+from .verification import THRESHOLDS, extremal_checks
 from .warmstart import check_interior_activity, costate_estimate, refuse_path_constraints
 
 
@@ -188,20 +189,19 @@ def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonRepor
     conjugate = (first_conjugate_time(pmp, shooting.x0, lam0, float(T), cfg.indirect.dense_points).summary()
                  if ok_integration else {"conjugate_time": None, "conjugate_test": "not computed (no extremal)"})
     nu = pmp.terminal_multipliers(x[-1], lam[-1]) if ok_integration else np.zeros(0)
-    # Newton's convergence is necessary; the checks on the returned extremal decide (:mod:`.verification`).
-    reason, checks = (verify_extremal(cfg, problem, shooting, z, t, x, u, H, conjugate["conjugate_time"],
-                                      conjugate_computed=not conjugate["conjugate_test"].startswith("not computed"))
-                      if ok_integration else ("the extremal cannot be integrated at the final iterate", {}))
+    # The report stage: Newton's word (necessary); no extremal to certify when it cannot be integrated.
     status, message = ("solved", "converged and verified") if report.converged else ("failed", report.message)
-    if status == "solved" and reason:
-        status, message = "failed", reason
-    if not ok_integration:
-        status, message = "failed", reason
+    if ok_integration:
+        checks, measured = extremal_checks(cfg, problem, shooting, z, t, x, u, H, conjugate["conjugate_time"],
+                                           conjugate_computed=not conjugate["conjugate_test"].startswith("not computed"))
+    else:
+        checks, measured = [], {}
+        status, message = "failed", "the extremal cannot be integrated at the final iterate"
     contact_multipliers = nu[len(nu) - len(contacts):] if contacts else np.zeros(0)
-    for c, k in zip(contacts, contact_multipliers):
-        if status == "solved" and c.multiplier_sign * k < -1e-9:  # KKT sign of the terminal inequality
-            status, message = "failed", f"tangential arrival of {c.name}: its multiplier {k:.3g} has the wrong sign"
-    violation = checks.get("bound_violation", 0.0)
+    checks += [Check(f"contact {c.name}", not c.multiplier_sign * k < -1e-9,  # KKT sign of the terminal inequality
+                     f"tangential arrival of {c.name}: its multiplier {k:.3g} has the wrong sign")
+               for c, k in zip(contacts, contact_multipliers)]
+    violation = measured.get("bound_violation", 0.0)
     # The end point of the shooting integration itself (the dense grid's is a second integration).
     boundary = (max(problem.initial.violation(x[0]), problem.terminal.violation(shooting.end_state(z)[: pmp.nx]))
                 if ok_integration else float("nan"))
@@ -224,7 +224,7 @@ def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonRepor
         "bound_violation": violation,
         **conjugate,
         "newton_tolerance": report.tolerance,
-        "verification": {**{k: v for k, v in checks.items() if k.startswith("verified_")}, "thresholds": dict(THRESHOLDS)},
+        "verification": {**{k: v for k, v in measured.items() if k.startswith("verified_")}, "thresholds": dict(THRESHOLDS)},
         **({"max_unit_norm_error": max(pmp.space.unit_norm_error(x), pmp.space.unit_norm_error(shooting.end_state(z)[: pmp.nx]))}
            if problem.rotor_blocks and ok_integration else {}),
         "shooting_segments": shooting.layout.segments,
@@ -252,7 +252,8 @@ def indirect_result(cfg, problem, shooting: ShootingProblem, report: NewtonRepor
         est = costate_estimate(direct, problem.rotor_blocks)
         arrays.update({"direct:t": np.asarray(direct["t"]), "direct:state": np.asarray(direct["state"]),
                        "direct:costate_nodes": est.nodes})
-    return Result(summary, arrays)
+    # the certify stage the direct method's results pass through too: the first failed check says why
+    return certify(Result(summary, arrays), checks, lambda failed: failed[0].reason)
 
 
 __all__ = ["PMPRefused", "solve_indirect"]

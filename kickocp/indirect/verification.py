@@ -25,6 +25,7 @@ import numpy as np
 
 from ..problem import OptimalControlProblem
 from ..spec import as_spec
+from ..verify import Check
 from .shooting import MAX_TOLERANCE, ShootingProblem, extremal_flow
 
 THRESHOLDS = {
@@ -66,7 +67,16 @@ def bound_violation(problem: OptimalControlProblem, t, x, u) -> tuple[float, str
 
 def verify_extremal(cfg, problem: OptimalControlProblem, shooting: ShootingProblem, z, t, x, u, H,
                     conjugate_time, thresholds=None, conjugate_computed: bool = True) -> tuple[str | None, dict]:
-    """``(reason or None, measured values)``: the first check the extremal fails, in one line.
+    """``(reason or None, measured values)``: the first check the extremal fails, in one line."""
+    checks, values = extremal_checks(cfg, problem, shooting, z, t, x, u, H, conjugate_time, thresholds,
+                                     conjugate_computed)
+    return next((c.reason for c in checks if not c.passed), None), values
+
+
+def extremal_checks(cfg, problem: OptimalControlProblem, shooting: ShootingProblem, z, t, x, u, H,
+                    conjugate_time, thresholds=None, conjugate_computed: bool = True) -> tuple[list[Check], dict]:
+    """``(checks, measured values)``: the extremal's checks for the certify stage
+    (:func:`kickocp.verify.certify`), in order, each with its one-line reason.
     ``conjugate_computed=False`` (the Jacobi fields overflowed) fails too: no test, no claim."""
     th = {**THRESHOLDS, **(thresholds or {})}
     try:
@@ -79,14 +89,14 @@ def verify_extremal(cfg, problem: OptimalControlProblem, shooting: ShootingProbl
     values = {"verified_shooting_residual": residual, "verified_boundary_residual": float(boundary),
               "max_hamiltonian": float(np.max(np.abs(H))), "bound_violation": violation}
     checks = [
-        (not residual <= th["shooting_residual"],
+        ("shooting_residual", not residual <= th["shooting_residual"],
          f"the shooting residual re-evaluated by an independent integration is {residual:.2g} > {th['shooting_residual']:g}"),
-        (not boundary <= th["boundary_residual"], f"boundary residual {boundary:.2g} > {th['boundary_residual']:g}"),
-        (not values["max_hamiltonian"] <= th["max_hamiltonian"],
+        ("boundary_residual", not boundary <= th["boundary_residual"], f"boundary residual {boundary:.2g} > {th['boundary_residual']:g}"),
+        ("max_hamiltonian", not values["max_hamiltonian"] <= th["max_hamiltonian"],
          f"max |H| {values['max_hamiltonian']:.2g} > {th['max_hamiltonian']:g} along the extremal"),
-        (violation > th["bound_violation"], f"the extremal violates {what} by {violation:.2e} inside (0, t1)"),
-        (not conjugate_computed, "the Jacobi fields cannot be integrated along the extremal (no conjugate-point test)"),
-        (conjugate_time is not None,
+        ("bound_violation", violation > th["bound_violation"], f"the extremal violates {what} by {violation:.2e} inside (0, t1)"),
+        ("conjugate_test", not conjugate_computed, "the Jacobi fields cannot be integrated along the extremal (no conjugate-point test)"),
+        ("conjugate_point", conjugate_time is not None,
          f"conjugate point at t = {conjugate_time or 0.0:.6g} inside (0, t1): the extremal is not a local minimum"),
     ]
-    return next((reason for failed, reason in checks if failed), None), values
+    return [Check(name, not failed, reason if failed else "") for name, failed, reason in checks], values
