@@ -33,7 +33,7 @@ _LAZY = {
     "ConfigError": "kickocp.schema",
     "apply_override": "kickocp.config", "load_config": "kickocp.config", "resolve": "kickocp.config",
     "build_spec": "kickocp.config", "RunSpec": "kickocp.spec",
-    "Result": "kickocp.result", "load": "kickocp.result",
+    "Result": "kickocp.result",
     "sweep": "kickocp.studies",
     "replan": "kickocp.replan",
 }
@@ -50,6 +50,20 @@ def solve(config=None, init=None, problem=None, guess=None, progress: bool = Fal
     from .methods import solve as solve_by_method
 
     return solve_by_method(build_spec(config), init=init, problem=problem, guess=guess, progress=progress)
+
+
+def load(directory):
+    """The result saved in the folder ``directory`` (:meth:`Result.save`). A result of the
+    previous layout is completed from its saved config (kickocp.legacy: that path alone imports
+    the mechanics); a damaged folder raises ``kickocp.result.ResultFileError``."""
+    from .result import load as load_result
+
+    def upgrade(result):
+        from .legacy import upgrade
+
+        return upgrade(result)
+
+    return load_result(directory, upgrade)
 
 
 def _direct_solver():

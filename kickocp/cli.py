@@ -116,8 +116,13 @@ def _resolve_config(args):
 def _load_result(path, flag):
     from .result import load
 
+    def upgrade(result):  # a result of the previous layout: its config parsed here (CasADi then)
+        from .legacy import upgrade
+
+        return upgrade(result)
+
     try:
-        return load(path)
+        return load(path, upgrade)
     except (FileNotFoundError, KeyError, ValueError, OSError) as exc:
         raise _BadInput(f"cannot use {flag} {path}: {exc}") from None
 

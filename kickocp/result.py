@@ -3,9 +3,9 @@
 A result describes itself: summary.json carries ``schema_version`` (:data:`SCHEMA_VERSION`;
 the file's layout is the JSON Schema shipped beside this module, :data:`SCHEMA_FILE`) and a
 ``geometry`` block written at solve time (:mod:`kickocp.kicks.geometry`), so the views and the
-export read a result alone. Nothing here imports CasADi or the config: only a result of the
-previous layout (no ``schema_version``) is completed from its saved config, which builds its
-problem (:func:`upgrade`).
+export read a result alone. Nothing here imports CasADi or the config: a result of the
+previous layout (no ``schema_version``) is completed from its saved config at the edge
+(:mod:`kickocp.legacy`), which builds its problem.
 """
 
 from __future__ import annotations
@@ -197,8 +197,10 @@ NDIM = {"t": 1, "t_control": 1, "state": 2, "control": 2, "hamiltonian": 2, "vel
         "foot_position": 2, "replay_node_indices": 1, "replay_t": 1, **{name: 2 for name in REPLAY_ARRAYS[1:-1]}}
 
 
-def load(directory) -> Result:
-    """Load a result written by :meth:`Result.save`; a damaged folder raises :class:`ResultFileError`."""
+def load(directory, upgrade: Callable[[Result], Result] | None = None) -> Result:
+    """Load a result written by :meth:`Result.save`; a damaged folder raises :class:`ResultFileError`.
+    A result of the previous layout (no ``schema_version``) is completed by ``upgrade`` (the edge's,
+    :func:`kickocp.legacy.upgrade`, which rebuilds its problem from its saved config), or refused."""
     directory = Path(directory)
     summary_path = directory / SUMMARY
     if not summary_path.is_file():
@@ -234,38 +236,18 @@ def load(directory) -> Result:
         raise ResultFileError(f"{summary_path}: schema_version {version!r} is not one this kickocp {_version()} reads "
                               f"(1 to {SCHEMA_VERSION}): written by a newer kickocp?"[:200])
     result = Result(_unjson(summary), arrays)
-    return upgrade(result) if version < SCHEMA_VERSION else result
+    if version == SCHEMA_VERSION:
+        return result
+    if upgrade is None:
+        raise ResultFileError(f"{summary_path}: a result of the previous layout (schema_version {version}): "
+                              "load it with kickocp.load or the command line, which complete it from its config")
+    return upgrade(result)
 
 
 def _version() -> str:
     from ._version import __version__
 
     return __version__
-
-
-def upgrade(result: Result) -> Result:
-    """A result of the previous layout (schema_version 1) in this one: its config's legacy keys of
-    other problems dropped, and what it did not store derived from its problem, rebuilt from that
-    config (this path alone imports the mechanics): the geometry, and the outputs added since
-    (the planar kick's Eq. 3.1 lift). A config that no longer builds is refused in one line."""
-    from .config import ConfigError, from_saved, resolve
-    from .kicks import build_problem
-
-    summary = dict(result.summary)
-    summary["config"] = from_saved(summary["config"])  # earlier layouts' keys of other problems dropped
-    try:
-        problem = build_problem(resolve(summary["config"]))
-    except ConfigError as exc:
-        raise ResultFileError(f"a result of the previous layout whose config no longer builds ({exc})") from None
-    summary["geometry"] = problem.geometry
-    arrays = dict(result.arrays)
-    if "state" in arrays and np.asarray(arrays["state"]).ndim == 2:
-        state = np.asarray(arrays["state"], float)
-        for name, fn in problem.outputs.items():
-            if name not in arrays and state.shape[1] == fn.size1_in(0):
-                arrays[name] = np.asarray(fn.map(len(state))(state.T)).T
-    summary["schema_version"] = SCHEMA_VERSION
-    return Result(summary, arrays)
 
 
 def distinct_optima(entries: list[dict], rel: float = 1e-6) -> list[dict]:

@@ -83,7 +83,7 @@ def _old_layout(folder, legacy: dict):
     summary = json.loads(path.read_text())
     for section, values in legacy.items():
         summary["config"].setdefault(section, {}).update(values)
-    for key in ("schema_version", "geometry"):  # neither existed then (kickocp.result.upgrade)
+    for key in ("schema_version", "geometry"):  # neither existed then (kickocp.legacy.upgrade)
         summary.pop(key, None)
     path.write_text(json.dumps(summary))
 

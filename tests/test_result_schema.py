@@ -71,7 +71,10 @@ def _as_previous_layout(folder: Path, to: Path) -> Path:
 
 
 def test_a_result_of_the_previous_layout_is_completed_from_its_config(planar_dir, planar_result, tmp_path):
-    old = load(_as_previous_layout(Path(planar_dir), tmp_path / "old"))
+    folder = _as_previous_layout(Path(planar_dir), tmp_path / "old")
+    with pytest.raises(ResultFileError, match="previous layout"):  # below the edge: refused in one line
+        load(folder)
+    old = kickocp.load(folder)  # the API (and the command line) complete it from its config
     assert old.summary["schema_version"] == SCHEMA_VERSION
     assert old.geometry == planar_result.geometry
     for name in ("eq3_1_knee_position", "eq3_1_foot_position"):

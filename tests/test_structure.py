@@ -40,7 +40,7 @@ LAYERS = [
     ("studies", ["kickocp.studies"]),                  # sweeps and multi-starts on Dask (drives the solvers, draws with viz)
     ("export", ["kickocp.export"]),                    # results to other tools (OpenSim)
     ("replan", ["kickocp.replan"]),                    # closed-loop re-planning at a moving target (drives solvers, studies, viz)
-    ("cli", ["kickocp.cli", "kickocp.__main__"]),
+    ("cli", ["kickocp.cli", "kickocp.__main__", "kickocp.legacy"]),  # legacy: results of the previous layout, their config parsed
     ("api", ["kickocp"]),                              # the package's __init__: the public API
 ]
 MAX_LINES = 500
@@ -161,9 +161,8 @@ def test_the_method_registry_is_the_configs_choice():
 # them takes the spec. CONFIG_READERS is DEBT, NOT A PASS: the modules that still import
 # kickocp.config, each with why; it only shrinks (a module that stops importing the config must
 # leave it: test_the_config_readers_list_is_current), and a new reader cannot join silently.
-CONFIG_EDGE = ("kickocp.cli", "kickocp.studies.cli", "kickocp.replan.run", "kickocp")  # the command line (its sweep subcommand too) and the API (kickocp.replan takes a TOML path too)
+CONFIG_EDGE = ("kickocp.cli", "kickocp.legacy", "kickocp.studies.cli", "kickocp.replan.run", "kickocp")  # the command line (its sweep subcommand too) and the API (kickocp.replan takes a TOML path too)
 CONFIG_READERS = {
-    "kickocp.result": "upgrade(): a result of the previous layout is completed from its saved config",
     "kickocp.starts": "the torus map moves a spec to the planar kick (for_problem): a dict from below the edge (a study worker's point) gets the edge's checks for it",
     "kickocp.studies.engine": "each study point is a config",
     "kickocp.studies.grid": "grid keys are config keys",

@@ -59,7 +59,7 @@ class LegTrack:
 
 def geometry(result) -> dict:
     """The result's ``geometry`` block (written at solve time, or derived on loading a result of
-    the previous layout: kickocp.result.upgrade); a result without one cannot be drawn."""
+    the previous layout: kickocp.legacy.upgrade); a result without one cannot be drawn."""
     g = result.summary.get("geometry")
     if not g:
         raise ValueError(f"the result of {result.summary.get('problem', '?')} has no geometry block: nothing to draw")
