@@ -179,7 +179,6 @@ DICT_READERS = {
     "kickocp.kicks.athlete_guess": "the athlete families' guess (the athlete engineer's)",
     "kickocp.kicks.athlete_limits": "the athlete families' strength limits (the athlete engineer's)",
     "kickocp.kicks.athlete_reach": "the athlete families' reach check (the athlete engineer's)",
-    "kickocp.kicks.geometry": "the athlete kicks' geometry (athlete and kick sections)",
     "kickocp.replan.episode": "the re-planning loop reads its [replan] section (the replan engineer's)",
     "kickocp.replan.figure": "the re-planning figure (the replan engineer's)",
     "kickocp.replan.loop": "the re-planning loop (the replan engineer's)",

@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 
 from ..models.segments import leg_segments
+from ..spec import as_spec
 
 FRAMES = {
     "world": "e3 up, the hip at the origin",
@@ -111,23 +112,23 @@ def leg_geometry(model, *, si: bool, control_bounds=None, strike_configuration=N
     }
 
 
-def athlete_geometry(cfg: dict, model, joints, limits, control_bounds) -> dict:
+def athlete_geometry(spec, model, joints, limits, control_bounds) -> dict:
     """An athlete kick's block: SI units, the toe target, the pointed foot (de Leva's foot length
     along the limb, a square section of side s with the foot's axial inertia, ``I3 = m s²/6``;
     the limbs' radii are sized the same way, ``I3 = m r²/2``), and the strength limits."""
     from ..models.anthropometry import de_leva_segment
 
-    a, k = cfg["athlete"], cfg["kick"]
+    a, k = as_spec(spec).athlete, as_spec(spec).kick
     overrides = {key: a[f"foot_{key}"] for key in ("length", "mass", "com_fraction", "radii") if a.get(f"foot_{key}")}
-    foot = de_leva_segment(a["sex"], "foot", a["stature"], a["mass"], overrides)
-    direction = np.asarray(k["strike_direction"], float) if k["strike_direction"] else None
+    foot = de_leva_segment(a.sex, "foot", a.stature, a.mass, overrides)
+    direction = np.asarray(k.strike_direction, float) if k.strike_direction else None
 
     def limit(name):
         lim = limits[name]
         return {"name": name, "T0": float(lim.T0), "omega_max": float(lim.omega_max), "isometric": bool(lim.isometric),
                 "velocity": bool(lim.velocity)}
 
-    return leg_geometry(model, si=True, control_bounds=control_bounds, strike_point=list(k["target"]),
+    return leg_geometry(model, si=True, control_bounds=control_bounds, strike_point=list(k.target),
                         foot=(float(foot.length), float(np.sqrt(6 * foot.inertia[2] / foot.mass))),
                         limits=[{"name": j.name, "control": j.control, "velocity": j.velocity, "positive": limit(j.positive),
                                  "negative": limit(j.negative)} for j in joints],
