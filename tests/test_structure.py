@@ -161,12 +161,14 @@ def test_the_method_registry_is_the_configs_choice():
 # them takes the spec. CONFIG_READERS is DEBT, NOT A PASS: the modules that still import
 # kickocp.config, each with why; it only shrinks (a module that stops importing the config must
 # leave it: test_the_config_readers_list_is_current), and a new reader cannot join silently.
-CONFIG_EDGE = ("kickocp.cli", "kickocp.legacy", "kickocp.studies.cli", "kickocp.replan.run", "kickocp")  # the command line (its sweep subcommand too) and the API (kickocp.replan takes a TOML path too)
+CONFIG_EDGE = ("kickocp.cli", "kickocp.legacy", "kickocp.studies.cli", "kickocp.studies.plan", "kickocp.studies.grid",
+               "kickocp.replan.run", "kickocp")
+# The edge: the command line (its sweep subcommand too), the API (kickocp.replan takes a TOML path
+# too), the results of the previous layout (kickocp.legacy: their saved config parsed), and a
+# study's plan (kickocp.studies.plan.prepare with .grid: the config, [sweep] and --vary parsed once
+# into every point's resolved config, whose hash names its folder; the engine takes the plan).
 CONFIG_READERS = {
     "kickocp.starts": "the torus map moves a spec to the planar kick (for_problem): a dict from below the edge (a study worker's point) gets the edge's checks for it",
-    "kickocp.studies.engine": "each study point is a config",
-    "kickocp.studies.grid": "grid keys are config keys",
-    "kickocp.studies.plan": "point configs and their hashes",
 }
 # Below the edge a module reads the run spec's attributes (spec.method.N), not config dict keys
 # (cfg["method"]["N"]: a spec's transitional dict view, or a resolved dict). DICT_READERS is DEBT,
@@ -185,8 +187,6 @@ DICT_READERS = {
     "kickocp.replan.setup": "the re-planning set-up keeps the resolved dict (the replan engineer's)",
     "kickocp.replan.study": "re-planning studies (the replan engineer's)",
     "kickocp.replan.targets": "the target paths (the replan engineer's)",
-    "kickocp.studies.engine": "study points are config dicts (their hashes name the folders)",
-    "kickocp.studies.plan": "study points are config dicts (their hashes name the folders)",
 }
 DICT_EDGE = (*CONFIG_EDGE, "kickocp.config")
 

@@ -15,10 +15,10 @@ import os
 import time
 from pathlib import Path
 
-from ..config import ConfigError, resolve
 from ..result import load
+from ..schema import ConfigError
 from . import table
-from .plan import Point, forest_of, grid_of, plan_points, study_base
+from .plan import Point, prepare
 from .progress import StudyProgress
 from .worker import load_start, prebuild, run_chain, run_start
 
@@ -109,36 +109,16 @@ def sweep(config: dict, vary: dict | None = None, out=None, *, workers: int | No
     ``study.json``); a second run with the same folder skips the points already solved. ``client``
     runs on an existing ``distributed.Client`` (it is left open).
     """
-    cfg = resolve(config)
-    sw = dict(cfg["sweep"])
-    for name, value in (("workers", workers), ("scheduler", scheduler), ("starts", starts), ("seed", seed), ("roots", roots)):
-        if value is not None:
-            sw[name] = value
-    sw = resolve({"sweep": sw})["sweep"]  # the overrides validated like the section
-    if isinstance(vary, dict):
-        from .grid import parse_values
-
-        vary = {k: parse_values(k, v, cfg["problem"]) for k, v in vary.items()}
-    grid = grid_of(sw, vary, cfg["problem"])
-    if not grid.keys:
-        raise ConfigError("nothing to vary: give --vary SECTION.KEY=VALUES or a [sweep] vary table")
-    base = study_base(cfg)
-    if sw["starts"]:
-        from .grid import choose_roots
-
-        choose_roots(grid, sw["roots"])  # checked alike
-        if base["problem"] != "roundhouse_kick":
-            raise ConfigError("--starts applies to the roundhouse kick only (kickocp.starts)")
-    points = plan_points(base, grid, sw["starts"], sw["seed"])
-    roots, parent = forest_of(grid, sw["roots"], points)
+    plan = prepare(config, vary, workers=workers, scheduler=scheduler, starts=starts, seed=seed, roots=roots)
+    grid, points, roots, parent, sw = plan.grid, plan.points, plan.roots, plan.parent, plan.sweep
     folder = Path(out) if out is not None else Path("results") / "study"
     folder.mkdir(parents=True, exist_ok=True)
     info = {"keys": list(grid.keys), "shape": list(grid.shape) if grid.shape else None, "points": len(points),
             "grid_points": [list(p) for p in grid.points], "roots": roots, "parent": parent,
-            "starts": sw["starts"], "seed": sw["seed"], "scheduler": sw["scheduler"] or "local", "state": "running"}
+            "starts": sw.starts, "seed": sw.seed, "scheduler": sw.scheduler or "local", "state": "running"}
     own = client is None
     if own:
-        client, cluster = open_client(sw["scheduler"], sw["workers"])
+        client, cluster = open_client(sw.scheduler, sw.workers)
     else:
         cluster = None
     try:

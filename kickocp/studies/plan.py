@@ -1,6 +1,9 @@
 """A study planned before it runs: the points' configs, their hashes, and what needs a build.
 
-A point's config is the study's config with the point's values; its hash (of the resolved
+This is the study's part of the edge (with :mod:`.grid`): :func:`prepare` parses the study's
+config, its ``[sweep]`` overrides and ``--vary`` values once, into every point's resolved config,
+before anything runs; the engine below takes the plan. A point's config is the study's config
+with the point's values; its hash (of the resolved
 config) names its result folder and lets a rerun skip it. The *structure* of a point is what a
 :class:`kickocp.DirectSolver` is built for: the point's config with the varied keys that a
 re-solve can change (the problem's parameters, e.g. ``cost.a``; the ``bounds`` and ``path``
@@ -16,6 +19,7 @@ import json
 from dataclasses import dataclass
 
 from ..config import ConfigError, resolve, schema_for, with_values
+from ..spec import Section, as_section
 from .grid import Grid, choose_roots, continuation_forest, parse_values
 
 RESOLVED_BY_BOUNDS = ("bounds", "path")  # DirectSolver takes these sections as new NLP bounds
@@ -116,3 +120,38 @@ def forest_of(grid: Grid, roots: int, points: list[Point] | None = None) -> tupl
     """The continuation forest; its edges stay within one problem structure (points in grid order)."""
     group = [p.structure_key for p in points] if points and points[0].start_index is None else None
     return continuation_forest(grid, choose_roots(grid, roots), group)
+
+
+@dataclass
+class Plan:
+    """A study, parsed and planned: its grid, points, continuation forest and ``[sweep]`` section."""
+
+    grid: Grid
+    points: list[Point]
+    roots: list[int]
+    parent: list[int | None]
+    sweep: Section
+
+
+def prepare(config, vary: dict | None = None, **overrides) -> Plan:
+    """The plan of a study of ``config`` (a config dict, resolved or not, or a run spec) over
+    ``vary`` (``{"cost.a": [0.5, 1.0], ...}`` or ``--vary`` strings; default: the config's
+    ``[sweep]`` section); ``overrides`` (``workers``, ``scheduler``, ``starts``, ``seed``,
+    ``roots``; None: the section's) checked like the section. Bad input: one ConfigError."""
+    cfg = resolve(config)
+    sw = dict(cfg["sweep"])
+    sw.update({name: value for name, value in overrides.items() if value is not None})
+    sw = as_section("sweep", resolve({"sweep": sw})["sweep"])  # the overrides validated like the section
+    if isinstance(vary, dict):
+        vary = {k: parse_values(k, v, cfg["problem"]) for k, v in vary.items()}
+    grid = grid_of(sw.to_dict(), vary, cfg["problem"])
+    if not grid.keys:
+        raise ConfigError("nothing to vary: give --vary SECTION.KEY=VALUES or a [sweep] vary table")
+    base = study_base(cfg)
+    if sw.starts:
+        choose_roots(grid, sw.roots)  # checked alike
+        if base["problem"] != "roundhouse_kick":
+            raise ConfigError("--starts applies to the roundhouse kick only (kickocp.starts)")
+    points = plan_points(base, grid, sw.starts, sw.seed)
+    roots, parent = forest_of(grid, sw.roots, points)
+    return Plan(grid, points, roots, parent, sw)
