@@ -154,14 +154,14 @@ class RunSpec:
             raise AttributeError(f"a {self.problem} run spec has no section {name!r} "
                                  f"(its sections: {', '.join(sections)})") from None
 
-    def __getstate__(self):  # pickled for worker processes (Dask): the validator stays behind
-        return {"problem": self.problem, "sections": self.to_dict()}
+    def __getstate__(self):  # pickled for worker processes (Dask), with the validator (kickocp.config's pickles by name)
+        return {"problem": self.problem, "sections": self.to_dict(), "validator": self.validator}
 
     def __setstate__(self, state):
         spec = RunSpec.from_resolved(state["sections"])
         object.__setattr__(self, "problem", spec.problem)
         object.__setattr__(self, "sections", spec.sections)
-        object.__setattr__(self, "validator", None)
+        object.__setattr__(self, "validator", state.get("validator"))
 
     def __deepcopy__(self, memo):
         return self  # frozen all the way down

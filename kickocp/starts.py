@@ -27,10 +27,9 @@ def planar_config(cfg: RunSpec) -> RunSpec:
     """The planar front kick with the roundhouse spec's parameters, cost, bounds and method
     (a spec from the edge, kickocp.config.build_spec: moving it to another family needs its checks)."""
     cfg = as_spec(cfg)
-    if cfg.validator is None:  # a dict from below the edge (a study worker's point, a script): the edge's checks
-        from .config import build_spec
-
-        cfg = build_spec(cfg)
+    if cfg.validator is None:
+        raise ConfigError("the torus guess moves the run to the planar kick, which needs the run spec from the edge "
+                          "(kickocp.build_spec(config)), not a config dict")
     # The planar kick has its own end pose (Eq. 3.1 maps it onto the target) and no thigh twist.
     planar = cfg.for_problem("planar_front_kick", drop_own=True)
     # The coarse start is tuned per kick (the roundhouse config's 15 costs the planar kick time).

@@ -112,8 +112,9 @@ def roundhouse_case(N: int) -> dict:
     cfg = kickocp.load_config(ROOT / "configs" / "roundhouse_kick.toml")
     cfg["verify"].update(BENCH_VERIFY)
     cfg["method"].update(name="ms", N=N)
+    spec = kickocp.build_spec(cfg)  # the torus guess moves the run spec to the planar kick (the edge's checks)
     t = time.perf_counter()
-    guess, _ = torus_guess(cfg)
+    guess, _ = torus_guess(spec)
     planar_time = time.perf_counter() - t
     r = kickocp.solve(cfg, guess=guess)
     s = r.summary

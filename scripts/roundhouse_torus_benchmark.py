@@ -12,7 +12,7 @@ from __future__ import annotations
 import copy
 import time
 
-from kickocp import load_config
+from kickocp import build_spec, load_config
 from kickocp.kicks import build_problem
 from kickocp.methods import solve
 from kickocp.starts import torus_guess
@@ -43,7 +43,7 @@ def main():
         cfg = merged(base, change)
         default = solve(cfg)
         t0 = time.perf_counter()
-        guess, planar = torus_guess(cfg)
+        guess, planar = torus_guess(build_spec(cfg))
         planar_time = time.perf_counter() - t0
         torus = solve(cfg, problem=build_problem(cfg), guess=guess)
         for label, r, extra in (("lift (default)", default, ""), ("torus", torus, f" + {planar_time:.1f} planar")):

@@ -302,12 +302,12 @@ def test_the_in_plane_roundhouse_saddle_is_counted_by_the_inertia():
     """The embedded planar kick (test_roundhouse_solve): a saddle. The structured count at
     σ = -tol gives the dense method's number of negative directions; the verdict and the
     escape direction come from the dense method."""
-    from kickocp.config import resolve
+    from kickocp.config import build_spec, resolve
     from kickocp.starts import torus_guess
 
     cfg = resolve({"problem": "roundhouse_kick", "target": {"hip_axis": [0.0, 1.0, 0.0], "hip_angle": math.pi / 2},
                    "verify": {"max_escapes": 0}})
-    guess, _ = torus_guess(cfg)
+    guess, _ = torus_guess(build_spec(cfg))
     solver = DirectSolver(cfg, guess=guess, resolvable=False)
     solver.solve()
     cert, oracle = _compare(solver, "dense")

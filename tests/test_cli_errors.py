@@ -95,11 +95,11 @@ def test_failed_planar_solve_behind_the_torus_guess_is_one_line_exit_1(capsys, t
 
 
 def test_torus_guess_failure_carries_the_failed_planar_solve():
-    from kickocp.config import resolve
+    from kickocp.config import build_spec
     from kickocp.starts import GuessFailed, torus_guess
 
     with pytest.raises(GuessFailed) as failure:
-        torus_guess(resolve({"problem": "roundhouse_kick", "solver": {"max_iter": 1}}))
+        torus_guess(build_spec({"problem": "roundhouse_kick", "solver": {"max_iter": 1}}))
     assert failure.value.result.status == "failed" and failure.value.result.summary["problem"] == "planar_front_kick"
 
 

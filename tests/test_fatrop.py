@@ -123,7 +123,7 @@ def test_fatrop_on_the_roundhouse_kick_matches_ipopt():
 
     cfg = kickocp.load_config("configs/roundhouse_kick.toml")
     cfg["method"].update(name="ms", N=12)
-    guess, _ = torus_guess(cfg)
+    guess, _ = torus_guess(kickocp.build_spec(cfg))
     ipopt = kickocp.solve(cfg, guess=guess)
     cfg["solver"]["name"] = "fatrop"
     fatrop = kickocp.solve(cfg, guess=guess)

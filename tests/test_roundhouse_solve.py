@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from kickocp import load, resolve
+from kickocp import build_spec, load, resolve
 from kickocp.cli import main
 from kickocp.kicks import build_problem
 from kickocp.methods import solve
@@ -84,7 +84,7 @@ def test_planar_restriction_in_the_nlp_and_the_cheaper_out_of_plane_kick():
     a cheaper kick that leaves the plane (the thesis's §2.3.1 hypothesis does not hold)."""
     # No saddle escape here: the embedded critical point itself is under test.
     cfg = resolve({"problem": "roundhouse_kick", "target": PLANAR_TARGET, "verify": {"max_escapes": 0}})
-    guess, planar = torus_guess(cfg)  # with this target, Eq. 3.1 is the plain embedding
+    guess, planar = torus_guess(build_spec(cfg))  # with this target, Eq. 3.1 is the plain embedding
     assert planar.solved
     embedded = solve(cfg, problem=build_problem(cfg), guess=guess)
     # The embedding is a critical point but not a minimum (below): Ipopt reaches it only to its
@@ -109,7 +109,7 @@ def test_planar_restriction_in_the_multiple_shooting_nlp():
     inequality included. The embedding is exact at any N: N = 30 (half the config's) keeps it cheap."""
     cfg = resolve({"problem": "roundhouse_kick", "target": PLANAR_TARGET, "method": {"name": "ms", "N": 30},
                    "verify": {"max_escapes": 0}})  # the embedded critical point itself, not escaped from
-    guess, planar = torus_guess(cfg)
+    guess, planar = torus_guess(build_spec(cfg))
     assert planar.solved and planar.summary["method"] == "ms"
     embedded = solve(cfg, problem=build_problem(cfg), guess=guess)
     assert "RKMK4" in embedded.summary["method_description"]  # the group-preserving transcription
@@ -127,7 +127,7 @@ def test_planar_restriction_in_the_multiple_shooting_nlp():
 @pytest.mark.slow
 def test_multistart_lists_distinct_optima():
     cfg = resolve({"problem": "roundhouse_kick", "method": {"N": 30}})
-    result = multistart(cfg, 2)
+    result = multistart(build_spec(cfg), 2)
     assert [s["start"] for s in result.summary["starts"]] == ["torus", "lift"]
     optima = result.summary["local_optima"]
     cheapest = min(o["cost"] for o in optima)

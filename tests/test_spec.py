@@ -97,3 +97,18 @@ def test_a_solve_resolves_its_config_once(monkeypatch, tmp_path):
     assert saved.summary["coarse_start"]["N"] == 10  # the coarse start's spec was made below the edge
     assert saved.config == real(load_config(path) | {"method": {**load_config(path)["method"], "N": 40, "refine_from": 10},
                                                      "cost": {**load_config(path)["cost"], "a": 1.5}})
+
+
+def test_a_pickled_spec_keeps_the_edges_checks():
+    """A study worker's start (kickocp.starts' torus guess) moves its spec to the planar kick,
+    which needs the validator the edge lent it: pickling (Dask) keeps it."""
+    import pickle
+
+    from kickocp.config import build_spec
+    from kickocp.schema import ConfigError
+
+    spec = pickle.loads(pickle.dumps(build_spec({"problem": "roundhouse_kick", "method": {"N": 20}})))
+    assert spec.validator is not None and spec.method.N == 20
+    assert spec.for_problem("planar_front_kick", drop_own=True).problem == "planar_front_kick"
+    with pytest.raises(ConfigError):
+        spec.with_values({"method": {"N": -1}})

@@ -158,21 +158,16 @@ def test_the_method_registry_is_the_configs_choice():
 
 # Config only at the edge (issue 20): the CLI and the API parse a config file plus --set overrides
 # once into a kickocp.spec.RunSpec (kickocp.config.build_spec / load_spec), and every module below
-# them takes the spec. CONFIG_READERS is DEBT, NOT A PASS: the modules that still import
-# kickocp.config, each with why; it only shrinks (a module that stops importing the config must
-# leave it: test_the_config_readers_list_is_current), and a new reader cannot join silently.
-CONFIG_EDGE = ("kickocp.cli", "kickocp.legacy", "kickocp.studies.cli", "kickocp.studies.plan", "kickocp.studies.grid",
-               "kickocp.replan.run", "kickocp")
+# them takes the spec: no other module imports kickocp.config (test_config_only_at_the_edge).
 # The edge: the command line (its sweep subcommand too), the API (kickocp.replan takes a TOML path
 # too), the results of the previous layout (kickocp.legacy: their saved config parsed), and a
 # study's plan (kickocp.studies.plan.prepare with .grid: the config, [sweep] and --vary parsed once
 # into every point's resolved config, whose hash names its folder; the engine takes the plan).
-CONFIG_READERS = {
-    "kickocp.starts": "the torus map moves a spec to the planar kick (for_problem): a dict from below the edge (a study worker's point) gets the edge's checks for it",
-}
+CONFIG_EDGE = ("kickocp.cli", "kickocp.legacy", "kickocp.studies.cli", "kickocp.studies.plan", "kickocp.studies.grid",
+               "kickocp.replan.run", "kickocp")
 # Below the edge a module reads the run spec's attributes (spec.method.N), not config dict keys
 # (cfg["method"]["N"]: a spec's transitional dict view, or a resolved dict). DICT_READERS is DEBT,
-# NOT A PASS, as CONFIG_READERS: the modules that still read a config section by key, each with
+# NOT A PASS: the modules that still read a config section by key, each with
 # whose module it is; it only shrinks. What counts: a subscript by a config section's name (or
 # "problem") of a name that says it is a config (cfg, config, *_cfg, *_config) or of .config.
 DICT_READERS = {
@@ -241,13 +236,9 @@ def config_readers() -> set[str]:
 
 
 def test_config_only_at_the_edge():
-    unlisted = sorted(config_readers() - set(CONFIG_EDGE) - set(CONFIG_READERS))
-    assert not unlisted, f"import kickocp.config only at the edge (the CLI, the API); new readers: {unlisted}"
-
-
-def test_the_config_readers_list_is_current():
-    stale = sorted(set(CONFIG_READERS) - config_readers())
-    assert not stale, f"no longer import kickocp.config (remove them from CONFIG_READERS): {stale}"
+    below = sorted(config_readers() - set(CONFIG_EDGE))
+    assert not below, f"import kickocp.config only at the edge (CONFIG_EDGE: the CLI, the API); below it: {below}"
+    assert set(CONFIG_EDGE) <= set(modules()), "CONFIG_EDGE names a module that does not exist"
 
 
 def _third_party(path: Path) -> set[str]:

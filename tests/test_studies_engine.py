@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from kickocp import load, load_config, solve
-from kickocp.config import apply_override
+from kickocp.config import apply_override, build_spec
 from kickocp.studies import open_client, sweep
 from kickocp.studies import table
 from test_viz_live import default_sigint
@@ -290,7 +290,7 @@ def test_starts_run_as_tasks_and_match_the_serial_multistart(client2, tmp_path):
     study = sweep(rh, {"cost.a": [1.0, 1.5]}, tmp_path, client=client2, starts=2, seed=3)
     assert study.solved and [(r["cost.a"], r["start_index"]) for r in study.rows] == [(1.0, 0), (1.0, 1), (1.5, 0), (1.5, 1)]
     for a in (1.0, 1.5):
-        serial = multistart(apply_override(rh, f"cost.a={a}"), 2, seed=3).summary["starts"]
+        serial = multistart(build_spec(apply_override(rh, f"cost.a={a}")), 2, seed=3).summary["starts"]
         mine = [r for r in study.rows if r["cost.a"] == a]
         assert [r["cost"] for r in mine] == [e["cost"] for e in serial]  # deterministic by seed, bit for bit
         assert [r["start"].split(":")[1].split("(")[0].strip() for r in mine] == [e["start"] for e in serial]

@@ -158,7 +158,8 @@ def _run(client, points, grid, parent, folder, info, show, log) -> Study:
     start_of: dict[int, dict | None] = {}  # the warm start a point is submitted with
 
     def task_for(p: Point) -> dict:
-        task = {"index": p.index, "config": p.config, "config_hash": p.config_hash, "structure": p.structure,
+        task = {"index": p.index, "config": p.spec if starts_mode else p.config, "config_hash": p.config_hash,
+                "structure": p.structure,
                 "structure_key": p.structure_key, "folder": str(folder / p.folder_name),
                 "parent": None if starts_mode else parent[p.index], "start": start_of.get(p.index),
                 "start_index": p.start_index, "seed": info["seed"]}

@@ -18,8 +18,8 @@ import hashlib
 import json
 from dataclasses import dataclass
 
-from ..config import ConfigError, resolve, schema_for, with_values
-from ..spec import Section, as_section
+from ..config import CHECKS, ConfigError, resolve, schema_for, with_values
+from ..spec import RunSpec, Section, as_section
 from .grid import Grid, choose_roots, continuation_forest, parse_values
 
 RESOLVED_BY_BOUNDS = ("bounds", "path")  # DirectSolver takes these sections as new NLP bounds
@@ -58,6 +58,11 @@ class Point:
     structure_key: str
     changes: dict
     start_index: int | None = None  # --starts: which start
+
+    @property
+    def spec(self) -> RunSpec:
+        """The point's run spec, with the edge's checks (a start's torus guess moves it to the planar kick)."""
+        return RunSpec.from_resolved(self.config, CHECKS)
 
     @property
     def folder_name(self) -> str:
