@@ -176,12 +176,9 @@ DICT_READERS = {
     "kickocp.kicks.athlete_guess": "the athlete families' guess (the athlete engineer's)",
     "kickocp.kicks.athlete_limits": "the athlete families' strength limits (the athlete engineer's)",
     "kickocp.kicks.athlete_reach": "the athlete families' reach check (the athlete engineer's)",
-    "kickocp.replan.episode": "the re-planning loop reads its [replan] section (the replan engineer's)",
-    "kickocp.replan.figure": "the re-planning figure (the replan engineer's)",
     "kickocp.replan.loop": "the re-planning loop (the replan engineer's)",
     "kickocp.replan.setup": "the re-planning set-up keeps the resolved dict (the replan engineer's)",
     "kickocp.replan.study": "re-planning studies (the replan engineer's)",
-    "kickocp.replan.targets": "the target paths (the replan engineer's)",
 }
 DICT_EDGE = (*CONFIG_EDGE, "kickocp.config")
 

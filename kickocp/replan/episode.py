@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..spec import as_spec
 from .loop import LoopRun, closed_loop, open_loop
 from .targets import target_path
 
 
 def torque_noise(setup, seed: int, periods: int) -> np.ndarray | None:
     """Per period, Gaussian torque noise of ``replan.torque_noise`` × T0 per component (seeded)."""
-    level = setup.cfg["replan"]["torque_noise"]
+    level = as_spec(setup.cfg).replan.torque_noise
     if level <= 0:
         return None
     box = setup.problem.control_bounds
@@ -24,13 +25,13 @@ def horizon(setup) -> float:
 
 def run_once(setup, seed: int | None = None, baselines: bool | None = None) -> dict[str, LoopRun]:
     """The real-time iteration on one target path, and (if asked) the two baselines."""
-    cfg = setup.cfg
-    seed = cfg["replan"]["seed"] if seed is None else seed
-    path = target_path(cfg, horizon(setup), seed)
+    spec = as_spec(setup.cfg)
+    seed = spec.replan.seed if seed is None else seed
+    path = target_path(spec, horizon(setup), seed)
     periods = int(np.ceil(horizon(setup) / setup.period)) + 2
     noise = torque_noise(setup, seed, periods)
     runs = {"rti": closed_loop(setup, path, "rti", noise), "open_loop": open_loop(setup, path, noise)}
-    if cfg["replan"]["baselines"] if baselines is None else baselines:
+    if spec.replan.baselines if baselines is None else baselines:
         runs["full_resolve"] = closed_loop(setup, path, "full_resolve", noise)
     runs["path"] = path
     return runs

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..spec import as_spec
+
 
 def _axes_of(problem_name: str):
     """World axes drawn: forward (-e1) and up (e3); the roundhouse also forward and lateral (e2)."""
@@ -18,7 +20,7 @@ def plot_run(fh, setup, runs):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    views = _axes_of(setup.cfg["problem"])
+    views = _axes_of(as_spec(setup.cfg).problem)
     fig, axes = plt.subplots(1, len(views), figsize=(6.5 * len(views), 5.5), squeeze=False)
     toe_fn = setup.nlp.toe_position
     rti = runs["rti"]
@@ -43,7 +45,7 @@ def plot_run(fh, setup, runs):
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
     axes[0][0].legend(loc="best", fontsize=8)
-    fig.suptitle(f"{setup.cfg['problem']}: target {runs['path'].description}\nclosed-loop miss {1e3 * rti.miss_m:.1f} mm, "
+    fig.suptitle(f"{as_spec(setup.cfg).problem}: target {runs['path'].description}\nclosed-loop miss {1e3 * rti.miss_m:.1f} mm, "
                  f"open loop {1e3 * runs['open_loop'].miss_m:.1f} mm (the plans fade in: latest darkest)", fontsize=9)
     fig.tight_layout()
     fig.savefig(fh, format="png", dpi=110)

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..schema import ConfigError
+from ..spec import as_spec
 
 MOTIONS = ("jump", "constant_velocity", "random", "csv")
 PREDICTIONS = ("none", "ou_mean", "velocity")
@@ -129,24 +130,26 @@ def from_csv(path) -> TargetPath:
     return TargetPath(table[:, 0], table[:, 1:], f"table {path.name} ({len(table)} points)")
 
 
-def target_path(cfg: dict, horizon: float, seed: int | None = None) -> TargetPath:
-    """The target path of a config (``seed`` overrides ``replan.seed``: the study's runs)."""
-    r, target = cfg["replan"], cfg["kick"]["target"]
-    planar = cfg["problem"] == "athlete_front_kick"
-    motion = r["target_motion"]
+def target_path(cfg, horizon: float, seed: int | None = None) -> TargetPath:
+    """The target path of a run spec (or its resolved dict; ``seed`` overrides ``replan.seed``:
+    the study's runs)."""
+    spec = as_spec(cfg)
+    r, target = spec.replan, spec.kick.target
+    planar = spec.problem == "athlete_front_kick"
+    motion = r.target_motion
     if motion == "jump":
-        path = jump(target, r["jump_offset"], r["jump_time"], horizon)
+        path = jump(target, r.jump_offset, r.jump_time, horizon)
     elif motion == "constant_velocity":
-        path = constant_velocity(target, r["velocity"], horizon)
-    elif motion == "random" and r["ou_state"] == "velocity":
-        path = integrated_ornstein_uhlenbeck(target, r["ou_sigma"], r["ou_time"], horizon,
-                                             r["seed"] if seed is None else seed, planar)[0]
+        path = constant_velocity(target, r.velocity, horizon)
+    elif motion == "random" and r.ou_state == "velocity":
+        path = integrated_ornstein_uhlenbeck(target, r.ou_sigma, r.ou_time, horizon,
+                                             r.seed if seed is None else seed, planar)[0]
     elif motion == "random":
-        path = ornstein_uhlenbeck(target, r["ou_sigma"], r["ou_time"], horizon, r["seed"] if seed is None else seed, planar)
+        path = ornstein_uhlenbeck(target, r.ou_sigma, r.ou_time, horizon, r.seed if seed is None else seed, planar)
     else:
-        if not r["target_csv"]:
+        if not r.target_csv:
             raise ConfigError("replan.target_motion = 'csv' needs replan.target_csv (a file of t, x, y, z lines)")
-        path = from_csv(r["target_csv"])
+        path = from_csv(r.target_csv)
     if planar and np.any(np.abs(path.positions[:, 1]) > 0):
         raise ConfigError("replan: the planar front kick's target moves in the e1-e3 plane; its e2 must stay 0")
     return path
@@ -188,9 +191,10 @@ class TargetPredictor:
         return seen
 
 
-def predictor(cfg: dict) -> TargetPredictor:
-    r = cfg["replan"]
-    return TargetPredictor(r["predict"], cfg["kick"]["target"], r["ou_time"], r["ou_state"])
+def predictor(cfg) -> TargetPredictor:
+    spec = as_spec(cfg)
+    r = spec.replan
+    return TargetPredictor(r.predict, spec.kick["target"], r.ou_time, r.ou_state)
 
 
 def _numeric(row) -> bool:
