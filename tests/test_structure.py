@@ -173,9 +173,6 @@ CONFIG_EDGE = ("kickocp.cli", "kickocp.legacy", "kickocp.studies.cli", "kickocp.
 DICT_READERS = {
     "kickocp.athlete_sensitivity": "the strength parameters (the athlete engineer's module)",
     "kickocp.kicks.athlete": "the athlete families' builders (the athlete engineer's)",
-    "kickocp.kicks.athlete_guess": "the athlete families' guess (the athlete engineer's)",
-    "kickocp.kicks.athlete_limits": "the athlete families' strength limits (the athlete engineer's)",
-    "kickocp.kicks.athlete_reach": "the athlete families' reach check (the athlete engineer's)",
     "kickocp.replan.loop": "the re-planning loop (the replan engineer's)",
     "kickocp.replan.setup": "the re-planning set-up keeps the resolved dict (the replan engineer's)",
     "kickocp.replan.study": "re-planning studies (the replan engineer's)",

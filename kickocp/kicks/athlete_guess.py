@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import lie
 from ..problem import InitialGuess
+from ..spec import as_spec
 from .athlete_limits import zero_torque_activations
 from .roundhouse import guess_from_path
 
@@ -30,8 +31,8 @@ def end_pose(model, cfg) -> np.ndarray:
     nq = model.nq
     q = ca.SX.sym("q", nq)
     _, toe = model.world_points(q)
-    target = ca.DM(cfg["kick"]["target"])
-    a = cfg["athlete"]
+    target = ca.DM(as_spec(cfg).kick["target"])
+    a = as_spec(cfg).athlete
     lo, hi = [a["knee_range"][0] + 0.05], [min(a["knee_range"][1], -0.05)]
     if nq == 2:
         f = ca.sumsqr(toe - target) + 1e-6 * q[1] ** 2
@@ -40,7 +41,7 @@ def end_pose(model, cfg) -> np.ndarray:
         g, lbg, ubg = [], [], []
     else:
         sweep = ca.jacobian(toe, q[4])  # toe velocity per unit knee extension rate
-        d = cfg["kick"]["strike_direction"] or [0.0, -1.0, 0.0]
+        d = as_spec(cfg).kick["strike_direction"] or [0.0, -1.0, 0.0]
         d = ca.DM(d) / np.linalg.norm(d)
         f = -ca.dot(sweep, d) / ca.norm_2(sweep) + 1e-3 * q[4] ** 2
         g = ca.vertcat(ca.sumsqr(q[:4]) - 1, toe - target)
@@ -79,7 +80,7 @@ def athlete_guess(model, cfg, chamber: float = 1.2, backswing: float = 0.0, t1: 
     """A swing to :func:`end_pose`; ``backswing`` (rad) first turns the hip the other way;
     ``via = (direction, twist)`` (roundhouse) passes the thigh through :func:`thigh_rotor` of them at
     mid-swing instead."""
-    k = cfg["kick"]
+    k = as_spec(cfg).kick
     t1 = t1 or k["guess_time"] or DEFAULT_TIME[k["objective"]]
     lo, hi = k["final_time"]
     t1 = min(max(t1, lo), hi)
@@ -89,9 +90,9 @@ def athlete_guess(model, cfg, chamber: float = 1.2, backswing: float = 0.0, t1: 
     wind = -backswing * np.sin(math.pi * s) ** 2  # back and forth, zero at both ends
     knee_end = pose[-1]
     knee = knee_end * s**2 - chamber * np.sin(math.pi * s) ** 2 * (1 - s)
-    knee = np.clip(knee, cfg["athlete"]["knee_range"][0], cfg["athlete"]["knee_range"][1])
+    knee = np.clip(knee, as_spec(cfg).athlete["knee_range"][0], as_spec(cfg).athlete["knee_range"][1])
     if model.nq == 2:
-        hip = np.clip(pose[0] * smooth + wind, *cfg["athlete"]["hip_range"])
+        hip = np.clip(pose[0] * smooth + wind, *as_spec(cfg).athlete["hip_range"])
         q = np.column_stack([hip, knee])
         qdot = np.gradient(q, s * t1, axis=0)
         momenta = np.asarray(model.momenta(q.T, qdot.T)).T

@@ -20,6 +20,7 @@ from ..schema import ConfigError
 from ..models import PlanarFrontKick, RoundhouseKick, SegmentParameters
 from ..models.anthropometry import STRENGTH, JointLimit, athlete_leg, isometric_torque
 from ..problem import Box, PathConstraint
+from ..spec import as_spec
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,7 @@ def joints_of(problem_name: str) -> tuple[Joint, ...]:
 
 
 def segment_parameters(cfg: dict) -> SegmentParameters:
-    a = cfg["athlete"]
+    a = as_spec(cfg).athlete
     overrides = {name: {k: a[f"{name}_{k}"] for k in ("length", "mass", "com_fraction", "radii") if a[f"{name}_{k}"]}
                  for name in ("thigh", "shank", "foot")}
     try:
@@ -60,15 +61,15 @@ def segment_parameters(cfg: dict) -> SegmentParameters:
 
 
 def build_model(cfg: dict):
-    cls = PlanarFrontKick if cfg["problem"] == "athlete_front_kick" else RoundhouseKick
+    cls = PlanarFrontKick if as_spec(cfg).problem == "athlete_front_kick" else RoundhouseKick
     model = cls(segment_parameters(cfg), "joint")
-    model.name = cfg["problem"]
+    model.name = as_spec(cfg).problem
     return model
 
 
 def strength_limits(cfg: dict) -> dict[str, JointLimit]:
     """Per joint direction: T0 from c (config, or docs/model.md §7's for the sex) and ω_max; the switches."""
-    a, s = cfg["athlete"], cfg["strength"]
+    a, s = as_spec(cfg).athlete, as_spec(cfg).strength
     column = 0 if a["sex"] == "male" else 1
     out = {}
     for name, row in STRENGTH.items():
@@ -183,10 +184,10 @@ def torque_activations(model, cfg, guess):
     """``guess`` with torque controls (N m: a result of the torque formulation) as the activations
     that give those torques at its states, clipped to [-1, 1] (a torque outside the envelope there
     becomes the envelope's), where ``strength.formulation = "activation"``."""
-    if cfg["strength"]["formulation"] != "activation":
+    if as_spec(cfg).strength["formulation"] != "activation":
         return guess
     x, tau = ca.SX.sym("x", model.nx), ca.SX.sym("tau", model.nu)
-    lo, hi = torque_envelope(joints_of(cfg["problem"]), strength_limits(cfg), model.velocities(x), model.nu)
+    lo, hi = torque_envelope(joints_of(as_spec(cfg).problem), strength_limits(cfg), model.velocities(x), model.nu)
     fn = ca.Function("activation_of_torque", [x, tau], [2 * (tau - lo) / (hi - lo) - 1])
     states = np.column_stack([np.interp(guess.s_control, guess.s, c) for c in np.asarray(guess.state).T])
     torques = np.asarray(guess.control, float)

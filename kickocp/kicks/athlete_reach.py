@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 from ..schema import ConfigError
+from ..spec import as_spec
 from .athlete_limits import segment_parameters
 
 # The target exactly at full reach (the knee straight) is reachable: rounding of r is not a refusal.
@@ -37,9 +38,9 @@ def check_reach(cfg: dict) -> None:
     """A ConfigError, one line that says the reach, if ``kick.target`` lies outside the leg's reach."""
     legs = segment_parameters(cfg)
     l1, l2 = legs.thigh.length, legs.distal.length
-    knee = cfg["athlete"]["knee_range"]
+    knee = as_spec(cfg).athlete["knee_range"]
     r_min, r_max = reach_shell(l1, l2, knee)
-    target = cfg["kick"]["target"]
+    target = as_spec(cfg).kick["target"]
     distance = math.sqrt(math.fsum(c * c for c in target))
     if r_min * (1 - REACH_RTOL) <= distance <= r_max * (1 + REACH_RTOL):
         return
