@@ -3,9 +3,9 @@
 A result describes itself: summary.json carries ``schema_version`` (:data:`SCHEMA_VERSION`;
 the file's layout is the JSON Schema shipped beside this module, :data:`SCHEMA_FILE`) and a
 ``geometry`` block written at solve time (:mod:`kickocp.kicks.geometry`), so the views and the
-export read a result alone. Nothing here imports CasADi or the config: only a result of the
-previous layout (no ``schema_version``) is completed from its saved config, which builds its
-problem (:func:`upgrade`).
+export read a result alone. Nothing here imports CasADi or the config: a result of the
+previous layout (no ``schema_version``) is completed from its saved config at the edge
+(:mod:`kickocp.legacy`), which builds its problem.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import zipfile
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -108,6 +108,9 @@ class Result:
 
     summary: dict[str, Any]
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    #: Arrays computed only when they are needed, by :meth:`complete` (a solve's dense replay,
+    #: :func:`kickocp.replay.defer`: what ``kickocp export`` reads, too costly for every solve).
+    deferred: Callable[[], dict[str, np.ndarray]] | None = field(default=None, repr=False, compare=False)
 
     @property
     def status(self) -> str:
@@ -137,6 +140,18 @@ class Result:
     def __getitem__(self, name) -> np.ndarray:
         return self.arrays[name]
 
+    def complete(self) -> "Result":
+        """The deferred arrays computed (once) and added to :attr:`arrays`; returns ``self``."""
+        if self.deferred is not None:
+            deferred, self.deferred = self.deferred, None
+            self.arrays.update(deferred())
+        return self
+
+    @property
+    def primary_arrays(self) -> dict[str, np.ndarray]:
+        """The arrays without the dense replay (:data:`REPLAY_ARRAYS`, derived from them)."""
+        return {name: a for name, a in self.arrays.items() if name not in REPLAY_ARRAYS}
+
     def save(self, directory, extra_files: dict | None = None) -> Path:
         """Write summary.json and trajectory.npz into a fresh folder that replaces ``directory``
         whole (kickocp.folders.replace_folder): nothing of an older result stays beside them.
@@ -146,6 +161,7 @@ class Result:
 
         summary = {"schema_version": SCHEMA_VERSION, **{k: v for k, v in self.summary.items() if k != "schema_version"}}
         text = json.dumps(_jsonable(summary), indent=2) + "\n"  # fails before anything is touched
+        self.complete()
 
         def fill(folder):
             _write_durably(folder, {TRAJECTORY: lambda fh: np.savez(fh, **self.arrays),
@@ -171,13 +187,20 @@ class ResultFileError(ValueError):
 # What every result's summary has, the arrays sampled on each time grid (same number of rows),
 # and the dimensions of the arrays that solves, replays and figures read.
 SUMMARY_KEYS = {"status": str, "problem": str, "final_time": (int, float), "config": dict}
-SAMPLED_ON = {"t": ("state", "hamiltonian", "velocities", "knee_position", "foot_position"), "t_control": ("control",)}
+#: The dense replay (:mod:`kickocp.replay`): the solved torques integrated on a fine uniform grid
+#: and what OpenSim's files need at its samples, saved with a solve's result.
+REPLAY_ARRAYS = ("replay_t", "replay_state", "replay_control", "replay_velocities", "replay_generalized_force",
+                 "replay_knee_position", "replay_foot_position", "replay_node_indices")
+SAMPLED_ON = {"t": ("state", "hamiltonian", "velocities", "knee_position", "foot_position"), "t_control": ("control",),
+              "replay_t": REPLAY_ARRAYS[1:-1]}
 NDIM = {"t": 1, "t_control": 1, "state": 2, "control": 2, "hamiltonian": 2, "velocities": 2, "knee_position": 2,
-        "foot_position": 2}
+        "foot_position": 2, "replay_node_indices": 1, "replay_t": 1, **{name: 2 for name in REPLAY_ARRAYS[1:-1]}}
 
 
-def load(directory) -> Result:
-    """Load a result written by :meth:`Result.save`; a damaged folder raises :class:`ResultFileError`."""
+def load(directory, upgrade: Callable[[Result], Result] | None = None) -> Result:
+    """Load a result written by :meth:`Result.save`; a damaged folder raises :class:`ResultFileError`.
+    A result of the previous layout (no ``schema_version``) is completed by ``upgrade`` (the edge's,
+    :func:`kickocp.legacy.upgrade`, which rebuilds its problem from its saved config), or refused."""
     directory = Path(directory)
     summary_path = directory / SUMMARY
     if not summary_path.is_file():
@@ -213,38 +236,18 @@ def load(directory) -> Result:
         raise ResultFileError(f"{summary_path}: schema_version {version!r} is not one this kickocp {_version()} reads "
                               f"(1 to {SCHEMA_VERSION}): written by a newer kickocp?"[:200])
     result = Result(_unjson(summary), arrays)
-    return upgrade(result) if version < SCHEMA_VERSION else result
+    if version == SCHEMA_VERSION:
+        return result
+    if upgrade is None:
+        raise ResultFileError(f"{summary_path}: a result of the previous layout (schema_version {version}): "
+                              "load it with kickocp.load or the command line, which complete it from its config")
+    return upgrade(result)
 
 
 def _version() -> str:
     from ._version import __version__
 
     return __version__
-
-
-def upgrade(result: Result) -> Result:
-    """A result of the previous layout (schema_version 1) in this one: its config's legacy keys of
-    other problems dropped, and what it did not store derived from its problem, rebuilt from that
-    config (this path alone imports the mechanics): the geometry, and the outputs added since
-    (the planar kick's Eq. 3.1 lift). A config that no longer builds is refused in one line."""
-    from .config import ConfigError, from_saved, resolve
-    from .kicks import build_problem
-
-    summary = dict(result.summary)
-    summary["config"] = from_saved(summary["config"])  # earlier layouts' keys of other problems dropped
-    try:
-        problem = build_problem(resolve(summary["config"]))
-    except ConfigError as exc:
-        raise ResultFileError(f"a result of the previous layout whose config no longer builds ({exc})") from None
-    summary["geometry"] = problem.geometry
-    arrays = dict(result.arrays)
-    if "state" in arrays and np.asarray(arrays["state"]).ndim == 2:
-        state = np.asarray(arrays["state"], float)
-        for name, fn in problem.outputs.items():
-            if name not in arrays and state.shape[1] == fn.size1_in(0):
-                arrays[name] = np.asarray(fn.map(len(state))(state.T)).T
-    summary["schema_version"] = SCHEMA_VERSION
-    return Result(summary, arrays)
 
 
 def distinct_optima(entries: list[dict], rel: float = 1e-6) -> list[dict]:

@@ -32,6 +32,10 @@ def shared_solve(config: dict) -> Result:
         with open(shared / f"{key}.lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
             if not (folder / "summary.json").is_file():
-                solve(cfg).save(folder)
+                # saved without the dense replay (kickocp.replay: 0.1-0.25 s a result): a test that
+                # exports one replays it then, as for a result of an earlier kickocp
+                result = solve(cfg)
+                result.deferred = None
+                result.save(folder)
         _loaded[key] = load(folder)
     return _loaded[key]

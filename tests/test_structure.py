@@ -31,7 +31,7 @@ LAYERS = [
                       "kickocp.escape"]),  # what "solved" is checked against
     ("direct", ["kickocp.nlp_structure", "kickocp.solve"]),  # the direct method: NLP structure and solvers, then the stages
     ("indirect", ["kickocp.indirect"]),                # shooting, warm-started by the direct method
-    ("simulation", ["kickocp.simulate", "kickocp.athlete_starts", "kickocp.mesh_levels",
+    ("simulation", ["kickocp.simulate", "kickocp.replay", "kickocp.athlete_starts", "kickocp.mesh_levels",
                     "kickocp.athlete_sensitivity"]),  # athlete_starts: the athlete kicks' default start
     ("methods", ["kickocp.methods"]),                  # method.name -> solve function
     ("starts", ["kickocp.starts"]),                    # initial guesses that need solves (torus map, multi-start)
@@ -40,7 +40,7 @@ LAYERS = [
     ("studies", ["kickocp.studies"]),                  # sweeps and multi-starts on Dask (drives the solvers, draws with viz)
     ("export", ["kickocp.export"]),                    # results to other tools (OpenSim)
     ("replan", ["kickocp.replan"]),                    # closed-loop re-planning at a moving target (drives solvers, studies, viz)
-    ("cli", ["kickocp.cli", "kickocp.__main__"]),
+    ("cli", ["kickocp.cli", "kickocp.__main__", "kickocp.legacy"]),  # legacy: results of the previous layout, their config parsed
     ("api", ["kickocp"]),                              # the package's __init__: the public API
 ]
 MAX_LINES = 500
@@ -158,37 +158,24 @@ def test_the_method_registry_is_the_configs_choice():
 
 # Config only at the edge (issue 20): the CLI and the API parse a config file plus --set overrides
 # once into a kickocp.spec.RunSpec (kickocp.config.build_spec / load_spec), and every module below
-# them takes the spec. CONFIG_READERS is DEBT, NOT A PASS: the modules that still import
-# kickocp.config, each with why; it only shrinks (a module that stops importing the config must
-# leave it: test_the_config_readers_list_is_current), and a new reader cannot join silently.
-CONFIG_EDGE = ("kickocp.cli", "kickocp.studies.cli", "kickocp.replan.run", "kickocp")  # the command line (its sweep subcommand too) and the API (kickocp.replan takes a TOML path too)
-CONFIG_READERS = {
-    "kickocp.result": "upgrade(): a result of the previous layout is completed from its saved config",
-    "kickocp.starts": "the torus map moves a spec to the planar kick (for_problem): a dict from below the edge (a study worker's point) gets the edge's checks for it",
-    "kickocp.studies.engine": "each study point is a config",
-    "kickocp.studies.grid": "grid keys are config keys",
-    "kickocp.studies.plan": "point configs and their hashes",
-}
+# them takes the spec: no other module imports kickocp.config (test_config_only_at_the_edge).
+# The edge: the command line (its sweep subcommand too), the API (kickocp.replan takes a TOML path
+# too), the results of the previous layout (kickocp.legacy: their saved config parsed), and a
+# study's plan (kickocp.studies.plan.prepare with .grid: the config, [sweep] and --vary parsed once
+# into every point's resolved config, whose hash names its folder; the engine takes the plan).
+CONFIG_EDGE = ("kickocp.cli", "kickocp.legacy", "kickocp.studies.cli", "kickocp.studies.plan", "kickocp.studies.grid",
+               "kickocp.replan.run", "kickocp")
 # Below the edge a module reads the run spec's attributes (spec.method.N), not config dict keys
 # (cfg["method"]["N"]: a spec's transitional dict view, or a resolved dict). DICT_READERS is DEBT,
-# NOT A PASS, as CONFIG_READERS: the modules that still read a config section by key, each with
+# NOT A PASS: the modules that still read a config section by key, each with
 # whose module it is; it only shrinks. What counts: a subscript by a config section's name (or
 # "problem") of a name that says it is a config (cfg, config, *_cfg, *_config) or of .config.
-DICT_READERS = {
-    "kickocp.athlete_sensitivity": "the strength parameters (the athlete engineer's module)",
-    "kickocp.kicks.athlete": "the athlete families' builders (the athlete engineer's)",
-    "kickocp.kicks.athlete_guess": "the athlete families' guess (the athlete engineer's)",
-    "kickocp.kicks.athlete_limits": "the athlete families' strength limits (the athlete engineer's)",
-    "kickocp.kicks.athlete_reach": "the athlete families' reach check (the athlete engineer's)",
-    "kickocp.kicks.geometry": "the athlete kicks' geometry (athlete and kick sections)",
-    "kickocp.replan.episode": "the re-planning loop reads its [replan] section (the replan engineer's)",
-    "kickocp.replan.figure": "the re-planning figure (the replan engineer's)",
-    "kickocp.replan.loop": "the re-planning loop (the replan engineer's)",
-    "kickocp.replan.setup": "the re-planning set-up keeps the resolved dict (the replan engineer's)",
-    "kickocp.replan.study": "re-planning studies (the replan engineer's)",
-    "kickocp.replan.targets": "the target paths (the replan engineer's)",
-    "kickocp.studies.engine": "study points are config dicts (their hashes name the folders)",
-    "kickocp.studies.plan": "study points are config dicts (their hashes name the folders)",
+DICT_READERS = {  # each rewritten on another branch this session: converted after it merges, not across it
+    "kickocp.athlete_sensitivity": "the strength parameters (the athlete branch rewrites these reads)",
+    "kickocp.kicks.athlete": "the athlete families' builders (the athlete branch rewrites these reads)",
+    "kickocp.replan.loop": "the re-planning loop (the replan branch rewrites Setup.window beside them)",
+    "kickocp.replan.setup": "the re-planning set-up keeps the resolved dict (the replan branch rewrites build_setup)",
+    "kickocp.replan.study": "re-planning studies (the replan branch rewrites run_seeds and the reach figures)",
 }
 DICT_EDGE = (*CONFIG_EDGE, "kickocp.config")
 
@@ -243,13 +230,9 @@ def config_readers() -> set[str]:
 
 
 def test_config_only_at_the_edge():
-    unlisted = sorted(config_readers() - set(CONFIG_EDGE) - set(CONFIG_READERS))
-    assert not unlisted, f"import kickocp.config only at the edge (the CLI, the API); new readers: {unlisted}"
-
-
-def test_the_config_readers_list_is_current():
-    stale = sorted(set(CONFIG_READERS) - config_readers())
-    assert not stale, f"no longer import kickocp.config (remove them from CONFIG_READERS): {stale}"
+    below = sorted(config_readers() - set(CONFIG_EDGE))
+    assert not below, f"import kickocp.config only at the edge (CONFIG_EDGE: the CLI, the API); below it: {below}"
+    assert set(CONFIG_EDGE) <= set(modules()), "CONFIG_EDGE names a module that does not exist"
 
 
 def _third_party(path: Path) -> set[str]:
