@@ -22,7 +22,7 @@ import numpy as np
 
 from .spec import as_spec
 from .kicks.athlete import athlete_kick
-from .kicks.athlete_limits import joints_of
+from .kicks.athlete_limits import build_model, joints_of
 from .models.anthropometry import STRENGTH
 from .transcriptions import make_transcription
 
@@ -49,16 +49,19 @@ def headline(cfg: dict) -> tuple[str, str, float]:
     return "final_time", "s", 1.0
 
 
-def lagrangian_derivatives(cfg: dict, problem, solution) -> list[dict]:
-    """Per strength parameter, the cost's change per 1 % more of it (envelope theorem)."""
+def lagrangian_derivatives(cfg: dict, problem, solution, model=None) -> list[dict]:
+    """Per strength parameter, the cost's change per 1 % more of it (envelope theorem). ``model``:
+    the kick's model (its segments: no strength parameter changes them), built once for all."""
     x, lam = np.asarray(solution.x, float), ca.DM(np.asarray(solution.lam_g, float))
+    model = model if model is not None else build_model(cfg)
+    transcription = make_transcription(cfg["method"], problem, cfg["solver"])  # the same mesh for every strength
     rows = []
     for key, kind, value in strength_parameters(cfg):
         lagrangian = []
         for sign in (1.0, -1.0):
             changed = as_spec(cfg).with_values({"strength": {key: value * (1 + sign * STEP)}})
-            p = athlete_kick(changed, guess=problem.guess)
-            nlp = make_transcription(changed["method"], p, changed["solver"]).transcribe(p)
+            p = athlete_kick(changed, guess=problem.guess, model=model)
+            nlp = transcription.transcribe(p)
             d = nlp.problem_dict()
             f = ca.Function("lagrangian", [d["x"], d["p"]], [d["f"] + ca.dot(lam, ca.vec(d["g"]))])
             lagrangian.append(float(f(x, nlp.parameter_values)))
@@ -73,9 +76,10 @@ def add_sensitivities(result, solution) -> None:
     if cfg["strength"]["formulation"] != "activation":
         return
     t0 = time.perf_counter()
-    problem = athlete_kick(cfg)
+    model = build_model(cfg)
+    problem = athlete_kick(cfg, model=model)
     figure, unit, sign = headline(cfg)
-    rows = lagrangian_derivatives(cfg, problem, solution)
+    rows = lagrangian_derivatives(cfg, problem, solution, model)
     for row in rows:
         row["figure_per_percent"] = sign * row["cost_per_percent"]
     rows.sort(key=lambda r: -abs(r["figure_per_percent"]))

@@ -128,14 +128,15 @@ def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = 
     cfg = as_spec(config)
     m = cfg.mesh
     factor, t0 = m.factor, time.perf_counter()
-    # The first two levels are never the answer (the estimate needs three): no second-order
-    # certificate (seconds at these sizes) and no saddle escape on them.
+    # No level is known to be the answer until the levels stop: the second-order certificate (and
+    # the saddle escape it may start) runs on the finest level only, once (:func:`_certified`). Measured
+    # on the athlete front min_time: the N = 160 level's certificate, dense there, was 3 s of CPU.
     coarse_verify = {"verify": {"max_defect": max(m.coarse_max_defect, cfg.verify.max_defect), "second_order": False}}
-    second_level = {"verify": {"second_order": False}}
+    no_certificate = {"verify": {"second_order": False}}
     first = first or (lambda c: solve(c, problem=problem, progress=progress))
     tic = time.perf_counter()
     result = first(cfg.with_values(coarse_verify))
-    levels, results, solutions = [_level_entry(result, time.perf_counter() - tic)], [result], [None]
+    levels, results, solutions, solvers = [_level_entry(result, time.perf_counter() - tic)], [result], [None], [None]
     errors, converged = {}, False
     N = cfg.method.N
     # Every finer level is verified in full; one failed only by its defect is still a level
@@ -144,11 +145,12 @@ def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = 
     while N * factor <= m.max_N and (results[-1].solved or _failed_by_defect(results[-1])):
         N *= factor
         level_cfg = cfg.with_values({"method": {"N": N}, "solver": {"ipopt": {**cfg.solver.ipopt, **NEAR_OPTIMUM}},
-                                     **(second_level if len(results) == 1 else {})})
+                                     **no_certificate})
         tic = time.perf_counter()
         guess = refined_guess(results[-1], factor, problem)
-        result, solution = _solve_level(level_cfg, problem, guess, progress)
+        result, solution, solver = _solve_level(level_cfg, problem, guess, progress)
         solutions.append(solution)
+        solvers.append(solver)
         levels.append(_level_entry(result, time.perf_counter() - tic))
         results.append(result)
         if log:
@@ -166,6 +168,12 @@ def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = 
     final = results[-1]
     if len(results) == 1 and final.solved:  # solved with the coarse defect threshold only
         final = _verified_in_full(final, cfg, problem, progress)
+    elif cfg.verify.second_order and solvers[-1] is not None:
+        tic = time.perf_counter()
+        final, solutions[-1] = _certified(solvers[-1], final, solutions[-1])
+        results[-1], levels[-1] = final, {**levels[-1], "status": final.status, "message": final.summary["message"],
+                                          "time_s": levels[-1]["time_s"] + time.perf_counter() - tic}
+        converged = converged and solutions[-1] is not None  # escaped from a saddle: the estimates are of another point
     final.summary["discretisation_error"] = {
         **errors, "tolerance": m.tolerance, "converged": converged and final.solved, "factor": factor,
         "levels": levels, **({"cross_check": cross} if cross is not None else {}), "time_s": time.perf_counter() - t0}
@@ -203,7 +211,7 @@ def _cross_check(level_cfg: dict, level: Result, problem, progress) -> dict:
     controls = other_controls(level_cfg.method.controls)
     cfg = level_cfg.with_values({"method": {"controls": controls}, "verify": {"second_order": False}})
     tic = time.perf_counter()
-    result, _ = _solve_level(cfg, problem, guess_from_result(level), progress)
+    result = _solve_from_level(cfg, problem, level, progress)
     entry = {"controls": controls, "N": result.summary["N"], "status": result.status, "message": result.summary["message"],
              "iterations": result.summary["iterations"], "time_s": time.perf_counter() - tic}
     if result.solved or _failed_by_defect(result):
@@ -230,15 +238,71 @@ def with_cross_check(errors: dict, cross: dict | None) -> dict:
     return out
 
 
+def _solve_from_level(cfg, problem, level: Result, progress) -> Result:
+    """``level`` re-solved on its own mesh with the other control parametrisation, from its
+    primal-dual point (:func:`other_controls_start`; measured: fewer iterations than from its
+    trajectory alone), or from its trajectory where that start does not converge."""
+    from .solve import DirectSolver
+
+    solver = DirectSolver(cfg, None, problem, progress, resolvable=True, guess=guess_from_result(level))
+    start = other_controls_start(level, solver)
+    result = solver.solve(start=start) if start is not None else None
+    if result is None or not (result.solved or _failed_by_defect(result)):
+        result = solver.solve(warm=False)
+    return result
+
+
+def other_controls_start(level: Result, solver) -> dict | None:
+    """The NLP primal-dual point of ``level`` (solved with one control per interval) for the same
+    mesh with a control per collocation point: every block copied, each interval's control and
+    its bound multiplier given to its points, the multiplier split by the quadrature weights
+    (the points' shares of the interval's control gradient: h b_j (dl/du + lambda_j df/du)). None
+    where the level is not of that shape (another direction, an N that differs)."""
+    nlp, tr = solver.nlp, solver.transcription
+    arrays = level.arrays
+    if getattr(tr, "controls", None) != "points" or level.summary["N"] != tr.N:
+        return None
+    d, weights = tr.degree, np.asarray(tr.B, float)
+    x, lam_x, lam_g = nlp.guess.copy(), np.zeros(nlp.guess.size), np.zeros(len(nlp.bounds()["lbg"]))
+    for name, block in nlp.variables.items():
+        value, multiplier = arrays.get(f"variable:{name}"), arrays.get(f"bound_multiplier:{name}")
+        if value is None or multiplier is None:
+            return None
+        if name == "control":
+            value = np.repeat(value, d, axis=1)
+            multiplier = np.repeat(multiplier, d, axis=1) * np.tile(weights, tr.N)[None, :]
+        if np.shape(value) != block.shape:
+            return None
+        x[block.index], lam_x[block.index] = np.ravel(value, order="F"), np.ravel(multiplier, order="F")
+    for name, block in nlp.constraints.items():
+        multiplier = arrays.get(f"multiplier:{name}")
+        if multiplier is None or np.shape(multiplier) != block.shape:
+            return None
+        lam_g[block.index] = np.ravel(multiplier, order="F")
+    return {"x": x, "lam_x": lam_x, "lam_g": lam_g}
+
+
 def _solve_level(cfg, problem, guess, progress):
-    """``(result, NLP solution)`` of one level: kickocp.solve.solve's path (a saddle escaped), the
+    """``(result, NLP solution, solver)`` of one level: kickocp.solve.solve's path (a saddle escaped), the
     primal-dual point kept when it is the result's (not after an escape moved it)."""
     from .solve import DirectSolver, _escaped
 
     solver = DirectSolver(cfg, None, problem, progress, resolvable=False, guess=guess)
     first = solver.solve()
     result = _escaped(solver, first)
-    return result, (solver.solution if result is first else None)
+    return result, (solver.solution if result is first else None), solver
+
+
+def _certified(solver, result: Result, solution):
+    """``(result, NLP solution)`` of the finest level with the config's own verification, the
+    second-order certificate included (the levels ran without it), a saddle escaped as a plain
+    solve would (kickocp.escape; the solution None then: the point moved)."""
+    from .solve import _escaped
+
+    solver.spec = solver.spec.with_values({"verify": {"second_order": True}})
+    certified = solver.certify(result, solution)
+    out = _escaped(solver, certified)
+    return out, (solution if out is certified else None)
 
 
 def _failed_by_defect(result: Result) -> bool:

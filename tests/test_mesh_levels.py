@@ -30,10 +30,12 @@ def double_integrator() -> OptimalControlProblem:
         state_bounds=Box.unbounded(2), control_bounds=Box([-1.0], [1.0]), guess=guess)
 
 
+CONFIG = {"method": {"N": 5, "controls": "intervals"}, "mesh": {"refine": True, "tolerance": 1e-3, "factor": 3, "max_N": 135}}
+
+
 @pytest.fixture(scope="module")
 def converged():
-    cfg = resolve({"method": {"N": 5, "controls": "intervals"}, "verify": {"second_order": False},
-                   "mesh": {"refine": True, "tolerance": 1e-3, "factor": 3, "max_N": 135}})
+    cfg = resolve(CONFIG)
     problem = double_integrator()
 
     def first(c):  # a start strategy's record on the coarsest level (the athlete kicks' solve_athlete)
@@ -42,6 +44,49 @@ def converged():
         return result
 
     return solve_converged(cfg, first=first, problem=problem)
+
+
+def test_the_second_order_certificate_runs_once_on_the_finest_level(converged, monkeypatch):
+    from kickocp.verify import Certifier
+
+    assert converged.summary["second_order"]["verdict"] == "strict local minimum"
+    assert converged.summary["verification"]["checks"]["second_order"]["pass"]
+    certified, certificate = [], Certifier.certificate
+
+    def counted(self, solution, *args):
+        certified.append(self.nlp.variables["state"].shape[1] - 1)  # the N it certified
+        return certificate(self, solution, *args)
+
+    monkeypatch.setattr(Certifier, "certificate", counted)
+    # four levels (a tolerance the N = 45 level misses): the levels are not the answer until they
+    # stop, so one certificate, the finest level's (each level from the third on had one)
+    cfg = resolve({**CONFIG, "mesh": {**CONFIG["mesh"], "tolerance": 1e-4}})
+    result = solve_converged(cfg, problem=double_integrator())
+    assert [level["N"] for level in result.summary["discretisation_error"]["levels"]] == [5, 15, 45, 135]
+    assert certified == [135] and result.summary["second_order"]["verdict"] == "strict local minimum"
+
+
+def test_the_cross_check_starts_from_the_levels_primal_dual_point(converged):
+    import casadi as ca
+
+    from kickocp.mesh_levels import other_controls_start
+    from kickocp.solve import DirectSolver
+
+    cfg = resolve({**CONFIG, "method": {"N": 45, "controls": "points"}})
+    solver = DirectSolver(cfg, None, double_integrator(), resolvable=True)
+    start = other_controls_start(converged, solver)
+    d = solver.nlp.problem_dict()
+    f = ca.Function("fg", [d["x"], d["p"]], [d["f"], d["g"]])
+    cost, g = (np.asarray(v).ravel() for v in f(start["x"], solver.data.p))
+    # the same primal point: feasible in the points' NLP with the level's cost; every point of an
+    # interval holds its control, whose bound multiplier the points share
+    assert np.max(np.abs(g)) < 1e-8 and cost[0] == pytest.approx(converged.cost, abs=1e-9)
+    u = solver.nlp.variables["control"].take(start["x"]).reshape(-1, 3)
+    assert np.allclose(u, np.asarray(converged.arrays["variable:control"]).reshape(-1, 1))
+    shared = solver.nlp.variables["control"].take(start["lam_x"]).reshape(-1, 3).sum(axis=1)
+    assert np.allclose(shared, np.asarray(converged.arrays["bound_multiplier:control"]).ravel())
+    assert np.array_equal(start["lam_g"], np.concatenate([np.ravel(converged.arrays[f"multiplier:{n}"], order="F")
+                                                          for n in solver.nlp.constraints]))
 
 
 STRATEGY = {"starts": [{"start": "a"}, {"start": "b"}], "best_start": "b", "local_optima": [{"starts": ["b"]}],

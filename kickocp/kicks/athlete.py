@@ -48,15 +48,16 @@ def strike_direction(cfg) -> np.ndarray | None:
     return None if not d else np.asarray(d, float) / np.linalg.norm(d)
 
 
-def athlete_kick(cfg: dict, guess=None) -> OptimalControlProblem:
+def athlete_kick(cfg: dict, guess=None, model=None) -> OptimalControlProblem:
     """The problem of ``cfg``; ``guess`` instead of the plain swing (which solves an inverse
-    kinematics NLP: the strength sensitivities rebuild the problem with another guess-free strength)."""
+    kinematics NLP) and ``model`` instead of a new one of ``cfg``'s segments: the strength
+    sensitivities rebuild the problem at other strengths, with the same guess and segments."""
     planar = cfg["problem"] == "athlete_front_kick"
     k = cfg["kick"]
     if planar and abs(k["target"][1]) > 0:
         raise ConfigError("kick.target: the planar front kick moves in the e1-e3 plane; its target needs e2 = 0")
     check_reach(cfg)  # an unreachable target: refused here, before any solve
-    model = build_model(cfg)
+    model = model if model is not None else build_model(cfg)
     joints, limits = joints_of(cfg["problem"]), strength_limits(cfg)
     x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
     toe_position, toe_velocity = toe_functions(model)
