@@ -148,7 +148,10 @@ def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = 
                                      **no_certificate})
         tic = time.perf_counter()
         guess = refined_guess(results[-1], factor, problem)
-        result, solution, solver = _solve_level(level_cfg, problem, guess, progress)
+        # The multipliers too, but not the first level's: the start strategy's optimum, another one
+        # than the finer levels' where the mesh is too coarse (the front max_speed's N = 40: t1 0.423
+        # s against 0.5; from its multipliers N = 80 took 56 iterations, 29 from its states alone).
+        result, solution, solver = _solve_level(level_cfg, problem, guess, progress, results[-1] if len(results) > 1 else None)
         solutions.append(solution)
         solvers.append(solver)
         levels.append(_level_entry(result, time.perf_counter() - tic))
@@ -282,15 +285,71 @@ def other_controls_start(level: Result, solver) -> dict | None:
     return {"x": x, "lam_x": lam_x, "lam_g": lam_g}
 
 
-def _solve_level(cfg, problem, guess, progress):
+def _solve_level(cfg, problem, guess, progress, coarse: Result | None = None):
     """``(result, NLP solution, solver)`` of one level: kickocp.solve.solve's path (a saddle escaped), the
-    primal-dual point kept when it is the result's (not after an escape moved it)."""
+    primal-dual point kept when it is the result's (not after an escape moved it). ``coarse``: the
+    level before, whose multipliers, carried to this mesh (:func:`refined_multipliers`), start
+    Ipopt with ``guess`` as its primal point; from ``guess`` alone where they do not converge."""
     from .solve import DirectSolver, _escaped
 
-    solver = DirectSolver(cfg, None, problem, progress, resolvable=False, guess=guess)
-    first = solver.solve()
+    solver = DirectSolver(cfg, None, problem, progress, resolvable=coarse is not None, guess=guess)
+    duals = refined_multipliers(coarse, solver) if coarse is not None else None
+    first = solver.solve(start={"x": solver.data.x0, **duals}) if duals is not None else None
+    if first is None or not (first.solved or _failed_by_defect(first)):
+        first = solver.solve(warm=False)
     result = _escaped(solver, first)
     return result, (solver.solution if result is first else None), solver
+
+
+def refined_multipliers(coarse: Result, solver) -> dict | None:
+    """``{"lam_x", "lam_g"}`` of ``coarse`` (collocation, one control per interval) carried to
+    ``solver``'s finer mesh. Radau collocation's multipliers estimate the costate: lambda_kj / b_j
+    at each collocation point (b the quadrature weights; the defects are h f - slope, so these do
+    not scale with h), minus the continuity row's at each node (measured on the athlete front
+    min_time, N = 80 and 160: the same to 1e-7). Those are interpolated in time; the bound
+    multipliers (a discretised measure: halved when h is) interpolated and divided by the
+    factor, each interval's control's given to its children; the boundary rows', the final
+    time's and the start node's (the implied bounds' pair, :mod:`kickocp.implied_bounds`) kept.
+    None where a block is not of that form."""
+    nlp, tr = solver.nlp, solver.transcription
+    N, arrays = tr.N, coarse.arrays
+    n = coarse.summary["N"]
+    if getattr(tr, "controls", None) != "intervals" or getattr(tr, "scheme", None) != "radau" or N % n:
+        return None
+    f, d, b, tau = N // n, tr.degree, np.asarray(tr.B, float), np.asarray(tr.tau, float)
+    s_points = lambda m: ((np.arange(m)[:, None] + tau[None, :]) / m).ravel()  # noqa: E731
+    s_nodes = lambda m: np.arange(m + 1) / m  # noqa: E731
+
+    def carried(values, s_from, s_to, scale=1.0):
+        values = np.asarray(values, float)
+        return np.array([np.interp(s_to, s_from, row) for row in values]) * scale
+
+    weights_c, weights_f = np.tile(b, n), np.tile(b, N)
+    out = {}
+    for kind, blocks, prefix in (("lam_x", nlp.variables, "bound_multiplier"), ("lam_g", nlp.constraints, "multiplier")):
+        vector = np.zeros(nlp.guess.size if kind == "lam_x" else len(nlp.bounds()["lbg"]))
+        for name, block in blocks.items():
+            value = arrays.get(f"{prefix}:{name}")
+            if value is None:
+                return None
+            value = np.asarray(value, float)
+            if name == "collocation" and kind == "lam_g":
+                new = carried(value / weights_c, s_points(n), s_points(N)) * weights_f
+            elif name == "continuity":
+                new = carried(value, s_nodes(n)[1:], s_nodes(N)[1:])
+            elif name == "control" and kind == "lam_x":
+                new = np.repeat(value, f, axis=1) / f
+            elif value.shape[1:] == (n + 1,):  # at the nodes: the start node kept, the others a measure
+                new = np.column_stack([value[:, :1], carried(value[:, 1:], s_nodes(n)[1:], s_nodes(N)[1:], 1.0 / f)])
+            elif value.shape[1:] == (n * d,):  # at the collocation points: a measure
+                new = carried(value, s_points(n), s_points(N), 1.0 / f)
+            else:
+                new = value
+            if new.shape != block.shape:
+                return None
+            vector[block.index] = np.ravel(new, order="F")
+        out[kind] = vector
+    return out
 
 
 def _certified(solver, result: Result, solution):

@@ -162,3 +162,24 @@ def test_bad_mesh_keys_are_one_line(changes, match):
 
     with pytest.raises(ConfigError, match=match):
         resolve(changes)
+
+
+def test_multipliers_carried_to_a_finer_mesh_are_its_own():
+    """Radau multipliers estimate the costate (docs in kickocp.mesh_levels.refined_multipliers):
+    carried from N = 15 to 45 they are near those of the N = 45 solve from its own guess, and the
+    warm solve from them reaches that solve's optimum."""
+    from kickocp.mesh_levels import refined_guess, refined_multipliers
+    from kickocp.solve import DirectSolver
+
+    problem = double_integrator()
+    level = {n: resolve({**CONFIG, "mesh": {"refine": False}, "method": {"N": n, "controls": "intervals"}}) for n in (15, 45)}
+    coarse, fine = solve(level[15], problem=problem), solve(level[45], problem=problem)
+    solver = DirectSolver(level[45], None, problem, resolvable=True, guess=refined_guess(coarse, 3, problem))
+    carried = refined_multipliers(coarse, solver)
+    for kind, blocks, prefix in (("lam_g", solver.nlp.constraints, "multiplier"), ("lam_x", solver.nlp.variables, "bound_multiplier")):
+        for name, block in blocks.items():
+            own = np.asarray(fine.arrays[f"{prefix}:{name}"])
+            # the costate is continuous but for the switch's interval: within 10 % of the block's scale
+            assert np.max(np.abs(block.take(carried[kind]) - own)) <= 0.1 * max(np.max(np.abs(own)), 1e-9), (kind, name)
+    warm = solver.solve(start={"x": solver.data.x0, **carried})
+    assert warm.solved and warm.final_time == pytest.approx(fine.final_time, abs=1e-8)
