@@ -32,6 +32,9 @@ from .library import model_outputs
 SPEED_FLOOR = 1e-12  # |v| as sqrt(v·v + floor): differentiable at rest (the guess), 1e-12 m/s off
 
 
+# Per model (the strength sensitivities rebuild the problem 16 times on one model): the symbolic
+# functions of its segments alone, built once. A few models at most are alive at a time.
+@functools.lru_cache(maxsize=8)
 def toe_functions(model):
     """World position and velocity of the toe as named functions of the state."""
     x = ca.SX.sym("x", model.nx)
@@ -41,6 +44,9 @@ def toe_functions(model):
     velocity = ca.mtimes(ca.jacobian(toe, q), qdot)
     return (ca.Function("toe_position", [x], [toe], ["x"], ["p"]),
             ca.Function("toe_velocity", [x], [velocity], ["x"], ["v"]))
+
+
+_model_outputs = functools.lru_cache(maxsize=8)(model_outputs)
 
 
 def strike_direction(cfg) -> np.ndarray | None:
@@ -105,7 +111,7 @@ def athlete_kick(cfg: dict, guess=None, model=None) -> OptimalControlProblem:
         if not state_bounds.lower[i] <= value <= state_bounds.upper[i]:
             raise ConfigError(f"the anatomical range of {name} excludes the hanging start {name} = {value:g}")
 
-    outputs = {**model_outputs(model), "toe_position": toe_position, "toe_velocity": toe_velocity}
+    outputs = {**_model_outputs(model), "toe_position": toe_position, "toe_velocity": toe_velocity}
     problem = OptimalControlProblem(
         name=cfg["problem"],
         dynamics=model.dynamics if torque is None else ca.Function(
