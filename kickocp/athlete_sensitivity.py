@@ -1,12 +1,15 @@
 """What an athlete kick hinges on: the optimum's sensitivity to every strength parameter.
 
 By the envelope theorem the optimal cost's derivative with respect to a parameter p is the
-Lagrangian's partial derivative at the optimum, dJ*/dp = ∂f/∂p + λᵀ ∂g/∂p (Ipopt's Lagrangian
-f + λᵀg, no new solve). In the activation formulation (strength.formulation = "activation") the
-strength parameters, each direction's isometric coefficient c (T0 = c M g H) and maximal speed
-ω_max, enter only the dynamics and the effort term, never a bound, so that is the whole derivative.
-∂/∂p is taken by a central difference of the Lagrangian at the fixed primal-dual point (the NLP
-rebuilt at p (1 ± 1e-4), the same guess, no solve).
+Lagrangian's partial derivative at the optimum, no new solve: with CasADi's multipliers (λ_g of
+the rows, λ_x of the variables' bounds, positive at an upper bound) the Lagrangian is
+f + λ_gᵀ(g − b_g) + λ_xᵀ(x − b_x), b the bound each multiplier pushes against, so
+dJ*/dp = ∂f/∂p + λ_gᵀ ∂g/∂p − λ_gᵀ ∂b_g/∂p − λ_xᵀ ∂b_x/∂p. In the activation formulation
+(strength.formulation = "activation") the strength parameters, each direction's isometric
+coefficient c (T0 = c M g H) and maximal speed ω_max, enter only the dynamics and the effort term;
+in the torque formulation (the roundhouse configs') also the torque box (±T0: the bound terms)
+and the torque-velocity rows τ/T0 + ω/ω_max ≤ 1 (in g). ∂/∂p is a central difference of the
+Lagrangian at the fixed primal-dual point (the NLP rebuilt at p (1 ± 1e-4), no solve).
 
 The headline figure's sensitivity is the cost's: max_speed's cost is −(toe speed) + ε ∫ effort
 and min_time's t1 + ε ∫ effort, so per 1 % more strength the toe speed changes by −ΔJ and t1 by
@@ -53,6 +56,7 @@ def lagrangian_derivatives(cfg: dict, problem, solution, model=None) -> list[dic
     """Per strength parameter, the cost's change per 1 % more of it (envelope theorem). ``model``:
     the kick's model (its segments: no strength parameter changes them), built once for all."""
     x, lam = np.asarray(solution.x, float), ca.DM(np.asarray(solution.lam_g, float))
+    lam_g, lam_x = np.asarray(solution.lam_g, float), np.asarray(solution.lam_x, float)
     model = model if model is not None else build_model(cfg)
     transcription = make_transcription(cfg["method"], problem, cfg["solver"])  # the same mesh for every strength
     rows = []
@@ -64,20 +68,47 @@ def lagrangian_derivatives(cfg: dict, problem, solution, model=None) -> list[dic
             nlp = transcription.transcribe(p)
             d = nlp.problem_dict()
             f = ca.Function("lagrangian", [d["x"], d["p"]], [d["f"] + ca.dot(lam, ca.vec(d["g"]))])
-            lagrangian.append(float(f(x, nlp.parameter_values)))
+            b = nlp.bounds()
+            lagrangian.append(float(f(x, nlp.parameter_values)) - pushed(lam_g, b["lbg"], b["ubg"]) - pushed(lam_x, b["lbx"], b["ubx"]))
         rows.append({"parameter": f"strength.{key}", "kind": kind, "value": value,
                      "cost_per_percent": (lagrangian[0] - lagrangian[1]) / (2 * STEP) * 0.01})
     return rows
 
 
-def add_sensitivities(result, solution) -> None:
-    """``summary["sensitivities"]`` of a solved athlete kick in the activation formulation."""
+def pushed(multipliers, lower, upper) -> float:
+    """λᵀb: each multiplier times the bound it pushes against (the upper where positive, the
+    lower where negative; none where it is zero or that bound is infinite)."""
+    m = np.asarray(multipliers, float)
+    bound = np.where(m > 0, np.asarray(upper, float), np.where(m < 0, np.asarray(lower, float), 0.0))
+    return float(np.dot(np.where(np.isfinite(bound), m, 0.0), np.where(np.isfinite(bound), bound, 0.0)))
+
+
+def saved_solution(result, nlp):
+    """The primal-dual point a result's trajectory.npz stores (``variable:``, ``multiplier:`` and
+    ``bound_multiplier:`` of every block) as an NLP solution of ``nlp``; None where a block is missing."""
+    from types import SimpleNamespace
+
+    from .solve import primal_dual_start
+
+    if any(f"variable:{name}" not in result.arrays for name in nlp.variables):
+        return None
+    start = primal_dual_start(result, nlp)
+    return None if start is None else SimpleNamespace(**start)
+
+
+def add_sensitivities(result, solution=None) -> None:
+    """``summary["sensitivities"]`` of a solved athlete kick; ``solution`` its NLP solution
+    (default: the primal-dual point the result stores)."""
+    from .solve import guess_from_result
+
     cfg = as_spec(result.summary["config"]).with_values({"method": {"N": result.summary["N"]}})  # the finest level's mesh
-    if cfg["strength"]["formulation"] != "activation":
-        return
     t0 = time.perf_counter()
     model = build_model(cfg)
-    problem = athlete_kick(cfg, model=model)
+    problem = athlete_kick(cfg, guess=guess_from_result(result), model=model)  # its guess: the result (no inverse kinematics)
+    if solution is None:
+        solution = saved_solution(result, make_transcription(cfg["method"], problem, cfg["solver"]).transcribe(problem))
+        if solution is None:
+            return
     figure, unit, sign = headline(cfg)
     rows = lagrangian_derivatives(cfg, problem, solution, model)
     for row in rows:

@@ -42,7 +42,7 @@ def _athlete_wind_ups(spec, progress=False) -> Result:
     return solve_athlete(spec, progress)  # several starts, the best kept (docs/athlete.md)
 
 
-def _strength_sensitivities(result, solution) -> None:
+def _strength_sensitivities(result, solution=None) -> None:
     from .athlete_sensitivity import add_sensitivities
 
     add_sensitivities(result, solution)
@@ -85,5 +85,9 @@ def solve(config: RunSpec, init: Result | None = None, problem: OptimalControlPr
         finish = FINISHES[finish_name] if finish_name and problem is None else None
         return solve_converged(cfg, first, problem, progress, finish=finish)
     if strategy is not None and direct and init is None and guess is None and problem is None:
-        return strategy(cfg, progress)
+        result = strategy(cfg, progress)
+        finish_name = family(cfg.problem).finish
+        if finish_name and result.solved:  # on one mesh: the finish from the point the result stores
+            FINISHES[finish_name](result, None)
+        return result
     return METHODS[cfg.method.name](cfg, init=init, problem=problem, guess=guess, progress=progress)

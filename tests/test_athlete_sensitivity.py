@@ -3,6 +3,7 @@ finite-difference re-solves: the kick solved again with 1 % more and 1 % less of
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from kickocp.athlete_sensitivity import add_sensitivities, lagrangian_derivatives, strength_parameters
@@ -11,20 +12,41 @@ from kickocp.kicks import build_problem
 from kickocp.solve import DirectSolver, guess_from_result, solve
 
 
-def coarse(objective):
+def coarse(objective, formulation="activation"):
     # a coarse mesh (its defect allowed: the derivative of this discrete problem is what is tested)
     return with_values(load_config(f"configs/athlete_front_kick{'' if objective == 'max_speed' else '_min_time'}.toml"),
                        {"mesh": {"refine": False}, "method": {"N": 30}, "kick": {"start": "guess"},
-                        "verify": {"max_defect": 5e-2, "second_order": False}})
+                        "strength": {"formulation": formulation}, "verify": {"max_defect": 5e-2, "second_order": False}})
 
 
-@pytest.fixture(scope="module")
-def min_time():
-    cfg = coarse("min_time")
+def solved(cfg):
     solver = DirectSolver(cfg, resolvable=False)
     result = solver.solve()
     assert result.solved
     return cfg, result, solver.solution
+
+
+@pytest.fixture(scope="module")
+def min_time():
+    return solved(coarse("min_time"))
+
+
+@pytest.fixture(scope="module")
+def min_time_torques():
+    """The torque formulation (the roundhouse configs'): the strength is in the torque box (±T0,
+    bounds) and in the torque-velocity rows as well as in the effort term."""
+    return solved(coarse("min_time", "torque"))
+
+
+def re_solved_change(cfg, result, key):
+    """The cost's change per 1 % more of ``key``: central, from re-solves at ±1 %."""
+    value = dict((k, v) for k, _, v in strength_parameters(cfg))[key]
+    costs = []
+    for sign in (1, -1):
+        r = solve(with_values(cfg, {"strength": {key: value * (1 + sign * 0.01)}}), guess=guess_from_result(result))
+        assert r.solved
+        costs.append(r.cost)
+    return (costs[0] - costs[1]) / 2
 
 
 def test_parameters_are_every_direction_c_and_omega_max(min_time):
@@ -39,17 +61,27 @@ def test_envelope_theorem_matches_re_solves(min_time, key):
     cfg, result, solution = min_time
     problem = build_problem(cfg)
     rows = {r["parameter"]: r for r in lagrangian_derivatives(cfg, problem, solution)}
-    value = dict((k, v) for k, _, v in strength_parameters(cfg))[key]
-    costs = []
-    for sign in (1, -1):
-        changed = with_values(cfg, {"strength": {key: value * (1 + sign * 0.01)}})
-        r = solve(changed, guess=guess_from_result(result))
-        assert r.solved
-        costs.append(r.cost)
-    re_solved = (costs[0] - costs[1]) / 2  # the cost's change per 1 %, central
+    re_solved = re_solved_change(cfg, result, key)
     envelope = rows[f"strength.{key}"]["cost_per_percent"]
     assert abs(re_solved) > 1e-6  # the parameter matters here
     assert envelope == pytest.approx(re_solved, rel=2e-3)  # measured 1e-4 (the 1 % step's own error)
+
+
+@pytest.mark.parametrize("key", ["hip_flexion_c", "hip_flexion_omega_max"])
+def test_envelope_theorem_with_the_strength_in_bounds_and_rows(min_time_torques, key):
+    """The torque formulation: c moves the torque box, whose multipliers carry most of the
+    derivative (the bound terms), and both c and omega_max the torque-velocity rows. From the
+    primal-dual point the result stores (a saved result's, the roundhouse default's path)."""
+    from kickocp.athlete_sensitivity import saved_solution
+
+    cfg, result, solution = min_time_torques
+    problem = build_problem(cfg)
+    saved = saved_solution(result, DirectSolver(cfg, resolvable=False).nlp)
+    assert saved is not None and np.array_equal(saved.lam_x, solution.lam_x)
+    rows = {r["parameter"]: r for r in lagrangian_derivatives(cfg, problem, saved)}
+    re_solved = re_solved_change(cfg, result, key)
+    assert abs(re_solved) > 1e-4
+    assert rows[f"strength.{key}"]["cost_per_percent"] == pytest.approx(re_solved, rel=2e-3)
 
 
 def test_summary_ranks_the_headline_figure(min_time):
