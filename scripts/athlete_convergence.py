@@ -2,6 +2,7 @@
 
     python scripts/athlete_convergence.py [--configs athlete_front_kick ...] [--toy] [--deep] [--continuous]
     python scripts/athlete_convergence.py --configs athlete_roundhouse_kick --results DIR --no-earlier
+    python scripts/athlete_convergence.py --sensitivities --configs athlete_roundhouse_kick athlete_roundhouse_kick_min_time [--results DIR]
 
 For each athlete config: its converged default solve (kickocp.solve: the activation formulation,
 [mesh] refined), one row per mesh level (N, the headline figure, its cost, status, iterations,
@@ -10,7 +11,8 @@ N = 40, 80, 160 beside it. ``--continuous``: the continuous optimum's evidence, 
 refined on to N = 1280 (one control per interval), each level's mesh with the controls at the
 collocation points (the cross-check), and multiple shooting (RK4, 8 steps per interval) at 160 and 320.
 ``--results DIR``: the default solves saved in DIR/<config name> (``kickocp solve --out``) instead of
-solving (the times are the saved run's); ``--no-earlier``: without the earlier default's rows. ``--toy``: the minimum-time double integrator of
+solving (the times are the saved run's); ``--no-earlier``: without the earlier default's rows;
+``--sensitivities``: only each default's strength sensitivities (the roundhouse's: one mesh, the torque formulation). ``--toy``: the minimum-time double integrator of
 tests/test_mesh_levels.py (t* = 2), levels N = 5, 15, 45.
 """
 
@@ -130,14 +132,14 @@ def continuous(name="athlete_front_kick", max_N=1280):
             if changes["method"].get("name") == "ms" and N > 320:
                 cells.append("-")
                 continue
-            other, _ = _solve_level(with_values(level, changes), None, guess_from_result(r), False)
+            other, _, _ = _solve_level(with_values(level, changes), None, guess_from_result(r), False)
             cells.append(f"{headline_figures(other)[figure]:.{digits}f} ({other.status})")
         print(f"| {N} | " + " | ".join(cells) + " |", flush=True)
         if N * 2 > max_N:
             break
         N *= 2
         level = with_values(level, {"method": {"N": N}})
-        r, _ = _solve_level(level, None, refined_guess(r, 2), False)
+        r, _, _ = _solve_level(level, None, refined_guess(r, 2), False)
 
 
 def main(argv=None):
@@ -148,7 +150,14 @@ def main(argv=None):
     ap.add_argument("--continuous", action="store_true", help="the continuous optimum's evidence, N up to 1280")
     ap.add_argument("--results", type=Path, help="read the default solves saved in RESULTS/<config name>")
     ap.add_argument("--no-earlier", action="store_true", help="without the earlier default (torque formulation) rows")
+    ap.add_argument("--sensitivities", action="store_true", help="only the defaults' strength sensitivity tables")
     a = ap.parse_args(argv)
+    if a.sensitivities:
+        for name in a.configs:
+            s = (load(a.results / name) if a.results else solve(load_config(ROOT / "configs" / f"{name}.toml"))).summary
+            print(f"\n{name} ({s['status']}; {s['sensitivities']['time_s']:.1f} s for the table):")
+            print(sensitivity_table(s))
+        return None
     if a.toy:
         return toy()
     if a.continuous:

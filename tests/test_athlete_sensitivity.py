@@ -102,3 +102,18 @@ def test_bar_chart_draws_every_sensitivity(min_time):
     fig = sensitivity_figure(result)
     widths = [bar.get_width() for bar in fig.axes[0].patches]
     assert widths == pytest.approx([r["figure_per_percent"] for r in result.summary["sensitivities"]["parameters"][::-1]])
+
+
+@pytest.mark.slow  # the shared roundhouse default solve, then two re-solves from it (about 5 s of CPU)
+def test_roundhouse_sensitivities_match_re_solves(default_solve):
+    """The roundhouse default (torque formulation, one N = 40 mesh): every strength parameter of its
+    three hip directions and the knee ranked in the summary, the leading one against re-solves at
+    +-1 % from the default's optimum (docs/athlete.md "What the kick hinges on")."""
+    result = default_solve("athlete_roundhouse_kick")
+    s = result.summary["sensitivities"]
+    assert s["figure"] == "toe_speed_along_strike" and len(s["parameters"]) == 16
+    top = s["parameters"][0]
+    cfg = result.summary["config"]
+    key = top["parameter"].removeprefix("strength.")
+    re_solved = re_solved_change(with_values(cfg, {"kick": {"start": "guess"}}), result, key)
+    assert top["cost_per_percent"] == pytest.approx(re_solved, rel=5e-3)
