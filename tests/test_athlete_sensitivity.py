@@ -104,7 +104,7 @@ def test_bar_chart_draws_every_sensitivity(min_time):
     assert widths == pytest.approx([r["figure_per_percent"] for r in result.summary["sensitivities"]["parameters"][::-1]])
 
 
-@pytest.mark.slow  # the shared roundhouse default solve, then two re-solves from it (about 5 s of CPU)
+@pytest.mark.slow  # the shared roundhouse default solve (other slow tests use it too), then two re-solves from it: about 4 s of CPU
 def test_roundhouse_sensitivities_match_re_solves(default_solve):
     """The roundhouse default (torque formulation, one N = 40 mesh): every strength parameter of its
     three hip directions and the knee ranked in the summary, the leading one against re-solves at
