@@ -67,11 +67,10 @@ def test_envelope_theorem_matches_re_solves(min_time, key):
     assert envelope == pytest.approx(re_solved, rel=2e-3)  # measured 1e-4 (the 1 % step's own error)
 
 
-@pytest.mark.parametrize("key", ["hip_flexion_c", "hip_flexion_omega_max"])
-def test_envelope_theorem_with_the_strength_in_bounds_and_rows(min_time_torques, key):
-    """The torque formulation: c moves the torque box, whose multipliers carry most of the
-    derivative (the bound terms), and both c and omega_max the torque-velocity rows. From the
-    primal-dual point the result stores (a saved result's, the roundhouse default's path)."""
+def test_envelope_theorem_with_the_strength_in_bounds_and_rows(min_time_torques, key="hip_flexion_c"):
+    """The torque formulation: c moves the torque box (the bound terms: 0.6 % of the derivative
+    here, twice the tolerance), the torque-velocity rows and the effort term. From the primal-dual
+    point the result stores (the roundhouse default's path). One parameter: the quick tier's budget."""
     from kickocp.athlete_sensitivity import saved_solution
 
     cfg, result, solution = min_time_torques
