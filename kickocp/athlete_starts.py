@@ -6,8 +6,10 @@ shipped configs (scripts/athlete_starts.py, docs/athlete.md), no single guess re
 optimum on all of them; this set does:
 
 * ``guess``: the plain swing to the target pose (:func:`kickocp.kicks.athlete_guess.athlete_guess`);
-* ``min_time optimum`` (max_speed only): the min_time problem solved from that guess, its optimum the
-  start of the max_speed problem (a trajectory that reaches the target, with t1 inside the budget);
+* ``min_time optimum`` (the front kick's max_speed): the min_time problem solved from that guess, its
+  optimum the start of the max_speed problem (a trajectory that reaches the target, with t1 inside
+  the budget). Not on the roundhouse, where the kick styles below are its wind-ups: there it only
+  found the plain swing's optimum again (−15.331049), in 260 of the strategy's 537 iterations;
 * ``quick swing``: the plain swing with a short guessed t1 (0.3 s);
 * the roundhouse's kick styles (``ROUNDHOUSE_STYLES``): swings through a chamber pose, the thigh
   lifted to the side or in front and turned in, run in order until ``STYLE_PATIENCE`` styles in a
@@ -82,7 +84,7 @@ def solve_athlete(cfg: RunSpec, progress: bool = False, log=None) -> Result:
         for name, description, chamber, t1, via in styles_until_no_gain(runs, ROUNDHOUSE_STYLES, STYLE_PATIENCE):
             descriptions[name] = description
             runs.append((name, attempt(name, plain, athlete_guess(model, plain, chamber=chamber, t1=t1, via=via))))
-    if plain.kick.objective == "max_speed":
+    if plain.kick.objective == "max_speed" and plain.problem != "athlete_roundhouse_kick":
         soonest = attempt("min_time", plain.with_values({"kick": {"objective": "min_time"}}), athlete_guess(model, plain))
         if soonest.solved:
             runs.append(("min_time optimum", attempt("min_time optimum", plain, guess_from_result(soonest))))
