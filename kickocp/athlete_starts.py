@@ -18,6 +18,11 @@ optimum on all of them; this set does:
 
 The best solved result is returned; every start's outcome is in its summary (``starts``), the
 distinct optima in ``local_optima`` and the whole strategy's time in ``strategy_time_s``.
+
+``parallel`` (kickocp.studies.parallel_starts: tasks on the Dask engine) solves the starts that do
+not depend on each other at once: the wind-ups (and the front kick's min_time problem) together,
+the styles ``parallel.workers`` at a time with the stop rule applied to their results in order, a
+style the sequential strategy would not have run dropped. The answer is the sequential one.
 """
 
 from __future__ import annotations
@@ -60,34 +65,53 @@ def _entry(name, result: Result) -> dict:
             "iterations": result.summary["iterations"], "solve_time_s": result.summary["solve_time_s"]}
 
 
-def solve_athlete(cfg: RunSpec, progress: bool = False, log=None) -> Result:
-    """Solve ``cfg`` (an athlete kick) from every start of the strategy; the cheapest solved result."""
+def solve_start(config: dict, guess) -> Result:
+    """One start of the strategy, as a worker solves it: ``config`` (resolved) from ``guess``."""
+    return solve(as_spec(config), guess=guess)
+
+
+def solve_athlete(cfg: RunSpec, progress: bool = False, log=None, parallel=None) -> Result:
+    """Solve ``cfg`` (an athlete kick) from every start of the strategy; the cheapest solved result.
+    ``parallel(tasks) -> results`` (tasks: ``(config, guess)`` pairs for :func:`solve_start`, with an
+    attribute ``workers``) solves independent starts at once (module docstring)."""
     cfg = as_spec(cfg)
     if cfg.problem == "athlete_roundhouse_kick" and cfg.strength.formulation == "activation":
-        return _through_the_torque_formulation(cfg, progress, log)
+        return _through_the_torque_formulation(cfg, progress, log, parallel)
     t0 = time.perf_counter()
     plain = cfg.with_values({"kick": {"start": "guess"}})
     problem, model = build_problem(plain), build_model(plain)
     runs: list[tuple[str, Result]] = []
 
-    def attempt(name, config, guess):
-        result = solve(config, problem=problem if config is plain else None, guess=guess, progress=progress)
-        if log:
-            log(f"  start {name}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")
-        return result
+    def attempts(batch):
+        """``[(name, config, guess)]`` solved, at once where ``parallel`` is given."""
+        if parallel is None or len(batch) == 1:
+            results = [solve(c, problem=problem if c is plain else None, guess=g, progress=progress) for _, c, g in batch]
+        else:
+            results = parallel([(plain_config(c), g) for _, c, g in batch])
+        for (name, _, _), result in zip(batch, results):
+            if log:
+                log(f"  start {name}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")
+        return results
 
-    for name, chamber, backswing, t1 in WIND_UPS:
-        runs.append((name, attempt(name, plain, athlete_guess(model, plain, chamber=chamber, backswing=backswing, t1=t1))))
+    batch = [(name, plain, athlete_guess(model, plain, chamber=chamber, backswing=backswing, t1=t1))
+             for name, chamber, backswing, t1 in WIND_UPS]
+    front_max_speed = plain.kick.objective == "max_speed" and plain.problem != "athlete_roundhouse_kick"
+    if front_max_speed:  # independent of the wind-ups: solved beside them
+        batch.append(("min_time", plain.with_values({"kick": {"objective": "min_time"}}), athlete_guess(model, plain)))
+    results = attempts(batch)
+    runs += [(name, r) for (name, _, _), r in zip(batch[:len(WIND_UPS)], results)]
+    soonest = results[len(WIND_UPS)] if front_max_speed else None
     descriptions = {"guess": "the plain swing to the target pose", "quick swing": "the plain swing with t1 guessed 0.3 s",
                     "min_time optimum": "the min_time problem's optimum"}
     if plain.problem == "athlete_roundhouse_kick":
-        for name, description, chamber, t1, via in styles_until_no_gain(runs, ROUNDHOUSE_STYLES, STYLE_PATIENCE):
-            descriptions[name] = description
-            runs.append((name, attempt(name, plain, athlete_guess(model, plain, chamber=chamber, t1=t1, via=via))))
-    if plain.kick.objective == "max_speed" and plain.problem != "athlete_roundhouse_kick":
-        soonest = attempt("min_time", plain.with_values({"kick": {"objective": "min_time"}}), athlete_guess(model, plain))
-        if soonest.solved:
-            runs.append(("min_time optimum", attempt("min_time optimum", plain, guess_from_result(soonest))))
+        width = getattr(parallel, "workers", 1) if parallel is not None else 1
+        for style, result in styles_in_batches(runs, ROUNDHOUSE_STYLES, STYLE_PATIENCE, width, lambda styles: attempts(
+                [(name, plain, athlete_guess(model, plain, chamber=chamber, t1=t1, via=via))
+                 for name, _, chamber, t1, via in styles])):
+            descriptions[style[0]] = style[1]
+            runs.append((style[0], result))
+    if front_max_speed and soonest.solved:
+        runs.append(("min_time optimum", attempts([("min_time optimum", plain, guess_from_result(soonest))])[0]))
     entries = [{**_entry(name, r), "description": descriptions.get(name, name)} for name, r in runs]
     solved = [i for i, (_, r) in enumerate(runs) if r.solved]
     cheapest = min((runs[i][1].cost for i in solved), default=None)
@@ -118,6 +142,20 @@ def _cheapest(runs) -> float:
     return min((r.cost for _, r in runs if r.solved), default=float("inf"))
 
 
+def styles_in_batches(runs: list, styles, patience: int, width: int, solve_batch):
+    """Yield ``(style, result)`` as :func:`styles_until_no_gain` runs ``styles`` (the caller
+    appends each to ``runs``), the results computed ``width`` styles at a time by
+    ``solve_batch(styles) -> results`` from the first not yet solved: a style the stop rule then
+    does not reach is solved and dropped, so the outcome is the sequential one."""
+    order, solved = list(styles), {}
+    for style in styles_until_no_gain(runs, order, patience):
+        k = order.index(style)
+        if k not in solved:
+            batch = order[k:k + max(1, width)]
+            solved.update(zip(range(k, k + len(batch)), solve_batch(batch)))
+        yield style, solved[k]
+
+
 def styles_until_no_gain(runs: list, styles, patience: int):
     """Yield ``styles`` in order while each run appended to ``runs`` is watched: stop after
     ``patience`` styles in a row whose solve found no optimum cheaper than the best before it
@@ -133,7 +171,7 @@ def styles_until_no_gain(runs: list, styles, patience: int):
         without_gain = 0 if gained else without_gain + 1
 
 
-def _through_the_torque_formulation(cfg: RunSpec, progress: bool, log) -> Result:
+def _through_the_torque_formulation(cfg: RunSpec, progress: bool, log, parallel=None) -> Result:
     """The roundhouse in the activation formulation: the strategy's starts in the torque
     formulation, then the activation formulation from its best optimum (the torques turned into
     the activations that give them). Measured at N = 40 (docs/athlete.md): solved directly in the
@@ -142,7 +180,7 @@ def _through_the_torque_formulation(cfg: RunSpec, progress: bool, log) -> Result
     it); from the torque formulation's side-chamber optimum the activation formulation stays on
     that kick (-16.5015, defect 3.9e-3)."""
     t0 = time.perf_counter()
-    best = solve_athlete(cfg.with_values({"strength": {"formulation": "torque"}}), progress, log)
+    best = solve_athlete(cfg.with_values({"strength": {"formulation": "torque"}}), progress, log, parallel)
     plain = cfg.with_values({"kick": {"start": "guess"}})
     model = build_model(plain)
     out = solve(plain, guess=torque_activations(model, plain, guess_from_result(best)), progress=progress)

@@ -36,10 +36,10 @@ def _indirect(config, init=None, problem=None, guess=None, progress=False) -> Re
 METHODS: dict[str, Callable[..., Result]] = {**{name: solve_direct for name in DIRECT_METHODS}, "indirect": _indirect}
 
 
-def _athlete_wind_ups(spec, progress=False) -> Result:
+def _athlete_wind_ups(spec, progress=False, parallel=None) -> Result:
     from .athlete_starts import solve_athlete
 
-    return solve_athlete(spec, progress)  # several starts, the best kept (docs/athlete.md)
+    return solve_athlete(spec, progress, parallel=parallel)  # several starts, the best kept (docs/athlete.md)
 
 
 def _strength_sensitivities(result, solution=None) -> None:
@@ -61,7 +61,7 @@ def start_strategy(spec) -> Callable[..., Result] | None:
 
 
 def solve(config: RunSpec, init: Result | None = None, problem: OptimalControlProblem | None = None,
-          guess: InitialGuess | None = None, progress: bool = False) -> Result:
+          guess: InitialGuess | None = None, progress: bool = False, strategy_options: dict | None = None) -> Result:
     """Solve the kick of ``config`` by its ``method.name`` and return a :class:`Result`.
 
     Direct methods (collocation, ms): :func:`kickocp.solve.solve`. ``indirect``:
@@ -71,7 +71,8 @@ def solve(config: RunSpec, init: Result | None = None, problem: OptimalControlPr
     not converge still returns a Result, with ``status == "failed"``.
 
     ``config``: the run spec (kickocp.config.build_spec; :func:`kickocp.solve`, the API, builds it
-    from a config dict), or a config dict already resolved.
+    from a config dict), or a config dict already resolved. ``strategy_options``: keywords for the
+    family's start strategy (the athlete kicks': ``parallel``, kickocp.studies.parallel_starts).
     """
     cfg = as_spec(config)
     strategy = start_strategy(cfg)  # the family's own (kickocp.kicks.Family): no family is named here
@@ -80,12 +81,12 @@ def solve(config: RunSpec, init: Result | None = None, problem: OptimalControlPr
         # finer meshes until mesh.tolerance (docs/direct.md "Converged solves"), the first one by the start strategy
         from .mesh_levels import solve_converged
 
-        first = (lambda c: strategy(c, progress)) if strategy is not None and problem is None else None
+        first = (lambda c: strategy(c, progress, **(strategy_options or {}))) if strategy is not None and problem is None else None
         finish_name = family(cfg.problem).finish
         finish = FINISHES[finish_name] if finish_name and problem is None else None
         return solve_converged(cfg, first, problem, progress, finish=finish)
     if strategy is not None and direct and init is None and guess is None and problem is None:
-        result = strategy(cfg, progress)
+        result = strategy(cfg, progress, **(strategy_options or {}))
         finish_name = family(cfg.problem).finish
         if finish_name and result.solved:  # on one mesh: the finish from the point the result stores
             FINISHES[finish_name](result, None)

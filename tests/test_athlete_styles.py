@@ -119,3 +119,36 @@ def test_torques_of_a_torque_result_become_the_activations_that_give_them():
     assert np.all(beyond == 1.0)  # above every envelope: the envelope's top
     torque_cfg = with_values(cfg, {"strength": {"formulation": "torque"}})
     assert torque_activations(model, torque_cfg, InitialGuess(s, state, s, torques, 0.4)).control is torques
+
+
+def test_styles_in_batches_run_what_the_sequential_rule_runs():
+    """``width`` styles solved at once (the Dask workers'), the stop rule on their results in order:
+    the styles kept are the sequential strategy's, a style past the stop solved and dropped."""
+    from kickocp.athlete_starts import styles_in_batches
+
+    costs = {"a": (-15.0,), "b": (-16.0,), "c": (-16.0,), "d": (-15.5,), "e": (-17.0,)}
+    for width in (1, 2, 3, 5):
+        runs, batches, kept = [("guess", _Run(-15.0))], [], []
+        for style, result in styles_in_batches(runs, list(costs), 2, width,
+                                               lambda styles: batches.append(styles) or [_Run(*costs[s]) for s in styles]):
+            kept.append(style)
+            runs.append((style, result))
+        assert kept == _ran(costs, 2) == ["a", "b", "c", "d"]
+        assert [s for b in batches for s in b] == list(costs)[:len([s for b in batches for s in b])]  # in order, each once
+        assert len(batches) == -(-4 // width)  # ceil(4 / width) batches reach the stop at d
+
+
+@pytest.mark.slow  # a local Dask cluster of 2 workers (its start-up about 10 s of CPU) and the front kick's N = 40 strategy twice
+def test_the_strategy_on_dask_workers_is_the_sequential_one():
+    from kickocp.config import load_config, with_values
+    from kickocp.methods import solve
+    from kickocp.studies.parallel_starts import solve_on_workers
+
+    cfg = with_values(load_config("configs/athlete_front_kick.toml"), {"mesh": {"refine": False}})
+    sequential, parallel = solve(cfg), solve_on_workers(cfg, workers=2)
+    assert parallel.solved and parallel.cost == pytest.approx(sequential.cost, abs=1e-12)
+    assert [e["start"] for e in parallel.summary["starts"]] == [e["start"] for e in sequential.summary["starts"]]
+    assert [e["cost"] for e in parallel.summary["starts"]] == pytest.approx([e["cost"] for e in sequential.summary["starts"]],
+                                                                             abs=1e-12)
+    assert parallel.summary["sensitivities"]["parameters"][0]["parameter"] == \
+        sequential.summary["sensitivities"]["parameters"][0]["parameter"]
