@@ -30,10 +30,12 @@ def double_integrator() -> OptimalControlProblem:
         state_bounds=Box.unbounded(2), control_bounds=Box([-1.0], [1.0]), guess=guess)
 
 
+CONFIG = {"method": {"N": 5, "controls": "intervals"}, "mesh": {"refine": True, "tolerance": 1e-3, "factor": 3, "max_N": 135}}
+
+
 @pytest.fixture(scope="module")
 def converged():
-    cfg = resolve({"method": {"N": 5, "controls": "intervals"}, "verify": {"second_order": False},
-                   "mesh": {"refine": True, "tolerance": 1e-3, "factor": 3, "max_N": 135}})
+    cfg = resolve(CONFIG)
     problem = double_integrator()
 
     def first(c):  # a start strategy's record on the coarsest level (the athlete kicks' solve_athlete)
@@ -42,6 +44,49 @@ def converged():
         return result
 
     return solve_converged(cfg, first=first, problem=problem)
+
+
+def test_the_second_order_certificate_runs_once_on_the_finest_level(converged, monkeypatch):
+    from kickocp.verify import Certifier
+
+    assert converged.summary["second_order"]["verdict"] == "strict local minimum"
+    assert converged.summary["verification"]["checks"]["second_order"]["pass"]
+    certified, certificate = [], Certifier.certificate
+
+    def counted(self, solution, *args):
+        certified.append(self.nlp.variables["state"].shape[1] - 1)  # the N it certified
+        return certificate(self, solution, *args)
+
+    monkeypatch.setattr(Certifier, "certificate", counted)
+    # four levels (a tolerance the N = 45 level misses): the levels are not the answer until they
+    # stop, so one certificate, the finest level's (each level from the third on had one)
+    cfg = resolve({**CONFIG, "mesh": {**CONFIG["mesh"], "tolerance": 1e-4}})
+    result = solve_converged(cfg, problem=double_integrator())
+    assert [level["N"] for level in result.summary["discretisation_error"]["levels"]] == [5, 15, 45, 135]
+    assert certified == [135] and result.summary["second_order"]["verdict"] == "strict local minimum"
+
+
+def test_the_cross_check_starts_from_the_levels_primal_dual_point(converged):
+    import casadi as ca
+
+    from kickocp.mesh_levels import other_controls_start
+    from kickocp.solve import DirectSolver
+
+    cfg = resolve({**CONFIG, "method": {"N": 45, "controls": "points"}})
+    solver = DirectSolver(cfg, None, double_integrator(), resolvable=True)
+    start = other_controls_start(converged, solver)
+    d = solver.nlp.problem_dict()
+    f = ca.Function("fg", [d["x"], d["p"]], [d["f"], d["g"]])
+    cost, g = (np.asarray(v).ravel() for v in f(start["x"], solver.data.p))
+    # the same primal point: feasible in the points' NLP with the level's cost; every point of an
+    # interval holds its control, whose bound multiplier the points share
+    assert np.max(np.abs(g)) < 1e-8 and cost[0] == pytest.approx(converged.cost, abs=1e-9)
+    u = solver.nlp.variables["control"].take(start["x"]).reshape(-1, 3)
+    assert np.allclose(u, np.asarray(converged.arrays["variable:control"]).reshape(-1, 1))
+    shared = solver.nlp.variables["control"].take(start["lam_x"]).reshape(-1, 3).sum(axis=1)
+    assert np.allclose(shared, np.asarray(converged.arrays["bound_multiplier:control"]).ravel())
+    assert np.array_equal(start["lam_g"], np.concatenate([np.ravel(converged.arrays[f"multiplier:{n}"], order="F")
+                                                          for n in solver.nlp.constraints]))
 
 
 STRATEGY = {"starts": [{"start": "a"}, {"start": "b"}], "best_start": "b", "local_optima": [{"starts": ["b"]}],
@@ -117,3 +162,24 @@ def test_bad_mesh_keys_are_one_line(changes, match):
 
     with pytest.raises(ConfigError, match=match):
         resolve(changes)
+
+
+def test_multipliers_carried_to_a_finer_mesh_are_its_own():
+    """Radau multipliers estimate the costate (docs in kickocp.mesh_levels.refined_multipliers):
+    carried from N = 15 to 45 they are near those of the N = 45 solve from its own guess, and the
+    warm solve from them reaches that solve's optimum."""
+    from kickocp.mesh_levels import refined_guess, refined_multipliers
+    from kickocp.solve import DirectSolver
+
+    problem = double_integrator()
+    level = {n: resolve({**CONFIG, "mesh": {"refine": False}, "method": {"N": n, "controls": "intervals"}}) for n in (15, 45)}
+    coarse, fine = solve(level[15], problem=problem), solve(level[45], problem=problem)
+    solver = DirectSolver(level[45], None, problem, resolvable=True, guess=refined_guess(coarse, 3, problem))
+    carried = refined_multipliers(coarse, solver)
+    for kind, blocks, prefix in (("lam_g", solver.nlp.constraints, "multiplier"), ("lam_x", solver.nlp.variables, "bound_multiplier")):
+        for name, block in blocks.items():
+            own = np.asarray(fine.arrays[f"{prefix}:{name}"])
+            # the costate is continuous but for the switch's interval: within 10 % of the block's scale
+            assert np.max(np.abs(block.take(carried[kind]) - own)) <= 0.1 * max(np.max(np.abs(own)), 1e-9), (kind, name)
+    warm = solver.solve(start={"x": solver.data.x0, **carried})
+    assert warm.solved and warm.final_time == pytest.approx(fine.final_time, abs=1e-8)

@@ -32,6 +32,9 @@ from .library import model_outputs
 SPEED_FLOOR = 1e-12  # |v| as sqrt(v·v + floor): differentiable at rest (the guess), 1e-12 m/s off
 
 
+# Per model (the strength sensitivities rebuild the problem 16 times on one model): the symbolic
+# functions of its segments alone, built once. A few models at most are alive at a time.
+@functools.lru_cache(maxsize=8)
 def toe_functions(model):
     """World position and velocity of the toe as named functions of the state."""
     x = ca.SX.sym("x", model.nx)
@@ -43,20 +46,24 @@ def toe_functions(model):
             ca.Function("toe_velocity", [x], [velocity], ["x"], ["v"]))
 
 
+_model_outputs = functools.lru_cache(maxsize=8)(model_outputs)
+
+
 def strike_direction(cfg) -> np.ndarray | None:
     d = cfg["kick"]["strike_direction"]
     return None if not d else np.asarray(d, float) / np.linalg.norm(d)
 
 
-def athlete_kick(cfg: dict, guess=None) -> OptimalControlProblem:
+def athlete_kick(cfg: dict, guess=None, model=None) -> OptimalControlProblem:
     """The problem of ``cfg``; ``guess`` instead of the plain swing (which solves an inverse
-    kinematics NLP: the strength sensitivities rebuild the problem with another guess-free strength)."""
+    kinematics NLP) and ``model`` instead of a new one of ``cfg``'s segments: the strength
+    sensitivities rebuild the problem at other strengths, with the same guess and segments."""
     planar = cfg["problem"] == "athlete_front_kick"
     k = cfg["kick"]
     if planar and abs(k["target"][1]) > 0:
         raise ConfigError("kick.target: the planar front kick moves in the e1-e3 plane; its target needs e2 = 0")
     check_reach(cfg)  # an unreachable target: refused here, before any solve
-    model = build_model(cfg)
+    model = model if model is not None else build_model(cfg)
     joints, limits = joints_of(cfg["problem"]), strength_limits(cfg)
     x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
     toe_position, toe_velocity = toe_functions(model)
@@ -104,7 +111,7 @@ def athlete_kick(cfg: dict, guess=None) -> OptimalControlProblem:
         if not state_bounds.lower[i] <= value <= state_bounds.upper[i]:
             raise ConfigError(f"the anatomical range of {name} excludes the hanging start {name} = {value:g}")
 
-    outputs = {**model_outputs(model), "toe_position": toe_position, "toe_velocity": toe_velocity}
+    outputs = {**_model_outputs(model), "toe_position": toe_position, "toe_velocity": toe_velocity}
     problem = OptimalControlProblem(
         name=cfg["problem"],
         dynamics=model.dynamics if torque is None else ca.Function(
