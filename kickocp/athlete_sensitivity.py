@@ -23,7 +23,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from .spec import as_spec
+from .spec import RunSpec, as_spec
 from .kicks.athlete import athlete_kick
 from .kicks.athlete_limits import build_model, joints_of
 from .models.anthropometry import STRENGTH
@@ -32,38 +32,40 @@ from .transcriptions import make_transcription
 STEP = 1e-4  # relative step of the Lagrangian's central difference
 
 
-def strength_parameters(cfg: dict) -> list[tuple[str, str, float]]:
+def strength_parameters(cfg: RunSpec) -> list[tuple[str, str, float]]:
     """``(config key, kind, value)`` of every strength parameter the kick uses and has switched on."""
-    s, column = cfg["strength"], 0 if cfg["athlete"]["sex"] == "male" else 1
+    spec = as_spec(cfg)
+    s, column = spec.strength, 0 if spec.athlete.sex == "male" else 1
     out = []
-    for j in joints_of(cfg["problem"]):
+    for j in joints_of(spec.problem):
         for direction in (j.positive, j.negative):
             out.append((f"{direction}_c", "isometric limit c", s[f"{direction}_c"] or STRENGTH[direction][column]))
-            if s["velocity"]:
+            if s.velocity:
                 out.append((f"{direction}_omega_max", "maximal speed omega_max", s[f"{direction}_omega_max"]))
     return out
 
 
-def headline(cfg: dict) -> tuple[str, str, float]:
+def headline(cfg: RunSpec) -> tuple[str, str, float]:
     """``(summary kick key, unit, d figure / d cost)`` of the objective's headline figure."""
-    k = cfg["kick"]
-    if k["objective"] == "max_speed":
-        return ("toe_speed_along_strike" if k["strike_direction"] else "toe_speed_at_target"), "m/s", -1.0
+    k = as_spec(cfg).kick
+    if k.objective == "max_speed":
+        return ("toe_speed_along_strike" if k.strike_direction else "toe_speed_at_target"), "m/s", -1.0
     return "final_time", "s", 1.0
 
 
-def lagrangian_derivatives(cfg: dict, problem, solution, model=None) -> list[dict]:
+def lagrangian_derivatives(cfg: RunSpec, problem, solution, model=None) -> list[dict]:
     """Per strength parameter, the cost's change per 1 % more of it (envelope theorem). ``model``:
     the kick's model (its segments: no strength parameter changes them), built once for all."""
     x, lam = np.asarray(solution.x, float), ca.DM(np.asarray(solution.lam_g, float))
     lam_g, lam_x = np.asarray(solution.lam_g, float), np.asarray(solution.lam_x, float)
     model = model if model is not None else build_model(cfg)
-    transcription = make_transcription(cfg["method"], problem, cfg["solver"])  # the same mesh for every strength
+    cfg = as_spec(cfg)
+    transcription = make_transcription(cfg.method, problem, cfg.solver)  # the same mesh for every strength
     rows = []
     for key, kind, value in strength_parameters(cfg):
         lagrangian = []
         for sign in (1.0, -1.0):
-            changed = as_spec(cfg).with_values({"strength": {key: value * (1 + sign * STEP)}})
+            changed = cfg.with_values({"strength": {key: value * (1 + sign * STEP)}})
             p = athlete_kick(changed, guess=problem.guess, model=model)
             nlp = transcription.transcribe(p)
             d = nlp.problem_dict()
@@ -106,7 +108,7 @@ def add_sensitivities(result, solution=None) -> None:
     model = build_model(cfg)
     problem = athlete_kick(cfg, guess=guess_from_result(result), model=model)  # its guess: the result (no inverse kinematics)
     if solution is None:
-        solution = saved_solution(result, make_transcription(cfg["method"], problem, cfg["solver"]).transcribe(problem))
+        solution = saved_solution(result, make_transcription(cfg.method, problem, cfg.solver).transcribe(problem))
         if solution is None:
             return
     figure, unit, sign = headline(cfg)

@@ -77,10 +77,10 @@ def solve(config: RunSpec, init: Result | None = None, problem: OptimalControlPr
     """
     cfg = as_spec(config)
     # the dense replay kickocp export reads, computed if the result is saved (kickocp.replay)
-    return defer(_solve(cfg, init, problem, guess, progress))
+    return defer(_solve(cfg, init, problem, guess, progress, strategy_options))
 
 
-def _solve(cfg: RunSpec, init, problem, guess, progress) -> Result:
+def _solve(cfg: RunSpec, init, problem, guess, progress, strategy_options) -> Result:
     strategy = start_strategy(cfg)  # the family's own (kickocp.kicks.Family): no family is named here
     direct = cfg.method.name in DIRECT_METHODS
     if cfg.mesh.refine and direct and init is None and guess is None:

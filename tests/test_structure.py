@@ -171,8 +171,6 @@ CONFIG_EDGE = ("kickocp.cli", "kickocp.legacy", "kickocp.studies.cli", "kickocp.
 # whose module it is; it only shrinks. What counts: a subscript by a config section's name (or
 # "problem") of a name that says it is a config (cfg, config, *_cfg, *_config) or of .config.
 DICT_READERS = {  # each rewritten on another branch this session: converted after it merges, not across it
-    "kickocp.athlete_sensitivity": "the strength parameters (the athlete branch rewrites these reads)",
-    "kickocp.kicks.athlete": "the athlete families' builders (the athlete branch rewrites these reads)",
     "kickocp.replan.loop": "the re-planning loop (the replan branch rewrites Setup.window beside them)",
     "kickocp.replan.setup": "the re-planning set-up keeps the resolved dict (the replan branch rewrites build_setup)",
     "kickocp.replan.study": "re-planning studies (the replan branch rewrites run_seeds and the reach figures)",

@@ -19,6 +19,7 @@ import casadi as ca
 import numpy as np
 
 from ..schema import ConfigError
+from ..spec import RunSpec, as_spec
 from ..problem import BoundarySet, Box, OptimalControlProblem, Parameters, PathConstraint
 from .athlete_guess import athlete_guess
 from .athlete_reach import check_reach
@@ -50,32 +51,34 @@ _model_outputs = functools.lru_cache(maxsize=8)(model_outputs)
 
 
 def strike_direction(cfg) -> np.ndarray | None:
-    d = cfg["kick"]["strike_direction"]
+    d = as_spec(cfg).kick.strike_direction
     return None if not d else np.asarray(d, float) / np.linalg.norm(d)
 
 
-def athlete_kick(cfg: dict, guess=None, model=None) -> OptimalControlProblem:
+def athlete_kick(cfg: RunSpec, guess=None, model=None) -> OptimalControlProblem:
     """The problem of ``cfg``; ``guess`` instead of the plain swing (which solves an inverse
     kinematics NLP) and ``model`` instead of a new one of ``cfg``'s segments: the strength
     sensitivities rebuild the problem at other strengths, with the same guess and segments."""
-    planar = cfg["problem"] == "athlete_front_kick"
-    k = cfg["kick"]
-    if planar and abs(k["target"][1]) > 0:
+    cfg = as_spec(cfg)
+    planar = cfg.problem == "athlete_front_kick"
+    k = cfg.kick
+    if planar and abs(k.target[1]) > 0:
         raise ConfigError("kick.target: the planar front kick moves in the e1-e3 plane; its target needs e2 = 0")
     check_reach(cfg)  # an unreachable target: refused here, before any solve
     model = model if model is not None else build_model(cfg)
-    joints, limits = joints_of(cfg["problem"]), strength_limits(cfg)
+    joints, limits = joints_of(cfg.problem), strength_limits(cfg)
     x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu)
     toe_position, toe_velocity = toe_functions(model)
-    P = Parameters({"kick.target": list(k["target"]), "kick.effort_weight": k["effort_weight"]})
+    P = Parameters({"kick.target": list(k.target), "kick.effort_weight": k.effort_weight})
     scales = ca.DM(effort_scales(joints, limits))
     # strength.formulation = "activation": the controls are activations, the torque limits hold by construction.
-    torque = activation_torque(model, joints, limits) if cfg["strength"]["formulation"] == "activation" else None
-    if cfg["strength"]["formulation"] == "activation" and torque is None:
+    activation = cfg.strength.formulation == "activation"
+    torque = activation_torque(model, joints, limits) if activation else None
+    if activation and torque is None:
         raise ConfigError("strength.formulation = \"activation\" needs a limit (isometric or velocity) switched on")
     tau = u if torque is None else torque(x, u)
     effort = ca.sumsqr(tau / scales)
-    objective = k["objective"]
+    objective = k.objective
     running_expr = (1 + effort / 2) if objective == "time_effort" else (P["kick.effort_weight"] * effort
                                                                           + (1 if objective == "min_time" else 0))
     running, running_p = P.function("running_cost", [x, u], running_expr, ["x", "u"], ["l"])
@@ -85,35 +88,35 @@ def athlete_kick(cfg: dict, guess=None, model=None) -> OptimalControlProblem:
     phi = -speed if objective == "max_speed" else ca.DM(0)
     terminal_cost, terminal_cost_p = P.function("terminal_cost", [x], phi, ["x"], ["phi"])
     end, end_p = P.function("terminal_set", [x], toe_position(x) - P["kick.target"], ["x"], ["residual"])
-    target_text = ", ".join(f"{c:g}" for c in k["target"])
+    target_text = ", ".join(f"{c:g}" for c in k.target)
     terminal = BoundarySet(end, f"toe at ({target_text}) m from the hip", free=tuple(model.momentum_names), parametric=end_p)
     terminal_constraints = []
-    if objective == "min_time" and k["min_speed"] > 0:
+    if objective == "min_time" and k.min_speed > 0:
         fn = ca.Function("impact_speed", [x], [speed], ["x"], ["c"])
-        terminal_constraints.append(PathConstraint(fn, Box([k["min_speed"]], [np.inf]), ("impact_speed",)))
+        terminal_constraints.append(PathConstraint(fn, Box([k.min_speed], [np.inf]), ("impact_speed",)))
 
-    a = cfg["athlete"]
+    a = cfg.athlete
     path = torque_velocity_constraint(model, joints, limits) if torque is None else envelope_open(model, joints, limits)
     if planar:
-        state_bounds = Box([a["hip_range"][0], a["knee_range"][0], -np.inf, -np.inf],
-                           [a["hip_range"][1], a["knee_range"][1], np.inf, np.inf])
+        state_bounds = Box([a.hip_range[0], a.knee_range[0], -np.inf, -np.inf],
+                           [a.hip_range[1], a.knee_range[1], np.inf, np.inf])
         start = np.zeros(model.nx)
     else:
         lo, hi = np.full(model.nx, -np.inf), np.full(model.nx, np.inf)
-        lo[4], hi[4] = a["knee_range"]
+        lo[4], hi[4] = a.knee_range
         state_bounds = Box(lo, hi)
         start = np.zeros(model.nx)
         start[0] = 1.0
         # The thigh axis -R e3 at most thigh_cone from hanging (-e3): (R e3)·e3 = 1 - 2(qx² + qy²).
         cone = ca.Function("thigh_cone", [x], [1 - 2 * (x[1] ** 2 + x[2] ** 2)], ["x"], ["c"])
-        path.append(PathConstraint(cone, Box([math.cos(a["thigh_cone"])], [np.inf]), ("thigh_cone",)))
+        path.append(PathConstraint(cone, Box([math.cos(a.thigh_cone)], [np.inf]), ("thigh_cone",)))
     for i, (name, value) in enumerate(zip(model.state_names, start)):
         if not state_bounds.lower[i] <= value <= state_bounds.upper[i]:
             raise ConfigError(f"the anatomical range of {name} excludes the hanging start {name} = {value:g}")
 
     outputs = {**_model_outputs(model), "toe_position": toe_position, "toe_velocity": toe_velocity}
     problem = OptimalControlProblem(
-        name=cfg["problem"],
+        name=cfg.problem,
         dynamics=model.dynamics if torque is None else ca.Function(
             "dynamics", [x, u], [model.dynamics(x, tau)], ["x", "u"], ["xdot"]),
         running_cost=running,
@@ -122,7 +125,7 @@ def athlete_kick(cfg: dict, guess=None, model=None) -> OptimalControlProblem:
         terminal=terminal,
         state_names=model.state_names,
         control_names=model.control_names,
-        final_time=Box([k["final_time"][0]], [k["final_time"][1]]),
+        final_time=Box([k.final_time[0]], [k.final_time[1]]),
         state_bounds=state_bounds,
         control_bounds=torque_box(joints, limits, model.nu) if torque is None else Box(-np.ones(model.nu), np.ones(model.nu)),
         guess=guess if guess is not None else athlete_guess(model, cfg),
@@ -149,7 +152,8 @@ def kick_report(cfg, model, problem, arrays, per_interval: int = 20) -> dict:
     from ..transcriptions import make_transcription
     from ..transcriptions._sampling import dense_trajectory
 
-    transcription = make_transcription(cfg["method"], problem, cfg["solver"])
+    cfg = as_spec(cfg)
+    transcription = make_transcription(cfg.method, problem, cfg.solver)
     try:
         t, state, control = dense_trajectory(problem, transcription, arrays, per_interval)
     except RuntimeError:  # a diverged failed iterate CVODES cannot integrate: the nodes alone
@@ -186,7 +190,7 @@ def kick_report(cfg, model, problem, arrays, per_interval: int = 20) -> dict:
         "peak_knee_extension_speed": float(rates[:, -1].max()),
         "knee_angle_at_impact": knee_end,
         "knee_extension_at_impact_percent": float(100 * (math.pi - abs(knee_end)) / math.pi),
-        "limit_use": limit_use(joints_of(cfg["problem"]), strength_limits(cfg), state, control, rates),
+        "limit_use": limit_use(joints_of(cfg.problem), strength_limits(cfg), state, control, rates),
         "samples_per_interval": per_interval,
     }
 
