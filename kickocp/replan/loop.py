@@ -21,6 +21,7 @@ import numpy as np
 from ..integrators import make_stepper
 from .envelope import EnvelopeProjection
 from .ocp import ReplanNLP
+from .reach import Workspace
 from .rti import FullResolve, Plan, RTIController
 from .targets import TargetPath, predictor
 
@@ -112,14 +113,20 @@ class Setup:
     x_start: np.ndarray
     limits: object  # (x, u) -> the strength-limit rows, ≤ 1, and the torque box
     envelope: EnvelopeProjection | None = None  # the sent torque onto the strength envelope (None: sent as planned)
+    workspace: Workspace | None = None  # the aim kept inside the leg's workspace (.reach; None: aimed as predicted)
 
     @property
     def period(self) -> float:
         return self.cfg["replan"]["period"]
 
-    def window(self, t: float) -> tuple[float, float]:
-        """The remaining time's bounds at clock time ``t`` (the kick's time budget)."""
+    def window(self, t: float, remaining: float | None = None) -> tuple[float, float]:
+        """The remaining time's bounds at clock time ``t`` (the kick's time budget). A plan whose
+        ``remaining`` time is longer than ``replan.reserve_release`` must impact
+        ``replan.time_reserve`` before the budget's end: the time kept for the last corrections."""
         lo, hi = self.problem.final_time.lower[0], self.problem.final_time.upper[0]
+        r = self.cfg["replan"]
+        if r["time_reserve"] > 0 and remaining is not None and remaining > r["reserve_release"]:
+            hi = hi - r["time_reserve"]
         upper = max(hi - t, MIN_REMAINING)
         return min(max(lo - t, MIN_REMAINING), upper), upper
 
@@ -187,7 +194,7 @@ def closed_loop(setup: Setup, path: TargetPath, controller: str = "rti", noise: 
     scale = np.where(np.isfinite(box.upper), np.abs(box.upper), 1.0)
     aim = predictor(setup.cfg)
     if controller == "rti":  # the first preparation happens before the kick starts: not in period 0
-        ctrl.prepare(aim(0.0, path(0.0), ctrl.remaining), setup.window(0.0))
+        ctrl.prepare(aim(0.0, path(0.0), ctrl.remaining), setup.window(0.0, ctrl.remaining))
         aim.reset()
     while True:
         start, start_cpu = time.perf_counter(), time.thread_time()
@@ -195,10 +202,12 @@ def closed_loop(setup: Setup, path: TargetPath, controller: str = "rti", noise: 
         for u_past in commanded[len(commanded) - min(delay, len(commanded)):]:  # carried forward by the model
             measured = ctrl.predict(measured, u_past, period)
         goal = aim(t, path(t), ctrl.remaining)  # the shifted plan's remaining time: the impact expected
+        if setup.workspace is not None:  # an aim the toe cannot reach makes every QP infeasible (.reach)
+            goal = setup.workspace.project(goal)
         if controller == "rti":
             u = ctrl.feedback(measured, goal)
         else:
-            u = ctrl.feedback(measured, goal, setup.window(t))
+            u = ctrl.feedback(measured, goal, setup.window(t, ctrl.remaining))
         T = ctrl.remaining
         last = T <= period * (1 + 1e-9) or t + period >= setup.problem.final_time.upper[0]
         if setup.envelope is not None:  # the torque the plant will hold, within the limits along the model's prediction
@@ -225,7 +234,7 @@ def closed_loop(setup: Setup, path: TargetPath, controller: str = "rti", noise: 
         start, start_cpu = time.perf_counter(), time.thread_time()
         ctrl.advance(period, u, MIN_REMAINING)
         if controller == "rti":
-            ctrl.prepare(goal, setup.window(t))  # the last aim: the new one comes with the state
+            ctrl.prepare(goal, setup.window(t, ctrl.remaining))  # the last aim: the new one comes with the state
         prep, prep_cpu = time.perf_counter() - start, time.thread_time() - start_cpu
     failures = ctrl.qp_failures if controller == "rti" else ctrl.failures
     statuses = dict(ctrl.qp_statuses) if controller == "rti" else {}

@@ -16,6 +16,7 @@ from ..solve import solve
 from .envelope import EnvelopeProjection
 from .loop import Plant, Setup
 from .ocp import ReplanNLP
+from .reach import Workspace
 from .rti import FullResolve, RTIController
 
 KICKS = ("athlete_front_kick", "athlete_roundhouse_kick")
@@ -86,7 +87,20 @@ def build_setup(config: dict, log=None) -> Setup:
     limits = problem.mixed_path_constraints
     return Setup(cfg, problem, nlp, rti, full, Plant(problem, r["plant_integrator"], r["plant_step"]),
                  full.w.copy(), full.lam.copy(), full.lam_x.copy(), x_start, limits,
-                 EnvelopeProjection(problem, jit=r["jit"]) if r["project_torque"] else None)
+                 EnvelopeProjection(problem, jit=r["jit"]) if r["project_torque"] else None,
+                 workspace(cfg, problem, r["aim_margin"]))
+
+
+def workspace(cfg: dict, problem, margin: float = 0.0) -> Workspace:
+    """The leg's workspace (:mod:`.reach`): the reach shell of the knee range, and on the planar
+    front kick the hip range too."""
+    from ..kicks.athlete_limits import segment_parameters
+    from ..kicks.athlete_reach import reach_shell
+
+    a, legs = cfg["athlete"], segment_parameters(cfg)
+    shell = reach_shell(legs.thigh.length, legs.distal.length, a["knee_range"])
+    planar = cfg["problem"] == "athlete_front_kick"
+    return Workspace(problem.outputs["toe_position"], shell, a["knee_range"], a["hip_range"] if planar else None, margin)
 
 
 def reference_optimum(setup: Setup, target) -> dict:
