@@ -107,7 +107,18 @@ def by_distance(runs_csv: Path, radius: float) -> list[dict]:
 
 def by_distance_lines(s: dict) -> list[str]:
     lines = []
-    if s.get("reach_m"):
+    if s.get("reach_criterion"):
+        within = s["hit_rate_within_reach"]
+        lines = ["", f"The target ended out of the leg's reach (farther than the hit radius from every point the toe can occupy "
+                 f"with the knee and hip in their ranges, whatever the time or strength: kickocp/replan/reach.py) in "
+                 f"{100 * s['out_of_reach_rate']:.1f} % of the runs"
+                 + (f" ({s['out_of_reach_at_impact_only']} of them within reach at some millisecond of the budget's last 0.1 s)"
+                    if s.get("out_of_reach_at_impact_only") else "")
+                 + f"; the reach shell alone ({1e3 * s['reach_m'][0]:.0f} to {1e3 * s['reach_m'][1]:.0f} mm from the hip) "
+                 f"excluded {100 * s['out_of_shell_rate']:.1f} %. "
+                 + (f"The closed loop hit {100 * within:.1f} % of the {s['runs_within_reach']} runs within reach."
+                    if within is not None else "No run ended within reach.")]
+    elif s.get("reach_m"):
         within = s["hit_rate_within_reach"]
         lines = ["", f"The target ended outside the leg's reach ({1e3 * s['reach_m'][0]:.0f} to {1e3 * s['reach_m'][1]:.0f} mm "
                  f"from the hip, whatever the time or strength) in {100 * s['out_of_reach_rate']:.1f} % of the runs; "
@@ -168,7 +179,9 @@ def targets_table(figures: dict) -> list[str]:
         rows.append(f"| front random, {st['runs']} runs: hit rate ≥ 95 % | {100 * st['hit_rate']:.1f} % (open loop "
                     f"{100 * st['open_loop']['hit_rate']:.1f} %; at the target last seen {100 * st['hit_rate_if_at_last_seen']:.1f} %"
                     + (f"; the target out of the leg's reach in {100 * st['out_of_reach_rate']:.1f} % of the runs, "
-                       f"{100 * st['hit_rate_within_reach']:.1f} % hits within reach" if st.get("hit_rate_within_reach") is not None else "")
+                       f"{100 * st['hit_rate_within_reach']:.1f} % hits within reach"
+                       + (f" ({st['runs_within_reach']} runs)" if "runs_within_reach" in st else "")
+                       if st.get("hit_rate_within_reach") is not None else "")
                     + ") "
                     f"| {'yes' if st['hit_rate'] >= 0.95 else 'no'} |")
     if sp:

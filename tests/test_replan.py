@@ -229,7 +229,8 @@ def test_ou_velocity_mean_prediction_against_euler_paths():
 def test_study_counts_targets_beyond_the_reach_shell():
     """The study's reach figures: a run whose target ends outside the leg's reach shell (the
     law-of-cosines shell of kicks/athlete_reach.py, recomputed here from the config's segments)
-    is out of reach, and the hit rate within reach counts the others only."""
+    is out of the shell, and the hit rate within the shell counts the others only; with the
+    workspace's distances, a target farther than the hit radius from it is out of reach."""
     from kickocp.kicks.athlete_limits import segment_parameters
     from kickocp.replan.study import _reach_figures
 
@@ -241,7 +242,14 @@ def test_study_counts_targets_beyond_the_reach_shell():
     rows = [{"target_from_hip_m": d} for d in (far + 0.01, far - 0.01, 1.0, near - 0.01)]
     figures = _reach_figures(cfg, rows, [False, True, False, False])
     assert np.allclose(figures["reach_m"], [near, far])
-    assert figures["out_of_reach_rate"] == 0.5 and figures["hit_rate_within_reach"] == 0.5
+    assert figures["out_of_shell_rate"] == 0.5 and figures["hit_rate_within_shell"] == 0.5
+    # with the workspace's distances (kickocp.replan.reach): out of reach beyond the hit radius
+    radius = cfg["replan"]["hit_radius"]
+    for row, outside, late in zip(rows, (0.0, 2 * radius, 0.5 * radius, 3 * radius), (0.0, 0.0, 0.0, 2 * radius)):
+        row.update(target_outside_reach_m=outside, least_outside_reach_late_m=late)
+    figures = _reach_figures(cfg, rows, [True, False, True, False])
+    assert figures["out_of_reach_rate"] == 0.5 and figures["hit_rate_within_reach"] == 1.0
+    assert figures["runs_within_reach"] == 2 and figures["out_of_reach_at_impact_only"] == 1
 
 
 def test_csv_target(tmp_path):

@@ -69,6 +69,11 @@ class Workspace:
         a = self._hip_angle(p, min(max(r, self._radius[0]), self._radius[-1]))
         return self.hip_range[0] - tol <= a <= self.hip_range[1] + tol
 
+    def distance(self, p) -> float:
+        """How far ``p`` lies from the workspace (0 inside), by :meth:`project` (margin 0 meant)."""
+        p = np.asarray(p, float)
+        return 0.0 if self.contains(p) else float(np.linalg.norm(self.project(p) - p))
+
     def project(self, p) -> np.ndarray:
         """``p`` if it lies in the workspace shrunk by the margin; else, when only its distance is
         out, the point in its direction at the shrunk shell's edge; when its direction is out of

@@ -22,6 +22,7 @@ from ..folders import digest
 from ..result import _atomic_write, _jsonable
 
 CHUNK = 10  # runs per task: a run takes ~0.1-1 s, a task's round trip a few ms
+LATE = 0.1  # s: the end of the time budget over which the target's least distance from reach is recorded
 _SETUPS: dict[str, object] = {}
 
 
@@ -39,7 +40,12 @@ def run_seeds(cfg: dict, seeds: list[int]) -> list[dict]:
     """One row per seed: the closed loop's and the open loop's miss and toe speed."""
     from .episode import run_once
 
+    from .setup import workspace
+
     setup = _setup_for(cfg)
+    reach = workspace(setup.cfg, setup.problem)  # no margin: where the toe can be at all
+    budget = float(setup.problem.final_time.upper[0])
+    late = np.arange(budget - LATE, budget + 1e-12, 1e-3)
     rows = []
     for seed in seeds:
         runs = run_once(setup, seed=cfg["replan"]["seed"] + seed, baselines=False)
@@ -56,7 +62,11 @@ def run_seeds(cfg: dict, seeds: list[int]) -> list[dict]:
                      "cpu_p99_ms": float(np.percentile(1e3 * rti.cpu_s, 99)), "replans": len(rti.plans),
                      "open_loop_miss_m": ol.miss_m, "open_loop_toe_speed": ol.toe_speed,
                      # where the target was at impact, from the hip: beyond the leg's reach no control hits it
-                     "target_from_hip_m": float(np.linalg.norm(path(rti.impact_time)))})
+                     "target_from_hip_m": float(np.linalg.norm(path(rti.impact_time))),
+                     # its distance from the workspace (.reach) at impact, and the least over the
+                     # budget's last LATE s (had the kick struck at another time)
+                     "target_outside_reach_m": reach.distance(path(rti.impact_time)),
+                     "least_outside_reach_late_m": min(reach.distance(path(t)) for t in late)})
     return rows
 
 
@@ -95,8 +105,10 @@ def figures_of(cfg: dict, rows: list[dict]) -> dict:
 
 
 def _reach_figures(cfg: dict, rows: list[dict], hits) -> dict:
-    """How many runs ended with the target outside the leg's reach shell (kicks/athlete_reach.py:
-    a necessary condition for a hit), and the hit rate of the others."""
+    """How many runs ended with the target out of reach: farther than the hit radius from every
+    point the toe can occupy (the workspace of :mod:`.reach`: the knee range's shell and, on the
+    planar kick, the hip range; a necessary condition for a hit, whatever the time or strength)
+    at the closed loop's impact, and the hit rate of the others; the shell alone as before."""
     if not rows or "target_from_hip_m" not in rows[0]:
         return {}
     from ..kicks.athlete_limits import segment_parameters
@@ -105,9 +117,21 @@ def _reach_figures(cfg: dict, rows: list[dict], hits) -> dict:
     legs = segment_parameters(cfg)
     r_min, r_max = reach_shell(legs.thigh.length, legs.distal.length, cfg["athlete"]["knee_range"])
     distance = np.array([r["target_from_hip_m"] for r in rows])
-    inside = (distance >= r_min) & (distance <= r_max)
-    return {"reach_m": [r_min, r_max], "out_of_reach_rate": float(np.mean(~inside)),
-            "hit_rate_within_reach": float(np.mean(np.asarray(hits)[inside])) if inside.any() else None}
+    hits = np.asarray(hits)
+    in_shell = (distance >= r_min) & (distance <= r_max)
+    out = {"reach_m": [r_min, r_max], "out_of_shell_rate": float(np.mean(~in_shell)),
+           "hit_rate_within_shell": float(np.mean(hits[in_shell])) if in_shell.any() else None}
+    if "target_outside_reach_m" in rows[0]:
+        radius = cfg["replan"]["hit_radius"]
+        inside = np.array([r["target_outside_reach_m"] for r in rows]) < radius
+        late = np.array([r["least_outside_reach_late_m"] for r in rows]) < radius
+        out.update({"reach_criterion": f"the target within the hit radius of the workspace at impact",
+                    "out_of_reach_rate": float(np.mean(~inside)),
+                    "hit_rate_within_reach": float(np.mean(hits[inside])) if inside.any() else None,
+                    "runs_within_reach": int(inside.sum()),
+                    # out of reach at impact but within it at some ms of the budget's last LATE s
+                    "out_of_reach_at_impact_only": int(np.sum(~inside & late))})
+    return out
 
 
 def study(cfg: dict, runs: int, workers: int, out=None, log=None) -> dict:
