@@ -112,7 +112,7 @@ def by_distance_lines(s: dict) -> list[str]:
         lines = ["", f"The target ended out of the leg's reach (farther than the hit radius from every point the toe can occupy "
                  f"with the knee and hip in their ranges, whatever the time or strength: kickocp/replan/reach.py) in "
                  f"{100 * s['out_of_reach_rate']:.1f} % of the runs"
-                 + (f" ({s['out_of_reach_at_impact_only']} of them within reach at some millisecond of the budget's last 0.1 s)"
+                 + (f" ({s['out_of_reach_at_impact_only']} of them within reach at some millisecond of the budget's last 0.15 s)"
                     if s.get("out_of_reach_at_impact_only") else "")
                  + f"; the reach shell alone ({1e3 * s['reach_m'][0]:.0f} to {1e3 * s['reach_m'][1]:.0f} mm from the hip) "
                  f"excluded {100 * s['out_of_shell_rate']:.1f} %. "

@@ -49,6 +49,7 @@ class Workspace:
         # the sense in which the hip angle turns the toe in the (e1, e3) plane
         turned = np.asarray(toe_position([0.1, knee[-1], 0.0, 0.0])).ravel()
         self._sense = math.copysign(1.0, _wrap(math.atan2(turned[2], turned[0]) - math.atan2(toe[-1, 2], toe[-1, 0])))
+        self._arcs = self._bound_arcs()
 
     def _hip_angle(self, p, r: float) -> float:
         """The hip angle that puts the toe, at distance ``r`` from the hip, in ``p``'s direction,
@@ -96,14 +97,19 @@ class Workspace:
                 return p.copy()
             direction = float(np.interp(r_aim, self._radius, self._offset)) + self._sense * a_aim
             return np.array([r_aim * math.cos(direction), 0.0, r_aim * math.sin(direction)])
-        # the hip at a (shrunk) bound: the nearest point of the two arcs the toe sweeps there with
-        # the knee over its (shrunk) range
-        keep = (self._radius >= lo) & (self._radius <= hi)
-        radius, offset = self._radius[keep], self._offset[keep]
-        direction = np.concatenate([offset + self._sense * a_lo, offset + self._sense * a_hi])
-        arcs = np.tile(radius, 2)[:, None] * np.column_stack([np.cos(direction), np.sin(direction)])
-        best = arcs[int(np.argmin(np.sum((arcs - p[[0, 2]]) ** 2, axis=1)))]
+        # the hip at a bound: the nearest point of the arcs the toe sweeps there
+        best = self._arcs[int(np.argmin(np.sum((self._arcs - p[[0, 2]]) ** 2, axis=1)))]
         return np.array([best[0], 0.0, best[1]])
+
+    def _bound_arcs(self) -> np.ndarray:
+        """The (e1, e3) points of the two arcs the toe sweeps with the hip at a bound of the shrunk
+        range (the margin as an arc at each point's distance) and the knee over its shrunk range."""
+        keep = (self._radius >= self.r_min + self.margin) & (self._radius <= self.r_max - self.margin)
+        radius, offset = self._radius[keep], self._offset[keep]
+        slack = self.margin / radius
+        direction = np.concatenate([offset + self._sense * (self.hip_range[0] + slack),
+                                    offset + self._sense * (self.hip_range[1] - slack)])
+        return np.tile(radius, 2)[:, None] * np.column_stack([np.cos(direction), np.sin(direction)])
 
 
 def _wrap(angle: float) -> float:

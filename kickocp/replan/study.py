@@ -22,7 +22,7 @@ from ..folders import digest
 from ..result import _atomic_write, _jsonable
 
 CHUNK = 10  # runs per task: a run takes ~0.1-1 s, a task's round trip a few ms
-LATE = 0.1  # s: the end of the time budget over which the target's least distance from reach is recorded
+LATE = 0.15  # s: the budget's end over which the target's least distance from reach is recorded (no kick from rest arrives sooner: docs/replan.md)
 _SETUPS: dict[str, object] = {}
 
 
