@@ -4,6 +4,7 @@
     kickocp replan --config configs/replan_roundhouse_jump.toml --out results/replan_roundhouse_jump
     kickocp replan --config configs/replan_front_random.toml --runs 200 --workers 2 --out results/replan_front_random
     kickocp replan --config configs/replan_front_random_position.toml --runs 200 --workers 2 --out results/replan_front_random_position
+    (results/replan_front_random_before: the first command's output with the controller before the aim within reach)
     OPENBLAS_NUM_THREADS=1 python scripts/bench_replan.py --kicks front      # results/bench_replan.json
     python scripts/replan_tables.py [--write]
 
@@ -91,6 +92,16 @@ def study_table(s: dict, name: str = "Front kick, random target") -> list[str]:
             f"{s['cpu_p99_ms']['p50']:.1f} ms at the median run."] + by_distance_lines(s)
 
 
+def before_lines(b: dict) -> list[str]:
+    """The same study with the controller before the aim was kept within reach and the time reserve."""
+    m = b["miss_m"]
+    within = b.get("hit_rate_within_shell", b.get("hit_rate_within_reach"))
+    return [f"The same {b['runs']} seeds with the controller before the aim was kept within the leg's reach and before the "
+            f"time reserve (`{b['config']}` as it was: {b['target_motion']}): closed-loop hit rate {100 * b['hit_rate']:.1f} %, "
+            f"miss p50 / p95 {1e3 * m['p50']:.1f} / {1e3 * m['p95']:.1f} mm"
+            + (f"; it hit {100 * within:.1f} % of the runs whose target ended within the reach shell" if within is not None else "") + "."]
+
+
 def by_distance(runs_csv: Path, radius: float) -> list[dict]:
     """The closed loop's hit rate grouped by how far the target ended from the first plan's aim
     (the open loop's miss, runs.csv), the edges in m."""
@@ -118,6 +129,9 @@ def by_distance_lines(s: dict) -> list[str]:
                  f"excluded {100 * s['out_of_shell_rate']:.1f} %. "
                  + (f"The closed loop hit {100 * within:.1f} % of the {s['runs_within_reach']} runs within reach."
                     if within is not None else "No run ended within reach.")]
+        never = round(s["out_of_reach_rate"] * s["runs"]) - s.get("out_of_reach_at_impact_only", 0)
+        lines[-1] += (f" Out of reach at every millisecond of the budget's last 0.15 s (the min-time kicks from rest measured arrive no sooner, docs/replan.md): "
+                      f"{never} runs, so no controller hits more than {100 * (1 - never / s['runs']):.1f} % of these {s['runs']} runs.")
     elif s.get("reach_m"):
         within = s["hit_rate_within_reach"]
         lines = ["", f"The target ended outside the leg's reach ({1e3 * s['reach_m'][0]:.0f} to {1e3 * s['reach_m'][1]:.0f} mm "
@@ -182,8 +196,12 @@ def targets_table(figures: dict) -> list[str]:
                        f"{100 * st['hit_rate_within_reach']:.1f} % hits within reach"
                        + (f" ({st['runs_within_reach']} runs)" if "runs_within_reach" in st else "")
                        if st.get("hit_rate_within_reach") is not None else "")
+                    + (f"; before the aim within reach and the time reserve {100 * figures['front_random_before']['hit_rate']:.1f} %"
+                       if "front_random_before" in figures else "")
                     + ") "
-                    f"| {'yes' if st['hit_rate'] >= 0.95 else 'no'} |")
+                    f"| {'yes' if st['hit_rate'] >= 0.95 else 'no'}"
+                    + (f"; within reach {'yes' if st['hit_rate_within_reach'] >= 0.95 else 'no'}"
+                       if st.get("runs_within_reach") else "") + " |")
     if sp:
         rows.append(f"| the same with the rough target (OU position), {sp['runs']} runs | {100 * sp['hit_rate']:.1f} % (open loop "
                     f"{100 * sp['open_loop']['hit_rate']:.1f} %; at the target last seen {100 * sp['hit_rate_if_at_last_seen']:.1f} %) "
@@ -202,6 +220,8 @@ def render(figures: dict) -> str:
     for key, name in STUDIES:
         if key in figures:
             lines += study_table(figures[key], name) + [""]
+            if key == "front_random" and "front_random_before" in figures:
+                lines += before_lines(figures["front_random_before"]) + [""]
     lines += ["Against the issue's targets:", ""] + targets_table(figures) + [""]
     return "\n".join(lines + [END])
 
@@ -219,6 +239,8 @@ def collect(args) -> dict:
                                       ("roundhouse_jump", args.roundhouse, "configs/replan_roundhouse_jump.toml", "replan.json"),
                                       ("front_random", args.study, "configs/replan_front_random.toml", "replan_study.json"),
                                       ("front_random_position", args.study_position, "configs/replan_front_random_position.toml",
+                                       "replan_study.json"),
+                                      ("front_random_before", args.study_before, "configs/replan_front_random.toml",
                                        "replan_study.json")):
         path = Path(folder) / name
         if path.exists():
@@ -238,6 +260,8 @@ def main(argv=None) -> int:
     parser.add_argument("--roundhouse", default=str(ROOT / "results" / "replan_roundhouse_jump"))
     parser.add_argument("--study", default=str(ROOT / "results" / "replan_front_random"))
     parser.add_argument("--study-position", default=str(ROOT / "results" / "replan_front_random_position"))
+    parser.add_argument("--study-before", default=str(ROOT / "results" / "replan_front_random_before"),
+                        help="the random study run by the controller before the aim within reach and the time reserve")
     parser.add_argument("--bench", default=str(ROOT / "results" / "bench_replan.json"))
     parser.add_argument("--write", action="store_true", help="keep the figures in docs/replan_figures.json, rewrite the doc's block")
     args = parser.parse_args(argv)

@@ -46,7 +46,7 @@ def summary(setup, runs: dict) -> dict:
                                "toe_speed_ratio": rti.toe_speed / optimum["toe_speed"]},
            "controller": {k: cfg["replan"][k] for k in ("period", "N", "substeps", "hessian", "regularisation",
                                                         "qp_solver", "hpipm_mode", "jit", "limit_margin", "torque_noise",
-                                                        "sensing_delay")},
+                                                        "sensing_delay", "aim_margin", "time_reserve", "reserve_release")},
            "units": {"miss_m": "m", "toe_speed": "m/s", "latency_ms": "ms", "impact_time_s": "s"},
            "load_average": list(os.getloadavg())}
     return _jsonable(out)
