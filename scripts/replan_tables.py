@@ -4,7 +4,8 @@
     kickocp replan --config configs/replan_roundhouse_jump.toml --out results/replan_roundhouse_jump
     kickocp replan --config configs/replan_front_random.toml --runs 200 --workers 2 --out results/replan_front_random
     kickocp replan --config configs/replan_front_random_position.toml --runs 200 --workers 2 --out results/replan_front_random_position
-    (results/replan_front_random_before: the first command's output with the controller before the aim within reach)
+    (results/replan_front_random_before: the third command's output with the controller before the aim within reach;
+     results/replan_front_random_iter50: the same with replan.hpipm = { iter_max = 50 })
     OPENBLAS_NUM_THREADS=1 python scripts/bench_replan.py --kicks front      # results/bench_replan.json
     python scripts/replan_tables.py [--write]
 
@@ -92,14 +93,20 @@ def study_table(s: dict, name: str = "Front kick, random target") -> list[str]:
             f"{s['cpu_p99_ms']['p50']:.1f} ms at the median run."] + by_distance_lines(s)
 
 
-def before_lines(b: dict) -> list[str]:
-    """The same study with the controller before the aim was kept within reach and the time reserve."""
+VARIANTS = (("front_random_before", "with the controller before the aim was kept within the leg's reach and before the time reserve"),
+            ("front_random_iter50", "with HPIPM at 50 iterations instead of 30 (the same code otherwise)"))
+
+
+def before_lines(b: dict, what: str) -> list[str]:
+    """The same study run by another controller (``what``)."""
     m = b["miss_m"]
-    within = b.get("hit_rate_within_shell", b.get("hit_rate_within_reach"))
-    return [f"The same {b['runs']} seeds with the controller before the aim was kept within the leg's reach and before the "
-            f"time reserve (`{b['config']}` as it was: {b['target_motion']}): closed-loop hit rate {100 * b['hit_rate']:.1f} %, "
-            f"miss p50 / p95 {1e3 * m['p50']:.1f} / {1e3 * m['p95']:.1f} mm"
-            + (f"; it hit {100 * within:.1f} % of the runs whose target ended within the reach shell" if within is not None else "") + "."]
+    shell = None if "reach_criterion" in b else b.get("hit_rate_within_reach")  # the shell's, before the workspace
+    return [f"The same {b['runs']} seeds {what} (`{b['config']}` as it was: {b['target_motion']}): closed-loop hit rate "
+            f"{100 * b['hit_rate']:.1f} %, miss p50 / p95 {1e3 * m['p50']:.1f} / {1e3 * m['p95']:.1f} mm"
+            + (f"; it hit {100 * b['hit_rate_within_reach']:.1f} % of the {b['runs_within_reach']} runs within reach"
+               if "reach_criterion" in b else "")
+            + (f"; it hit {100 * shell:.1f} % of the runs whose target ended within the reach shell" if shell is not None else "")
+            + f"; the median run's CPU p99 {b['cpu_p99_ms']['p50']:.1f} ms."]
 
 
 def by_distance(runs_csv: Path, radius: float) -> list[dict]:
@@ -220,8 +227,10 @@ def render(figures: dict) -> str:
     for key, name in STUDIES:
         if key in figures:
             lines += study_table(figures[key], name) + [""]
-            if key == "front_random" and "front_random_before" in figures:
-                lines += before_lines(figures["front_random_before"]) + [""]
+            if key == "front_random":
+                for other, what in VARIANTS:
+                    if other in figures:
+                        lines += before_lines(figures[other], what) + [""]
     lines += ["Against the issue's targets:", ""] + targets_table(figures) + [""]
     return "\n".join(lines + [END])
 
@@ -241,6 +250,8 @@ def collect(args) -> dict:
                                       ("front_random_position", args.study_position, "configs/replan_front_random_position.toml",
                                        "replan_study.json"),
                                       ("front_random_before", args.study_before, "configs/replan_front_random.toml",
+                                       "replan_study.json"),
+                                      ("front_random_iter50", args.study_iter50, "configs/replan_front_random.toml",
                                        "replan_study.json")):
         path = Path(folder) / name
         if path.exists():
@@ -262,6 +273,8 @@ def main(argv=None) -> int:
     parser.add_argument("--study-position", default=str(ROOT / "results" / "replan_front_random_position"))
     parser.add_argument("--study-before", default=str(ROOT / "results" / "replan_front_random_before"),
                         help="the random study run by the controller before the aim within reach and the time reserve")
+    parser.add_argument("--study-iter50", default=str(ROOT / "results" / "replan_front_random_iter50"),
+                        help="the random study with replan.hpipm = { iter_max = 50 }")
     parser.add_argument("--bench", default=str(ROOT / "results" / "bench_replan.json"))
     parser.add_argument("--write", action="store_true", help="keep the figures in docs/replan_figures.json, rewrite the doc's block")
     args = parser.parse_args(argv)
