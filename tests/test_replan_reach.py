@@ -97,10 +97,11 @@ def test_time_reserve_caps_long_plans_only(front):
     """``replan.time_reserve``: a plan with more than ``reserve_release`` left must impact that
     much before the budget's end; a shorter one gets the whole budget."""
     from kickocp.replan.loop import Setup
+    from kickocp.spec import as_spec
 
     cfg, problem, _ = front
-    cfg = {**cfg, "replan": {**cfg["replan"], "time_reserve": 0.03, "reserve_release": 0.1}}
-    setup = Setup(cfg, problem, *([None] * 9))
+    spec = as_spec(cfg).with_values({"replan": {"time_reserve": 0.03, "reserve_release": 0.1}})
+    setup = Setup(spec, problem, *([None] * 9))
     budget = problem.final_time.upper[0]
     assert setup.window(0.2, 0.25)[1] == pytest.approx(budget - 0.03 - 0.2)
     assert setup.window(0.42, 0.06)[1] == pytest.approx(budget - 0.42)

@@ -166,15 +166,9 @@ def test_the_method_registry_is_the_configs_choice():
 CONFIG_EDGE = ("kickocp.cli", "kickocp.legacy", "kickocp.studies.cli", "kickocp.studies.plan", "kickocp.studies.grid",
                "kickocp.replan.run", "kickocp")
 # Below the edge a module reads the run spec's attributes (spec.method.N), not config dict keys
-# (cfg["method"]["N"]: a spec's transitional dict view, or a resolved dict). DICT_READERS is DEBT,
-# NOT A PASS: the modules that still read a config section by key, each with
-# whose module it is; it only shrinks. What counts: a subscript by a config section's name (or
-# "problem") of a name that says it is a config (cfg, config, *_cfg, *_config) or of .config.
-DICT_READERS = {  # each rewritten on another branch this session: converted after it merges, not across it
-    "kickocp.replan.loop": "the re-planning loop (the replan branch rewrites Setup.window beside them)",
-    "kickocp.replan.setup": "the re-planning set-up keeps the resolved dict (the replan branch rewrites build_setup)",
-    "kickocp.replan.study": "re-planning studies (the replan branch rewrites run_seeds and the reach figures)",
-}
+# (cfg["method"]["N"]: a spec's transitional dict view, or a resolved dict). What counts: a
+# subscript by a config section's name (or "problem") of a name that says it is a config (cfg,
+# config, *_cfg, *_config) or of .config.
 DICT_EDGE = (*CONFIG_EDGE, "kickocp.config")
 
 
@@ -202,11 +196,8 @@ def dict_readers() -> dict[str, list[int]]:
 
 
 def test_below_the_edge_the_spec_is_read_by_attribute():
-    found = dict_readers()
-    unlisted = {m: lines for m, lines in found.items() if m not in DICT_EDGE and m not in DICT_READERS}
-    assert not unlisted, f"read the run spec's attributes (spec.method.N), not config dict keys: {unlisted}"
-    stale = sorted(set(DICT_READERS) - set(found))
-    assert not stale, f"no longer read config dict keys (remove them from DICT_READERS): {stale}"
+    below = {m: lines for m, lines in dict_readers().items() if m not in DICT_EDGE}
+    assert not below, f"read the run spec's attributes (spec.method.N), not config dict keys: {below}"
 
 
 def test_the_dict_reader_check_can_fail(tmp_path):

@@ -19,6 +19,7 @@ import casadi as ca
 import numpy as np
 
 from ..integrators import make_stepper
+from ..spec import RunSpec
 from .envelope import EnvelopeProjection
 from .ocp import ReplanNLP
 from .reach import Workspace
@@ -101,7 +102,7 @@ class Plant:
 class Setup:
     """What every run of one config shares: built once (the NLP, the controllers, the first plan)."""
 
-    cfg: dict
+    cfg: RunSpec  # the run's spec (kickocp.spec)
     problem: object
     nlp: ReplanNLP
     rti: RTIController
@@ -117,16 +118,16 @@ class Setup:
 
     @property
     def period(self) -> float:
-        return self.cfg["replan"]["period"]
+        return self.cfg.replan.period
 
     def window(self, t: float, remaining: float | None = None) -> tuple[float, float]:
         """The remaining time's bounds at clock time ``t`` (the kick's time budget). A plan whose
         ``remaining`` time is longer than ``replan.reserve_release`` must impact
         ``replan.time_reserve`` before the budget's end: the time kept for the last corrections."""
         lo, hi = self.problem.final_time.lower[0], self.problem.final_time.upper[0]
-        r = self.cfg["replan"]
-        if r["time_reserve"] > 0 and remaining is not None and remaining > r["reserve_release"]:
-            hi = hi - r["time_reserve"]
+        r = self.cfg.replan
+        if r.time_reserve > 0 and remaining is not None and remaining > r.reserve_release:
+            hi = hi - r.time_reserve
         upper = max(hi - t, MIN_REMAINING)
         return min(max(lo - t, MIN_REMAINING), upper), upper
 
@@ -152,7 +153,7 @@ def _finish(setup, name, times, states, controls, path: TargetPath, t_end, **ext
     t, x, u = np.concatenate(times), np.vstack(states), np.vstack(controls)
     toe, v = _toe(setup, x[-1])
     goal = path(t_end)
-    d = setup.cfg["kick"]["strike_direction"]
+    d = setup.cfg.kick.strike_direction
     along = float(v @ (np.asarray(d) / np.linalg.norm(d))) if d else None
     return LoopRun(name, t, x, u, path.sampled(t), float(t_end), float(np.linalg.norm(toe - goal)),
                    float(np.linalg.norm(v)), along, limit_excess(setup, x, u), **extra)
@@ -180,8 +181,8 @@ def open_loop(setup: Setup, path: TargetPath, noise: np.ndarray | None = None, w
 
 def closed_loop(setup: Setup, path: TargetPath, controller: str = "rti", noise: np.ndarray | None = None) -> LoopRun:
     """The loop with the real-time iteration (``"rti"``) or the full re-solve (``"full_resolve"``)."""
-    cfg, period = setup.cfg["replan"], setup.period
-    delay = int(round(cfg["sensing_delay"] / period))
+    period = setup.period
+    delay = int(round(setup.cfg.replan.sensing_delay / period))
     ctrl = setup.rti if controller == "rti" else setup.full
     ctrl.start(setup.w0, setup.lam0, *((setup.lam_x0,) if controller != "rti" else ()))
     x, t, k = setup.x_start.copy(), 0.0, 0

@@ -34,17 +34,17 @@ def load(config) -> dict:
 
 
 def summary(setup, runs: dict) -> dict:
-    cfg, radius = setup.cfg, setup.cfg["replan"]["hit_radius"]
+    spec, radius = setup.cfg, setup.cfg.replan.hit_radius
     rti = runs["rti"]
     final_target = runs["path"](rti.impact_time)
     optimum = reference_optimum(setup, final_target)
-    out = {"kickocp_replan": 1, "problem": cfg["problem"], "target_motion": runs["path"].description,
+    out = {"kickocp_replan": 1, "problem": spec.problem, "target_motion": runs["path"].description,
            **rti.figures(radius),
            "open_loop": runs["open_loop"].figures(radius),
            **({"full_resolve": runs["full_resolve"].figures(radius)} if "full_resolve" in runs else {}),
            "offline_optimum": {"target": final_target, **optimum,
                                "toe_speed_ratio": rti.toe_speed / optimum["toe_speed"]},
-           "controller": {k: cfg["replan"][k] for k in ("period", "N", "substeps", "hessian", "regularisation",
+           "controller": {k: spec.replan[k] for k in ("period", "N", "substeps", "hessian", "regularisation",
                                                         "qp_solver", "hpipm_mode", "jit", "limit_margin", "torque_noise",
                                                         "sensing_delay", "aim_margin", "time_reserve", "reserve_release")},
            "units": {"miss_m": "m", "toe_speed": "m/s", "latency_ms": "ms", "impact_time_s": "s"},
@@ -81,7 +81,7 @@ def leg_track(setup, run: LoopRun):
     n = len(run.t)
     knee = np.asarray(setup.problem.outputs["knee_position"].map(n)(run.state.T)).T
     foot = np.asarray(setup.problem.outputs["foot_position"].map(n)(run.state.T)).T
-    return LegTrack(run.t, np.zeros_like(knee), knee, foot, setup.cfg["problem"])
+    return LegTrack(run.t, np.zeros_like(knee), knee, foot, setup.cfg.problem)
 
 
 def animate(path: Path, setup, runs: dict, figures: dict, speed: float = 0.25):
@@ -89,7 +89,7 @@ def animate(path: Path, setup, runs: dict, figures: dict, speed: float = 0.25):
     from ..viz.moving_target import write_replan_html
 
     rti = runs["rti"]
-    caption = (f"{setup.cfg['problem']} re-planned every {1e3 * setup.period:g} ms, target {runs['path'].description}: "
+    caption = (f"{setup.cfg.problem} re-planned every {1e3 * setup.period:g} ms, target {runs['path'].description}: "
                f"miss {1e3 * rti.miss_m:.1f} mm at {rti.toe_speed:.2f} m/s (played at {speed:g}x)")
     return write_replan_html(path, leg_track(setup, rti), rti.target, caption, speed)
 

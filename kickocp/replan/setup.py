@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..spec import as_spec
+from ..spec import RunSpec, as_spec
 from ..kicks import build_problem
 from ..schema import ConfigError
 from ..solve import solve
@@ -47,60 +47,60 @@ def start_state(problem) -> np.ndarray:
     return -np.asarray(problem.initial.residual(np.zeros(problem.nx))).ravel()
 
 
-def check(cfg: dict):
+def check(cfg: RunSpec):
     """Refuse what cannot be re-planned, before anything slow."""
-    if cfg["problem"] not in KICKS:
+    spec = as_spec(cfg)
+    if spec.problem not in KICKS:
         raise ConfigError(f"kickocp replan re-plans an athlete kick (problem = {' or '.join(map(repr, KICKS))}), "
-                          f"not {cfg['problem']!r}")
-    r = cfg["replan"]
-    if r["sensing_delay"] > 0 and abs(r["sensing_delay"] / r["period"] - round(r["sensing_delay"] / r["period"])) > 1e-9:
-        raise ConfigError(f"replan.sensing_delay = {r['sensing_delay']:g} s must be a multiple of replan.period = {r['period']:g} s")
-    if r["period"] >= cfg["kick"]["final_time"][1]:
-        raise ConfigError(f"replan.period = {r['period']:g} s is not shorter than the kick's time budget "
-                          f"{cfg['kick']['final_time'][1]:g} s")
+                          f"not {spec.problem!r}")
+    r = spec.replan
+    if r.sensing_delay > 0 and abs(r.sensing_delay / r.period - round(r.sensing_delay / r.period)) > 1e-9:
+        raise ConfigError(f"replan.sensing_delay = {r.sensing_delay:g} s must be a multiple of replan.period = {r.period:g} s")
+    if r.period >= spec.kick.final_time[1]:
+        raise ConfigError(f"replan.period = {r.period:g} s is not shorter than the kick's time budget "
+                          f"{spec.kick.final_time[1]:g} s")
 
 
-def build_setup(config: dict, log=None) -> Setup:
-    cfg = as_spec(config).to_dict()  # the run spec the edge built (kickocp.replan.run), as the dict the loop reads
-    check(cfg)
-    r = cfg["replan"]
-    problem = build_problem(cfg)
-    offline_cfg = {**cfg, "verify": {**cfg["verify"], "second_order": False}}
-    offline = solve(offline_cfg, problem=problem)
+def build_setup(config: RunSpec, log=None) -> Setup:
+    spec = as_spec(config)  # the run spec the edge built (kickocp.replan.run)
+    check(spec)
+    r = spec.replan
+    problem = build_problem(spec)
+    offline = solve(spec.with_values({"verify": {"second_order": False}}), problem=problem)
     if offline.status != "solved":
-        raise SetupFailed(f"the offline plan ({cfg['method']['name']}, N = {cfg['method']['N']}) did not solve: "
+        raise SetupFailed(f"the offline plan ({spec.method.name}, N = {spec.method.N}) did not solve: "
                           f"{offline.status}")
-    nlp = ReplanNLP(problem, r["N"], r["substeps"], r["hessian"], r["jit"], r["period"], r["limit_margin"])
+    nlp = ReplanNLP(problem, r.N, r.substeps, r.hessian, r.jit, r.period, r.limit_margin)
     full = FullResolve(nlp)
     full.start(grid_plan(nlp, offline))
     x_start = start_state(problem)
     lo, hi = problem.final_time.lower[0], problem.final_time.upper[0]
-    polished = full.solve(x_start, np.asarray(cfg["kick"]["target"], float), (lo, hi))
+    polished = full.solve(x_start, np.asarray(spec.kick.target, float), (lo, hi))
     if not polished["success"]:
-        raise SetupFailed(f"the offline plan did not polish on the re-planning grid (N = {r['N']}): {polished['status']}")
+        raise SetupFailed(f"the offline plan did not polish on the re-planning grid (N = {r.N}): {polished['status']}")
     try:
-        rti = RTIController(nlp, r["regularisation"], r["qp_solver"], r["hpipm_mode"], r["miss_weight"], r["hpipm"],
-                            r["soften"])
+        rti = RTIController(nlp, r.regularisation, r.qp_solver, r.hpipm_mode, r.miss_weight, r["hpipm"], r.soften)
     except RuntimeError as exc:  # an option HPIPM does not know (replan.hpipm is passed through)
         reason = str(exc).strip().splitlines()[-1].rsplit(": ", 1)[-1]
         raise ConfigError(f"replan.hpipm = {r['hpipm']!r}: HPIPM refused it ({reason})") from None
     limits = problem.mixed_path_constraints
-    return Setup(cfg, problem, nlp, rti, full, Plant(problem, r["plant_integrator"], r["plant_step"]),
+    return Setup(spec, problem, nlp, rti, full, Plant(problem, r.plant_integrator, r.plant_step),
                  full.w.copy(), full.lam.copy(), full.lam_x.copy(), x_start, limits,
-                 EnvelopeProjection(problem, jit=r["jit"]) if r["project_torque"] else None,
-                 workspace(cfg, problem, r["aim_margin"]))
+                 EnvelopeProjection(problem, jit=r.jit) if r.project_torque else None,
+                 workspace(spec, problem, r.aim_margin))
 
 
-def workspace(cfg: dict, problem, margin: float = 0.0) -> Workspace:
+def workspace(cfg: RunSpec, problem, margin: float = 0.0) -> Workspace:
     """The leg's workspace (:mod:`.reach`): the reach shell of the knee range, and on the planar
     front kick the hip range too."""
     from ..kicks.athlete_limits import segment_parameters
     from ..kicks.athlete_reach import reach_shell
 
-    a, legs = cfg["athlete"], segment_parameters(cfg)
-    shell = reach_shell(legs.thigh.length, legs.distal.length, a["knee_range"])
-    planar = cfg["problem"] == "athlete_front_kick"
-    return Workspace(problem.outputs["toe_position"], shell, a["knee_range"], a["hip_range"] if planar else None, margin)
+    spec = as_spec(cfg)
+    a, legs = spec.athlete, segment_parameters(spec)
+    shell = reach_shell(legs.thigh.length, legs.distal.length, a.knee_range)
+    planar = spec.problem == "athlete_front_kick"
+    return Workspace(problem.outputs["toe_position"], shell, a.knee_range, a.hip_range if planar else None, margin)
 
 
 def reference_optimum(setup: Setup, target) -> dict:
@@ -108,12 +108,10 @@ def reference_optimum(setup: Setup, target) -> dict:
     period (collocation, one interval per period of the time budget, piecewise-constant torques):
     what the closed loop, whose torques change once a period, could at best have done had it
     known the final target from the start."""
-    cfg = setup.cfg
     N = int(np.ceil(setup.problem.final_time.upper[0] / setup.period))
-    ref = {**cfg, "kick": {**cfg["kick"], "target": [float(v) for v in target]},
-           "method": {**cfg["method"], "name": "collocation", "N": N, "controls": "intervals", "refine_from": 0},
-           "verify": {**cfg["verify"], "second_order": False}}
-    result = solve(ref)
+    result = solve(setup.cfg.with_values({"kick": {"target": [float(v) for v in target]},
+                                          "method": {"name": "collocation", "N": N, "controls": "intervals", "refine_from": 0},
+                                          "verify": {"second_order": False}}))
     kick = result.summary.get("kick", {})
     return {"status": result.status, "N": N, "toe_speed": kick.get("toe_speed_at_target", float("nan")),
             **({"toe_speed_along_strike": kick["toe_speed_along_strike"]} if "toe_speed_along_strike" in kick else {}),

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..folders import digest
+from ..spec import RunSpec, as_spec
 from ..result import _atomic_write, _jsonable
 
 CHUNK = 10  # runs per task: a run takes ~0.1-1 s, a task's round trip a few ms
@@ -48,7 +49,7 @@ def run_seeds(cfg: dict, seeds: list[int]) -> list[dict]:
     late = np.arange(budget - LATE, budget + 1e-12, 1e-3)
     rows = []
     for seed in seeds:
-        runs = run_once(setup, seed=cfg["replan"]["seed"] + seed, baselines=False)
+        runs = run_once(setup, seed=setup.cfg.replan.seed + seed, baselines=False)
         rti, ol, path = runs["rti"], runs["open_loop"], runs["path"]
         toe = np.asarray(setup.nlp.toe_position(rti.state[-1])).ravel()
         last_seen = path(rti.plans[-1].t0)  # where the target was at the last measurement
@@ -77,15 +78,16 @@ def distribution(values) -> dict:
 
 
 def figures_of(cfg: dict, rows: list[dict]) -> dict:
-    radius = cfg["replan"]["hit_radius"]
+    spec = as_spec(cfg)
+    radius = spec.replan.hit_radius
     miss = np.array([r["miss_m"] for r in rows])
     open_miss = np.array([r["open_loop_miss_m"] for r in rows])
     from .targets import target_path
 
     return _jsonable({
-        "kickocp_replan_study": 1, "problem": cfg["problem"], "runs": len(rows), "hit_radius_m": radius,
-        "target_motion": target_path(cfg, 0.0).description.rsplit(",", 1)[0] + ", seeds "
-                         f"{cfg['replan']['seed']}..{cfg['replan']['seed'] + len(rows) - 1}",
+        "kickocp_replan_study": 1, "problem": spec.problem, "runs": len(rows), "hit_radius_m": radius,
+        "target_motion": target_path(spec, 0.0).description.rsplit(",", 1)[0] + ", seeds "
+                         f"{spec.replan.seed}..{spec.replan.seed + len(rows) - 1}",
         "hit_rate": float(np.mean(miss < radius)), "miss_m": distribution(miss),
         # had the toe been exactly at the target last seen, the miss would be the target's move
         # during the last hold: the rate at which that alone stays inside the hit radius
@@ -97,14 +99,14 @@ def figures_of(cfg: dict, rows: list[dict]) -> dict:
         "limits_honoured_rate": float(np.mean([r["limits_honoured"] for r in rows])),
         "latency_p99_ms": distribution([r["latency_p99_ms"] for r in rows]),
         "cpu_p99_ms": distribution([r["cpu_p99_ms"] for r in rows]),
-        **_reach_figures(cfg, rows, miss < radius),
+        **_reach_figures(spec, rows, miss < radius),
         "open_loop": {"hit_rate": float(np.mean(open_miss < radius)), "miss_m": distribution(open_miss),
                       "toe_speed": distribution([r["open_loop_toe_speed"] for r in rows])},
         "units": {"miss_m": "m", "toe_speed": "m/s", "latency_p99_ms": "ms"},
         "load_average": list(os.getloadavg())})
 
 
-def _reach_figures(cfg: dict, rows: list[dict], hits) -> dict:
+def _reach_figures(cfg: RunSpec, rows: list[dict], hits) -> dict:
     """How many runs ended with the target out of reach: farther than the hit radius from every
     point the toe can occupy (the workspace of :mod:`.reach`: the knee range's shell and, on the
     planar kick, the hip range; a necessary condition for a hit, whatever the time or strength)
@@ -114,15 +116,16 @@ def _reach_figures(cfg: dict, rows: list[dict], hits) -> dict:
     from ..kicks.athlete_limits import segment_parameters
     from ..kicks.athlete_reach import reach_shell
 
-    legs = segment_parameters(cfg)
-    r_min, r_max = reach_shell(legs.thigh.length, legs.distal.length, cfg["athlete"]["knee_range"])
+    spec = as_spec(cfg)
+    legs = segment_parameters(spec)
+    r_min, r_max = reach_shell(legs.thigh.length, legs.distal.length, spec.athlete.knee_range)
     distance = np.array([r["target_from_hip_m"] for r in rows])
     hits = np.asarray(hits)
     in_shell = (distance >= r_min) & (distance <= r_max)
     out = {"reach_m": [r_min, r_max], "out_of_shell_rate": float(np.mean(~in_shell)),
            "hit_rate_within_shell": float(np.mean(hits[in_shell])) if in_shell.any() else None}
     if "target_outside_reach_m" in rows[0]:
-        radius = cfg["replan"]["hit_radius"]
+        radius = spec.replan.hit_radius
         inside = np.array([r["target_outside_reach_m"] for r in rows]) < radius
         late = np.array([r["least_outside_reach_late_m"] for r in rows]) < radius
         out.update({"reach_criterion": f"the target within the hit radius of the workspace at impact",
@@ -178,7 +181,7 @@ def plot(fh, rows, figures, cfg):
     bins = np.linspace(0, top, 40)
     a.hist(open_miss, bins=bins, color="tab:gray", alpha=0.7, label=f"open loop: {100 * figures['open_loop']['hit_rate']:.0f} % hits")
     a.hist(miss, bins=bins, color="tab:blue", alpha=0.8, label=f"closed loop: {100 * figures['hit_rate']:.0f} % hits")
-    a.axvline(1e3 * cfg["replan"]["hit_radius"], color="tab:red", ls="--", label="hit radius")
+    a.axvline(1e3 * as_spec(cfg).replan.hit_radius, color="tab:red", ls="--", label="hit radius")
     a.set_xlabel("miss at impact (mm)")
     a.set_ylabel("runs")
     a.legend(fontsize=8)
@@ -188,7 +191,7 @@ def plot(fh, rows, figures, cfg):
     b.set_xlabel("toe speed at impact (m/s)")
     b.set_ylabel("runs")
     b.legend(fontsize=8)
-    fig.suptitle(f"{cfg['problem']}: {figures['runs']} seeded random target paths", fontsize=10)
+    fig.suptitle(f"{as_spec(cfg).problem}: {figures['runs']} seeded random target paths", fontsize=10)
     fig.tight_layout()
     fig.savefig(fh, format="png", dpi=110)
     plt.close(fig)
