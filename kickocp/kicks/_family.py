@@ -2,8 +2,16 @@
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
+from functools import wraps
 from typing import Callable
+
+from ..spec import as_spec
+
+#: Models kept by :func:`shared_model` per process: a solve, its mesh levels' problems and its
+#: saved replay need one; a study's worker moves on to the next point.
+SHARED_MODELS = 4
 
 
 @dataclass(frozen=True)
@@ -31,3 +39,31 @@ class Family:
             return False
         section, key = self.start_key.split(".")
         return getattr(getattr(spec, section), key) == "auto"
+
+
+def shared_model(*sections: str) -> Callable:
+    """A family's ``build_model(cfg)``, made to return one model per problem name and content of
+    ``sections`` (the config sections it reads, which alone decide the model) in a process.
+
+    A model derives its CasADi functions (its dynamics, metric, power) when first asked for them,
+    the costliest part of building it; so the problem a solve builds and the dense replay its
+    result is saved with (kickocp.replay), or the levels of a converged solve, derive them once.
+    A model is not changed once built (its functions are cached properties), so sharing it is safe.
+    """
+    def decorate(build: Callable) -> Callable:
+        models: OrderedDict = OrderedDict()
+
+        @wraps(build)
+        def shared(cfg):
+            spec = as_spec(cfg)
+            key = (spec.problem, *(repr(getattr(spec, name)) for name in sections))
+            if key not in models:
+                models[key] = build(cfg)
+                while len(models) > SHARED_MODELS:
+                    models.popitem(last=False)
+            models.move_to_end(key)
+            return models[key]
+
+        return shared
+
+    return decorate

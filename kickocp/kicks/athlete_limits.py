@@ -21,6 +21,7 @@ from ..models import PlanarFrontKick, RoundhouseKick, SegmentParameters
 from ..models.anthropometry import STRENGTH, JointLimit, athlete_leg, isometric_torque
 from ..problem import Box, PathConstraint
 from ..spec import as_spec
+from ._family import shared_model
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,7 @@ def segment_parameters(cfg: dict) -> SegmentParameters:
     return SegmentParameters(thigh, distal, a["g"])
 
 
+@shared_model("athlete")
 def build_model(cfg: dict):
     cls = PlanarFrontKick if as_spec(cfg).problem == "athlete_front_kick" else RoundhouseKick
     model = cls(segment_parameters(cfg), "joint")

@@ -15,7 +15,7 @@ from ..models import PlanarFrontKick
 from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem, PathConstraint
 from ..schema import INF, Key, ordered
 from ..spec import RunSpec, as_section, as_spec
-from ._family import Family
+from ._family import Family, shared_model
 from .geometry import leg_geometry
 from .roundhouse import eq3_1_outputs
 from .library import (COST, FINAL_TIME, GUESS, JOINT_BOUNDS, MODEL, TERMINAL, cost_parameters, effort_cost,
@@ -31,6 +31,7 @@ SECTIONS = {
 }
 
 
+@shared_model("model")
 def build_model(cfg: RunSpec) -> PlanarFrontKick:
     return PlanarFrontKick(leg_parameters(cfg), as_spec(cfg).model.torque_convention)
 

@@ -22,7 +22,7 @@ from ..models import RoundhouseKick
 from ..problem import BoundarySet, Box, InitialGuess, OptimalControlProblem, Parameters
 from ..schema import Key
 from ..spec import RunSpec, as_spec
-from ._family import Family
+from ._family import Family, shared_model
 from .geometry import leg_geometry
 from .library import (COST, FINAL_TIME, GUESS, JOINT_BOUNDS, MODEL, TERMINAL, cost_parameters, effort_cost,
                       leg_kick_problem, leg_parameters)
@@ -48,6 +48,7 @@ SECTIONS = {
 }
 
 
+@shared_model("model")
 def build_model(cfg: RunSpec) -> RoundhouseKick:
     return RoundhouseKick(leg_parameters(cfg), as_spec(cfg).model.torque_convention)
 

@@ -7,6 +7,8 @@ rockit's DirectCollocation does) cap it at 2 (docs/model.md §6).
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import casadi as ca
 import numpy as np
 
@@ -25,7 +27,15 @@ def _lagrange(nodes, j) -> np.poly1d:
 
 
 def collocation_coefficients(tau):
-    """Derivative matrix C and continuity D on the nodes ``[0] + tau``; quadrature weights B.
+    """Derivative matrix C and continuity D on the nodes ``[0] + tau``; quadrature weights B
+    (read-only arrays, derived once per process for each set of points: a solve and the replay
+    of its result, :mod:`kickocp.replay`, share them)."""
+    return _coefficients(tuple(float(t) for t in tau))
+
+
+@lru_cache(maxsize=None)
+def _coefficients(tau: tuple[float, ...]):
+    """:func:`collocation_coefficients`.
 
     B are the weights of the interpolant through the collocation points alone (the Gauss or
     Radau weights): the integrand is only known there. (The weights of the basis that includes
@@ -39,6 +49,8 @@ def collocation_coefficients(tau):
         D[j] = p(1.0)
         C[j] = np.polyder(p)(nodes)
     B = np.array([np.polyint(_lagrange(list(tau), j))(1.0) for j in range(d)])
+    for a in (C, D, B):
+        a.flags.writeable = False  # shared by every transcription on these points
     return C, D, B
 
 
