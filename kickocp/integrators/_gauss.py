@@ -11,6 +11,7 @@ solver tolerance.
 from __future__ import annotations
 
 import math
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -60,20 +61,30 @@ class GaussLegendre(OneStepMethod):
         super().__init__(rhs)
 
     def step_expression(self, z, t, dt, p, effort):
-        s, nz, A = self.stages, self.nz, ca.DM(self.A)
-        zs, ts, ps = ca.SX.sym("z", nz), ca.SX.sym("t"), ca.SX.sym("p", self.np)
-        jac = ca.Function("rhs_jacobian", [zs, ts, ps], [ca.jacobian(self.rhs(zs, ts, ps), zs)])
-        # d(residual_i)/d(Z_j) = δ_ij I - dt a_ij J, J frozen at the step's start state.
-        newton_matrix = ca.DM.eye(s * nz) - dt * ca.kron(A, jac(z, t + dt / 2, p))
-
-        def residual(Z):
-            slopes = ca.horzcat(*[self.rhs(z + Z[:, j], t + self.c[j] * dt, p) for j in range(s)])
-            return Z - dt * ca.mtimes(slopes, A.T)
-
-        Z = ca.mtimes(dt * self.rhs(z, t, p), ca.DM(self.c).T)  # explicit Euler to each stage time
+        setup, residual, update = self._stage_functions
+        newton_matrix, Z = setup(z, t, dt, p)
         for _ in range(effort):
-            Z = Z - ca.reshape(ca.solve(newton_matrix, ca.vec(residual(Z)), "lapacklu"), nz, s)
-        return z + ca.mtimes(Z, ca.DM(self.d)), ca.norm_inf(residual(Z))
+            Z = Z - ca.reshape(ca.solve(newton_matrix, ca.vec(residual(z, Z, t, dt, p)), "lapacklu"), self.nz, self.stages)
+        return update(z, Z, t, dt, p)
+
+    @cached_property
+    def _stage_functions(self) -> tuple[ca.Function, ca.Function, ca.Function]:
+        """The step's arithmetic as three SX functions, around the LU solves (which SX has not):
+        ``setup`` the Newton matrix and the first guess, ``residual`` the stage equations,
+        ``update`` the new state and the final residual. The same operations as writing the step
+        in MX throughout (bitwise the same states), with a graph a few times cheaper to build."""
+        s, nz, A = self.stages, self.nz, ca.DM(self.A)
+        z, t, dt, p = ca.SX.sym("z", nz), ca.SX.sym("t"), ca.SX.sym("dt"), ca.SX.sym("p", self.np)
+        Z = ca.SX.sym("Z", nz, s)
+        jacobian = ca.jacobian(self.rhs(z, t + dt / 2, p), z)
+        # d(residual_i)/d(Z_j) = δ_ij I - dt a_ij J, J frozen at the step's start state.
+        newton_matrix = ca.DM.eye(s * nz) - dt * ca.kron(A, jacobian)
+        first = ca.mtimes(dt * self.rhs(z, t, p), ca.DM(self.c).T)  # explicit Euler to each stage time
+        slopes = ca.horzcat(*[self.rhs(z + Z[:, j], t + self.c[j] * dt, p) for j in range(s)])
+        residual = Z - dt * ca.mtimes(slopes, A.T)
+        return (ca.Function("gauss_setup", [z, t, dt, p], [newton_matrix, first]),
+                ca.Function("gauss_residual", [z, Z, t, dt, p], [residual]),
+                ca.Function("gauss_update", [z, Z, t, dt, p], [z + ca.mtimes(Z, ca.DM(self.d)), ca.norm_inf(residual)]))
 
     def describe(self):
         return f"Gauss–Legendre collocation, {self.stages} stage{'s' if self.stages > 1 else ''} (order {self.order})"
