@@ -18,6 +18,7 @@ simulator itself runs).
 from __future__ import annotations
 
 import math
+import weakref
 
 import casadi as ca
 import numpy as np
@@ -46,7 +47,7 @@ def default_spacing(final_time: float) -> float:
 def _states(model: HamiltonianModel, x0, torque: ReplayedTorque, t_end: float, step: float):
     """``simulate(model, x0, torque, t_end, step, "gauss6")``'s times, states and segment
     boundaries (sample indices), its steps taken in one call."""
-    stepper = make_stepper(INTEGRATOR, augmented_rhs(model, torque.function()))
+    stepper = _stepper(model, torque)
     segments = torque.segments(t_end)
     counts = [max(1, math.ceil((t1 - t0) / step * (1 - 1e-12))) for t0, t1, _ in segments]
     dts = [(t1 - t0) / n for (t0, t1, _), n in zip(segments, counts)]
@@ -61,6 +62,20 @@ def _states(model: HamiltonianModel, x0, torque: ReplayedTorque, t_end: float, s
         return sim.t, sim.state, list(sim.node_indices)
     t = np.concatenate([np.zeros(1)] + [t0 + dt * np.arange(1, n + 1) for (t0, _, _), dt, n in zip(segments, dts, counts)])
     return t, np.vstack([np.asarray(x0, float).ravel()[None, :], out[:, : model.nx]]), [0, *np.cumsum(counts).tolist()]
+
+
+_STEPPERS: "weakref.WeakKeyDictionary[HamiltonianModel, dict]" = weakref.WeakKeyDictionary()
+
+
+def _stepper(model: HamiltonianModel, torque: ReplayedTorque):
+    """The Gauss-6 stepper of ``model`` under torques of ``torque``'s form (its basis), built once
+    per model and form: the results a process saves (a study's points, the levels of a converged
+    solve, kickocp.kicks' shared models) step with one batched function."""
+    form = (torque.coefficients.shape[1:], torque.basis.serialize())
+    steppers = _STEPPERS.setdefault(model, {})
+    if form not in steppers:
+        steppers[form] = make_stepper(INTEGRATOR, augmented_rhs(model, torque.function()))
+    return steppers[form]
 
 
 def dense_replay(result: Result, model: HamiltonianModel, max_step: float | None = None) -> dict[str, np.ndarray]:

@@ -68,7 +68,7 @@ class OneStepMethod(Stepper):
         more effort, which this batch cannot reproduce."""
         times = np.asarray(times, float).reshape(1, -1)
         try:
-            out, residual = self._step(self.efforts[0]).mapaccum(times.shape[1])(
+            out, residual = self._chunk(self.efforts[0], times.shape[1])(
                 np.asarray(z0, float), times, np.asarray(dts, float).reshape(1, -1), np.asarray(ps, float))
         except RuntimeError:  # e.g. an exactly singular Newton matrix: segment() retries with more effort
             return None
