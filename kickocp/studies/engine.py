@@ -14,6 +14,7 @@ import logging
 import os
 import time
 from pathlib import Path
+from typing import Iterator
 
 from ..result import load
 from ..schema import ConfigError
@@ -147,150 +148,183 @@ def sweep(config: dict, vary: dict | None = None, out=None, *, workers: int | No
 
 
 def _run(client, points, grid, parent, folder, info, show, log) -> Study:
+    """Submit the points (:class:`_StudyRun` decides what and where), follow their tasks as they
+    finish, and keep the table, the progress bar and study.json up to date."""
     from distributed import as_completed
 
-    by_index = {p.index: p for p in points}
-    rows: dict[int, dict] = {}
-    solutions: dict[int, dict | None] = {}  # grid index -> warm start its children use
-    starts_mode = info["starts"] > 0
-    earlier = _earlier(folder)
-    for p in points:
-        old = _resumed(p, folder, earlier)
-        if old is not None:
-            rows[p.index] = {**old[0], "resumed": True, **_values_of(p)}
-            solutions[p.index] = old[1]
-    bar = StudyProgress(len(points), skipped=len(rows), force=show is True, stream=None)
+    run = _StudyRun(client, points, parent, folder, info)
+    bar = StudyProgress(len(points), skipped=len(run.rows), force=show is True, stream=None)
     if show is False:
         bar.active = False
     table.write_study(folder, info)
-    table.write_csv(folder, info["keys"], list(rows.values()))
+    table.write_csv(folder, info["keys"], list(run.rows.values()))
     t0 = time.perf_counter()
-
-    children: dict[int, list[int]] = {}
-    for i, q in enumerate(parent):
-        if q is not None:
-            children.setdefault(q, []).append(i)
-    start_of: dict[int, dict | None] = {}  # the warm start a point is submitted with
-    # With at least as many roots as workers, each root's subtree stays on the worker that solved
-    # the root (a preference: another worker takes it if that one is gone). Left to the
-    # scheduler, planar 16 points on 2 workers ran its chains 4 + 4 on one worker and 3 + 3 on
-    # the other after the roots (9 points against 7); kept home, 8 and 8. Where it runs never
-    # changes a point's result (its inputs are fixed by the grid).
-    root_of = list(range(len(parent)))
-    for i in range(len(parent)):
-        while parent[root_of[i]] is not None:
-            root_of[i] = parent[root_of[i]]
-    home: dict[int, str] = {}  # root -> the address of the worker that solved it
-    keep_home = not starts_mode and parent.count(None) >= len(client.nthreads())
-
-    def task_for(p: Point) -> dict:
-        task = {"index": p.index, "config": p.spec if starts_mode else p.config, "config_hash": p.config_hash,
-                "structure": p.structure,
-                "structure_key": p.structure_key, "folder": str(folder / p.folder_name),
-                "parent": None if starts_mode else parent[p.index], "start": start_of.get(p.index),
-                "start_index": p.start_index, "seed": info["seed"]}
-        return task
-
-    futures = {}
-
-    def submit(chain: list[Point]):
-        """One task: a start, or a chain of points each warm from the one before (its parent)."""
-        head = chain[0]
-        if starts_mode:
-            fn, arg, kind = run_start, task_for(head), "start"
-        else:
-            fn, arg, kind = run_chain, {"points": [task_for(p) for p in chain], "start": start_of.get(head.index)}, "chain"
-        # Longer chains first: the two workers then end together (planar 16 points: chains of 4, 4,
-        # 3, 3 after the roots run 4 + 3 on each worker, not 3 + 3 on one and 4 + 4 on the other).
-        where = home.get(root_of[head.index]) if keep_home else None
-        placed = {"workers": [where], "allow_other_workers": True} if where else {}
-        fut = client.submit(fn, arg, key=f"kickocp-{kind}-{head.index}-{head.config_hash[:16]}-{time.time_ns()}",
-                            pure=False, priority=len(chain), **placed)
-        futures[fut] = [p.index for p in chain]
-        submitted.update(futures[fut])
-        return fut
-
-    def chain_from(head: Point) -> list[Point]:
-        """``head`` and, unless it is a root (whose other branches should not wait for this one),
-        its first child, that one's first child, ... : up to MAX_CHAIN points not yet done."""
-        chain = [head]
-        while parent[head.index] is not None and len(chain) < MAX_CHAIN:
-            nxt = [j for j in children.get(chain[-1].index, []) if j not in rows and j not in submitted]
-            if not nxt:
-                break
-            chain.append(by_index[nxt[0]])
-        return chain
-
-    submitted: set[int] = set()
-    builds = []
-    if starts_mode:
-        first = [[p] for p in points if p.index not in rows]
-    else:
-        # With one structure, every worker builds it first, all at once, not one after the other
-        # as points reach it (the futures are kept: a dropped future is cancelled). With several
-        # (a varied N), a worker builds what its points need.
-        structures = {p.structure_key: p for p in points}
-        builds = [client.submit(prebuild, p.structure_key, p.structure, workers=[address], pure=False,
-                                key=f"kickocp-build-{p.structure_key[:16]}-{address}-{time.time_ns()}")
-                  for p in (structures.values() if len(structures) == 1 else ()) for address in client.nthreads()]
-        first = []
-        for p in _ready(points, parent, rows, solutions, start_of, submitted):
-            first.append(chain_from(p))
-            submitted.update(q.index for q in first[-1])
-        submitted.clear()
-    ac = as_completed([submit(c) for c in first])
+    first = run.first_chains()
+    ac = as_completed([run.submit(c) for c in first])
     running = sum(map(len, first))
     try:
         bar.update(running)
         for fut in ac:
-            indices = futures.pop(fut)
-            try:
-                outs = fut.result()
-            except Exception as exc:  # the task itself died (KilledWorker: its workers kept dying at it)
-                message = f"{type(exc).__name__}: {exc}"[:500]
-                outs = [{"row": {"index": i, "status": "error", "message": message, "worker": "", "parent": parent[i]
-                                 if not starts_mode else None}, "solution": None} for i in indices]
-            outs = outs if isinstance(outs, list) else [outs]
-            for i, out in zip(indices, outs):
+            indices, done = run.finished(fut)
+            for row in done:
                 running -= 1
-                p = by_index[i]
-                row = {**out["row"], "resumed": False, "folder": p.folder_name, **_values_of(p)}
-                rows[i] = row
-                solutions[i] = out["solution"]
-                if keep_home and parent[i] is None and out.get("address"):
-                    home[i] = out["address"]
                 bar.update(running, row["status"] == "solved")
                 if log:
                     log(_row_line(row, info["keys"]))
-            if not starts_mode:  # the children first: the workers need not wait for the table's write
-                for i in indices:
-                    for q in _ready([by_index[j] for j in children.get(i, [])], parent, rows, solutions, start_of,
-                                    submitted):
-                        chain = chain_from(q)
-                        ac.add(submit(chain))
-                        running += len(chain)
+            if not run.starts_mode:  # the children first: the workers need not wait for the table's write
+                for chain in run.next_chains(indices):
+                    ac.add(run.submit(chain))
+                    running += len(chain)
                 bar.update(running)
-            table.write_csv(folder, info["keys"], list(rows.values()))
+            table.write_csv(folder, info["keys"], list(run.rows.values()))
         info["state"] = "finished"
     except KeyboardInterrupt:
         info["state"] = "interrupted"
-        for fut in list(futures):
+        for fut in list(run.indices_of):
             fut.cancel()
         raise
     finally:
         bar.finish()
         info["elapsed_s"] = time.perf_counter() - t0
-        # Points a cancelled chain finished are on disk: the table lists them too.
-        for p in points:
-            if p.index not in rows:
-                old = _resumed(p, folder, {})
-                if old is not None:
-                    rows[p.index] = {**old[0], "resumed": False, **_values_of(p)}
-        info["solved"] = sum(r["status"] == "solved" for r in rows.values())
-        table.write_csv(folder, info["keys"], list(rows.values()))
-        table.write_parquet(folder, info["keys"], list(rows.values()))
+        run.collect_cancelled()
+        rows = list(run.rows.values())
+        info["solved"] = sum(r["status"] == "solved" for r in rows)
+        table.write_csv(folder, info["keys"], rows)
+        table.write_parquet(folder, info["keys"], rows)
         table.write_study(folder, info)
-    return Study(folder, list(rows.values()), info)
+    return Study(folder, list(run.rows.values()), info)
+
+
+class _StudyRun:
+    """What the driver knows of a running study, and what it submits next.
+
+    ``rows`` and ``solutions``: the finished points (resumed ones included) and the warm starts
+    their children use; ``start_of``: the start each point was submitted with; ``submitted``: the
+    points in tasks not yet finished, ``indices_of`` their points by future. The forest
+    (``parent``, ``children``, ``root_of``) is the grid's and never changes.
+    """
+
+    def __init__(self, client, points: list[Point], parent: list[int | None], folder: Path, info: dict):
+        self.client, self.points, self.parent, self.folder, self.info = client, points, parent, folder, info
+        self.by_index = {p.index: p for p in points}
+        self.starts_mode = info["starts"] > 0
+        self.rows: dict[int, dict] = {}
+        self.solutions: dict[int, dict | None] = {}  # grid index -> warm start its children use
+        self.start_of: dict[int, dict | None] = {}  # the warm start a point is submitted with
+        self.submitted: set[int] = set()
+        self.indices_of: dict = {}  # future -> the indices of its points
+        self.builds: list = []  # the prebuild futures: kept, as a dropped future is cancelled
+        earlier = _earlier(folder)
+        for p in points:
+            old = _resumed(p, folder, earlier)
+            if old is not None:
+                self.rows[p.index] = {**old[0], "resumed": True, **_values_of(p)}
+                self.solutions[p.index] = old[1]
+        self.children: dict[int, list[int]] = {}
+        for i, q in enumerate(parent):
+            if q is not None:
+                self.children.setdefault(q, []).append(i)
+        # With at least as many roots as workers, each root's subtree stays on the worker that solved
+        # the root (a preference: another worker takes it if that one is gone). Left to the
+        # scheduler, planar 16 points on 2 workers ran its chains 4 + 4 on one worker and 3 + 3 on
+        # the other after the roots (9 points against 7); kept home, 8 and 8. Where it runs never
+        # changes a point's result (its inputs are fixed by the grid).
+        self.root_of = list(range(len(parent)))
+        for i in range(len(parent)):
+            while parent[self.root_of[i]] is not None:
+                self.root_of[i] = parent[self.root_of[i]]
+        self.home: dict[int, str] = {}  # root -> the address of the worker that solved it
+        self.keep_home = not self.starts_mode and parent.count(None) >= len(client.nthreads())
+
+    def task_for(self, p: Point) -> dict:
+        return {"index": p.index, "config": p.spec if self.starts_mode else p.config, "config_hash": p.config_hash,
+                "structure": p.structure,
+                "structure_key": p.structure_key, "folder": str(self.folder / p.folder_name),
+                "parent": None if self.starts_mode else self.parent[p.index], "start": self.start_of.get(p.index),
+                "start_index": p.start_index, "seed": self.info["seed"]}
+
+    def submit(self, chain: list[Point]):
+        """One task: a start, or a chain of points each warm from the one before (its parent)."""
+        head = chain[0]
+        if self.starts_mode:
+            fn, arg, kind = run_start, self.task_for(head), "start"
+        else:
+            fn, arg, kind = run_chain, {"points": [self.task_for(p) for p in chain], "start": self.start_of.get(head.index)}, "chain"
+        # Longer chains first: the two workers then end together (planar 16 points: chains of 4, 4,
+        # 3, 3 after the roots run 4 + 3 on each worker, not 3 + 3 on one and 4 + 4 on the other).
+        where = self.home.get(self.root_of[head.index]) if self.keep_home else None
+        placed = {"workers": [where], "allow_other_workers": True} if where else {}
+        fut = self.client.submit(fn, arg, key=f"kickocp-{kind}-{head.index}-{head.config_hash[:16]}-{time.time_ns()}",
+                                 pure=False, priority=len(chain), **placed)
+        self.indices_of[fut] = [p.index for p in chain]
+        self.submitted.update(self.indices_of[fut])
+        return fut
+
+    def chain_from(self, head: Point) -> list[Point]:
+        """``head`` and, unless it is a root (whose other branches should not wait for this one),
+        its first child, that one's first child, ... : up to MAX_CHAIN points not yet done."""
+        chain = [head]
+        while self.parent[head.index] is not None and len(chain) < MAX_CHAIN:
+            nxt = [j for j in self.children.get(chain[-1].index, []) if j not in self.rows and j not in self.submitted]
+            if not nxt:
+                break
+            chain.append(self.by_index[nxt[0]])
+        return chain
+
+    def first_chains(self) -> list[list[Point]]:
+        """The tasks to start with: every start not done (``--starts``), or the chains from the
+        points ready now (roots, children of resumed points)."""
+        if self.starts_mode:
+            return [[p] for p in self.points if p.index not in self.rows]
+        # With one structure, every worker builds it first, all at once, not one after the other
+        # as points reach it. With several (a varied N), a worker builds what its points need.
+        structures = {p.structure_key: p for p in self.points}
+        self.builds = [self.client.submit(prebuild, p.structure_key, p.structure, workers=[address], pure=False,
+                                          key=f"kickocp-build-{p.structure_key[:16]}-{address}-{time.time_ns()}")
+                       for p in (structures.values() if len(structures) == 1 else ()) for address in self.client.nthreads()]
+        first = []
+        for p in _ready(self.points, self.parent, self.rows, self.solutions, self.start_of, self.submitted):
+            first.append(self.chain_from(p))
+            self.submitted.update(q.index for q in first[-1])  # no two first chains share a point
+        self.submitted.clear()  # submit() marks them
+        return first
+
+    def finished(self, fut) -> tuple[list[int], list[dict]]:
+        """A finished task's points and their rows, recorded (a task that died: an error row each)."""
+        indices = self.indices_of.pop(fut)
+        try:
+            outs = fut.result()
+        except Exception as exc:  # the task itself died (KilledWorker: its workers kept dying at it)
+            message = f"{type(exc).__name__}: {exc}"[:500]
+            outs = [{"row": {"index": i, "status": "error", "message": message, "worker": "", "parent": self.parent[i]
+                             if not self.starts_mode else None}, "solution": None} for i in indices]
+        outs = outs if isinstance(outs, list) else [outs]
+        rows = []
+        for i, out in zip(indices, outs):
+            p = self.by_index[i]
+            row = {**out["row"], "resumed": False, "folder": p.folder_name, **_values_of(p)}
+            self.rows[i] = row
+            self.solutions[i] = out["solution"]
+            if self.keep_home and self.parent[i] is None and out.get("address"):
+                self.home[i] = out["address"]
+            rows.append(row)
+        return indices, rows
+
+    def next_chains(self, indices: list[int]) -> Iterator[list[Point]]:
+        """The chains from the children of ``indices`` that are ready now, one at a time: the
+        caller submits each before the next is made, which then skips its points."""
+        for i in indices:
+            for q in _ready([self.by_index[j] for j in self.children.get(i, [])], self.parent, self.rows,
+                            self.solutions, self.start_of, self.submitted):
+                yield self.chain_from(q)
+
+    def collect_cancelled(self) -> None:
+        """Points a cancelled chain finished are on disk: the table lists them too."""
+        for p in self.points:
+            if p.index not in self.rows:
+                old = _resumed(p, self.folder, {})
+                if old is not None:
+                    self.rows[p.index] = {**old[0], "resumed": False, **_values_of(p)}
 
 
 def _ready(points, parent, rows, solutions, start_of, submitted) -> list[Point]:
