@@ -10,7 +10,10 @@ export`` reads a saved result alone and never imports CasADi (:mod:`kickocp.expo
 
 It is computed when a result is saved (:func:`defer`, :meth:`kickocp.result.Result.complete`),
 not at every solve: a multi-start, a mesh level or a test's solve that is never written does not
-pay for it. Its numbers are those of :func:`kickocp.simulate.simulate` step for step (the same
+pay for it, and what it needs is derived once per process: the leg is the one the solve built
+(:func:`kickocp.kicks._family.shared_model`), with its dynamics and outputs, and the batched
+Gauss-6 step is built once per leg (:func:`_stepper`); what is left is the steps' arithmetic.
+Its numbers are those of :func:`kickocp.simulate.simulate` step for step (the same
 stepper on the same inputs, batched into one call; where a step needs more Newton effort the
 simulator itself runs).
 """

@@ -6,6 +6,8 @@ end set, state bounds and guess; its config sections are these plus its own keys
 
 from __future__ import annotations
 
+import weakref
+
 import casadi as ca
 import numpy as np
 
@@ -125,12 +127,18 @@ def knee_rate_at_the_end(model, x, cfg) -> list[PathConstraint]:
 
 
 def model_outputs(model) -> dict[str, ca.Function]:
-    """Reported along the trajectory: energy, body velocities, world positions of knee and foot."""
-    x = ca.SX.sym("x", model.nx)
-    knee, foot = model.world_points(x[: model.nq])
-    return {
-        "hamiltonian": model.hamiltonian,
-        "velocities": model.velocities,
-        "knee_position": ca.Function("knee_position", [x], [knee], ["x"], ["p"]),
-        "foot_position": ca.Function("foot_position", [x], [foot], ["x"], ["p"]),
-    }
+    """Reported along the trajectory: energy, body velocities, world positions of knee and foot
+    (a new dict of functions derived once per model: a problem and its result's replay share them)."""
+    if model not in _OUTPUTS:
+        x = ca.SX.sym("x", model.nx)
+        knee, foot = model.world_points(x[: model.nq])
+        _OUTPUTS[model] = {
+            "hamiltonian": model.hamiltonian,
+            "velocities": model.velocities,
+            "knee_position": ca.Function("knee_position", [x], [knee], ["x"], ["p"]),
+            "foot_position": ca.Function("foot_position", [x], [foot], ["x"], ["p"]),
+        }
+    return dict(_OUTPUTS[model])  # a problem adds its own outputs to it
+
+
+_OUTPUTS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
