@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 from functools import wraps
@@ -52,17 +53,19 @@ def shared_model(*sections: str) -> Callable:
     """
     def decorate(build: Callable) -> Callable:
         models: OrderedDict = OrderedDict()
+        lock = threading.RLock()  # a threaded caller (a Dask worker with threads) builds each model once
 
         @wraps(build)
         def shared(cfg):
             spec = as_spec(cfg)
             key = (spec.problem, *(repr(getattr(spec, name)) for name in sections))
-            if key not in models:
-                models[key] = build(cfg)
-                while len(models) > SHARED_MODELS:
-                    models.popitem(last=False)
-            models.move_to_end(key)
-            return models[key]
+            with lock:
+                if key not in models:
+                    models[key] = build(cfg)
+                    while len(models) > SHARED_MODELS:
+                        models.popitem(last=False)
+                models.move_to_end(key)
+                return models[key]
 
         return shared
 
