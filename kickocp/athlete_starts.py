@@ -28,7 +28,7 @@ from .kicks import build_model, build_problem
 from .kicks.athlete_guess import athlete_guess
 from .kicks.athlete_limits import torque_activations
 from .result import Result, distinct_optima
-from .solve import guess_from_result, solve
+from .solve import ColdStarts, guess_from_result, solve
 
 ATHLETE_FAMILIES = ("athlete_front_kick", "athlete_roundhouse_kick")
 #: (name, chamber, backswing, t1 of the guess; None: the objective's default)
@@ -67,9 +67,13 @@ def solve_athlete(cfg: RunSpec, progress: bool = False, log=None) -> Result:
     plain = cfg.with_values({"kick": {"start": "guess"}})
     problem, model = build_problem(plain), build_model(plain)
     runs: list[tuple[str, Result]] = []
+    # Every start of a problem on one NLP (plain's, and the min_time problem's): built once, not per start.
+    starts: dict[bool, ColdStarts] = {}
 
     def attempt(name, config, guess):
-        result = solve(config, problem=problem if config is plain else None, guess=guess, progress=progress)
+        if (config is plain) not in starts:
+            starts[config is plain] = ColdStarts(config, problem if config is plain else None, progress)
+        result = starts[config is plain].solve(guess)
         if log:
             log(f"  start {name}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")
         return result

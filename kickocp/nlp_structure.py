@@ -166,6 +166,11 @@ class NLPStructure:
         """The data the structure was built with (parameters, bounds, guess)."""
         return NLPData.of(self.nlp)
 
+    def guess_for(self, problem: OptimalControlProblem) -> np.ndarray:
+        """The NLP point ``problem``'s guess transcribes to, ``problem`` one of this structure (its
+        guess aside): bit for bit the cold start of a structure built from it, no solver built."""
+        return make_transcription(self._method, problem, self._solver_cfg).transcribe(problem).guess
+
     def data_for(self, problem: OptimalControlProblem, data: NLPData) -> NLPData:
         """``data`` with the bounds and the guess of ``problem``, a problem of this structure (the
         same functions, the same NLP blocks) that differs in its bounds; the parameters stay.

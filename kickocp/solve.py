@@ -166,6 +166,14 @@ class DirectSolver:
             problem, new = dataclasses.replace(problem, guess=self.problem.guess), dataclasses.replace(new, x0=data.x0)
         return problem, new
 
+    def restart(self, guess: InitialGuess) -> None:
+        """Start the next solves from ``guess``: the problem's guess and the data's cold start as a
+        DirectSolver built from it would have them, the structure (its solvers) kept; no warm
+        start from what this solver solved before."""
+        self.problem = dataclasses.replace(self.problem, guess=guess)
+        self.data = dataclasses.replace(self.data, x0=self.structure.guess_for(self.problem))
+        self._given_guess, self._last = True, None
+
     def _start(self, warm: bool, start: dict | None, cold_start: np.ndarray | None):
         """(start, warm solver?): the primal-dual point a solve starts from."""
         if cold_start is not None:
@@ -261,6 +269,24 @@ def solve(config: RunSpec, init: Result | None = None, problem: OptimalControlPr
         return _escaped(*_solve_from_init(cfg, init, problem, progress))
     solver = DirectSolver(cfg, init, problem, progress, resolvable=False, guess=guess)
     return _escaped(solver, solver.solve())
+
+
+class ColdStarts:
+    """Cold solves of one problem from several guesses on one DirectSolver (the NLP and its solver
+    built once, for the first guess): each result bit for bit ``solve(config, problem=problem,
+    guess=guess)``'s, the saddle escape included (a start strategy's starts,
+    kickocp.athlete_starts). A guess needs no coarse start (``solve`` gives it none)."""
+
+    def __init__(self, config: RunSpec, problem: OptimalControlProblem | None = None, progress: bool = False):
+        self.spec, self.problem, self.progress = as_spec(config), problem, progress
+        self.solver: DirectSolver | None = None
+
+    def solve(self, guess: InitialGuess) -> Result:
+        if self.solver is None:
+            self.solver = DirectSolver(self.spec, None, self.problem, self.progress, resolvable=False, guess=guess)
+        else:
+            self.solver.restart(guess)
+        return _escaped(self.solver, self.solver.solve())
 
 
 def primal_dual_start(init: Result, nlp) -> dict | None:

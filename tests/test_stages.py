@@ -94,3 +94,33 @@ def test_certify_checks_the_solves_own_data():
     bounds = again.summary["verification"]["checks"]["bounds"]
     assert not bounds["pass"] and bounds["value"] == pytest.approx(0.01 / max(1.0, t1 - 0.01), rel=1e-9)
     assert again.status == "failed" and "bound violation" in again.summary["message"]
+
+
+def _without_timings(value):
+    if isinstance(value, dict):
+        return {k: _without_timings(v) for k, v in value.items() if not k.endswith("time_s")}
+    return value
+
+
+def test_starts_on_one_nlp_equal_separate_solves_bit_for_bit():
+    """kickocp.solve.ColdStarts (a start strategy's starts on one DirectSolver, restarted from each
+    guess) against a solve built afresh per guess: every array and figure identical, not close."""
+    from kickocp.kicks import build_model, build_problem
+    from kickocp.kicks.athlete_guess import athlete_guess
+    from kickocp.solve import ColdStarts, solve
+    from kickocp.spec import as_spec
+
+    cfg = with_values(load_config("configs/athlete_roundhouse_kick.toml"),
+                      {"method": {"N": 10}, "verify": {"max_defect": 1.0}, "kick": {"start": "guess"}})
+    spec = as_spec(cfg)
+    problem, model = build_problem(spec), build_model(spec)
+    guesses = [athlete_guess(model, spec), athlete_guess(model, spec, chamber=1.5, t1=0.4, via=((0.0, 0.7, 0.7), 0.0))]
+    starts = ColdStarts(spec, problem)
+    on_one = [starts.solve(g) for g in guesses]
+    for guess, reused in zip(guesses, on_one):
+        fresh = solve(spec, problem=problem, guess=guess)
+        assert _without_timings(fresh.summary) == _without_timings(reused.summary)
+        assert fresh.arrays.keys() == reused.arrays.keys()
+        assert all(np.array_equal(fresh.arrays[k], reused.arrays[k]) for k in fresh.arrays)
+    assert on_one[0].cost != on_one[1].cost  # the starts differ: the restart took each guess
+    assert on_one[1].summary["build_time_s"] == 0.0  # built once
