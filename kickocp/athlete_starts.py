@@ -15,7 +15,10 @@ optimum on all of them; this set does:
   kick known (issue 23's 16.26 m/s family), which no wind-up of the plain swing does.
 
 The best solved result is returned; every start's outcome is in its summary (``starts``), the
-distinct optima in ``local_optima`` and the whole strategy's time in ``strategy_time_s``.
+distinct optima in ``local_optima`` and the whole strategy's time in ``strategy_time_s``. The
+starts of a problem are solved on one NLP (:class:`kickocp.solve.ColdStarts`, built once); a start
+whose NLP point is an earlier start's (two guesses whose t1 the budget clips alike) is not solved
+again: its record is that start's, with ``repeats`` naming it.
 """
 
 from __future__ import annotations
@@ -69,13 +72,17 @@ def solve_athlete(cfg: RunSpec, progress: bool = False, log=None) -> Result:
     runs: list[tuple[str, Result]] = []
     # Every start of a problem on one NLP (plain's, and the min_time problem's): built once, not per start.
     starts: dict[bool, ColdStarts] = {}
+    repeats: dict[str, str] = {}  # a start whose NLP point is an earlier start's: not solved again
 
     def attempt(name, config, guess):
         if (config is plain) not in starts:
             starts[config is plain] = ColdStarts(config, problem if config is plain else None, progress)
-        result = starts[config is plain].solve(guess)
+        result = starts[config is plain].solve(guess, name)
+        if starts[config is plain].repeats is not None:
+            repeats[name] = starts[config is plain].repeats
         if log:
-            log(f"  start {name}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")
+            again = f" (the start of {repeats[name]}, not solved again)" if name in repeats else ""
+            log(f"  start {name}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}{again}")
         return result
 
     for name, chamber, backswing, t1 in WIND_UPS:
@@ -90,7 +97,8 @@ def solve_athlete(cfg: RunSpec, progress: bool = False, log=None) -> Result:
         soonest = attempt("min_time", plain.with_values({"kick": {"objective": "min_time"}}), athlete_guess(model, plain))
         if soonest.solved:
             runs.append(("min_time optimum", attempt("min_time optimum", plain, guess_from_result(soonest))))
-    entries = [{**_entry(name, r), "description": descriptions.get(name, name)} for name, r in runs]
+    entries = [{**_entry(name, r), "description": descriptions.get(name, name),
+                **({"repeats": repeats[name], "solve_time_s": 0.0} if name in repeats else {})} for name, r in runs]
     solved = [i for i, (_, r) in enumerate(runs) if r.solved]
     cheapest = min((runs[i][1].cost for i in solved), default=None)
     # The earliest start within rounding of the cheapest (ties are the same optimum): deterministic.

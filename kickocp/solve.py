@@ -275,18 +275,33 @@ class ColdStarts:
     """Cold solves of one problem from several guesses on one DirectSolver (the NLP and its solver
     built once, for the first guess): each result bit for bit ``solve(config, problem=problem,
     guess=guess)``'s, the saddle escape included (a start strategy's starts,
-    kickocp.athlete_starts). A guess needs no coarse start (``solve`` gives it none)."""
+    kickocp.athlete_starts). A guess needs no coarse start (``solve`` gives it none).
+
+    A guess whose NLP point (its cold start ``x0``, bit for bit) is an earlier start's is not
+    solved again: that start's result is returned and :attr:`repeats` names it (the same data,
+    the same deterministic solve; e.g. two guesses whose t1 the time budget clips alike). A point
+    equal only after Ipopt's own push into the bounds is solved again: Ipopt's gradient-based
+    scaling is evaluated at the point as given."""
 
     def __init__(self, config: RunSpec, problem: OptimalControlProblem | None = None, progress: bool = False):
         self.spec, self.problem, self.progress = as_spec(config), problem, progress
         self.solver: DirectSolver | None = None
+        self._solved: list[tuple[np.ndarray, str, Result]] = []  # (x0, label, result) of each start solved
+        self.repeats: str | None = None  # the label of the earlier start the last guess repeated
 
-    def solve(self, guess: InitialGuess) -> Result:
+    def solve(self, guess: InitialGuess, label: str = "") -> Result:
         if self.solver is None:
             self.solver = DirectSolver(self.spec, None, self.problem, self.progress, resolvable=False, guess=guess)
         else:
             self.solver.restart(guess)
-        return _escaped(self.solver, self.solver.solve())
+        x0 = self.solver.data.x0
+        earlier = next(((name, r) for x, name, r in self._solved if np.array_equal(x, x0)), None)
+        self.repeats = earlier[0] if earlier else None
+        if earlier:
+            return earlier[1]
+        result = _escaped(self.solver, self.solver.solve())
+        self._solved.append((x0.copy(), label, result))
+        return result
 
 
 def primal_dual_start(init: Result, nlp) -> dict | None:

@@ -102,9 +102,10 @@ def _without_timings(value):
     return value
 
 
-def test_starts_on_one_nlp_equal_separate_solves_bit_for_bit():
+def test_starts_on_one_nlp_equal_separate_solves_bit_for_bit_and_a_repeated_point_is_not_solved_again():
     """kickocp.solve.ColdStarts (a start strategy's starts on one DirectSolver, restarted from each
-    guess) against a solve built afresh per guess: every array and figure identical, not close."""
+    guess) against a solve built afresh per guess: every array and figure identical, not close; a
+    guess whose NLP point is an earlier one's gets that start's result (the fresh solve's, checked)."""
     from kickocp.kicks import build_model, build_problem
     from kickocp.kicks.athlete_guess import athlete_guess
     from kickocp.solve import ColdStarts, solve
@@ -116,7 +117,10 @@ def test_starts_on_one_nlp_equal_separate_solves_bit_for_bit():
     problem, model = build_problem(spec), build_model(spec)
     guesses = [athlete_guess(model, spec), athlete_guess(model, spec, chamber=1.5, t1=0.4, via=((0.0, 0.7, 0.7), 0.0))]
     starts = ColdStarts(spec, problem)
-    on_one = [starts.solve(g) for g in guesses]
+    on_one = []
+    for label, guess in zip(("plain swing", "side chamber"), guesses):
+        on_one.append(starts.solve(guess, label))
+        assert starts.repeats is None
     for guess, reused in zip(guesses, on_one):
         fresh = solve(spec, problem=problem, guess=guess)
         assert _without_timings(fresh.summary) == _without_timings(reused.summary)
@@ -124,3 +128,6 @@ def test_starts_on_one_nlp_equal_separate_solves_bit_for_bit():
         assert all(np.array_equal(fresh.arrays[k], reused.arrays[k]) for k in fresh.arrays)
     assert on_one[0].cost != on_one[1].cost  # the starts differ: the restart took each guess
     assert on_one[1].summary["build_time_s"] == 0.0  # built once
+    # The plain swing's t1 given (0.4 s, the max_speed default): the same NLP point, not solved again
+    again = starts.solve(athlete_guess(model, spec, t1=0.4), "t1 given")
+    assert again is on_one[0] and starts.repeats == "plain swing"
