@@ -131,3 +131,16 @@ def test_starts_on_one_nlp_equal_separate_solves_bit_for_bit_and_a_repeated_poin
     # The plain swing's t1 given (0.4 s, the max_speed default): the same NLP point, not solved again
     again = starts.solve(athlete_guess(model, spec, t1=0.4), "t1 given")
     assert again is on_one[0] and starts.repeats == "plain swing"
+
+
+def test_the_strategys_start_that_repeats_an_earlier_ones_point_says_so():
+    """The front kick's min_time strategy: the quick swing (t1 0.3 s) is the plain swing's guess
+    (min_time's default t1 is 0.3 s), so it is not solved again and its record names the start."""
+    from kickocp.athlete_starts import solve_athlete
+
+    cfg = with_values(load_config("configs/athlete_front_kick_min_time.toml"),
+                      {"method": {"N": 10}, "strength": {"formulation": "torque"}, "mesh": {"refine": False}})
+    guess, quick = solve_athlete(cfg).summary["starts"]
+    assert "repeats" not in guess and quick["repeats"] == "guess" and quick["solve_time_s"] == 0.0
+    assert {k: v for k, v in quick.items() if k not in ("start", "description", "repeats", "solve_time_s")} == \
+        {k: v for k, v in guess.items() if k not in ("start", "description", "solve_time_s")}
