@@ -17,7 +17,11 @@ optimum on all of them; this set does:
   kick known (issue 23's 16.26 m/s family), which no wind-up of the plain swing does.
 
 The best solved result is returned; every start's outcome is in its summary (``starts``), the
-distinct optima in ``local_optima`` and the whole strategy's time in ``strategy_time_s``.
+distinct optima in ``local_optima`` and the whole strategy's time in ``strategy_time_s``. The
+starts of a problem are solved on one NLP (:class:`kickocp.solve.ColdStarts`, built once); a start
+whose NLP point is an earlier start's (two guesses whose t1 the budget clips alike) is not solved
+again: its record is that start's, with ``repeats`` naming it (sequentially; ``parallel`` solves
+each start on its own).
 
 ``parallel`` (kickocp.studies.parallel_starts: tasks on the Dask engine) solves the starts that do
 not depend on each other at once: the wind-ups (and the front kick's min_time problem) together,
@@ -35,7 +39,7 @@ from .kicks import build_model, build_problem
 from .kicks.athlete_guess import athlete_guess
 from .kicks.athlete_limits import torque_activations
 from .result import Result, distinct_optima
-from .solve import guess_from_result, solve
+from .solve import ColdStarts, guess_from_result, solve
 
 ATHLETE_FAMILIES = ("athlete_front_kick", "athlete_roundhouse_kick")
 #: (name, chamber, backswing, t1 of the guess; None: the objective's default)
@@ -81,16 +85,28 @@ def solve_athlete(cfg: RunSpec, progress: bool = False, log=None, parallel=None)
     plain = cfg.with_values({"kick": {"start": "guess"}})
     problem, model = build_problem(plain), build_model(plain)
     runs: list[tuple[str, Result]] = []
+    # Every start of a problem on one NLP (plain's, and the min_time problem's): built once, not per start.
+    starts: dict[bool, ColdStarts] = {}
+    repeats: dict[str, str] = {}  # a start whose NLP point is an earlier start's: not solved again
+
+    def attempt(name, config, guess):
+        if (config is plain) not in starts:
+            starts[config is plain] = ColdStarts(config, problem if config is plain else None, progress)
+        result = starts[config is plain].solve(guess, name)
+        if starts[config is plain].repeats is not None:
+            repeats[name] = starts[config is plain].repeats
+        return result
 
     def attempts(batch):
         """``[(name, config, guess)]`` solved, at once where ``parallel`` is given."""
         if parallel is None or len(batch) == 1:
-            results = [solve(c, problem=problem if c is plain else None, guess=g, progress=progress) for _, c, g in batch]
+            results = [attempt(name, c, g) for name, c, g in batch]
         else:
             results = parallel([(plain_config(c), g) for _, c, g in batch])
         for (name, _, _), result in zip(batch, results):
             if log:
-                log(f"  start {name}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")
+                again = f" (the start of {repeats[name]}, not solved again)" if name in repeats else ""
+                log(f"  start {name}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}{again}")
         return results
 
     batch = [(name, plain, athlete_guess(model, plain, chamber=chamber, backswing=backswing, t1=t1))
@@ -112,7 +128,8 @@ def solve_athlete(cfg: RunSpec, progress: bool = False, log=None, parallel=None)
             runs.append((style[0], result))
     if front_max_speed and soonest.solved:
         runs.append(("min_time optimum", attempts([("min_time optimum", plain, guess_from_result(soonest))])[0]))
-    entries = [{**_entry(name, r), "description": descriptions.get(name, name)} for name, r in runs]
+    entries = [{**_entry(name, r), "description": descriptions.get(name, name),
+                **({"repeats": repeats[name], "solve_time_s": 0.0} if name in repeats else {})} for name, r in runs]
     solved = [i for i, (_, r) in enumerate(runs) if r.solved]
     cheapest = min((runs[i][1].cost for i in solved), default=None)
     # The earliest start within rounding of the cheapest (ties are the same optimum): deterministic.

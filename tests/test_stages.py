@@ -94,3 +94,53 @@ def test_certify_checks_the_solves_own_data():
     bounds = again.summary["verification"]["checks"]["bounds"]
     assert not bounds["pass"] and bounds["value"] == pytest.approx(0.01 / max(1.0, t1 - 0.01), rel=1e-9)
     assert again.status == "failed" and "bound violation" in again.summary["message"]
+
+
+def _without_timings(value):
+    if isinstance(value, dict):
+        return {k: _without_timings(v) for k, v in value.items() if not k.endswith("time_s")}
+    return value
+
+
+def test_starts_on_one_nlp_equal_separate_solves_bit_for_bit_and_a_repeated_point_is_not_solved_again():
+    """kickocp.solve.ColdStarts (a start strategy's starts on one DirectSolver, restarted from each
+    guess) against a solve built afresh per guess: every array and figure identical, not close; a
+    guess whose NLP point is an earlier one's gets that start's result (the fresh solve's, checked)."""
+    from kickocp.kicks import build_model, build_problem
+    from kickocp.kicks.athlete_guess import athlete_guess
+    from kickocp.solve import ColdStarts, solve
+    from kickocp.spec import as_spec
+
+    cfg = with_values(load_config("configs/athlete_roundhouse_kick.toml"),
+                      {"method": {"N": 10}, "verify": {"max_defect": 1.0}, "kick": {"start": "guess"}})
+    spec = as_spec(cfg)
+    problem, model = build_problem(spec), build_model(spec)
+    guesses = [athlete_guess(model, spec), athlete_guess(model, spec, chamber=1.5, t1=0.4, via=((0.0, 0.7, 0.7), 0.0))]
+    starts = ColdStarts(spec, problem)
+    on_one = []
+    for label, guess in zip(("plain swing", "side chamber"), guesses):
+        on_one.append(starts.solve(guess, label))
+        assert starts.repeats is None
+    for guess, reused in zip(guesses, on_one):
+        fresh = solve(spec, problem=problem, guess=guess)
+        assert _without_timings(fresh.summary) == _without_timings(reused.summary)
+        assert fresh.arrays.keys() == reused.arrays.keys()
+        assert all(np.array_equal(fresh.arrays[k], reused.arrays[k]) for k in fresh.arrays)
+    assert on_one[0].cost != on_one[1].cost  # the starts differ: the restart took each guess
+    assert on_one[1].summary["build_time_s"] == 0.0  # built once
+    # The plain swing's t1 given (0.4 s, the max_speed default): the same NLP point, not solved again
+    again = starts.solve(athlete_guess(model, spec, t1=0.4), "t1 given")
+    assert again is on_one[0] and starts.repeats == "plain swing"
+
+
+def test_the_strategys_start_that_repeats_an_earlier_ones_point_says_so():
+    """The front kick's min_time strategy: the quick swing (t1 0.3 s) is the plain swing's guess
+    (min_time's default t1 is 0.3 s), so it is not solved again and its record names the start."""
+    from kickocp.athlete_starts import solve_athlete
+
+    cfg = with_values(load_config("configs/athlete_front_kick_min_time.toml"),
+                      {"method": {"N": 10}, "strength": {"formulation": "torque"}, "mesh": {"refine": False}})
+    guess, quick = solve_athlete(cfg).summary["starts"]
+    assert "repeats" not in guess and quick["repeats"] == "guess" and quick["solve_time_s"] == 0.0
+    assert {k: v for k, v in quick.items() if k not in ("start", "description", "repeats", "solve_time_s")} == \
+        {k: v for k, v in guess.items() if k not in ("start", "description", "solve_time_s")}
