@@ -68,7 +68,7 @@ def load(directory):
 
 def _direct_solver():
     from .config import build_spec
-    from .solve import DirectSolver as Built
+    from .direct import DirectSolver as Built
 
     class DirectSolver(Built):
         __doc__ = Built.__doc__
@@ -117,12 +117,11 @@ def __dir__():
 
 
 class _Package(types.ModuleType):
-    # Importing the submodule kickocp.solve (the direct method) binds the package's ``solve`` to
-    # that module; ``kickocp.solve`` stays the function (the module is sys.modules["kickocp.solve"],
-    # reached by ``from kickocp.solve import ...``). The same for kickocp.replan (the function; the
-    # package kickocp.replan holds it). Renaming the modules would end this.
+    # Importing the package kickocp.replan (the re-planning modules) binds the package's
+    # ``replan`` to it; ``kickocp.replan`` stays the function (the package is
+    # sys.modules["kickocp.replan"], reached by ``from kickocp.replan import ...``).
     def __setattr__(self, name, value):
-        if name in ("solve", "replan") and isinstance(value, types.ModuleType):
+        if name == "replan" and isinstance(value, types.ModuleType):
             return
         super().__setattr__(name, value)
 

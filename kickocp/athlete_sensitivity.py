@@ -90,7 +90,7 @@ def saved_solution(result, nlp):
     ``bound_multiplier:`` of every block) as an NLP solution of ``nlp``; None where a block is missing."""
     from types import SimpleNamespace
 
-    from .solve import primal_dual_start
+    from .direct import primal_dual_start
 
     if any(f"variable:{name}" not in result.arrays for name in nlp.variables):
         return None
@@ -101,7 +101,7 @@ def saved_solution(result, nlp):
 def add_sensitivities(result, solution=None) -> None:
     """``summary["sensitivities"]`` of a solved athlete kick; ``solution`` its NLP solution
     (default: the primal-dual point the result stores)."""
-    from .solve import guess_from_result
+    from .direct import guess_from_result
 
     cfg = as_spec(result.summary["config"]).with_values({"method": {"N": result.summary["N"]}})  # the finest level's mesh
     t0 = time.perf_counter()

@@ -18,7 +18,7 @@ optimum on all of them; this set does:
 
 The best solved result is returned; every start's outcome is in its summary (``starts``), the
 distinct optima in ``local_optima`` and the whole strategy's time in ``strategy_time_s``. The
-starts of a problem are solved on one NLP (:class:`kickocp.solve.ColdStarts`, built once); a start
+starts of a problem are solved on one NLP (:class:`kickocp.direct.ColdStarts`, built once); a start
 whose NLP point is an earlier start's (two guesses whose t1 the budget clips alike) is not solved
 again: its record is that start's, with ``repeats`` naming it (sequentially; ``parallel`` solves
 each start on its own).
@@ -39,7 +39,7 @@ from .kicks import build_model, build_problem
 from .kicks.athlete_guess import athlete_guess
 from .kicks.athlete_limits import torque_activations
 from .result import Result, distinct_optima
-from .solve import ColdStarts, guess_from_result, solve
+from .direct import ColdStarts, guess_from_result, solve
 
 ATHLETE_FAMILIES = ("athlete_front_kick", "athlete_roundhouse_kick")
 #: (name, chamber, backswing, t1 of the guess; None: the objective's default)

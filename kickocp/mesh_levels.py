@@ -37,7 +37,7 @@ import numpy as np
 from .spec import RunSpec, as_spec, plain
 from .problem import InitialGuess
 from .result import Result
-from .solve import guess_from_result, solve
+from .direct import guess_from_result, solve
 
 #: Ipopt near the coarse optimum (measured on the athlete front kick: the same optimum in
 #: 121 iterations at N = 480 where the default barrier took 1002 or drifted to a worse optimum).
@@ -121,7 +121,7 @@ def _level_entry(result: Result, seconds: float) -> dict:
 def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = False, log=None, finish=None) -> Result:
     """Solve ``config`` on finer meshes until ``mesh.tolerance`` is met (module docstring).
 
-    ``first(cfg) -> Result`` solves the coarsest level (default :func:`kickocp.solve.solve`; the
+    ``first(cfg) -> Result`` solves the coarsest level (default :func:`kickocp.direct.solve`; the
     athlete kicks pass their start strategy); ``problem`` is passed to every level's solve.
     ``finish(result, solution)`` completes the finest level's result from its NLP solution
     (kickocp.athlete_sensitivity: the strength sensitivities), where that solution is known."""
@@ -245,7 +245,7 @@ def _solve_from_level(cfg, problem, level: Result, progress) -> Result:
     """``level`` re-solved on its own mesh with the other control parametrisation, from its
     primal-dual point (:func:`other_controls_start`; measured: fewer iterations than from its
     trajectory alone), or from its trajectory where that start does not converge."""
-    from .solve import DirectSolver
+    from .direct import DirectSolver
 
     solver = DirectSolver(cfg, None, problem, progress, resolvable=True, guess=guess_from_result(level))
     start = other_controls_start(level, solver)
@@ -286,11 +286,11 @@ def other_controls_start(level: Result, solver) -> dict | None:
 
 
 def _solve_level(cfg, problem, guess, progress, coarse: Result | None = None):
-    """``(result, NLP solution, solver)`` of one level: kickocp.solve.solve's path (a saddle escaped), the
+    """``(result, NLP solution, solver)`` of one level: kickocp.direct.solve's path (a saddle escaped), the
     primal-dual point kept when it is the result's (not after an escape moved it). ``coarse``: the
     level before, whose multipliers, carried to this mesh (:func:`refined_multipliers`), start
     Ipopt with ``guess`` as its primal point; from ``guess`` alone where they do not converge."""
-    from .solve import DirectSolver, _escaped
+    from .direct import DirectSolver, _escaped
 
     solver = DirectSolver(cfg, None, problem, progress, resolvable=coarse is not None, guess=guess)
     duals = refined_multipliers(coarse, solver) if coarse is not None else None
@@ -356,7 +356,7 @@ def _certified(solver, result: Result, solution):
     """``(result, NLP solution)`` of the finest level with the config's own verification, the
     second-order certificate included (the levels ran without it), a saddle escaped as a plain
     solve would (kickocp.escape; the solution None then: the point moved)."""
-    from .solve import _escaped
+    from .direct import _escaped
 
     solver.spec = solver.spec.with_values({"verify": {"second_order": True}})
     certified = solver.certify(result, solution)

@@ -1,6 +1,6 @@
 """The method registry: ``method.name`` -> the function that solves by it.
 
-It sits above both solvers, so the direct method (:mod:`kickocp.solve`) and the indirect one
+It sits above both solvers, so the direct method (:mod:`kickocp.direct`) and the indirect one
 (:mod:`kickocp.indirect`, which solves directly first and imports the direct method for that)
 never import each other upwards, and :func:`solve` (``kickocp.solve``, the CLI's ``solve``)
 dispatches through one table. Adding a method: a function ``(config, init, problem, guess,
@@ -17,7 +17,7 @@ from .problem import InitialGuess, OptimalControlProblem
 from .replay import defer
 from .result import Result
 from .schema import DIRECT_METHODS, ConfigError
-from .solve import solve_direct
+from .direct import solve as solve_direct
 from .spec import RunSpec, as_spec
 
 # The indirect method, the mesh-level loop and the athlete sensitivities are imported where they
@@ -65,7 +65,7 @@ def solve(config: RunSpec, init: Result | None = None, problem: OptimalControlPr
           guess: InitialGuess | None = None, progress: bool = False, strategy_options: dict | None = None) -> Result:
     """Solve the kick of ``config`` by its ``method.name`` and return a :class:`Result`.
 
-    Direct methods (collocation, ms): :func:`kickocp.solve.solve`. ``indirect``:
+    Direct methods (collocation, ms): :func:`kickocp.direct.solve`. ``indirect``:
     :func:`kickocp.indirect.solve_indirect`, which solves directly first (or starts from
     ``init``) and then shoots. ``init`` starts from a previous result (any N or transcription),
     ``guess`` from an explicit :class:`InitialGuess` (direct methods only). A solver that does

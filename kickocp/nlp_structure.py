@@ -8,7 +8,7 @@ The stages of a direct solve (docs/direct.md; crocoddyl separates model, data an
 * :class:`~kickocp.nlp.NLPData`: what a re-solve changes (parameters, bounds, the guess), updated
   in place, never rebuilding the structure;
 * the solver call (:meth:`NLPStructure.run`), returning a :class:`~kickocp.nlp.NLPSolution`;
-* certify (:class:`kickocp.verify.Certifier`) and the report (:mod:`kickocp.solve`).
+* certify (:class:`kickocp.verify.Certifier`) and the report (:mod:`kickocp.direct`).
 
 A bound change is data where the structure allows it: :meth:`NLPStructure.data_for` takes the
 bounds and guess of another problem with the same functions and the same NLP layout (the family

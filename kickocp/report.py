@@ -46,7 +46,7 @@ def _si(s: dict) -> bool:
 
 
 def _warm_start_line(s: dict) -> list[str]:
-    """How ``--init`` started the solve (kickocp.solve: ``warm_start``)."""
+    """How ``--init`` started the solve (kickocp.direct: ``warm_start``)."""
     how = s.get("warm_start")
     if how is None:
         return []

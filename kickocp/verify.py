@@ -6,9 +6,9 @@ solver converged *and* the variables it returned pass checks made on them here, 
 ``[verify]`` threshold (docs/direct.md, "What solved guarantees"):
 
 * ``max_defect``: the largest gap between a node and a tight CVODES integration of its interval
-  from the previous node under the returned controls (:func:`kickocp.solve.max_defect`): the
+  from the previous node under the returned controls (:func:`kickocp.direct.max_defect`): the
   trajectory follows the dynamics, independent of the transcription's own scheme;
-* ``boundary_residual``: the start and end sets (:func:`kickocp.solve.boundary_residual`);
+* ``boundary_residual``: the start and end sets (:func:`kickocp.direct.boundary_residual`);
 * ``bounds``: every variable (t1, node and collocation states, controls) within its bounds;
 * ``constraints``: every inequality of the NLP (path constraints at the nodes, terminal
   constraints such as the knee rate n(t1) >= 0) evaluated on the returned variables;
@@ -96,7 +96,7 @@ class Verifier:
 
     def max_defect(self, traj) -> float:
         """Largest gap between each node and a tight CVODES integration of its interval from the
-        previous node (:func:`kickocp.solve.max_defect`, read off :meth:`motion`)."""
+        previous node (:func:`kickocp.direct.max_defect`, read off :meth:`motion`)."""
         states, _ = self.motion(traj)
         return float(np.max(np.abs(states[:, -1, :] - np.asarray(traj.state, float)[1:])))
 
@@ -221,7 +221,7 @@ def _safe(fn, *args) -> float:
 
 class Certifier:
     """Cost re-evaluation, second-order certificate and verification of one NLP's solutions:
-    decides a result's status (the hook of :class:`kickocp.solve.DirectSolver`)."""
+    decides a result's status (the hook of :class:`kickocp.direct.DirectSolver`)."""
 
     def __init__(self, problem, transcription, nlp, reference=None):
         self.verifier = Verifier(problem, transcription, nlp, reference)

@@ -114,7 +114,7 @@ def continuous(name="athlete_front_kick", max_N=1280):
     """docs/athlete.md "The continuous optimum": one control per interval to N = 1280, each from the
     one before; the same meshes with a control per collocation point and by multiple shooting."""
     from kickocp.mesh_levels import NEAR_OPTIMUM, _solve_level, refined_guess
-    from kickocp.solve import guess_from_result
+    from kickocp.direct import guess_from_result
 
     cfg = with_values(load_config(ROOT / "configs" / f"{name}.toml"), {"verify": {"second_order": False}})
     r = solve(with_values(cfg, {"mesh": {"cross_check": False, "max_N": 160}}))  # the table starts at N = 160

@@ -20,7 +20,7 @@ from kickocp.athlete_starts import ROUNDHOUSE_STYLES
 from kickocp.config import load_config, with_values
 from kickocp.kicks import build_model
 from kickocp.kicks.athlete_guess import athlete_guess
-from kickocp.solve import solve
+from kickocp.direct import solve
 from kickocp.viz.figures import pose_indices
 from kickocp.viz.kinematics import track_from_result
 from kickocp.viz.style import CYCLE, new_figure, save, style

@@ -21,7 +21,7 @@ from kickocp.athlete_starts import ROUNDHOUSE_STYLES
 from kickocp.config import load_config, with_values
 from kickocp.kicks import build_model
 from kickocp.kicks.athlete_guess import athlete_guess
-from kickocp.solve import guess_from_result, solve
+from kickocp.direct import guess_from_result, solve
 
 CHAMBERS = (0.3, 1.2, 2.0)
 BACKSWINGS = (0.0, 0.5)

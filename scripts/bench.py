@@ -312,7 +312,7 @@ def fatrop_markdown(rows: list[dict]) -> list[str]:
 def coarse_start() -> tuple[int, int]:
     """kickocp's default coarse mesh, and the smallest N whose solve starts from it."""
     from kickocp.config import resolve
-    from kickocp.solve import REFINE_RATIO
+    from kickocp.direct import REFINE_RATIO
 
     coarse = resolve({})["method"]["refine_from"]
     return coarse, REFINE_RATIO * coarse

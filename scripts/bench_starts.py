@@ -1,4 +1,4 @@
-"""The athlete start strategy's cost: its starts on one NLP (kickocp.solve.ColdStarts) against the
+"""The athlete start strategy's cost: its starts on one NLP (kickocp.direct.ColdStarts) against the
 peer, a DirectSolver built for every start and every start solved (the strategy before it),
 measured in the same process, one after the other (ours first: the one-time costs on it); and whether the two give the same answer bit
 for bit (every start's record and the result, timings and the ``repeats`` note aside).
@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT))
 import kickocp  # noqa: E402
 from kickocp import athlete_starts  # noqa: E402
 from kickocp.config import load_config, with_values  # noqa: E402
-from kickocp.solve import solve  # noqa: E402
+from kickocp.direct import solve  # noqa: E402
 from kickocp.spec import as_spec  # noqa: E402
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 
 from kickocp.config import load_config, with_values
-from kickocp.solve import solve
+from kickocp.direct import solve
 
 CONFIGS = ["planar_front_kick", "planar_front_kick_region", "planar_front_kick_thesis", "roundhouse_kick"]
 

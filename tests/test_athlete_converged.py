@@ -85,7 +85,7 @@ def test_front_kick_default_is_converged_with_an_error_bar_and_sensitivities(def
     (started from it, docs/athlete.md "The continuous optimum": N = 640 is 13.748892 m/s, 1280
     13.748898); docs/athlete.md's figures."""
     from kickocp.mesh_levels import refined_guess
-    from kickocp.solve import solve as solve_direct
+    from kickocp.direct import solve as solve_direct
 
     result = default_solve("athlete_front_kick")  # shared with test_athlete_table's row
     e = result.summary["discretisation_error"]

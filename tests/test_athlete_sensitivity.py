@@ -9,7 +9,7 @@ import pytest
 from kickocp.athlete_sensitivity import add_sensitivities, lagrangian_derivatives, strength_parameters
 from kickocp.config import load_config, with_values
 from kickocp.kicks import build_problem
-from kickocp.solve import DirectSolver, guess_from_result, solve
+from kickocp.direct import DirectSolver, guess_from_result, solve
 
 
 def coarse(objective, formulation="activation"):

@@ -90,8 +90,8 @@ def _optimum_from(name, rounding, **guess):
     from kickocp.config import with_values
     from kickocp.kicks import build_model
     from kickocp.kicks.athlete_guess import athlete_guess
-    from kickocp.solve import guess_from_result
-    from kickocp.solve import solve as solve_direct
+    from kickocp.direct import guess_from_result
+    from kickocp.direct import solve as solve_direct
 
     # the local-optima table was measured in the torque formulation on one mesh (docs/athlete.md)
     cfg = with_values(load_config(ROOT / "configs" / f"{name}.toml"),

@@ -17,7 +17,7 @@ from kickocp import augmented_certificate, block_ldl, threads
 from kickocp.config import load_config, with_values
 from kickocp.nlp import NLP
 from kickocp.second_order import LagrangianDerivatives, certificate, dynamics_split
-from kickocp.solve import DirectSolver
+from kickocp.direct import DirectSolver
 from kickocp.structured_certificate import StructuredCertifier
 
 

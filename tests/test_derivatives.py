@@ -8,7 +8,7 @@ import kickocp
 from kickocp.config import resolve
 from kickocp.derivatives import NotStaged, StagedDerivatives, Stages
 from kickocp.kicks import build_problem
-from kickocp.solve import ipopt_options, make_transcription
+from kickocp.direct import ipopt_options, make_transcription
 
 CASES = [
     ("planar_front_kick.toml", {"name": "collocation", "controls": "points"}),

@@ -164,7 +164,7 @@ def test_warm_resolve_with_a_changed_weight_matches_a_fresh_solve():
 
 
 def test_the_users_ipopt_options_override_the_resolve_defaults_but_not_the_warm_start():
-    from kickocp.solve import WARM_RESOLVE_DEFAULTS, WARM_START_OPTIONS, ipopt_options, warm_options
+    from kickocp.direct import WARM_RESOLVE_DEFAULTS, WARM_START_OPTIONS, ipopt_options, warm_options
 
     solver_cfg = kickocp.config.resolve({})["solver"]
     solver_cfg["ipopt"] = {"nlp_scaling_method": "gradient-based", "mu_init": 0.1}

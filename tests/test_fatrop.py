@@ -15,7 +15,7 @@ import kickocp
 from kickocp.config import ConfigError
 from kickocp.kicks import build_problem
 from kickocp.nlp import NLP
-from kickocp.solve import fatrop_options, make_transcription
+from kickocp.direct import fatrop_options, make_transcription
 from kickocp.transcriptions import MultipleShooting, StagewiseLieMultipleShooting, StagewiseMultipleShooting
 
 pytestmark = pytest.mark.skipif(not ca.has_nlpsol("fatrop"), reason="this CasADi build has no fatrop")

@@ -8,7 +8,7 @@ import numpy as np
 
 from kickocp.config import load_config, with_values
 from kickocp.implied_bounds import singly_fixed, without_implied_bounds
-from kickocp.solve import solve
+from kickocp.direct import solve
 
 
 def test_singly_fixed_finds_the_rows_with_one_nonzero():

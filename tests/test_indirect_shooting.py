@@ -8,7 +8,8 @@ from scipy.integrate import solve_ivp
 import kickocp
 from kickocp.indirect import PMPRefused, pmp_system, solve_indirect
 from kickocp.indirect.contact import pinned_bounds, with_tangential_arrival
-from kickocp.indirect.method import bound_violation, shooting_problem, warm_start_vector
+from kickocp.indirect.method import shooting_problem, warm_start_vector
+from kickocp.indirect.verification import bound_violation
 from kickocp.indirect.shooting import newton
 from kickocp.kicks import build_problem
 from kickocp.methods import solve

@@ -7,7 +7,7 @@ import pytest
 
 from kickocp import load, load_config, solve
 from kickocp.config import apply_override
-from kickocp.solve import DirectSolver, primal_dual_start
+from kickocp.direct import DirectSolver, primal_dual_start
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ import pytest
 from kickocp.config import resolve
 from kickocp.mesh_levels import estimate, solve_converged, with_cross_check
 from kickocp.problem import BoundarySet, Box, InitialGuess, OptimalControlProblem
-from kickocp.solve import solve
+from kickocp.direct import solve
 
 
 def double_integrator() -> OptimalControlProblem:
@@ -70,7 +70,7 @@ def test_the_cross_check_starts_from_the_levels_primal_dual_point(converged):
     import casadi as ca
 
     from kickocp.mesh_levels import other_controls_start
-    from kickocp.solve import DirectSolver
+    from kickocp.direct import DirectSolver
 
     cfg = resolve({**CONFIG, "method": {"N": 45, "controls": "points"}})
     solver = DirectSolver(cfg, None, double_integrator(), resolvable=True)
@@ -169,7 +169,7 @@ def test_multipliers_carried_to_a_finer_mesh_are_its_own():
     carried from N = 15 to 45 they are near those of the N = 45 solve from its own guess, and the
     warm solve from them reaches that solve's optimum."""
     from kickocp.mesh_levels import refined_guess, refined_multipliers
-    from kickocp.solve import DirectSolver
+    from kickocp.direct import DirectSolver
 
     problem = double_integrator()
     level = {n: resolve({**CONFIG, "mesh": {"refine": False}, "method": {"N": n, "controls": "intervals"}}) for n in (15, 45)}

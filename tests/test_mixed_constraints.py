@@ -15,7 +15,7 @@ import pytest
 from kickocp.config import load_config, with_values
 from kickocp.kicks import build_problem
 from kickocp.problem import Box, PathConstraint
-from kickocp.solve import solve
+from kickocp.direct import solve
 
 LIMIT, SLOPE = 1.1, 0.3
 

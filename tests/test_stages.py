@@ -103,12 +103,12 @@ def _without_timings(value):
 
 
 def test_starts_on_one_nlp_equal_separate_solves_bit_for_bit_and_a_repeated_point_is_not_solved_again():
-    """kickocp.solve.ColdStarts (a start strategy's starts on one DirectSolver, restarted from each
+    """kickocp.direct.ColdStarts (a start strategy's starts on one DirectSolver, restarted from each
     guess) against a solve built afresh per guess: every array and figure identical, not close; a
     guess whose NLP point is an earlier one's gets that start's result (the fresh solve's, checked)."""
     from kickocp.kicks import build_model, build_problem
     from kickocp.kicks.athlete_guess import athlete_guess
-    from kickocp.solve import ColdStarts, solve
+    from kickocp.direct import ColdStarts, solve
     from kickocp.spec import as_spec
 
     cfg = with_values(load_config("configs/athlete_roundhouse_kick.toml"),

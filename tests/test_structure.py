@@ -29,7 +29,7 @@ LAYERS = [
     ("result", ["kickocp.result", "kickocp.folders"]),  # the Result data class, its files and folders
     ("verification", ["kickocp.implied_bounds", "kickocp.second_order", "kickocp.augmented_certificate", "kickocp.structured_certificate", "kickocp.verify",
                       "kickocp.escape"]),  # what "solved" is checked against
-    ("direct", ["kickocp.nlp_structure", "kickocp.solve"]),  # the direct method: NLP structure and solvers, then the stages
+    ("direct", ["kickocp.nlp_structure", "kickocp.direct"]),  # the direct method: NLP structure and solvers, then the stages
     ("indirect", ["kickocp.indirect"]),                # shooting, warm-started by the direct method
     ("simulation", ["kickocp.simulate", "kickocp.replay", "kickocp.athlete_starts", "kickocp.mesh_levels",
                     "kickocp.athlete_sensitivity"]),  # athlete_starts: the athlete kicks' default start

@@ -192,7 +192,7 @@ def test_worker_cache_builds_once_per_structure_and_stays_bounded(monkeypatch):
 
     import importlib
 
-    monkeypatch.setattr(importlib.import_module("kickocp.solve"), "DirectSolver", Fake)  # (kickocp.solve is the function)
+    monkeypatch.setattr(importlib.import_module("kickocp.direct"), "DirectSolver", Fake)  # (kickocp.solve is the function)
     monkeypatch.setattr(worker, "_SOLVERS", type(worker._SOLVERS)())
     for n in [1, 2, 1, 1, 2]:
         worker.cached_solver(f"k{n}", {"n": n})

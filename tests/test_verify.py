@@ -16,7 +16,7 @@ from kickocp.config import load_config, with_values
 from kickocp.nlp import NLP
 from kickocp.report import summary_text
 from kickocp.second_order import LagrangianDerivatives, certificate, dynamics_split, null_space
-from kickocp.solve import DirectSolver
+from kickocp.direct import DirectSolver
 from shared_solves import shared_solve
 
 PLANAR, ROUNDHOUSE = "configs/planar_front_kick.toml", "configs/roundhouse_kick.toml"
@@ -305,12 +305,12 @@ def test_the_cost_and_constraint_checks_follow_the_variables_and_parameters():
 
 def test_the_defect_and_between_node_checks_read_one_integration_of_the_returned_motion():
     """The verifier integrates the motion from every node once (CVODES at the sample points) and
-    both checks read it: its ends against kickocp.solve.max_defect's own CVODES run, its inner
+    both checks read it: its ends against kickocp.direct.max_defect's own CVODES run, its inner
     points against scipy's integration of the same dynamics and control polynomials; a moved
     trajectory is integrated again, never read from the last."""
     from scipy.integrate import solve_ivp
 
-    from kickocp.solve import max_defect
+    from kickocp.direct import max_defect
     from kickocp.verify import GRID
 
     solver = DirectSolver(with_values(load_config(PLANAR), {"method": {"N": 12}, "verify": {"max_defect": 1.0}}))

@@ -20,7 +20,7 @@ from scipy.integrate import solve_ivp
 import kickocp
 from kickocp.config import resolve
 from kickocp.kicks import build_problem
-from kickocp.solve import make_transcription
+from kickocp.direct import make_transcription
 
 DEFECT = 1e-2
 TOL = 1e-7  # bounds and boundary values, as verify.constraint_tol / boundary_residual allow

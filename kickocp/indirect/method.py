@@ -12,7 +12,7 @@ from ..kicks import build_problem
 from ..problem import OptimalControlProblem
 from ..result import Result
 from ..schema import DIRECT_METHODS
-from ..solve import solve_direct
+from ..direct import solve as solve_direct
 from ..spec import RunSpec, as_spec, plain
 from .conjugate import first_conjugate_time
 from .contact import pinned_bounds, with_tangential_arrival, wrong_way

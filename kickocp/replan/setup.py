@@ -12,7 +12,7 @@ import numpy as np
 from ..spec import RunSpec, as_spec
 from ..kicks import build_problem
 from ..schema import ConfigError
-from ..solve import solve
+from ..direct import solve
 from .envelope import EnvelopeProjection
 from .loop import Plant, Setup
 from .ocp import ReplanNLP

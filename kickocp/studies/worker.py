@@ -48,7 +48,7 @@ def dask_setup(worker):
         importlib.import_module(name)
 
 
-SOLVE_MODULES = ("kickocp.solve", "kickocp.verify", "kickocp.second_order", "kickocp.structured_certificate",
+SOLVE_MODULES = ("kickocp.direct", "kickocp.verify", "kickocp.second_order", "kickocp.structured_certificate",
                  "kickocp.escape")
 
 
@@ -76,7 +76,7 @@ def worker_address() -> str | None:
 
 def cached_solver(key: str, structure: dict):
     """The worker's DirectSolver for ``structure`` (built on first use) and whether it was built now."""
-    from ..solve import DirectSolver
+    from ..direct import DirectSolver
 
     if key in _SOLVERS:
         _SOLVERS.move_to_end(key)
@@ -117,7 +117,7 @@ def full_changes(solver, cfg: dict) -> dict:
     at ``cfg``'s value (a re-solve keeps the last values of the parameters it is not given; a
     cached solver may come from another study), and the bounds where they differ (new bounds
     re-derive the problem: not for nothing)."""
-    from ..solve import BOUND_SECTIONS
+    from ..direct import BOUND_SECTIONS
 
     changes: dict[str, dict] = {}
     for name in solver.problem.parameters.names:
@@ -148,7 +148,7 @@ def _athlete_cold(cfg: dict):
     and an NLP primal-dual point of it for the point's children: the same optimum re-solved by a
     solver built from that result's trajectory (a few iterations)."""
     from ..athlete_starts import solve_athlete
-    from ..solve import DirectSolver
+    from ..direct import DirectSolver
 
     result = solve_athlete(cfg)
     if not result.solved:
@@ -244,7 +244,7 @@ def summary_row(s: dict) -> dict:
 def run_start(task: dict) -> dict:
     """One of ``--starts K``: the K-th deterministic start of kickocp.starts (seeded), solved."""
     from ..kicks import build_problem
-    from ..solve import solve
+    from ..direct import solve
     from ..starts import start_guesses
 
     t0 = time.perf_counter()

@@ -98,7 +98,7 @@ class DirectSolver:
         self._given_problem = problem is not None
         self._last: NLPSolution | None = None
         self.solution: NLPSolution | None = None
-        self._output_maps: dict = {}  # kickocp.solve._outputs' maps, reused by re-solves
+        self._output_maps: dict = {}  # kickocp.direct._outputs' maps, reused by re-solves
         self._certifier = None  # kickocp.verify.Certifier, built on the first solve
         self.certificate = None  # the last solve's second-order certificate
 
@@ -345,7 +345,6 @@ def _escaped(solver: "DirectSolver", result: Result) -> Result:
     return escape_saddles(solver, result) if escapable(result) else result
 
 
-solve_direct = solve
 
 
 def _with_coarse_start(result: Result, coarse: Result) -> Result:
