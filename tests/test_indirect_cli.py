@@ -38,6 +38,7 @@ def test_indirect_from_the_command_line(tmp_path):
     assert (tmp_path / "trajectory.npz").is_file()
 
 
+@pytest.mark.slow  # 4 CPU-s, of the quick tier's most expensive
 def test_indirect_from_a_saved_direct_result(direct_dir, tmp_path):
     run = kickocp("solve", "--config", "configs/planar_front_kick.toml", "--method", "indirect",
                   "--init", str(direct_dir), "--out", str(tmp_path), "-q")

@@ -284,7 +284,8 @@ def test_closed_loop_hits_where_the_open_loop_misses(setup):
     (["--set", "replan.target_motion=\"csv\"", "--set", "replan.target_csv=\"/nonexistent.csv\""], "cannot read"),
     (["--set", "replan.sensing_delay=0.0037"], "multiple of replan.period"),
     (["--runs", "-1"], "--runs"),
-    (["--set", "replan.hpipm={no_such_option=1}", "--set", "replan.jit=false", "--set", "method.N=10"], "replan.hpipm"),
+    pytest.param(["--set", "replan.hpipm={no_such_option=1}", "--set", "replan.jit=false", "--set", "method.N=10"], "replan.hpipm",
+                 marks=pytest.mark.slow),  # found only once the set-up is built (3.6 CPU-s)
 ])
 def test_bad_input_is_one_line_and_exit_2(args, words, capsys, tmp_path):
     from kickocp.cli import main

@@ -172,6 +172,7 @@ def test_plot_results_writes_every_figure(planar_result, roundhouse_result, tmp_
     assert all(p.stat().st_size > 1000 for p in written)
 
 
+@pytest.mark.slow  # the quick tier's most expensive test (5 CPU-s: a whole CLI process); the API's plot is tested above
 def test_plot_cli(planar_dir, tmp_path):
     env = dict(os.environ, PYTHONPATH=os.getcwd())
     run = lambda *a: subprocess.run([sys.executable, "-m", "kickocp", *a], capture_output=True, text=True, env=env)
