@@ -56,10 +56,10 @@ def headline(cfg: RunSpec) -> tuple[str, str, float]:
 def lagrangian_derivatives(cfg: RunSpec, problem, solution, model=None) -> list[dict]:
     """Per strength parameter, the cost's change per 1 % more of it (envelope theorem). ``model``:
     the kick's model (its segments: no strength parameter changes them), built once for all."""
+    cfg = as_spec(cfg)
     x, lam = np.asarray(solution.x, float), ca.DM(np.asarray(solution.lam_g, float))
     lam_g, lam_x = np.asarray(solution.lam_g, float), np.asarray(solution.lam_x, float)
     model = model if model is not None else build_model(cfg)
-    cfg = as_spec(cfg)
     transcription = make_transcription(cfg.method, problem, cfg.solver)  # the same mesh for every strength
     rows = []
     for key, kind, value in strength_parameters(cfg):

@@ -169,6 +169,7 @@ def write(out: Path, rows: list[dict], figures: dict, cfg: dict):
 
 
 def plot(fh, rows, figures, cfg):
+    spec = as_spec(cfg)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -181,7 +182,7 @@ def plot(fh, rows, figures, cfg):
     bins = np.linspace(0, top, 40)
     a.hist(open_miss, bins=bins, color="tab:gray", alpha=0.7, label=f"open loop: {100 * figures['open_loop']['hit_rate']:.0f} % hits")
     a.hist(miss, bins=bins, color="tab:blue", alpha=0.8, label=f"closed loop: {100 * figures['hit_rate']:.0f} % hits")
-    a.axvline(1e3 * as_spec(cfg).replan.hit_radius, color="tab:red", ls="--", label="hit radius")
+    a.axvline(1e3 * spec.replan.hit_radius, color="tab:red", ls="--", label="hit radius")
     a.set_xlabel("miss at impact (mm)")
     a.set_ylabel("runs")
     a.legend(fontsize=8)
@@ -191,7 +192,7 @@ def plot(fh, rows, figures, cfg):
     b.set_xlabel("toe speed at impact (m/s)")
     b.set_ylabel("runs")
     b.legend(fontsize=8)
-    fig.suptitle(f"{as_spec(cfg).problem}: {figures['runs']} seeded random target paths", fontsize=10)
+    fig.suptitle(f"{spec.problem}: {figures['runs']} seeded random target paths", fontsize=10)
     fig.tight_layout()
     fig.savefig(fh, format="png", dpi=110)
     plt.close(fig)
