@@ -20,8 +20,8 @@ The best solved result is returned; every start's outcome is in its summary (``s
 distinct optima in ``local_optima`` and the whole strategy's time in ``strategy_time_s``. The
 starts of a problem are solved on one NLP (:class:`kickocp.direct.ColdStarts`, built once); a start
 whose NLP point is an earlier start's (two guesses whose t1 the budget clips alike) is not solved
-again: its record is that start's, with ``repeats`` naming it (sequentially; ``parallel`` solves
-each start on its own).
+again: its record is that start's, with ``repeats`` naming it (sequentially; on workers each worker
+keeps its own starts' NLP, so a repeat solved on another worker is solved again, to the same result).
 
 ``parallel`` (kickocp.studies.parallel_starts: tasks on the Dask engine) solves the starts that do
 not depend on each other at once: the wind-ups (and the front kick's min_time problem) together,
@@ -69,15 +69,11 @@ def _entry(name, result: Result) -> dict:
             "iterations": result.summary["iterations"], "solve_time_s": result.summary["solve_time_s"]}
 
 
-def solve_start(config: dict, guess) -> Result:
-    """One start of the strategy, as a worker solves it: ``config`` (resolved) from ``guess``."""
-    return solve(as_spec(config), guess=guess)
-
-
 def solve_athlete(cfg: RunSpec, progress: bool = False, log=None, parallel=None) -> Result:
     """Solve ``cfg`` (an athlete kick) from every start of the strategy; the cheapest solved result.
-    ``parallel(tasks) -> results`` (tasks: ``(config, guess)`` pairs for :func:`solve_start`, with an
-    attribute ``workers``) solves independent starts at once (module docstring)."""
+    ``parallel(tasks) -> results`` (tasks: ``(config, guess)`` pairs, each solved as
+    ``ColdStarts(config).solve(guess)`` would; an attribute ``workers``) solves independent starts at
+    once (module docstring)."""
     cfg = as_spec(cfg)
     if cfg.problem == "athlete_roundhouse_kick" and cfg.strength.formulation == "activation":
         return _through_the_torque_formulation(cfg, progress, log, parallel)

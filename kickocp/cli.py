@@ -43,6 +43,11 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--starts", type=int, metavar="K",
                        help="roundhouse kick: solve from K deterministic starts, keep the best, "
                             "list the distinct optima in summary.json (local_optima)")
+    solve.add_argument("--workers", type=int, metavar="W",
+                       help="athlete kicks: the start strategy's independent starts on W Dask worker processes "
+                            "(the same result as without)")
+    solve.add_argument("--scheduler", default="", metavar="ADDRESS",
+                       help="with --workers: the Dask scheduler to use instead of a local cluster")
     solve.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     solve.add_argument("--plot", action="store_true", help="then write the figures to <out>/figures/")
     solve.add_argument("--animate", action="store_true", help="then play the result in a live meshcat viewer")
@@ -171,7 +176,10 @@ def _solve(args) -> int:
                         f"solves {cfg.problem}{hint}")
     special = args.starts is not None or args.init == "torus"
     progress = not args.quiet and sys.stderr.isatty()
-    result = _solve_roundhouse_starts(args, cfg) if special else solve(cfg, init=init, progress=progress)
+    if args.workers is not None or args.scheduler:
+        result = _solve_on_workers(args, cfg, special or init is not None, progress)
+    else:
+        result = _solve_roundhouse_starts(args, cfg) if special else solve(cfg, init=init, progress=progress)
     from .folders import solve_tag, trajectory_digest
 
     extras = {"init": "torus" if args.init == "torus" else trajectory_digest(init)} if args.init else {}
@@ -305,6 +313,23 @@ def _sweep(args) -> int:
     from .studies.cli import run_sweep
 
     return run_sweep(args, _resolve_config(args))
+
+
+def _solve_on_workers(args, cfg, started: bool, progress: bool):
+    """``--workers``: the start strategy's starts as Dask tasks (kickocp.studies.parallel_starts)."""
+    from .methods import start_strategy
+    from .schema import DIRECT_METHODS
+
+    if args.workers is not None and args.workers < 1:
+        raise _BadInput(f"--workers {args.workers}: give at least 1 worker process")
+    if started:
+        raise _BadInput("--workers runs the default start strategy's starts; it does not combine with --init or --starts")
+    if start_strategy(cfg) is None or cfg.method.name not in DIRECT_METHODS:
+        raise _BadInput(f"--workers: {cfg.problem} ({cfg.method.name}) is one solve from one start, nothing to run on "
+                        "workers (the athlete kicks' start strategy runs there: configs/athlete_*.toml)")
+    from .studies.parallel_starts import solve_on_workers
+
+    return solve_on_workers(cfg, workers=args.workers or 0, scheduler=args.scheduler, progress=progress)
 
 
 def _solve_roundhouse_starts(args, cfg):

@@ -277,3 +277,12 @@ def test_a_simulation_that_would_never_end(capsys, tmp_path, override):
     """Both ran for more than 5 minutes before (1e11 and 1e300 steps)."""
     one_line_exit_2(["simulate", "--config", "configs/uncontrolled_planar.toml", "--set", override,
                      "--out", str(tmp_path / "s"), "-q"], capsys, "steps, more than 1e+07")
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--config", PLANAR, "--workers", "0"], "--workers 0: give at least 1 worker process"),
+    (["--config", PLANAR, "--workers", "2"], "planar_front_kick (collocation) is one solve from one start"),
+    (["--config", "configs/athlete_front_kick.toml", "--workers", "2", "--starts", "3"], "does not combine with --init"),
+])
+def test_workers_only_where_a_start_strategy_runs(capsys, argv, message):
+    one_line_exit_2(["solve", *argv, "-q"], capsys, message)

@@ -6,20 +6,46 @@ applied to their results in order): :func:`dask_starts` is that ``parallel`` on 
 (:func:`kickocp.studies.engine.open_client`), :func:`solve_on_workers` the whole default solve (the
 strategy, the mesh levels where the config asks for them, the sensitivities) on a local cluster of
 ``workers`` processes. The answer is the sequential strategy's: the same starts, the same optimum.
+
+Each worker solves the starts of one problem on one NLP (:class:`kickocp.direct.ColdStarts`, kept
+per problem for the worker's lifetime, as the sequential strategy keeps one): the build is paid
+once per worker, not once per start. ``kickocp solve --workers W`` runs this.
 """
 
 from __future__ import annotations
 
-from ..athlete_starts import solve_athlete, solve_start
+import json
+from collections import OrderedDict
+
+from ..athlete_starts import solve_athlete
 from .engine import open_client
+
+# The worker process's NLPs, one per problem (a problem's starts share it: kickocp.direct.ColdStarts,
+# each result bit for bit a solve of its own); a worker runs one task at a time (threads_per_worker=1).
+MAX_PROBLEMS = 4
+_STARTS: OrderedDict[str, object] = OrderedDict()
+
+
+def solve_start_here(config: dict, guess):
+    """One start (``config`` resolved, from ``guess``) on this worker's NLP of that problem."""
+    from ..direct import ColdStarts
+    from ..spec import as_spec
+
+    key = json.dumps(config, sort_keys=True, default=str)
+    if key not in _STARTS:
+        _STARTS[key] = ColdStarts(as_spec(config))
+        while len(_STARTS) > MAX_PROBLEMS:
+            _STARTS.popitem(last=False)
+    _STARTS.move_to_end(key)
+    return _STARTS[key].solve(guess)
 
 
 def dask_starts(client, workers: int):
     """``parallel(tasks) -> results`` for :func:`kickocp.athlete_starts.solve_athlete`: each
-    ``(config, guess)`` task solved by :func:`kickocp.athlete_starts.solve_start` on a worker."""
+    ``(config, guess)`` task solved by :func:`solve_start_here` on a worker."""
 
     def run(tasks):
-        futures = client.map(solve_start, [c for c, _ in tasks], [g for _, g in tasks], pure=False)
+        futures = client.map(solve_start_here, [c for c, _ in tasks], [g for _, g in tasks], pure=False)
         return client.gather(futures)
 
     run.workers = workers
