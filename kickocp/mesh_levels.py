@@ -19,11 +19,16 @@ levels agreeing by coincidence: the athlete front max_speed at N = 80 and 160). 
 agree, the finest level is solved again with the other control parametrisation on the same mesh
 (``mesh.cross_check``) and each bar is at least ``CROSS_FACTOR`` times the difference: if the
 second parametrisation's error is at most half the first's (measured 5 to 200 times smaller),
-that is a bound (docs/direct.md "Converged solves").
+that is a bound (docs/direct.md "Converged solves"). The cross-check runs on the first level whose
+estimates agree, its node defect resolved or not; a finer level (refined on for its defect, or
+because a bar was too wide) carries that bound: its bar is at least the cross-checked level's plus
+the change since (|e_k| <= |v_k - v_c| + |e_c|), and only where that is above the tolerance is the
+finer level cross-checked again (measured on the front max_speed: the cross-check at N = 160 instead
+of 320, half the cost).
 
 The levels stop when every estimate is within ``mesh.tolerance`` (relative), the finest level
 is solved (verified in full) with its node defect within ``mesh.defect_margin`` of the
-verification's threshold, and the cross-check agrees; or at ``mesh.max_N``. ``summary["discretisation_error"]`` holds
+verification's threshold, and the cross-checked (or carried) bars are within it too; or at ``mesh.max_N``. ``summary["discretisation_error"]`` holds
 the estimates, the levels and whether the tolerance was met.
 """
 
@@ -141,7 +146,7 @@ def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = 
     N = cfg.method.N
     # Every finer level is verified in full; one failed only by its defect is still a level
     # of the error estimate (its mesh too coarse), and the next level starts from it.
-    cross = None
+    cross = anchor = None  # the last cross-check, and its level's bars: {"N", "errors"}
     while N * factor <= m.max_N and (results[-1].solved or _failed_by_defect(results[-1])):
         N *= factor
         level_cfg = cfg.with_values({"method": {"N": N}, "solver": {"ipopt": {**cfg.solver.ipopt, **NEAR_OPTIMUM}},
@@ -159,13 +164,18 @@ def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = 
         if log:
             log(f"  mesh N = {N}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")
         figures = [headline_figures(r) for r in results]
-        errors = {name: estimate([f[name] for f in figures], factor) for name in figures[-1]}
-        if len(results) >= 3 and _within(errors, m.tolerance) and _defect_resolved(result, cfg):
-            # The levels agree; the other control parametrisation on the same mesh says whether
-            # they agree because they are converged (module docstring).
-            cross = _cross_check(level_cfg, result, problem, progress) if _cross_checked(cfg) else None
-            errors = with_cross_check(errors, cross)
-            if _within(errors, m.tolerance):
+        estimates = {name: estimate([f[name] for f in figures], factor) for name in figures[-1]}
+        errors = carried_bars(estimates, anchor)
+        if len(results) >= 3 and _within(estimates, m.tolerance):
+            if _cross_checked(cfg) and (anchor is None or not _within(errors, m.tolerance)):
+                # The levels agree; the other control parametrisation on the same mesh says whether
+                # they agree because they are converged (module docstring). On the first level that
+                # agrees, defect resolved or not: a finer level refined for its defect alone carries
+                # this bar (carried_bars) instead of a cross-check of its own, twice as dear.
+                cross = _cross_check(level_cfg, result, problem, progress)
+                errors = with_cross_check(estimates, cross)
+                anchor = {"N": N, "errors": errors}
+            if _within(errors, m.tolerance) and _defect_resolved(result, cfg):
                 converged = True
                 break
     final = results[-1]
@@ -238,6 +248,30 @@ def with_cross_check(errors: dict, cross: dict | None) -> dict:
         where = "collocation points" if cross["controls"] == "points" else "intervals"
         out[name] = {**e, "error": error, "relative": error / max(abs(e["value"]), 1e-12), "cross_check_difference": gap,
                      "method": f"the larger of: {e['method']}; {CROSS_FACTOR:g} x the difference to the same mesh with the controls at the {where} ({gap:.2e})"}
+    return out
+
+
+def carried_bars(errors: dict, anchor: dict | None) -> dict:
+    """Each figure's bar at least the bar of the cross-checked coarser level ``anchor`` plus the
+    change since: |e_k| <= |v_k - v_c| + |e_c| (the triangle inequality about the same continuous
+    optimum); the levels' own estimate where it is larger. ``errors`` unchanged without an anchor."""
+    if anchor is None:
+        return errors
+    out = {}
+    for name, e in errors.items():
+        a = anchor["errors"].get(name)
+        if a is None or not math.isfinite(a["error"]):
+            out[name] = {**e, "error": math.inf, "relative": math.inf,
+                         "method": e["method"] + f"; no bar at the cross-checked N = {anchor['N']}"}
+            continue
+        change = abs(e["value"] - a["value"])
+        bar = change + a["error"]
+        if bar <= e["error"]:
+            out[name] = e
+            continue
+        out[name] = {**e, "error": bar, "relative": bar / max(abs(e["value"]), 1e-12), "carried_from_N": anchor["N"],
+                     "method": f"the larger of: {e['method']}; the cross-checked bar at N = {anchor['N']} "
+                               f"({a['error']:.2e}) plus the change since ({change:.2e})"}
     return out
 
 

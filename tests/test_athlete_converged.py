@@ -93,9 +93,13 @@ def test_front_kick_default_is_converged_with_an_error_bar_and_sensitivities(def
     assert result.summary["max_defect"] < 0.5 * 5e-4  # 3.4e-5 (N = 160: 4.7e-4)
     toe = e["toe_speed_at_target"]
     assert toe["value"] == pytest.approx(13.7467, abs=1e-4) and toe["relative"] <= 1e-3
-    # the bar is the cross-check's (a control per collocation point at N = 320: 13.748891 m/s)
-    assert e["cross_check"]["toe_speed_at_target"] == pytest.approx(13.74889, abs=2e-5)
-    assert toe["error"] == pytest.approx(4.46e-3, abs=1e-5)
+    # the bar is the cross-check's at N = 160 (a control per collocation point: 13.749577 m/s, twice
+    # the difference 7.85e-3), carried to N = 320 (refined on for its defect alone) with the change since
+    cross = e["cross_check"]
+    assert cross["N"] == 160 and cross["toe_speed_at_target"] == pytest.approx(13.749577, abs=2e-5)
+    assert toe["carried_from_N"] == 160 and toe["error"] == pytest.approx(8.85e-3, abs=1e-5)
+    assert toe["error"] == pytest.approx(2 * (cross["toe_speed_at_target"] - e["levels"][2]["toe_speed_at_target"])
+                                         + abs(toe["value"] - e["levels"][2]["toe_speed_at_target"]), rel=1e-9)
     finer_cfg = with_values(result.summary["config"], {"method": {"N": 640}, "mesh": {"refine": False},
                                                       "solver": {"ipopt": {"bound_relax_factor": 0.0, "mu_strategy": "adaptive",
                                                                            "mu_init": 1e-6, "bound_push": 1e-8, "bound_frac": 1e-8}},
