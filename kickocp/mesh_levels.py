@@ -139,6 +139,13 @@ def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = 
     coarse_verify = {"verify": {"max_defect": max(m.coarse_max_defect, cfg.verify.max_defect), "second_order": False}}
     no_certificate = {"verify": {"second_order": False}}
     first = first or (lambda c: solve(c, problem=problem, progress=progress))
+    # One problem for every finer level and its refined start: the levels differ in N and the guess
+    # only, so the problem (model, limits, guess by inverse kinematics) is not built again per level
+    # (each DirectSolver takes its guess on a copy). Not the cross-check's: a family's report may
+    # read the control parametrisation off the config its problem was built from (the athlete kicks').
+    from .kicks import build_problem
+
+    level_problem = problem or build_problem(cfg)
     tic = time.perf_counter()
     result = first(cfg.with_values(coarse_verify))
     levels, results, solutions, solvers = [_level_entry(result, time.perf_counter() - tic)], [result], [None], [None]
@@ -152,11 +159,11 @@ def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = 
         level_cfg = cfg.with_values({"method": {"N": N}, "solver": {"ipopt": {**cfg.solver.ipopt, **NEAR_OPTIMUM}},
                                      **no_certificate})
         tic = time.perf_counter()
-        guess = refined_guess(results[-1], factor, problem)
+        guess = refined_guess(results[-1], factor, level_problem)
         # The multipliers too, but not the first level's: the start strategy's optimum, another one
         # than the finer levels' where the mesh is too coarse (the front max_speed's N = 40: t1 0.423
         # s against 0.5; from its multipliers N = 80 took 56 iterations, 29 from its states alone).
-        result, solution, solver = _solve_level(level_cfg, problem, guess, progress, results[-1] if len(results) > 1 else None)
+        result, solution, solver = _solve_level(level_cfg, level_problem, guess, progress, results[-1] if len(results) > 1 else None)
         solutions.append(solution)
         solvers.append(solver)
         levels.append(_level_entry(result, time.perf_counter() - tic))

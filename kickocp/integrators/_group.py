@@ -86,19 +86,46 @@ class RotorChart:
         return out
 
     def local(self, base_state: np.ndarray, states: np.ndarray) -> np.ndarray:
-        """Local coordinates of ``states`` (rows) about the rotors of ``base_state``."""
+        """Local coordinates of ``states`` (rows) about the rotors of ``base_state`` (one state, or
+        one per row): ``lie.log`` of ``qconj(base) ⊗ q`` for every row at once, in numpy, the same
+        operations in the same order, bit for bit (a transcription's guess, at every point: row by
+        row in CasADi it was 1.5 s of a roundhouse transcription at N = 640, most of the 24 that
+        the strength sensitivities build)."""
+        states = np.atleast_2d(np.asarray(states, float))
+        base = np.broadcast_to(np.asarray(base_state, float), states.shape)
         out = np.zeros((len(states), self.nz))
-        for r, x in enumerate(states):
-            for j, b in enumerate(self.blocks):
-                rel = lie.qmul(lie.qconj(base_state[b : b + 4]), x[b : b + 4])
-                out[r, 3 * j : 3 * j + 3] = np.asarray(lie.log(rel)).ravel()
-            out[r, 3 * self.nb :] = x[self.other_index]
+        for j, b in enumerate(self.blocks):
+            conj = base[:, b : b + 4] * np.array([1.0, -1.0, -1.0, -1.0])
+            out[:, 3 * j : 3 * j + 3] = _log_rows(_qmul_rows(conj, states[:, b : b + 4]))
+        out[:, 3 * self.nb :] = states[:, self.other_index]
         return out
 
     def unit_norm_error(self, states: np.ndarray) -> float:
         if not self.nb or not len(states):
             return 0.0
         return float(max(np.max(np.abs(np.linalg.norm(states[:, b : b + 4], axis=1) - 1)) for b in self.blocks))
+
+
+def _qmul_rows(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """:func:`kickocp.lie.qmul` of each row of ``p`` and the same row of ``q``."""
+    pw, p1, p2, p3 = p[:, 0], p[:, 1], p[:, 2], p[:, 3]
+    qw, q1, q2, q3 = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    dot = p1 * q1 + p2 * q2 + p3 * q3
+    cross = (p2 * q3 - p3 * q2, p3 * q1 - p1 * q3, p1 * q2 - p2 * q1)
+    vector = [pw * qi + qw * pi + ci for qi, pi, ci in zip((q1, q2, q3), (p1, p2, p3), cross)]
+    return np.column_stack([pw * qw - dot, *vector])
+
+
+def _log_rows(q: np.ndarray) -> np.ndarray:
+    """:func:`kickocp.lie.log` of each row of ``q``."""
+    sign = np.where(q[:, 0] < 0, -1.0, 1.0)
+    qw, qv = sign * q[:, 0], sign[:, None] * q[:, 1:4]
+    s_sq = qv[:, 0] * qv[:, 0] + qv[:, 1] * qv[:, 1] + qv[:, 2] * qv[:, 2]
+    small = s_sq < lie._SMALL_ANGLE_SQ
+    s = np.sqrt(np.where(small, 1.0, s_sq))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        factor = np.where(small, 2 / qw * (1 - s_sq / (3 * qw**2)), 2 * np.arctan2(s, qw) / s)
+    return factor[:, None] * qv
 
 
 class RKMK4(Integrator):

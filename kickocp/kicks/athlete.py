@@ -142,17 +142,26 @@ def athlete_kick(cfg: RunSpec, guess=None, model=None) -> OptimalControlProblem:
     return problem
 
 
-def kick_report(cfg, model, problem, arrays, per_interval: int = 20) -> dict:
+#: The report's samples of a trajectory, at least: 20 per interval at N = 40, fewer per interval on a
+#: finer mesh (at least 4; N = 320: 4, against 20 before, where the re-integration was a fifth of a
+#: converged level's cost outside Ipopt), which has the finer sampling of its own nodes.
+REPORT_SAMPLES, MIN_SAMPLES_PER_INTERVAL = 800, 4
+
+
+def kick_report(cfg, model, problem, arrays, per_interval: int | None = None) -> dict:
     """docs/model.md §7's figures of a trajectory (summary key ``kick``): speeds, times, limit use.
 
     Peaks and limit use are read off the trajectory at a fine sampling (each interval
     re-integrated from its node with its own controls, :mod:`kickocp.transcriptions._sampling`), not only at the
-    points where the transcription enforced the limits.
+    points where the transcription enforced the limits: ``per_interval`` samples per interval
+    (default: :data:`REPORT_SAMPLES` in all, at least :data:`MIN_SAMPLES_PER_INTERVAL` per interval).
     """
     from ..transcriptions import make_transcription
     from ..transcriptions._sampling import dense_trajectory
 
     cfg = as_spec(cfg)
+    if per_interval is None:
+        per_interval = max(MIN_SAMPLES_PER_INTERVAL, -(-REPORT_SAMPLES // max(len(arrays["t"]) - 1, 1)))
     transcription = make_transcription(cfg.method, problem, cfg.solver)
     try:
         t, state, control = dense_trajectory(problem, transcription, arrays, per_interval)

@@ -99,7 +99,7 @@ class LieCollocation(_GroupPreserving, Collocation):
         s_points, s_nodes = self.control_times(), np.linspace(0.0, 1.0, self.N + 1)
         nodes = chart.normalized(problem.guess.state_at(s_nodes))
         points = chart.normalized(problem.guess.state_at(self.point_times()))
-        z_guess = np.vstack([chart.local(nodes[k], points[k * d : (k + 1) * d]) for k in range(self.N)])
+        z_guess = chart.local(np.repeat(nodes[:-1], d, axis=0), points)  # each point about its interval's start node
         lower, upper = self._local_bounds(problem)
         Zc = nlp.variable("collocation_state", chart.nz, self.N * d, lower, upper, z_guess.T)
         U = nlp.variable("control", problem.nu, len(s_points), problem.control_bounds.lower, problem.control_bounds.upper,
