@@ -20,16 +20,17 @@ agree, the finest level is solved again with the other control parametrisation o
 (``mesh.cross_check``) and each bar is at least ``CROSS_FACTOR`` times the difference: if the
 second parametrisation's error is at most half the first's (measured 5 to 200 times smaller),
 that is a bound (docs/direct.md "Converged solves"). The cross-check runs on the first level whose
-estimates agree, its node defect resolved or not; a finer level (refined on for its defect, or
-because a bar was too wide) carries that bound: its bar is at least the cross-checked level's plus
-the change since (|e_k| <= |v_k - v_c| + |e_c|), and only where that is above the tolerance is the
-finer level cross-checked again (measured on the front max_speed: the cross-check at N = 160 instead
-of 320, half the cost).
+estimates agree and that is solved (verified in full), its node defect within the margin or not;
+a finer level (refined on for its defect, or because a bar was too wide) carries that bound: its
+bar is at least the cross-checked level's plus the change since (|e_k| <= |v_k - v_c| + |e_c|),
+and only where that is above the tolerance is the finer level cross-checked again (measured on
+the front max_speed: the cross-check at N = 160 instead of 320, half the cost).
 
 The levels stop when every estimate is within ``mesh.tolerance`` (relative), the finest level
 is solved (verified in full) with its node defect within ``mesh.defect_margin`` of the
-verification's threshold, and the cross-checked (or carried) bars are within it too; or at ``mesh.max_N``. ``summary["discretisation_error"]`` holds
-the estimates, the levels and whether the tolerance was met.
+verification's threshold, and the cross-checked (or carried) bars are within it too; or at
+``mesh.max_N``. ``summary["discretisation_error"]`` holds the estimates, the levels, every
+cross-check and whether the tolerance was met.
 """
 
 from __future__ import annotations
@@ -154,6 +155,7 @@ def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = 
     # Every finer level is verified in full; one failed only by its defect is still a level
     # of the error estimate (its mesh too coarse), and the next level starts from it.
     cross = anchor = None  # the last cross-check, and its level's bars: {"N", "errors"}
+    crosses = []
     while N * factor <= m.max_N and (results[-1].solved or _failed_by_defect(results[-1])):
         N *= factor
         level_cfg = cfg.with_values({"method": {"N": N}, "solver": {"ipopt": {**cfg.solver.ipopt, **NEAR_OPTIMUM}},
@@ -174,12 +176,16 @@ def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = 
         estimates = {name: estimate([f[name] for f in figures], factor) for name in figures[-1]}
         errors = carried_bars(estimates, anchor)
         if len(results) >= 3 and _within(estimates, m.tolerance):
-            if _cross_checked(cfg) and (anchor is None or not _within(errors, m.tolerance)):
+            if _cross_checked(cfg) and result.solved and (anchor is None or not _within(errors, m.tolerance)):
                 # The levels agree; the other control parametrisation on the same mesh says whether
-                # they agree because they are converged (module docstring). On the first level that
-                # agrees, defect resolved or not: a finer level refined for its defect alone carries
-                # this bar (carried_bars) instead of a cross-check of its own, twice as dear.
+                # they agree because they are converged (module docstring). On the first solved level
+                # that agrees, its defect within the margin or not: a finer level refined for its defect
+                # alone carries this bar (carried_bars) instead of a cross-check of its own, twice as
+                # dear. Not on a level that failed by its defect (only a point of the estimate: the
+                # roundhouse's N = 160, whose cross-check took 50 iterations and whose bar the
+                # levels after it outgrew).
                 cross = _cross_check(level_cfg, result, problem, progress)
+                crosses.append(cross)
                 errors = with_cross_check(estimates, cross)
                 anchor = {"N": N, "errors": errors}
             if _within(errors, m.tolerance) and _defect_resolved(result, cfg):
@@ -196,7 +202,7 @@ def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = 
         converged = converged and solutions[-1] is not None  # escaped from a saddle: the estimates are of another point
     final.summary["discretisation_error"] = {
         **errors, "tolerance": m.tolerance, "converged": converged and final.solved, "factor": factor,
-        "levels": levels, **({"cross_check": cross} if cross is not None else {}), "time_s": time.perf_counter() - t0}
+        "levels": levels, **({"cross_check": cross, "cross_checks": crosses} if cross is not None else {}), "time_s": time.perf_counter() - t0}
     final.summary["config"] = plain(cfg)
     # The first level's start strategy (the athlete kicks'): which starts ran, which won, the optima.
     final.summary.update({k: results[0].summary[k] for k in STRATEGY_RECORD if k in results[0].summary and k not in final.summary})

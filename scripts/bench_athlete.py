@@ -2,6 +2,10 @@
 
     python scripts/bench_athlete.py [--repeat 3]
     python scripts/bench_athlete.py --converged [--repeat 2] [--configs athlete_front_kick ...]
+    python scripts/bench_athlete.py --against OLD_TREE [--repeat 2] [--configs ...]
+
+``--against``: each config's default from this tree and from OLD_TREE (e.g. ``git archive`` of the
+commit before a change, unpacked), alternately in one run: before/after CPU times on the same load.
 
 ``--converged``: each config's default (the activation formulation, [mesh] refined to
 mesh.tolerance) against the earlier default in the same run (the torque formulation on its one
@@ -41,30 +45,31 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def timed(cmd, repeat, cpu=None):
+def timed(cmd, repeat, cpu=None, env=None):
     """Best wall time of ``repeat`` runs of ``cmd`` and the last run's output; ``cpu`` (a list)
     gets each run's CPU time."""
     best, out = float("inf"), None
     for _ in range(repeat):
         t, c = time.perf_counter(), _children_cpu()
-        out = subprocess.run(cmd, capture_output=True, text=True, env=ENV, cwd=ROOT)
+        out = subprocess.run(cmd, capture_output=True, text=True, env=env or ENV, cwd=ROOT)
         best = min(best, time.perf_counter() - t)
         if cpu is not None:
             cpu.append(_children_cpu() - c)
     return best, out
 
 
-def kickocp_row(name, repeat, settings=(), tool="kickocp solve (default)"):
+def kickocp_row(name, repeat, settings=(), tool="kickocp solve (default)", env=None):
     with tempfile.TemporaryDirectory() as tmp:
         sets = [arg for kv in settings for arg in ("--set", kv)]
         cpu = []
         wall, _ = timed([sys.executable, "-m", "kickocp", "solve", "--config", f"configs/{name}.toml", "-q", "--out", tmp, *sets],
-                        repeat, cpu)
+                        repeat, cpu, env)
         s = json.loads((Path(tmp) / "summary.json").read_text())
     levels = s.get("discretisation_error", {}).get("levels", [])
-    cross = s.get("discretisation_error", {}).get("cross_check", {})
+    errors = s.get("discretisation_error", {})
+    crosses = errors.get("cross_checks", [errors["cross_check"]] if "cross_check" in errors else [])
     iterations = ((sum(e["iterations"] for e in s.get("starts", [])) or s["iterations"]) + sum(e["iterations"] for e in levels[1:])
-                  + cross.get("iterations", 0))
+                  + sum(c.get("iterations", 0) for c in crosses))
     return {"tool": tool, "config": name, "wall_s": wall, "cpu_s": min(cpu), "cost": s["cost"], "status": s["status"],
             "iterations": iterations, "summary": s}
 
@@ -94,6 +99,26 @@ def converged_table(configs, repeat):
                   f"| {r['iterations']} | {_figure(s)} | {r['status']} |", flush=True)
 
 
+def against_table(configs, repeat, tree):
+    """Each config's default solve from this tree and from ``tree`` (another checkout of kickocp: the
+    code before a change), alternately, ``repeat`` times each, the same configs (this tree's): the
+    CPU time of every run, the headline figure, the meshes. A loaded machine inflates both alike."""
+    other = dict(os.environ, PYTHONPATH=str(Path(tree).resolve()) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    print("| config | code | CPU time (s, each run) | wall time (s, best) | meshes N | Ipopt iterations (all) | headline figure |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for name in configs:
+        runs = {"before": [], "after": []}
+        for _ in range(repeat):
+            for code, env in (("before", other), ("after", ENV)):
+                runs[code].append(kickocp_row(name, 1, env=env))
+        for code, rows in runs.items():
+            s = rows[-1]["summary"]
+            levels = s.get("discretisation_error", {}).get("levels") or [{"N": s["N"]}]
+            cpu = " / ".join(f"{r['cpu_s']:.2f}" for r in rows)
+            print(f"| {name} | {code} | {cpu} | {min(r['wall_s'] for r in rows):.2f} "
+                  f"| {', '.join(str(level['N']) for level in levels)} | {rows[-1]['iterations']} | {_figure(s)} |", flush=True)
+
+
 def opti_row(guess, repeat, roundhouse=False):
     cmd = [sys.executable, "scripts/peers/opti_athlete.py", "40", "--guess", guess] + (["--roundhouse"] if roundhouse else [])
     wall, out = timed(cmd, repeat)
@@ -107,7 +132,10 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--converged", action="store_true", help="the converged default against the earlier one")
     ap.add_argument("--configs", nargs="*", default=["athlete_front_kick", "athlete_front_kick_min_time"])
+    ap.add_argument("--against", metavar="TREE", help="this tree's default solves against another checkout's, alternately")
     a = ap.parse_args(argv)
+    if a.against:
+        return against_table(a.configs, a.repeat, a.against)
     if a.converged:
         return converged_table(a.configs, a.repeat)
     rows = [kickocp_row("athlete_front_kick", a.repeat), opti_row("rest", a.repeat), opti_row("line", a.repeat)]
