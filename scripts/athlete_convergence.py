@@ -51,8 +51,7 @@ def athlete_rows(name, results=None, earlier=True):
     for level in e["levels"]:
         print(f"| {level['N']} | {level[figure]:.6f} | {level['cost']:.8f} | {level['status']} | {level['iterations']} "
               f"| {level['time_s']:.2f} |")
-    cross = e.get("cross_check")
-    if cross:
+    for cross in e.get("cross_checks", [e["cross_check"]] if "cross_check" in e else []):
         value = f"{cross[figure]:.6f}" if figure in cross else "-"
         print(f"| {cross['N']} (controls at the {cross['controls']}: the cross-check) | {value} | "
               f"{cross.get('cost', float('nan')):.8f} | {cross['status']} | {cross['iterations']} | {cross['time_s']:.2f} |")

@@ -45,25 +45,25 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def timed(cmd, repeat, cpu=None, env=None):
+def timed(cmd, repeat, cpu=None, env=None, cwd=ROOT):
     """Best wall time of ``repeat`` runs of ``cmd`` and the last run's output; ``cpu`` (a list)
     gets each run's CPU time."""
     best, out = float("inf"), None
     for _ in range(repeat):
         t, c = time.perf_counter(), _children_cpu()
-        out = subprocess.run(cmd, capture_output=True, text=True, env=env or ENV, cwd=ROOT)
+        out = subprocess.run(cmd, capture_output=True, text=True, env=env or ENV, cwd=cwd)
         best = min(best, time.perf_counter() - t)
         if cpu is not None:
             cpu.append(_children_cpu() - c)
     return best, out
 
 
-def kickocp_row(name, repeat, settings=(), tool="kickocp solve (default)", env=None):
+def kickocp_row(name, repeat, settings=(), tool="kickocp solve (default)", env=None, cwd=ROOT):
     with tempfile.TemporaryDirectory() as tmp:
         sets = [arg for kv in settings for arg in ("--set", kv)]
         cpu = []
         wall, _ = timed([sys.executable, "-m", "kickocp", "solve", "--config", f"configs/{name}.toml", "-q", "--out", tmp, *sets],
-                        repeat, cpu, env)
+                        repeat, cpu, env, cwd)
         s = json.loads((Path(tmp) / "summary.json").read_text())
     levels = s.get("discretisation_error", {}).get("levels", [])
     errors = s.get("discretisation_error", {})
@@ -101,16 +101,17 @@ def converged_table(configs, repeat):
 
 def against_table(configs, repeat, tree):
     """Each config's default solve from this tree and from ``tree`` (another checkout of kickocp: the
-    code before a change), alternately, ``repeat`` times each, the same configs (this tree's): the
+    code before a change, run in it, on its own configs), alternately, ``repeat`` times each: the
     CPU time of every run, the headline figure, the meshes. A loaded machine inflates both alike."""
-    other = dict(os.environ, PYTHONPATH=str(Path(tree).resolve()) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    tree = Path(tree).resolve()  # its own working directory too: ``python -m`` puts that first on sys.path
+    other = dict(os.environ, PYTHONPATH=str(tree) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     print("| config | code | CPU time (s, each run) | wall time (s, best) | meshes N | Ipopt iterations (all) | headline figure |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for name in configs:
         runs = {"before": [], "after": []}
         for _ in range(repeat):
-            for code, env in (("before", other), ("after", ENV)):
-                runs[code].append(kickocp_row(name, 1, env=env))
+            for code, env, cwd in (("before", other, tree), ("after", ENV, ROOT)):
+                runs[code].append(kickocp_row(name, 1, env=env, cwd=cwd))
         for code, rows in runs.items():
             s = rows[-1]["summary"]
             levels = s.get("discretisation_error", {}).get("levels") or [{"N": s["N"]}]

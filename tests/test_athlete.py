@@ -299,3 +299,26 @@ def test_animation_limbs_have_the_athletes_proportions(front_kick):
     thigh = next(c for c in kick_commands(track) if c.get("path", "").endswith("/thigh") and "target" not in c["path"])
     (geometry,) = thigh["object"]["geometries"]
     assert geometry["radiusTop"] == pytest.approx(track.radii[0]) and geometry["height"] == pytest.approx(L, rel=1e-9)
+
+
+def test_roundhouse_guess_local_coordinates_are_lie_log_row_by_row():
+    """The roundhouse transcription's guess in local coordinates (RotorChart.local, numpy, all points
+    at once: what makes the strength sensitivities' 24 transcriptions cheap) is kickocp.lie's
+    qconj/qmul/log in CasADi, point by point, bit for bit; small angles and q_w < 0 included."""
+    from kickocp import lie
+    from kickocp.integrators._group import RotorChart
+
+    problem = build_problem(load_config("configs/athlete_roundhouse_kick.toml"))
+    chart = RotorChart(problem)
+    rng = np.random.default_rng(7)
+    bases, states = rng.normal(size=(40, problem.nx)), rng.normal(size=(40, problem.nx))
+    states[::3, :4] = bases[::3, :4] + 1e-7 * rng.normal(size=(14, 4))  # near the base: the small-angle branch
+    states[1, :4] = bases[1, :4]  # the identity
+    for x in (bases, states):
+        x[:, :4] /= np.linalg.norm(x[:, :4], axis=1, keepdims=True)
+    expected = np.zeros((40, chart.nz))
+    for r in range(40):
+        expected[r, :3] = np.asarray(lie.log(lie.qmul(lie.qconj(bases[r, :4]), states[r, :4]))).ravel()
+        expected[r, 3:] = states[r, chart.other_index]
+    assert np.array_equal(chart.local(bases, states), expected)
+    assert np.array_equal(chart.local(bases[0], states[:1]), expected[:1])  # one base for every row

@@ -183,3 +183,38 @@ def test_multipliers_carried_to_a_finer_mesh_are_its_own():
             assert np.max(np.abs(block.take(carried[kind]) - own)) <= 0.1 * max(np.max(np.abs(own)), 1e-9), (kind, name)
     warm = solver.solve(start={"x": solver.data.x0, **carried})
     assert warm.solved and warm.final_time == pytest.approx(fine.final_time, abs=1e-8)
+
+
+def test_a_finer_level_carries_the_cross_checked_bar_plus_the_change_since():
+    """|e_k| <= |v_k - v_c| + |e_c|: the carried bar where it is the larger, the levels' own where not,
+    no bar where the cross-checked level had none."""
+    from kickocp.mesh_levels import carried_bars
+
+    anchor = {"N": 160, "errors": {"cost": {"value": 2.0, "error": 4e-3}, "final_time": {"value": 1.0, "error": 1e-6},
+                                   "toe": {"value": 3.0, "error": np.inf}}}
+    errors = {"cost": {"value": 2.001, "error": 1e-4, "relative": 5e-5, "method": "m"},
+              "final_time": {"value": 1.0000001, "error": 1e-5, "relative": 1e-5, "method": "m"},
+              "toe": {"value": 3.0, "error": 1e-4, "relative": 3.3e-5, "method": "m"}}
+    out = carried_bars(errors, anchor)
+    assert out["cost"]["error"] == pytest.approx(1e-3 + 4e-3) and out["cost"]["carried_from_N"] == 160
+    assert out["cost"]["relative"] == pytest.approx(5e-3 / 2.001) and "N = 160" in out["cost"]["method"]
+    assert out["final_time"] is errors["final_time"]  # 1e-7 + 1e-6 is below the levels' own 1e-5
+    assert out["toe"]["error"] == np.inf
+    assert carried_bars(errors, None) is errors
+
+
+def test_the_cross_check_of_a_level_refined_on_for_its_defect_is_carried():
+    """A level whose bars are within the tolerance but whose node defect is not within the margin:
+    the cross-check there, the finer level (refined for its defect alone) carries that bar and is
+    not cross-checked again (the athlete front max_speed's N = 160 and 320)."""
+    cfg = resolve({**CONFIG, "mesh": {**CONFIG["mesh"], "defect_margin": 1e-9}, "verify": {"second_order": False}})
+    result = solve_converged(cfg, problem=double_integrator())
+    e = result.summary["discretisation_error"]
+    # N = 45 is within the tolerance but its defect is not within a margin of 1e-9: on to N = 135
+    assert [level["N"] for level in e["levels"]] == [5, 15, 45, 135] and not e["converged"]
+    assert [c["N"] for c in e["cross_checks"]] == [45]
+    t1 = e["final_time"]
+    assert t1["carried_from_N"] == 45
+    t45, t135 = e["levels"][2]["final_time"], e["levels"][3]["final_time"]
+    assert t1["error"] == pytest.approx(abs(t135 - t45) + 2 * (t45 - e["cross_checks"][0]["final_time"]), rel=1e-9)
+    assert abs(t1["value"] - 2.0) <= t1["error"]  # the carried bar contains t* = 2
