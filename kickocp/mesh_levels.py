@@ -121,7 +121,7 @@ def estimate(values: list[float], factor: int) -> dict:
 def _level_entry(result: Result, seconds: float) -> dict:
     s = result.summary
     return {"N": s["N"], "status": s["status"], "message": s["message"], "iterations": s["iterations"],
-            "time_s": seconds, **headline_figures(result)}
+            "time_s": seconds, **({"max_defect": s["max_defect"]} if "max_defect" in s else {}), **headline_figures(result)}
 
 
 def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = False, log=None, finish=None) -> Result:

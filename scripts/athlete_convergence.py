@@ -49,13 +49,14 @@ def athlete_rows(name, results=None, earlier=True):
     print(f"| N | {figure.replace('_', ' ')} | cost | status | iterations | time (s) |")
     print("| --- | --- | --- | --- | --- | --- |")
     for level in e["levels"]:
-        print(f"| {level['N']} | {level[figure]:.6f} | {level['cost']:.8f} | {level['status']} | {level['iterations']} "
+        defect = f", defect {level['max_defect']:.1e}" if "max_defect" in level else ""
+        print(f"| {level['N']} | {level[figure]:.6f} | {level['cost']:.8f} | {level['status']}{defect} | {level['iterations']} "
               f"| {level['time_s']:.2f} |")
     for cross in e.get("cross_checks", [e["cross_check"]] if "cross_check" in e else []):
         value = f"{cross[figure]:.6f}" if figure in cross else "-"
         print(f"| {cross['N']} (controls at the {cross['controls']}: the cross-check) | {value} | "
               f"{cross.get('cost', float('nan')):.8f} | {cross['status']} | {cross['iterations']} | {cross['time_s']:.2f} |")
-    for key in ("cost", "final_time", figure):
+    for key in dict.fromkeys(("cost", "final_time", figure, *headline_figures(result))):  # the toe speed of a min_time too
         est = e[key]
         print(f"\n{key}: {est['value']:.8f} ± {est['error']:.2e} (relative {est['relative']:.1e}; {est['method']})", end="")
     print()
