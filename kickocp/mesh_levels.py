@@ -282,7 +282,8 @@ def carried_bars(errors: dict, anchor: dict | None) -> dict:
         if bar <= e["error"]:
             out[name] = e
             continue
-        out[name] = {**e, "error": bar, "relative": bar / max(abs(e["value"]), 1e-12), "carried_from_N": anchor["N"],
+        gap = {"cross_check_difference": a["cross_check_difference"]} if "cross_check_difference" in a else {}
+        out[name] = {**e, "error": bar, "relative": bar / max(abs(e["value"]), 1e-12), "carried_from_N": anchor["N"], **gap,
                      "method": f"the larger of: {e['method']}; the cross-checked bar at N = {anchor['N']} "
                                f"({a['error']:.2e}) plus the change since ({change:.2e})"}
     return out
