@@ -19,12 +19,18 @@ levels agreeing by coincidence: the athlete front max_speed at N = 80 and 160). 
 agree, the finest level is solved again with the other control parametrisation on the same mesh
 (``mesh.cross_check``) and each bar is at least ``CROSS_FACTOR`` times the difference: if the
 second parametrisation's error is at most half the first's (measured 5 to 200 times smaller),
-that is a bound (docs/direct.md "Converged solves").
+that is a bound (docs/direct.md "Converged solves"). The cross-check runs on the first level whose
+estimates agree and that is solved (verified in full), its node defect within the margin or not;
+a finer level (refined on for its defect, or because a bar was too wide) carries that bound: its
+bar is at least the cross-checked level's plus the change since (|e_k| <= |v_k - v_c| + |e_c|),
+and only where that is above the tolerance is the finer level cross-checked again (measured on
+the front max_speed: the cross-check at N = 160 instead of 320, half the cost).
 
 The levels stop when every estimate is within ``mesh.tolerance`` (relative), the finest level
 is solved (verified in full) with its node defect within ``mesh.defect_margin`` of the
-verification's threshold, and the cross-check agrees; or at ``mesh.max_N``. ``summary["discretisation_error"]`` holds
-the estimates, the levels and whether the tolerance was met.
+verification's threshold, and the cross-checked (or carried) bars are within it too; or at
+``mesh.max_N``. ``summary["discretisation_error"]`` holds the estimates, the levels, every
+cross-check and whether the tolerance was met.
 """
 
 from __future__ import annotations
@@ -115,7 +121,7 @@ def estimate(values: list[float], factor: int) -> dict:
 def _level_entry(result: Result, seconds: float) -> dict:
     s = result.summary
     return {"N": s["N"], "status": s["status"], "message": s["message"], "iterations": s["iterations"],
-            "time_s": seconds, **headline_figures(result)}
+            "time_s": seconds, **({"max_defect": s["max_defect"]} if "max_defect" in s else {}), **headline_figures(result)}
 
 
 def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = False, log=None, finish=None) -> Result:
@@ -134,6 +140,13 @@ def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = 
     coarse_verify = {"verify": {"max_defect": max(m.coarse_max_defect, cfg.verify.max_defect), "second_order": False}}
     no_certificate = {"verify": {"second_order": False}}
     first = first or (lambda c: solve(c, problem=problem, progress=progress))
+    # One problem for every finer level and its refined start: the levels differ in N and the guess
+    # only, so the problem (model, limits, guess by inverse kinematics) is not built again per level
+    # (each DirectSolver takes its guess on a copy). Not the cross-check's: a family's report may
+    # read the control parametrisation off the config its problem was built from (the athlete kicks').
+    from .kicks import build_problem
+
+    level_problem = problem or build_problem(cfg)
     tic = time.perf_counter()
     result = first(cfg.with_values(coarse_verify))
     levels, results, solutions, solvers = [_level_entry(result, time.perf_counter() - tic)], [result], [None], [None]
@@ -141,17 +154,18 @@ def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = 
     N = cfg.method.N
     # Every finer level is verified in full; one failed only by its defect is still a level
     # of the error estimate (its mesh too coarse), and the next level starts from it.
-    cross = None
+    cross = anchor = None  # the last cross-check, and its level's bars: {"N", "errors"}
+    crosses = []
     while N * factor <= m.max_N and (results[-1].solved or _failed_by_defect(results[-1])):
         N *= factor
         level_cfg = cfg.with_values({"method": {"N": N}, "solver": {"ipopt": {**cfg.solver.ipopt, **NEAR_OPTIMUM}},
                                      **no_certificate})
         tic = time.perf_counter()
-        guess = refined_guess(results[-1], factor, problem)
+        guess = refined_guess(results[-1], factor, level_problem)
         # The multipliers too, but not the first level's: the start strategy's optimum, another one
         # than the finer levels' where the mesh is too coarse (the front max_speed's N = 40: t1 0.423
         # s against 0.5; from its multipliers N = 80 took 56 iterations, 29 from its states alone).
-        result, solution, solver = _solve_level(level_cfg, problem, guess, progress, results[-1] if len(results) > 1 else None)
+        result, solution, solver = _solve_level(level_cfg, level_problem, guess, progress, results[-1] if len(results) > 1 else None)
         solutions.append(solution)
         solvers.append(solver)
         levels.append(_level_entry(result, time.perf_counter() - tic))
@@ -159,13 +173,22 @@ def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = 
         if log:
             log(f"  mesh N = {N}: {result.status} cost {result.cost:.10g} t1 {result.final_time:.6g}")
         figures = [headline_figures(r) for r in results]
-        errors = {name: estimate([f[name] for f in figures], factor) for name in figures[-1]}
-        if len(results) >= 3 and _within(errors, m.tolerance) and _defect_resolved(result, cfg):
-            # The levels agree; the other control parametrisation on the same mesh says whether
-            # they agree because they are converged (module docstring).
-            cross = _cross_check(level_cfg, result, problem, progress) if _cross_checked(cfg) else None
-            errors = with_cross_check(errors, cross)
-            if _within(errors, m.tolerance):
+        estimates = {name: estimate([f[name] for f in figures], factor) for name in figures[-1]}
+        errors = carried_bars(estimates, anchor)
+        if len(results) >= 3 and _within(estimates, m.tolerance):
+            if _cross_checked(cfg) and result.solved and (anchor is None or not _within(errors, m.tolerance)):
+                # The levels agree; the other control parametrisation on the same mesh says whether
+                # they agree because they are converged (module docstring). On the first solved level
+                # that agrees, its defect within the margin or not: a finer level refined for its defect
+                # alone carries this bar (carried_bars) instead of a cross-check of its own, twice as
+                # dear. Not on a level that failed by its defect (only a point of the estimate: the
+                # roundhouse's N = 160, whose cross-check took 50 iterations and whose bar the
+                # levels after it outgrew).
+                cross = _cross_check(level_cfg, result, problem, progress)
+                crosses.append(cross)
+                errors = with_cross_check(estimates, cross)
+                anchor = {"N": N, "errors": errors}
+            if _within(errors, m.tolerance) and _defect_resolved(result, cfg):
                 converged = True
                 break
     final = results[-1]
@@ -179,7 +202,7 @@ def solve_converged(config: RunSpec, first=None, problem=None, progress: bool = 
         converged = converged and solutions[-1] is not None  # escaped from a saddle: the estimates are of another point
     final.summary["discretisation_error"] = {
         **errors, "tolerance": m.tolerance, "converged": converged and final.solved, "factor": factor,
-        "levels": levels, **({"cross_check": cross} if cross is not None else {}), "time_s": time.perf_counter() - t0}
+        "levels": levels, **({"cross_check": cross, "cross_checks": crosses} if cross is not None else {}), "time_s": time.perf_counter() - t0}
     final.summary["config"] = plain(cfg)
     # The first level's start strategy (the athlete kicks'): which starts ran, which won, the optima.
     final.summary.update({k: results[0].summary[k] for k in STRATEGY_RECORD if k in results[0].summary and k not in final.summary})
@@ -238,6 +261,31 @@ def with_cross_check(errors: dict, cross: dict | None) -> dict:
         where = "collocation points" if cross["controls"] == "points" else "intervals"
         out[name] = {**e, "error": error, "relative": error / max(abs(e["value"]), 1e-12), "cross_check_difference": gap,
                      "method": f"the larger of: {e['method']}; {CROSS_FACTOR:g} x the difference to the same mesh with the controls at the {where} ({gap:.2e})"}
+    return out
+
+
+def carried_bars(errors: dict, anchor: dict | None) -> dict:
+    """Each figure's bar at least the bar of the cross-checked coarser level ``anchor`` plus the
+    change since: |e_k| <= |v_k - v_c| + |e_c| (the triangle inequality about the same continuous
+    optimum); the levels' own estimate where it is larger. ``errors`` unchanged without an anchor."""
+    if anchor is None:
+        return errors
+    out = {}
+    for name, e in errors.items():
+        a = anchor["errors"].get(name)
+        if a is None or not math.isfinite(a["error"]):
+            out[name] = {**e, "error": math.inf, "relative": math.inf,
+                         "method": e["method"] + f"; no bar at the cross-checked N = {anchor['N']}"}
+            continue
+        change = abs(e["value"] - a["value"])
+        bar = change + a["error"]
+        if bar <= e["error"]:
+            out[name] = e
+            continue
+        gap = {"cross_check_difference": a["cross_check_difference"]} if "cross_check_difference" in a else {}
+        out[name] = {**e, "error": bar, "relative": bar / max(abs(e["value"]), 1e-12), "carried_from_N": anchor["N"], **gap,
+                     "method": f"the larger of: {e['method']}; the cross-checked bar at N = {anchor['N']} "
+                               f"({a['error']:.2e}) plus the change since ({change:.2e})"}
     return out
 
 
