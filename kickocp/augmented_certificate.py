@@ -39,6 +39,8 @@ PENALTIES = (1e4, 1e5)  # ρ |A|² / |H|, tried in turn (the threshold grows wit
 LICQ_TOL = 1e-12  # A A_Iᵀ above this x its largest diagonal entry: singular values of A above 1e-6 of the largest
 KRYLOV_BLOCK = 4  # start vectors of the block Krylov space
 KRYLOV_STEPS = 3  # solves (each with KRYLOV_BLOCK right-hand sides)
+PROJECTION_SHIFT = 1e-14  # with dependent rows: A Aᵀ + this x its largest diagonal entry, far below LICQ_TOL
+PROJECTION_PASSES = 3  # ... applied this many times: a row direction counted independent keeps < 1e-6 of itself
 EPS = np.finfo(float).eps
 
 
@@ -117,10 +119,22 @@ class AugmentedCertifier:
                                    ["J", "H", "free", "coupled", "tol", "penalty"], ["M", "G", "G_licq", "Jm", "Hm"])
         self._m_solver = ca.Linsol("augmented_hessian", "ldl", msp)
         self._g_solver = ca.Linsol("row_gram", "ldl", G_licq.sparsity())
+        self._sparsities = M.sparsity(), G.sparsity(), Jm.sparsity(), Hm.sparsity()
+        self._outer = outer
         # The Krylov space, evaluated only once M and G_licq passed (a singular G would make
-        # CasADi's LDLᵀ warn on stderr)
-        Mk, Gk = ca.MX.sym("M", M.sparsity()), ca.MX.sym("G", G.sparsity())
-        Jk, Hk, fk = ca.MX.sym("Jm", Jm.sparsity()), ca.MX.sym("Hm", Hm.sparsity()), ca.MX.sym("free", n)
+        # CasADi's LDLᵀ warn on stderr); with dependent rows, from a shifted G and projected
+        # twice (built on the first such point)
+        self._krylov = self._krylov_function(1)
+        self._krylov_dependent = None
+        self._warm_up(jac_sparsity, hess_sparsity, M.sparsity(), G.sparsity(), Jm.sparsity(), Hm.sparsity())
+
+    def _krylov_function(self, passes: int) -> ca.Function:
+        """From M, G, Jm, Hm and the free mask to the Gram and Rayleigh-Ritz matrices of the
+        block Krylov space of M⁻¹, projected ``passes`` times onto the tangent space."""
+        msp, gsp, jmsp, hmsp = self._sparsities
+        n, outer = self.n, self._outer
+        Mk, Gk = ca.MX.sym("M", msp), ca.MX.sym("G", gsp)
+        Jk, Hk, fk = ca.MX.sym("Jm", jmsp), ca.MX.sym("Hm", hmsp), ca.MX.sym("free", n)
         Jb = ca.densify(Jk[:, outer])
         nb = len(outer)
         if nb:  # Woodbury: (G + Jb Jbᵀ)⁻¹ = G⁻¹ - W C⁻¹ Wᵀ, W = G⁻¹ Jb, C = I + Jbᵀ W
@@ -145,11 +159,12 @@ class AugmentedCertifier:
         for _ in range(KRYLOV_STEPS):
             block = normalised(self._m_solver.solve(Mk, block))
             spaces.append(block)
-        S = project(ca.horzcat(*spaces))
-        self._krylov = ca.Function("augmented_krylov", [Mk, Gk, Jk, Hk, fk],
-                                   [ca.mtimes(S.T, S), ca.mtimes(S.T, ca.mtimes(Hk, S))],
-                                   ["M", "G", "Jm", "Hm", "free"], ["gram", "ritz"])
-        self._warm_up(jac_sparsity, hess_sparsity, M.sparsity(), G.sparsity(), Jm.sparsity(), Hm.sparsity())
+        S = ca.horzcat(*spaces)
+        for _ in range(passes):
+            S = project(S)
+        return ca.Function("augmented_krylov", [Mk, Gk, Jk, Hk, fk],
+                           [ca.mtimes(S.T, S), ca.mtimes(S.T, ca.mtimes(Hk, S))],
+                           ["M", "G", "Jm", "Hm", "free"], ["gram", "ritz"])
 
     def _warm_up(self, jsp, hsp, msp, gsp, jmsp, hmsp):
         """Evaluate everything once (part of building it, as the solver's own set-up): a CasADi
@@ -164,20 +179,46 @@ class AugmentedCertifier:
         self._krylov(M, G, ca.DM(jmsp, 0.0), ca.DM(hmsp, 0.0), np.ones(n))
 
     def smallest(self, J: ca.DM, H: ca.DM, free: np.ndarray, coupled: np.ndarray, tol: float) -> float | None:
-        """The smallest Ritz value where M is positive definite at the shift and the active rows
-        are independent (with the margin); None where this test decides nothing."""
+        """The smallest Ritz value where :meth:`prove` proves the minimum, else None."""
+        proof = self.prove(J, H, free, coupled, tol)
+        return None if proof is None else proof[0]
+
+    def prove(self, J: ca.DM, H: ca.DM, free: np.ndarray, coupled: np.ndarray, tol: float) -> tuple[float, int] | None:
+        """``(smallest Ritz value, dependent rows)`` where M is positive definite at the shift;
+        None where this test decides nothing.
+
+        The proof (Finsler's lemma) needs no rank of A. The dependent rows: the eigenvalues of
+        the unit rows' Gram matrix below ``LICQ_TOL`` of its largest (singular values of A
+        below ``sqrt(LICQ_TOL)``), counted as the negative pivots of the same LDLᵀ of ``G_licq``
+        that proves LICQ where there are none, corrected for the border columns by the
+        Haynsworth inertia of ``[[G_licq, J_B], [J_Bᵀ, -I]]``: the full Gram matrix's count is
+        that of ``G_licq`` less the eigenvalues of ``J_Bᵀ G_licq⁻¹ J_B`` below -1."""
         free = free.astype(float)
+        dependent = shifted = 0
         for penalty in PENALTIES:
             M, G, G_licq, Jm, Hm = self._values(J, H, free, coupled.astype(float), tol, penalty)
-            self._g_solver.nfact(G_licq)
-            if self._g_solver.neig(G_licq) != 0 or self._g_solver.rank(G_licq) != self.ng:
-                return None  # the rows: no penalty changes that
+            if penalty == PENALTIES[0]:
+                self._g_solver.nfact(G_licq)
+                if self._g_solver.rank(G_licq) != self.ng:
+                    return None  # a pivot exactly zero: nothing counts the rows
+                dependent = shifted = int(self._g_solver.neig(G_licq))
+                if dependent and self._outer:
+                    Jb = ca.densify(Jm[:, self._outer])
+                    C = np.asarray(ca.mtimes(Jb.T, self._g_solver.solve(G_licq, Jb)))
+                    dependent -= int(np.sum(np.linalg.eigvalsh((C + C.T) / 2) < -1.0))
             self._m_solver.nfact(M)
             if self._m_solver.neig(M) == 0 and self._m_solver.rank(M) == self.n:
                 break
         else:
             return None
-        gram, ritz = (np.asarray(v) for v in self._krylov(M, G, Jm, Hm, free))
+        krylov = self._krylov
+        if shifted:  # (A Aᵀ + ε I)⁻¹ projects the rows' directions out by ε/(s² + ε) a pass
+            diagonal = np.asarray(ca.diag(G)).ravel()
+            G = G + ca.diag(PROJECTION_SHIFT * float(np.max(diagonal[coupled], initial=1.0)) * coupled.astype(float))
+            if self._krylov_dependent is None:
+                self._krylov_dependent = self._krylov_function(PROJECTION_PASSES)
+            krylov = self._krylov_dependent
+        gram, ritz = (np.asarray(v) for v in krylov(M, G, Jm, Hm, free))
         if not (np.all(np.isfinite(gram)) and np.all(np.isfinite(ritz))):
             return None
         # Rayleigh-Ritz on the span, from its Gram matrix: the directions of singular value above
@@ -187,4 +228,4 @@ class AugmentedCertifier:
         if not keep.any():
             return None
         T = U[:, keep] / np.sqrt(beta[keep])
-        return float(np.linalg.eigvalsh(T.T @ ((ritz + ritz.T) / 2) @ T)[0])
+        return float(np.linalg.eigvalsh(T.T @ ((ritz + ritz.T) / 2) @ T)[0]), max(dependent, 0)

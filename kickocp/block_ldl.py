@@ -231,7 +231,7 @@ class LevelStructure:
         scale = max(pivot_scale, float(np.abs(lam).max(initial=0.0)), global_scale, 1e-300)
         tiny = np.abs(lam) <= DELAY_TOL * scale
         inertia = Inertia(positive + int(np.sum(lam[~tiny] > 0)), negative + int(np.sum(lam[~tiny] < 0)), int(tiny.sum()))
-        return BlockFactors(self, fronts, nbad, lam, Q, inertia, nodes)
+        return BlockFactors(self, fronts, nbad, lam, Q, inertia, nodes, tiny)
 
 
 @dataclass
@@ -243,6 +243,7 @@ class BlockFactors:
     last_vectors: np.ndarray
     inertia: Inertia
     nodes: list  # each block's nodes that were eliminated here (not isolated)
+    tiny: np.ndarray | None = None  # the last front's directions counted as zero (inertia.zero of them)
     _ops: list | None = None
 
     def _operators(self):
@@ -279,21 +280,38 @@ class BlockFactors:
         lam, Q = self.last_eigenvalues, self.last_vectors
         tail = np.vstack([carried, rB])
         xl = Q @ ((Q.T @ tail) / lam[:, None]) if lam.size else tail
+        out = self._backward(xl, ys)
+        return out.ravel() if vector else out
+
+    def _backward(self, xl: np.ndarray, ys: list | None) -> np.ndarray:
+        """The back substitution from the last front's solution ``xl`` (delayed directions, then
+        the border), with the forward solves' ``ys`` (None: a zero right-hand side)."""
+        st = self.structure
+        ops = self._operators()
         xB = xl[self.last_delayed:]
         x_delayed = xl[:self.last_delayed]
-        out = np.zeros_like(r)
+        out = np.zeros((st.n, xl.shape[1]))
         out[st.border] = xB
         x_next = None
         for k in range(len(ops) - 1, -1, -1):
             nbad, _, _, _, _, Qg, MC, ME, Qb = ops[k]
-            xf = Qg @ ys[k] - ME @ xB
+            xf = -ME @ xB if ys is None else Qg @ ys[k] - ME @ xB
             if x_next is not None:
                 xf -= MC @ x_next
             if Qb.shape[1]:
                 xf += Qb @ x_delayed
             out[self.nodes[k]] = xf[nbad:]
             x_next, x_delayed = xf[nbad:], xf[:nbad]
-        return out.ravel() if vector else out
+        return out
+
+    def null_vectors(self) -> np.ndarray:
+        """The last front's directions counted as zero carried back through the elimination
+        (n x inertia.zero, node order): ``K v`` is of the size of their eigenvalues, so they span
+        K's numerical null space (a direction delayed to the last front is one the fronts could
+        not pivot on, whatever its block)."""
+        if self.tiny is None or not self.tiny.any():
+            return np.zeros((self.structure.n, 0))
+        return self._backward(self.last_vectors[:, self.tiny], None)
 
 
 class GroupedStructure:
@@ -411,3 +429,15 @@ class GroupedFactors:
         padded = np.vstack([z, np.zeros((1, k))])
         z[members.ravel()] = (y - self.Pinv @ (np.swapaxes(self.B, 1, 2) @ padded[near])).reshape(-1, k)
         return z.ravel() if vector else z
+
+    def null_vectors(self) -> np.ndarray:
+        """:meth:`BlockFactors.null_vectors` of the whole matrix: the rest's, then the groups'
+        parts from them (a zero right-hand side there)."""
+        st = self.structure
+        z = self.rest.null_vectors()
+        k = z.shape[1]
+        if k and self.safe.any():
+            padded = np.vstack([z, np.zeros((1, k))])
+            members, near = st.groups[self.safe], st.neighbours[self.safe]
+            z[members.ravel()] = -(self.Pinv @ (np.swapaxes(self.B, 1, 2) @ padded[near])).reshape(-1, k)
+        return z

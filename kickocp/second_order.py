@@ -55,13 +55,16 @@ class Certificate:
     direction: np.ndarray | None = None  # unit direction of most negative curvature, in x (saddles)
     method: str = "dense"  # "structured" (kickocp.structured_certificate) or "dense" (this module)
     proof: str = "null space"  # structured: "augmented Hessian" (one sparse Cholesky) or "KKT inertia"
+    # active constraints (rows and bounds) that are combinations of the others: their number
+    # minus the rank of their gradients (the zero rows and the rows restating bounds included)
+    dependent_rows: int = 0
 
     def summary(self) -> dict:
         return {"verdict": self.verdict, "min_eigenvalue": self.min_eigenvalue,
                 "negative_directions": self.negative_directions, "tangent_dimension": self.tangent_dimension,
                 "active_constraints": self.active_constraints, "active_bounds": self.active_bounds,
                 "weakly_active": self.weakly_active, "licq": self.licq,
-                "redundant_rows": self.redundant_rows, "tolerance": self.tolerance,
+                "redundant_rows": self.redundant_rows, "dependent_rows": self.dependent_rows, "tolerance": self.tolerance,
                 "time_s": self.time_s, "method": self.method, "proof": self.proof}
 
 
@@ -216,8 +219,10 @@ def certificate(derivatives: LagrangianDerivatives, x, p, lam_g, lam_x, bounds: 
     elif negative:
         direction = Z @ np.linalg.solve(L.T, np.linalg.eigh(W)[1][:, 0])
         direction /= np.linalg.norm(direction)
+    dependent_rows = int(rows.sum() + fixed.sum()) - (x.size - int(Z.shape[1]))  # minus the rank
     return Certificate(verdict, smallest, negative, int(Z.shape[1]), int(rows.sum()), int(fixed.sum()),
-                       int(weak_g.sum() + weak_x.sum()), bool(licq), redundant, tol, time.perf_counter() - t0, direction)
+                       int(weak_g.sum() + weak_x.sum()), bool(licq), redundant, tol, time.perf_counter() - t0, direction,
+                       dependent_rows=dependent_rows)
 
 
 #: Weakly active constraints whose faces of the critical cone are enumerated (2^k faces).

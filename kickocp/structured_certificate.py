@@ -39,7 +39,7 @@ shift-invert space converges to it first: its sign is proven (positive), its siz
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -50,6 +50,9 @@ from .implied_bounds import active_set
 from .second_order import Certificate
 
 ZERO_ROW = 1e-14  # an active row below this (relative) on the free variables is redundant (as the dense method)
+DEPENDENT_TOL = 1e-8  # a row decoupled as dependent lies within this x its length of the span of the kept rows
+NULL_PIVOT = 1e-6  # a null vector's row weight below this x the largest picks no row to decouple
+NULL_ROUNDS = 3  # K refactored after decoupling, while its null space still shows dependent rows
 
 
 @dataclass
@@ -159,10 +162,32 @@ class StructuredCertifier:
             factors = self.structure.factor_entries(np.r_[kkt.hv, kkt.jv], diagonal)
         except np.linalg.LinAlgError:  # eigh did not converge on a front (non-finite values)
             return None, None
+        return factors, self._count(kkt, factors)
+
+    def _dependent_candidates(self, kkt: "ActiveKKT", factors) -> list:
+        """Coupled rows, one per null vector of K, picked from the vectors' row weights by
+        elimination with complete pivoting (the largest weight first)."""
+        V = factors.null_vectors()
+        rows = np.flatnonzero(kkt.coupled)
+        Y = V[self.n:][rows]
+        if not (Y.size and np.all(np.isfinite(Y))):
+            return []
+        work, picked = Y.copy(), []
+        largest = float(np.max(np.abs(work)))
+        for _ in range(Y.shape[1]):
+            i, j = np.unravel_index(np.argmax(np.abs(work)), work.shape)
+            if not abs(work[i, j]) > NULL_PIVOT * largest:
+                break
+            picked.append(int(rows[i]))
+            work -= np.outer(work[:, j] / work[i, j], work[i])
+        return picked
+
+    @staticmethod
+    def _count(kkt: "ActiveKKT", factors) -> int | None:
         m = int(kkt.coupled.sum())
         if factors.inertia.zero or factors.inertia.negative < m:
-            return factors, None
-        return factors, factors.inertia.negative - m
+            return None
+        return factors.inertia.negative - m
 
     def certificate(self, x, p, lam_g, lam_x, bounds: dict, active_tol: float = 1e-6,
                     curvature_tol: float = 1e-8, dense=None) -> Certificate:
@@ -171,11 +196,21 @@ class StructuredCertifier:
         t0 = time.perf_counter()
         kkt = self.active_kkt(x, p, lam_g, lam_x, bounds, active_tol, curvature_tol)
         tangent = int(kkt.free.sum()) - int(kkt.coupled.sum())
-        if tangent > 0:  # first the one sparse Cholesky of the augmented Hessian (kickocp.augmented_certificate)
-            smallest = self.augmented.smallest(kkt.J, kkt.H, kkt.free, kkt.coupled, kkt.tol)
-            if smallest is not None and smallest > kkt.tol:
-                return self._minimum(kkt, smallest, tangent, t0, "augmented Hessian")
+        if kkt.free.any():  # first the one sparse Cholesky of the augmented Hessian (kickocp.augmented_certificate)
+            proof = self.augmented.prove(kkt.J, kkt.H, kkt.free, kkt.coupled, kkt.tol)
+            # dependent rows (LICQ fails) leave the proof as it is and the tangent space larger
+            if proof is not None and proof[0] > kkt.tol and tangent + proof[1] > 0:
+                return self._minimum(replace(kkt, dependent=kkt.dependent + proof[1]), proof[0], tangent + proof[1],
+                                     t0, "augmented Hessian")
         factors, below = self.factor(kkt, kkt.tol)
+        if factors is not None and factors.inertia.zero:
+            # K singular: where its null vectors are dependent active rows (LICQ fails), those
+            # rows are decoupled and the rest proves the claim on the same tangent space
+            reduced = self.without_dependent_rows(kkt, factors)
+            if reduced is not None:
+                kkt, factors = reduced
+                below = self._count(kkt, factors)
+                tangent = int(kkt.free.sum()) - int(kkt.coupled.sum())
         smallest = float("inf")
         if below == 0 and tangent:
             # a Ritz value at or below tol would contradict the count: rounding decided it, so
@@ -192,11 +227,57 @@ class StructuredCertifier:
             return cert
         return self._minimum(kkt, smallest, tangent, t0, "KKT inertia")
 
+    def without_dependent_rows(self, kkt: "ActiveKKT", factors):
+        """``(kkt, factors)`` with the active rows that K's numerical null space shows dependent
+        decoupled (counted in ``dependent``) and K refactored; None where that null space is not
+        one of dependent rows, or K is still singular.
+
+        A null vector (x, y) of K has A x = 0 and Aᵀ y = -(H - σ I) x: for dependent rows x = 0
+        and Aᵀ y = 0. The rows are picked from the vectors' y parts by elimination with complete
+        pivoting (the largest weight first: each picked row is a combination of the others), as
+        many as the null space has dimensions. Then each picked row a_j is solved for with the
+        refactored K: ``K [x; y] = [a_j; 0]`` gives ``a_j - Aᵀ y = (H - σ I) x`` with y on the
+        kept rows, so a_j lies within ``|a_j - Aᵀ y|`` (computed from the rows themselves) of
+        their span; that must be below ``DEPENDENT_TOL`` |a_j|, else (a zero curvature, not a
+        dependency) this decides nothing. Decoupling rows can only enlarge the tangent space: what
+        is then proven holds on the tangent space of all the rows whatever this test finds; the
+        test makes the tangent space reported (its dimension, ``licq``) that of all the rows."""
+        original, drop = kkt, np.zeros(self.ng, bool)
+        for _ in range(NULL_ROUNDS):
+            picked = self._dependent_candidates(kkt, factors)
+            if not picked:
+                return None
+            drop[picked] = True
+            kkt = replace(original, jv=np.where(drop[self._jr], 0.0, original.jv), coupled=original.coupled & ~drop,
+                          dependent=original.dependent + int(drop.sum()))
+            factors, _ = self.factor(kkt, kkt.tol)
+            if factors is None:
+                return None
+            if not factors.inertia.zero:
+                break
+        else:
+            return None
+        reduced, refactored, picked = kkt, factors, np.flatnonzero(drop)
+        kkt = original
+        on = drop[self._jr]
+        picked_index = np.full(self.ng, -1)
+        picked_index[picked] = np.arange(len(picked))
+        gradients = np.zeros((self.n + self.ng, len(picked)))  # the picked rows, as right-hand sides [a_j; 0]
+        np.add.at(gradients, (self._jc[on], picked_index[self._jr[on]]), kkt.jv[on])
+        y = refactored.solve(gradients)[self.n:]
+        kept = reduced.jv  # the kept rows' entries (the picked ones zeroed)
+        residual = gradients[:self.n] - np.column_stack(
+            [np.bincount(self._jc, kept * y[self._jr, k], self.n) for k in range(len(picked))])
+        length = np.linalg.norm(gradients[:self.n], axis=0)
+        if not np.all(np.linalg.norm(residual, axis=0) <= DEPENDENT_TOL * length):
+            return None
+        return reduced, refactored
+
     @staticmethod
     def _minimum(kkt: "ActiveKKT", smallest: float, tangent: int, t0: float, proof: str) -> Certificate:
         return Certificate("strict local minimum", smallest, 0, tangent, kkt.active_rows, int((~kkt.free).sum()),
                            kkt.weakly_active, kkt.redundant == 0 and kkt.dependent == 0, kkt.redundant, kkt.tol, time.perf_counter() - t0,
-                           None, "structured", proof)
+                           None, "structured", proof, kkt.redundant + kkt.dependent)
 
     def _smallest(self, factors, hv, free, tangent: int) -> float:
         """The smallest Ritz value of H on the shift-invert block Krylov space (an upper bound on

@@ -252,7 +252,11 @@ def _compare(solver: DirectSolver, method: str | None = "structured"):
         if cert.proof == "augmented Hessian":  # the one Cholesky's claim, counted by the KKT inertia too
             structured = solver._certifier._structured
             kkt = structured.active_kkt(sol.x, p, sol.lam_g, sol.lam_x, b)
-            assert structured.factor(kkt, kkt.tol)[1] == 0
+            factors, below = structured.factor(kkt, kkt.tol)
+            if factors.inertia.zero and not cert.licq:  # dependent rows: counted once they are decoupled
+                kkt, factors = structured.without_dependent_rows(kkt, factors)
+                below = structured._count(kkt, factors)
+            assert below == 0
     else:  # the dense method decided because the inertia proved no minimum: something below tol, or K singular
         structured = solver._certifier._structured
         kkt = structured.active_kkt(sol.x, p, sol.lam_g, sol.lam_x, b)
@@ -265,13 +269,15 @@ def _compare(solver: DirectSolver, method: str | None = "structured"):
     ("configs/planar_front_kick.toml", "ms", 30, "structured", "augmented Hessian"),
     ("configs/planar_front_kick_thesis.toml", "collocation", 30, "structured", "augmented Hessian"),
     ("configs/planar_front_kick_thesis.toml", "ms", 20, "structured", "augmented Hessian"),
-    # two active path rows are dependent there (LICQ fails): K is singular, the dense method decides
-    ("configs/planar_front_kick_region.toml", "collocation", 30, "dense", "null space"),
+    # two active path rows are dependent there (LICQ fails): K is singular, the augmented Hessian
+    # decides (Finsler's lemma needs no rank) and counts the dependent rows
+    ("configs/planar_front_kick_region.toml", "collocation", 30, "structured", "augmented Hessian"),
     ("configs/roundhouse_kick.toml", "collocation", 20, "structured", "augmented Hessian"),
     # the athlete front kick on a coarse mesh, torques as controls: with the start's doubly fixed
     # bounds set aside (kickocp.implied_bounds) its bang-bang arcs are strongly active, and decided;
-    # its one tangent direction's curvature (2e-7) is below the augmented test's rounding margin
-    ("configs/athlete_front_kick.toml", "collocation", 20, "structured", "KKT inertia"),
+    # its one tangent direction's curvature is 2e-7 (the rows' Gram matrix without the t1 column
+    # is singular there, with it not: the augmented test counts no dependent row)
+    ("configs/athlete_front_kick.toml", "collocation", 20, "structured", "augmented Hessian"),
 ])
 def test_shipped_configs_get_the_dense_verdict(path, method, N, how, proof):
     changes = {"method": {"name": method, "N": N}}
@@ -284,7 +290,7 @@ def test_shipped_configs_get_the_dense_verdict(path, method, N, how, proof):
     assert result.summary["second_order"]["method"] == how
     assert result.summary["second_order"]["proof"] == proof
     if "region" in path:
-        assert not oracle.licq
+        assert not oracle.licq and not cert.licq and cert.dependent_rows == oracle.dependent_rows > 0
     if "athlete" in path:
         assert cert.verdict == "strict local minimum"
 
@@ -321,13 +327,13 @@ def test_the_in_plane_roundhouse_saddle_is_counted_by_the_inertia():
 # --- BLAS threads ------------------------------------------------------------------------------------
 def test_the_certificate_runs_on_the_configured_blas_threads_and_reuses_its_structure(monkeypatch):
     seen = []
-    smallest = augmented_certificate.AugmentedCertifier.smallest
+    prove = augmented_certificate.AugmentedCertifier.prove
 
     def recording(self, *args):
         seen.append(threads.current_limit())
-        return smallest(self, *args)
+        return prove(self, *args)
 
-    monkeypatch.setattr(augmented_certificate.AugmentedCertifier, "smallest", recording)
+    monkeypatch.setattr(augmented_certificate.AugmentedCertifier, "prove", recording)
     before = threads.current_limit()
     solver = DirectSolver(with_values(load_config("configs/planar_front_kick.toml"), {"method": {"N": 10}}))
     solver.solve()

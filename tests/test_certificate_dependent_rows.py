@@ -1,0 +1,163 @@
+"""The structured certificate where active rows are linearly dependent (LICQ fails): against the
+dense method and scipy's null space, on small NLPs with known dependencies and on a kick.
+
+The tangent space is the null space of the active rows whatever their rank; the structured
+certificate must prove a strict minimum there in O(N) (the augmented Hessian, Finsler's lemma,
+needs no rank; the KKT inertia after the dependent rows are decoupled), say ``licq: false`` with
+the number of dependent rows, and leave saddles to the dense method, counting their negative
+directions as the dense method does."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kickocp.nlp import NLP
+from kickocp.second_order import LagrangianDerivatives, certificate, dynamics_split
+from kickocp.structured_certificate import StructuredCertifier
+
+N_VAR = 7
+
+
+def _dependent_nlp(dependency: str, curvature: float):
+    """min ½ Σ w_i v_i² + ½ v1 v6 with w6 = ``curvature`` s.t. v0 + v1 = 0, v1 - v2 = 0,
+    v4 + v5 = 0, v3 ≤ 1 (active at v3 = 1), and one more row that depends on them: the first
+    row ``duplicated`` (times 2), the ``combination`` v0 + 2 v1 - v2 of the first two, or the
+    row ``with a bound``, v3 + v4 + v5 = 1 (the bound plus the third row). Tangent space:
+    (-1, 1, 1, 0, 0, 0, 0), (0, 0, 0, 0, 1, -1, 0) and e6."""
+    nlp = NLP()
+    v = nlp.variable("v", N_VAR, 1, upper=[np.inf, np.inf, np.inf, 1.0, np.inf, np.inf, np.inf])
+    nlp.parameter("problem", [0.0])
+    nlp.constrain("first", v[0] + v[1])
+    nlp.constrain("second", v[1] - v[2])
+    nlp.constrain("third", v[4] + v[5])
+    extra = {"duplicated": 2 * (v[0] + v[1]), "combination": v[0] + 2 * v[1] - v[2],
+             "with a bound": v[3] + v[4] + v[5] - 1.0}[dependency]
+    nlp.constrain("dependent", extra)
+    weights = [1.0, 2.0, 1.5, 1.0, 3.0, 1.0, curvature]
+    nlp.minimize(sum(0.5 * w * v[i] ** 2 for i, w in enumerate(weights)) + 0.5 * v[1] * v[6])
+    return nlp, weights
+
+
+def _oracle(weights, curvature_coupling=0.5):
+    """The reduced Hessian's eigenvalues from scipy's null space (independent of kickocp)."""
+    from scipy.linalg import null_space
+
+    H = np.diag(weights)
+    H[1, 6] = H[6, 1] = curvature_coupling
+    A = np.array([[1, 1, 0, 0, 0, 0, 0], [0, 1, -1, 0, 0, 0, 0], [0, 0, 0, 0, 1, 1, 0], [0, 0, 0, 1, 0, 0, 0]], float)
+    Z = null_space(A)
+    return np.linalg.eigvalsh(Z.T @ H @ Z)
+
+
+CASES = [(dependency, curvature) for dependency in ("duplicated", "combination", "with a bound")
+         for curvature in (2.0, -1.0)]
+
+
+@pytest.mark.parametrize("dependency, curvature", CASES)
+def test_dependent_rows_get_the_dense_verdict_count_and_smallest_eigenvalue(dependency, curvature):
+    nlp, weights = _dependent_nlp(dependency, curvature)
+    d = LagrangianDerivatives(nlp)
+    point, lam_g, lam_x = np.array([0, 0, 0, 1.0, 0, 0, 0]), np.zeros(4), np.array([0, 0, 0, 2.0, 0, 0, 0])
+    b = nlp.bounds()
+    oracle = certificate(d, point, [0.0], lam_g, lam_x, b)
+    exact = _oracle(weights)
+    minimum = curvature > 0
+    assert oracle.verdict == ("strict local minimum" if minimum else "saddle")
+    assert oracle.tangent_dimension == 3 and not oracle.licq and oracle.dependent_rows == 1
+    assert oracle.min_eigenvalue == pytest.approx(exact[0], rel=1e-9)
+    structured = StructuredCertifier(d)
+    cert = structured.certificate(point, [0.0], lam_g, lam_x, b, dense=lambda: certificate(d, point, [0.0], lam_g, lam_x, b))
+    assert cert.verdict == oracle.verdict
+    assert cert.negative_directions == oracle.negative_directions == (0 if minimum else 1)
+    assert cert.tangent_dimension == 3 and not cert.licq and cert.dependent_rows == 1
+    if minimum:  # decided in O(N): the one Cholesky, its Ritz value an upper bound near the eigenvalue
+        assert cert.method == "structured" and cert.proof == "augmented Hessian"
+        assert exact[0] * (1 - 1e-8) <= cert.min_eigenvalue < 3 * exact[0]
+    else:
+        assert cert.method == "dense"
+    # the KKT inertia alone: K is singular; with the dependent row decoupled, it counts what the
+    # dense method finds below +tol and below -tol
+    kkt = structured.active_kkt(point, [0.0], lam_g, lam_x, b)
+    factors, below = structured.factor(kkt, kkt.tol)
+    assert factors.inertia.zero == 1 and below is None
+    reduced = structured.without_dependent_rows(kkt, factors)
+    assert reduced is not None
+    kept, refactored = reduced
+    assert kept.dependent == 1 and int(kept.free.sum() - kept.coupled.sum()) == 3
+    assert structured._count(kept, refactored) == oracle.negative_directions
+    assert structured.factor(kept, -kept.tol)[1] == oracle.negative_directions
+    if minimum:
+        smallest = structured._smallest(refactored, kept.hv, kept.free, 3)
+        assert exact[0] * (1 - 1e-8) <= smallest < 3 * exact[0]
+
+
+def test_the_kkt_inertia_decides_with_the_dependent_row_decoupled(monkeypatch):
+    """Where the augmented Hessian decides nothing (here: made to), the KKT inertia proves the
+    minimum once the dependent row is decoupled, and says so."""
+    from kickocp import augmented_certificate
+
+    monkeypatch.setattr(augmented_certificate.AugmentedCertifier, "prove", lambda self, *args: None)
+    nlp, weights = _dependent_nlp("combination", 2.0)
+    d = LagrangianDerivatives(nlp)
+    point, lam_g, lam_x, b = np.array([0, 0, 0, 1.0, 0, 0, 0]), np.zeros(4), np.array([0, 0, 0, 2.0, 0, 0, 0]), nlp.bounds()
+    cert = StructuredCertifier(d).certificate(point, [0.0], lam_g, lam_x, b, dense=None)
+    exact = _oracle(weights)
+    assert (cert.verdict, cert.method, cert.proof) == ("strict local minimum", "structured", "KKT inertia")
+    assert cert.tangent_dimension == 3 and not cert.licq and cert.dependent_rows == 1
+    assert exact[0] * (1 - 1e-8) <= cert.min_eigenvalue < 3 * exact[0]
+
+
+def test_a_zero_curvature_is_not_taken_for_a_dependent_row():
+    """K singular because the reduced Hessian has an eigenvalue at the shift, the rows
+    independent: no row is decoupled as dependent, and the dense method decides (degenerate)."""
+    nlp = NLP()
+    v = nlp.variable("v", 3, 1)
+    nlp.parameter("problem", [0.0])
+    nlp.constrain("link", v[0] - v[1])
+    nlp.minimize(v[0] * v[1] + v[2] ** 4)  # curvature 1 along (1, 1, 0), 0 along e2
+    d = LagrangianDerivatives(nlp)
+    point, lam_g, lam_x, b = np.zeros(3), np.zeros(1), np.zeros(3), nlp.bounds()
+    structured = StructuredCertifier(d)
+    kkt = structured.active_kkt(point, [0.0], lam_g, lam_x, b)
+    factors, _ = structured.factor(kkt, 0.0)  # the eigenvalue 0 at the shift 0: K singular
+    assert factors.inertia.zero == 1
+    assert structured.without_dependent_rows(kkt, factors) is None
+    oracle = certificate(d, point, [0.0], lam_g, lam_x, b)
+    cert = structured.certificate(point, [0.0], lam_g, lam_x, b, dense=lambda: oracle)
+    assert cert.verdict == oracle.verdict == "degenerate" and cert.method == "dense" and oracle.licq
+
+
+@pytest.fixture(scope="module")
+def front_min_time_coarse():
+    """The athlete front kick, min_time, one level at N = 40 (activation formulation): the knee
+    on its range bound over an arc, where active rows are dependent (LICQ fails)."""
+    from kickocp.config import load_config, with_values
+    from kickocp.direct import DirectSolver
+
+    cfg = with_values(load_config("configs/athlete_front_kick_min_time.toml"),
+                      {"method": {"N": 40}, "mesh": {"refine": False}})
+    solver = DirectSolver(cfg, resolvable=False)
+    solver.solve()
+    return solver
+
+
+def test_a_kick_with_dependent_active_rows_is_decided_in_o_n(front_min_time_coarse):
+    solver = front_min_time_coarse
+    sol, b, p = solver.solution, solver.data.bounds(), solver.data.p
+    d = LagrangianDerivatives(solver.nlp)
+    dep, det = dynamics_split(solver.nlp)
+    oracle = certificate(d, sol.x, p, sol.lam_g, sol.lam_x, b, dependent=dep, determining=det)
+    assert not oracle.licq and oracle.dependent_rows > oracle.redundant_rows  # dependent, not only zero rows
+    cert = solver.certificate
+    assert cert.method == "structured" and cert.proof == "augmented Hessian"
+    assert cert.verdict == oracle.verdict == "strict local minimum"
+    assert cert.negative_directions == oracle.negative_directions == 0
+    assert not cert.licq and cert.dependent_rows == oracle.dependent_rows
+    assert cert.tangent_dimension == oracle.tangent_dimension
+    assert oracle.min_eigenvalue * (1 - 1e-6) <= cert.min_eigenvalue < 3 * oracle.min_eigenvalue
+    # without the decoupling the KKT matrix is singular there (the case the dense method decided)
+    structured = solver._certifier._structured
+    kkt = structured.active_kkt(sol.x, p, sol.lam_g, sol.lam_x, b)
+    factors, below = structured.factor(kkt, kkt.tol)
+    assert factors.inertia.zero > 0 and below is None
