@@ -50,7 +50,7 @@ from .implied_bounds import active_set
 from .second_order import Certificate
 
 ZERO_ROW = 1e-14  # an active row below this (relative) on the free variables is redundant (as the dense method)
-DEPENDENT_TOL = 1e-8  # a row decoupled as dependent lies within this x its length of the span of the kept rows
+NULL_CURVATURE = 1.0  # a null vector of K whose x part exceeds this x its y part is a zero curvature, no dependency
 NULL_PIVOT = 1e-6  # a null vector's row weight below this x the largest picks no row to decouple
 NULL_ROUNDS = 3  # K refactored after decoupling, while its null space still shows dependent rows
 
@@ -71,6 +71,7 @@ class ActiveKKT:
     J: ca.DM | None = None  # the Jacobian and the Hessian's upper triangle as evaluated (all entries)
     H: ca.DM | None = None
     dependent: int = 0  # active rows that fix a variable another active row fixes alone (decoupled)
+    h_norm: float = 0.0  # the largest absolute row sum of H on the free variables (a bound on its norm)
 
 
 def _border(n_var: int, degree: np.ndarray) -> np.ndarray:
@@ -152,7 +153,7 @@ class StructuredCertifier:
         row_sums = np.bincount(self._hr, absolute, self.n) + np.bincount(self._hc[self._off], absolute[self._off], self.n)
         scale = max(float(np.max(row_sums, initial=0.0)), 1e-300)
         return ActiveKKT(hv, jv, free, coupled, int(rows.sum()), int(np.sum(rows & ~touches_free)),
-                         int(weak_g.sum() + weak_x.sum()), curvature_tol * scale, J, H, int(dependent.sum()))
+                         int(weak_g.sum() + weak_x.sum()), curvature_tol * scale, J, H, int(dependent.sum()), scale)
 
     def factor(self, kkt: "ActiveKKT", shift: float):
         """The factors of ``K(shift)`` and ``#{reduced-Hessian eigenvalues < shift}``, the count
@@ -171,6 +172,9 @@ class StructuredCertifier:
         rows = np.flatnonzero(kkt.coupled)
         Y = V[self.n:][rows]
         if not (Y.size and np.all(np.isfinite(Y))):
+            return []
+        # a dependency is (0, y); a zero curvature at the shift has x parts: then nothing is picked
+        if np.any(np.linalg.norm(V[:self.n], axis=0) > NULL_CURVATURE * np.linalg.norm(Y, axis=0)):
             return []
         work, picked = Y.copy(), []
         largest = float(np.max(np.abs(work)))
@@ -230,18 +234,17 @@ class StructuredCertifier:
     def without_dependent_rows(self, kkt: "ActiveKKT", factors):
         """``(kkt, factors)`` with the active rows that K's numerical null space shows dependent
         decoupled (counted in ``dependent``) and K refactored; None where that null space is not
-        one of dependent rows, or K is still singular.
+        one of dependent rows, or K is still singular after ``NULL_ROUNDS`` rounds.
 
         A null vector (x, y) of K has A x = 0 and Aᵀ y = -(H - σ I) x: for dependent rows x = 0
-        and Aᵀ y = 0. The rows are picked from the vectors' y parts by elimination with complete
-        pivoting (the largest weight first: each picked row is a combination of the others), as
-        many as the null space has dimensions. Then each picked row a_j is solved for with the
-        refactored K: ``K [x; y] = [a_j; 0]`` gives ``a_j - Aᵀ y = (H - σ I) x`` with y on the
-        kept rows, so a_j lies within ``|a_j - Aᵀ y|`` (computed from the rows themselves) of
-        their span; that must be below ``DEPENDENT_TOL`` |a_j|, else (a zero curvature, not a
-        dependency) this decides nothing. Decoupling rows can only enlarge the tangent space: what
-        is then proven holds on the tangent space of all the rows whatever this test finds; the
-        test makes the tangent space reported (its dimension, ``licq``) that of all the rows."""
+        and Aᵀ y = 0, for an eigenvalue of the reduced Hessian at σ x ≠ 0 (then nothing is
+        picked). The rows are picked from the vectors' y parts by elimination with complete
+        pivoting (the largest weight first: each picked row is a combination of the others), one
+        per null vector. Decoupling rows only enlarges the tangent space, so what the refactored
+        K then proves holds on the tangent space of all the rows, whatever was picked, and by
+        Cauchy's interlacing a reduced eigenvalue at or below σ stays so on the larger space:
+        nothing is proven that is not true. Which rows count as dependent (the tangent dimension
+        reported) is K's numerical rank: its zero threshold (:mod:`kickocp.block_ldl`)."""
         original, drop = kkt, np.zeros(self.ng, bool)
         for _ in range(NULL_ROUNDS):
             picked = self._dependent_candidates(kkt, factors)
@@ -257,21 +260,7 @@ class StructuredCertifier:
                 break
         else:
             return None
-        reduced, refactored, picked = kkt, factors, np.flatnonzero(drop)
-        kkt = original
-        on = drop[self._jr]
-        picked_index = np.full(self.ng, -1)
-        picked_index[picked] = np.arange(len(picked))
-        gradients = np.zeros((self.n + self.ng, len(picked)))  # the picked rows, as right-hand sides [a_j; 0]
-        np.add.at(gradients, (self._jc[on], picked_index[self._jr[on]]), kkt.jv[on])
-        y = refactored.solve(gradients)[self.n:]
-        kept = reduced.jv  # the kept rows' entries (the picked ones zeroed)
-        residual = gradients[:self.n] - np.column_stack(
-            [np.bincount(self._jc, kept * y[self._jr, k], self.n) for k in range(len(picked))])
-        length = np.linalg.norm(gradients[:self.n], axis=0)
-        if not np.all(np.linalg.norm(residual, axis=0) <= DEPENDENT_TOL * length):
-            return None
-        return reduced, refactored
+        return kkt, factors
 
     @staticmethod
     def _minimum(kkt: "ActiveKKT", smallest: float, tangent: int, t0: float, proof: str) -> Certificate:
