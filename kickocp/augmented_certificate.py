@@ -22,7 +22,10 @@ LICQ: the active rows' Gram matrix ``A_I A_Iᵀ`` without the border columns (t1
 they would make it dense) factored at a shift of ``LICQ_TOL`` times its largest diagonal entry,
 also with no negative and no zero pivot, proves the smallest singular value of A above
 ``sqrt(LICQ_TOL)`` of the largest (A's own Gram matrix adds the border's ``A_B A_Bᵀ ⪰ 0``):
-full row rank with a margin, as the inertia's nonsingular K proves. The same Gram matrix, with
+full row rank with a margin, as the inertia's nonsingular K proves. Where it has negative
+pivots, the rows are dependent (LICQ fails) and the proof by M stands: those pivots count them
+(:meth:`AugmentedCertifier.prove`), and the projection below is by the Gram matrix shifted by
+``PROJECTION_SHIFT``, applied ``PROJECTION_PASSES`` times. The same Gram matrix, with
 the border columns back by the Woodbury formula, projects onto the tangent space ``{A d = 0}``
 exactly: the smallest eigenvalue is the Rayleigh-Ritz value of H on P times a block Krylov
 space of M⁻¹ (P that projection), an upper bound (the Ritz vectors are in the tangent space),

@@ -22,10 +22,15 @@ bound); it is decoupled too and counted in ``redundant_rows``, which also clears
 Collocation intervals' states and rows are pivot groups (:func:`interval_groups`), eliminated
 first in one batch (:class:`kickocp.block_ldl.GroupedStructure`).
 
+Dependent active rows (LICQ fails) make K singular whatever the curvature. The augmented
+Hessian needs no rank (Finsler's lemma) and counts them; where it fails, the rows that K's null
+vectors show dependent are decoupled and K refactored (:meth:`StructuredCertifier.without_dependent_rows`):
+decoupling rows only enlarges the tangent space, so the claim stays the claim on all the rows.
+
 ``tol`` is ``curvature_tol`` times a bound on the reduced Hessian's norm (the largest absolute
 row sum of H on the free variables, at least the largest |eigenvalue| the dense method scales
 by), so a "strict local minimum" here is one of the dense method too. Any other count (an
-eigenvalue below ``tol``: a saddle or a degenerate point, or a singular K) is decided by the
+eigenvalue below ``tol``: a saddle or a degenerate point, or a K still singular) is decided by the
 dense method (:func:`kickocp.second_order.certificate`), which also gives the saddle's
 negative-curvature direction that the escape needs; the certificate says which method decided.
 

@@ -161,3 +161,59 @@ def test_a_kick_with_dependent_active_rows_is_decided_in_o_n(front_min_time_coar
     kkt = structured.active_kkt(sol.x, p, sol.lam_g, sol.lam_x, b)
     factors, below = structured.factor(kkt, kkt.tol)
     assert factors.inertia.zero > 0 and below is None
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_augmented_hessian_counts_dependent_rows_with_a_border_column(seed):
+    """Random banded H and rows with a border column (t1, in every row), with dependent rows
+    added (a scaled duplicate, a sum of two rows) and a pair that differs only in the border
+    column (dependent without it, independent with it: the count's Haynsworth correction).
+    Where the one Cholesky decides: the dependent rows numpy's rank finds, and a Ritz value
+    above and near scipy's smallest reduced eigenvalue."""
+    import casadi as ca
+    from scipy.linalg import null_space
+
+    from kickocp.augmented_certificate import AugmentedCertifier
+
+    rng = np.random.default_rng(40 + seed)
+    decided = 0
+    for trial in range(8):
+        n = int(rng.integers(16, 50))
+        m = int(rng.integers(3, n // 3))
+        A = np.zeros((m, n))
+        for r in range(m):
+            c = 1 + int(r * (n - 3) / m)
+            A[r, c:c + 3] = rng.normal(size=3)
+        A[:, 0] = rng.normal(size=m)
+        i, j = rng.choice(m, 2, replace=False)
+        twin = A[i].copy()
+        twin[0] += 1.0  # the same row off the border column
+        A = np.vstack([A, 2.5 * A[i], A[i] + A[j], twin])
+        free = rng.random(n) > 0.1
+        free[0] = True
+        rank = np.linalg.matrix_rank(A[:, free])
+        Z = null_space(A[:, free])
+        if Z.shape[1] < 2:
+            continue
+        H = np.zeros((n, n))
+        for a in range(n):
+            for b in range(a, min(n, a + 3)):
+                H[a, b] = H[b, a] = rng.normal()
+        Hf = H[np.ix_(free, free)]
+        H += (1e-2 - np.linalg.eigvalsh(Z.T @ Hf @ Z)[0]) * np.eye(n)
+        smallest = np.linalg.eigvalsh(Z.T @ H[np.ix_(free, free)] @ Z)[0]
+        hsp = ca.DM(np.triu(H)).sparsity()
+        jsp = ca.sparsify(ca.DM(A)).sparsity()
+        border = np.zeros(n, bool)
+        border[0] = True
+        certifier = AugmentedCertifier(jsp, hsp, border)
+        tol = 1e-8 * np.abs(H[np.ix_(free, free)]).sum(axis=1).max()
+        hr, hc = (np.asarray(v) for v in hsp.get_triplet())
+        jr, jc = (np.asarray(v) for v in jsp.get_triplet())
+        proof = certifier.prove(ca.DM(jsp, A[jr, jc]), ca.DM(hsp, np.triu(H)[hr, hc]), free, np.ones(len(A), bool), tol)
+        if proof is not None:
+            value, dependent = proof
+            assert dependent == len(A) - rank >= 2
+            assert smallest * (1 - 1e-8) <= value < 3 * smallest
+            decided += 1
+    assert decided >= 3
