@@ -56,7 +56,8 @@ from .second_order import Certificate
 
 ZERO_ROW = 1e-14  # an active row below this (relative) on the free variables is redundant (as the dense method)
 NULL_CURVATURE = 1.0  # a null vector of K whose x part exceeds this x its y part is a zero curvature, no dependency
-NULL_PIVOT = 1e-6  # a null vector's row weight below this x the largest picks no row to decouple
+NULL_PIVOT = 1e-6  # a pivot below this (an orthonormal basis of the null vectors' y parts) picks no row
+NULL_SUPPORT = 1e-10  # ... and rows whose weights are all below this x the largest take no part
 NULL_ROUNDS = 3  # K refactored after decoupling, while its null space still shows dependent rows
 
 
@@ -181,14 +182,20 @@ class StructuredCertifier:
         # a dependency is (0, y); a zero curvature at the shift has x parts: then nothing is picked
         if np.any(np.linalg.norm(V[:self.n], axis=0) > NULL_CURVATURE * np.linalg.norm(Y, axis=0)):
             return []
-        work, picked = Y.copy(), []
-        largest = float(np.max(np.abs(work)))
-        for _ in range(Y.shape[1]):
-            i, j = np.unravel_index(np.argmax(np.abs(work)), work.shape)
-            if not abs(work[i, j]) > NULL_PIVOT * largest:
+        largest = float(np.max(np.abs(Y)))
+        # only the rows the null space weighs (the arc's): an elimination never picks the others
+        weighed = np.max(np.abs(Y), axis=1) > NULL_SUPPORT * largest
+        rows, picked = rows[weighed], []
+        # an orthonormal basis of the y parts, then partial pivoting column by column (LU of
+        # its rows): each picked row has weight 1 in a combination of the null vectors that has
+        # weight 0 on the rows picked before
+        work = np.linalg.qr(Y[weighed])[0]
+        for j in range(work.shape[1]):
+            i = int(np.argmax(np.abs(work[:, j])))
+            if not abs(work[i, j]) > NULL_PIVOT:
                 break
             picked.append(int(rows[i]))
-            work -= np.outer(work[:, j] / work[i, j], work[i])
+            work[:, j + 1:] -= np.outer(work[:, j] / work[i, j], work[i, j + 1:])
         return picked
 
     @staticmethod
