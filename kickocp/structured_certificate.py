@@ -77,7 +77,6 @@ class ActiveKKT:
     J: ca.DM | None = None  # the Jacobian and the Hessian's upper triangle as evaluated (all entries)
     H: ca.DM | None = None
     dependent: int = 0  # active rows that fix a variable another active row fixes alone (decoupled)
-    h_norm: float = 0.0  # the largest absolute row sum of H on the free variables (a bound on its norm)
 
 
 def _border(n_var: int, degree: np.ndarray) -> np.ndarray:
@@ -159,7 +158,7 @@ class StructuredCertifier:
         row_sums = np.bincount(self._hr, absolute, self.n) + np.bincount(self._hc[self._off], absolute[self._off], self.n)
         scale = max(float(np.max(row_sums, initial=0.0)), 1e-300)
         return ActiveKKT(hv, jv, free, coupled, int(rows.sum()), int(np.sum(rows & ~touches_free)),
-                         int(weak_g.sum() + weak_x.sum()), curvature_tol * scale, J, H, int(dependent.sum()), scale)
+                         int(weak_g.sum() + weak_x.sum()), curvature_tol * scale, J, H, int(dependent.sum()))
 
     def factor(self, kkt: "ActiveKKT", shift: float):
         """The factors of ``K(shift)`` and ``#{reduced-Hessian eigenvalues < shift}``, the count
@@ -173,7 +172,7 @@ class StructuredCertifier:
 
     def _dependent_candidates(self, kkt: "ActiveKKT", factors) -> list:
         """Coupled rows, one per null vector of K, picked from the vectors' row weights by
-        elimination with complete pivoting (the largest weight first)."""
+        elimination with pivoting (the largest weight first); none where a vector is no dependency."""
         V = factors.null_vectors()
         rows = np.flatnonzero(kkt.coupled)
         Y = V[self.n:][rows]
@@ -250,9 +249,9 @@ class StructuredCertifier:
 
         A null vector (x, y) of K has A x = 0 and Aᵀ y = -(H - σ I) x: for dependent rows x = 0
         and Aᵀ y = 0, for an eigenvalue of the reduced Hessian at σ x ≠ 0 (then nothing is
-        picked). The rows are picked from the vectors' y parts by elimination with complete
-        pivoting (the largest weight first: each picked row is a combination of the others), one
-        per null vector. Decoupling rows only enlarges the tangent space, so what the refactored
+        picked). The rows are picked from the vectors' y parts by elimination with pivoting (the
+        largest weight first: each picked row is a combination of the others), one per null
+        vector. Decoupling rows only enlarges the tangent space, so what the refactored
         K then proves holds on the tangent space of all the rows, whatever was picked, and by
         Cauchy's interlacing a reduced eigenvalue at or below σ stays so on the larger space:
         nothing is proven that is not true. Which rows count as dependent (the tangent dimension
