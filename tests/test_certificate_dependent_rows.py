@@ -217,3 +217,51 @@ def test_the_augmented_hessian_counts_dependent_rows_with_a_border_column(seed):
             assert smallest * (1 - 1e-8) <= value < 3 * smallest
             decided += 1
     assert decided >= 3
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("grouped", [False, True])
+def test_the_null_vectors_of_a_singular_kkt_matrix_span_numpys_null_space(seed, grouped):
+    """Banded KKT matrices whose rows include duplicates and sums of others (K singular, its null
+    space the rows' dependencies): the block elimination's null vectors satisfy K V ≈ 0 and span
+    the null space numpy's eigh finds, in node order, with and without pivot groups."""
+    from kickocp.block_ldl import GroupedStructure, LevelStructure
+
+    rng = np.random.default_rng(60 + seed)
+    nv, stages = 8 * 6, 8  # 8 stages of 6 variables, 3 rows each
+    H = np.zeros((nv, nv))
+    for i in range(nv):
+        for j in range(i, min(nv, i + 3)):
+            H[i, j] = H[j, i] = rng.normal()
+    H += 4.0 * np.eye(nv)
+    rows = []
+    for s in range(stages):
+        for _ in range(3):
+            r = np.zeros(nv)
+            lo = 6 * s
+            r[lo:min(nv, lo + 9)] = rng.normal(size=min(9, nv - lo))
+            rows.append(r)
+    A = np.array(rows)
+    dependent = [2.0 * A[4], A[7] + A[8], A[15] - 0.5 * A[16]]
+    A = np.vstack([A, dependent])
+    m = len(A)
+    K = np.block([[H, A.T], [A, np.zeros((m, m))]])
+    n = K.shape[0]
+    r, c = np.nonzero(np.triu(K) != 0)
+    values = K[r, c]
+    if grouped:  # each stage's fourth variable with its last row: coupled only to the rest, not to each other
+        groups = np.array([[6 * s + 3, nv + 3 * s + 2] for s in range(stages)])
+        structure = GroupedStructure(n, r, c, groups, None, 12)
+    else:
+        structure = LevelStructure(n, r, c, None, 12)
+    factors = structure.factor_entries(values, np.zeros(n))
+    if grouped:
+        assert factors.safe.sum() >= 4  # groups eliminated first: their parts come back from the rest's
+    V = factors.null_vectors()
+    assert factors.inertia.zero == V.shape[1] == 3
+    assert np.linalg.norm(K @ V) <= 1e-8 * np.linalg.norm(K) * np.linalg.norm(V)
+    ev, vectors = np.linalg.eigh(K)
+    null = vectors[:, np.abs(ev) < 1e-9 * np.abs(ev).max()]
+    assert null.shape[1] == 3
+    Q = np.linalg.qr(V)[0]
+    assert np.linalg.norm(null - Q @ (Q.T @ null)) < 1e-6  # the same space
