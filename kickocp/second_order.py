@@ -22,9 +22,10 @@ sufficient, so the minimum verdict stays a sufficient condition.
 Method (the dense one): a null-space basis from a dense QR factorisation of Aᵀ (numpy only),
 after the active bound rows are eliminated by dropping their variables (a bound's tangent space
 fixes that variable). Its cost grows like N³; results are certified first by the KKT inertia
-(:mod:`kickocp.structured_certificate`, linear in N), and this method decides where that one
-cannot (saddles, whose negative-curvature direction the escape needs; degenerate points; LICQ
-failing) and is its test oracle. LICQ is checked on the way: a rank-deficient A (|R_ii| below
+(:mod:`kickocp.structured_certificate`, linear in N, dependent active rows included), and this
+method decides where that one cannot (saddles, whose negative-curvature direction the escape
+needs; degenerate points; dependent rows it cannot separate from a zero curvature) and is its test
+oracle. LICQ is checked on the way: a rank-deficient A (|R_ii| below
 1e-10 of the largest) is reported (``licq: false``) and the basis then comes from an SVD, whose
 null space is exact.
 """
