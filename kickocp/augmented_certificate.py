@@ -126,7 +126,7 @@ class AugmentedCertifier:
         self._outer = outer
         # The Krylov space, evaluated only once M and G_licq passed (a singular G would make
         # CasADi's LDLᵀ warn on stderr); with dependent rows, from a shifted G and projected
-        # twice (built on the first such point)
+        # PROJECTION_PASSES times (built on the first such point, once per solver)
         self._krylov = self._krylov_function(1)
         self._krylov_dependent = None
         self._warm_up(jac_sparsity, hess_sparsity, M.sparsity(), G.sparsity(), Jm.sparsity(), Hm.sparsity())
