@@ -265,3 +265,27 @@ def test_the_null_vectors_of_a_singular_kkt_matrix_span_numpys_null_space(seed, 
     assert null.shape[1] == 3
     Q = np.linalg.qr(V)[0]
     assert np.linalg.norm(null - Q @ (Q.T @ null)) < 1e-6  # the same space
+
+
+def test_the_kick_is_decided_by_the_kkt_inertia_too(front_min_time_coarse, monkeypatch):
+    """The same kick with the augmented Hessian made to decide nothing (as at N = 320, where its
+    rounding margin exceeds the curvature): the KKT inertia decouples the rows K's null vectors
+    show dependent and proves the minimum, as the dense method finds it, with a Ritz value of
+    the same sign and order. Its tangent space may be larger by the rows dependent only to K's
+    zero threshold (a singular value 1.2e-8 of the largest here, counted independent by the
+    dense method's 1e-10): the claim on the larger space is the stronger one."""
+    from kickocp import augmented_certificate
+
+    solver = front_min_time_coarse
+    sol, b, p = solver.solution, solver.data.bounds(), solver.data.p
+    d = LagrangianDerivatives(solver.nlp)
+    dep, det = dynamics_split(solver.nlp)
+    oracle = certificate(d, sol.x, p, sol.lam_g, sol.lam_x, b, dependent=dep, determining=det)
+    monkeypatch.setattr(augmented_certificate.AugmentedCertifier, "prove", lambda self, *args: None)
+    cert = StructuredCertifier(d, solver._certifier._structured._pattern[3]).certificate(
+        sol.x, p, sol.lam_g, sol.lam_x, b, dense=None)
+    assert (cert.verdict, cert.method, cert.proof) == ("strict local minimum", "structured", "KKT inertia")
+    assert cert.negative_directions == oracle.negative_directions == 0 and not cert.licq
+    assert oracle.tangent_dimension <= cert.tangent_dimension <= oracle.tangent_dimension + 2
+    assert cert.dependent_rows - oracle.dependent_rows == cert.tangent_dimension - oracle.tangent_dimension
+    assert 0.1 * oracle.min_eigenvalue < cert.min_eigenvalue < 10 * oracle.min_eigenvalue
