@@ -22,9 +22,10 @@ sufficient, so the minimum verdict stays a sufficient condition.
 Method (the dense one): a null-space basis from a dense QR factorisation of Aᵀ (numpy only),
 after the active bound rows are eliminated by dropping their variables (a bound's tangent space
 fixes that variable). Its cost grows like N³; results are certified first by the KKT inertia
-(:mod:`kickocp.structured_certificate`, linear in N), and this method decides where that one
-cannot (saddles, whose negative-curvature direction the escape needs; degenerate points; LICQ
-failing) and is its test oracle. LICQ is checked on the way: a rank-deficient A (|R_ii| below
+(:mod:`kickocp.structured_certificate`, linear in N, dependent active rows included), and this
+method decides where that one cannot (saddles, whose negative-curvature direction the escape
+needs; degenerate points; dependent rows it cannot separate from a zero curvature) and is its test
+oracle. LICQ is checked on the way: a rank-deficient A (|R_ii| below
 1e-10 of the largest) is reported (``licq: false``) and the basis then comes from an SVD, whose
 null space is exact.
 """
@@ -55,13 +56,16 @@ class Certificate:
     direction: np.ndarray | None = None  # unit direction of most negative curvature, in x (saddles)
     method: str = "dense"  # "structured" (kickocp.structured_certificate) or "dense" (this module)
     proof: str = "null space"  # structured: "augmented Hessian" (one sparse Cholesky) or "KKT inertia"
+    # active constraints (rows and bounds) that are combinations of the others: their number
+    # minus the rank of their gradients (the zero rows and the rows restating bounds included)
+    dependent_rows: int = 0
 
     def summary(self) -> dict:
         return {"verdict": self.verdict, "min_eigenvalue": self.min_eigenvalue,
                 "negative_directions": self.negative_directions, "tangent_dimension": self.tangent_dimension,
                 "active_constraints": self.active_constraints, "active_bounds": self.active_bounds,
                 "weakly_active": self.weakly_active, "licq": self.licq,
-                "redundant_rows": self.redundant_rows, "tolerance": self.tolerance,
+                "redundant_rows": self.redundant_rows, "dependent_rows": self.dependent_rows, "tolerance": self.tolerance,
                 "time_s": self.time_s, "method": self.method, "proof": self.proof}
 
 
@@ -216,8 +220,10 @@ def certificate(derivatives: LagrangianDerivatives, x, p, lam_g, lam_x, bounds: 
     elif negative:
         direction = Z @ np.linalg.solve(L.T, np.linalg.eigh(W)[1][:, 0])
         direction /= np.linalg.norm(direction)
+    dependent_rows = int(rows.sum() + fixed.sum()) - (x.size - int(Z.shape[1]))  # minus the rank
     return Certificate(verdict, smallest, negative, int(Z.shape[1]), int(rows.sum()), int(fixed.sum()),
-                       int(weak_g.sum() + weak_x.sum()), bool(licq), redundant, tol, time.perf_counter() - t0, direction)
+                       int(weak_g.sum() + weak_x.sum()), bool(licq), redundant, tol, time.perf_counter() - t0, direction,
+                       dependent_rows=dependent_rows)
 
 
 #: Weakly active constraints whose faces of the critical cone are enumerated (2^k faces).

@@ -22,10 +22,15 @@ bound); it is decoupled too and counted in ``redundant_rows``, which also clears
 Collocation intervals' states and rows are pivot groups (:func:`interval_groups`), eliminated
 first in one batch (:class:`kickocp.block_ldl.GroupedStructure`).
 
+Dependent active rows (LICQ fails) make K singular whatever the curvature. The augmented
+Hessian needs no rank (Finsler's lemma) and counts them; where it fails, the rows that K's null
+vectors show dependent are decoupled and K refactored (:meth:`StructuredCertifier.without_dependent_rows`):
+decoupling rows only enlarges the tangent space, so the claim stays the claim on all the rows.
+
 ``tol`` is ``curvature_tol`` times a bound on the reduced Hessian's norm (the largest absolute
 row sum of H on the free variables, at least the largest |eigenvalue| the dense method scales
 by), so a "strict local minimum" here is one of the dense method too. Any other count (an
-eigenvalue below ``tol``: a saddle or a degenerate point, or a singular K) is decided by the
+eigenvalue below ``tol``: a saddle or a degenerate point, or a K still singular) is decided by the
 dense method (:func:`kickocp.second_order.certificate`), which also gives the saddle's
 negative-curvature direction that the escape needs; the certificate says which method decided.
 
@@ -39,7 +44,7 @@ shift-invert space converges to it first: its sign is proven (positive), its siz
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -50,6 +55,10 @@ from .implied_bounds import active_set
 from .second_order import Certificate
 
 ZERO_ROW = 1e-14  # an active row below this (relative) on the free variables is redundant (as the dense method)
+NULL_CURVATURE = 1.0  # a null vector of K whose x part exceeds this x its y part is a zero curvature, no dependency
+NULL_PIVOT = 1e-6  # a pivot below this (an orthonormal basis of the null vectors' y parts) picks no row
+NULL_SUPPORT = 1e-10  # ... and rows whose weights are all below this x the largest take no part
+NULL_ROUNDS = 3  # K refactored after decoupling, while its null space still shows dependent rows
 
 
 @dataclass
@@ -159,10 +168,41 @@ class StructuredCertifier:
             factors = self.structure.factor_entries(np.r_[kkt.hv, kkt.jv], diagonal)
         except np.linalg.LinAlgError:  # eigh did not converge on a front (non-finite values)
             return None, None
+        return factors, self._count(kkt, factors)
+
+    def _dependent_candidates(self, kkt: "ActiveKKT", factors) -> list:
+        """Coupled rows, one per null vector of K, picked from the vectors' row weights by
+        elimination with pivoting (the largest weight first); none where a vector is no dependency."""
+        V = factors.null_vectors()
+        rows = np.flatnonzero(kkt.coupled)
+        Y = V[self.n:][rows]
+        if not (Y.size and np.all(np.isfinite(Y))):
+            return []
+        # a dependency is (0, y); a zero curvature at the shift has x parts: then nothing is picked
+        if np.any(np.linalg.norm(V[:self.n], axis=0) > NULL_CURVATURE * np.linalg.norm(Y, axis=0)):
+            return []
+        largest = float(np.max(np.abs(Y)))
+        # only the rows the null space weighs (the arc's): an elimination never picks the others
+        weighed = np.max(np.abs(Y), axis=1) > NULL_SUPPORT * largest
+        rows, picked = rows[weighed], []
+        # an orthonormal basis of the y parts, then partial pivoting column by column (LU of
+        # its rows): each picked row has weight 1 in a combination of the null vectors that has
+        # weight 0 on the rows picked before
+        work = np.linalg.qr(Y[weighed])[0]
+        for j in range(work.shape[1]):
+            i = int(np.argmax(np.abs(work[:, j])))
+            if not abs(work[i, j]) > NULL_PIVOT:
+                break
+            picked.append(int(rows[i]))
+            work[:, j + 1:] -= np.outer(work[:, j] / work[i, j], work[i, j + 1:])
+        return picked
+
+    @staticmethod
+    def _count(kkt: "ActiveKKT", factors) -> int | None:
         m = int(kkt.coupled.sum())
         if factors.inertia.zero or factors.inertia.negative < m:
-            return factors, None
-        return factors, factors.inertia.negative - m
+            return None
+        return factors.inertia.negative - m
 
     def certificate(self, x, p, lam_g, lam_x, bounds: dict, active_tol: float = 1e-6,
                     curvature_tol: float = 1e-8, dense=None) -> Certificate:
@@ -171,11 +211,21 @@ class StructuredCertifier:
         t0 = time.perf_counter()
         kkt = self.active_kkt(x, p, lam_g, lam_x, bounds, active_tol, curvature_tol)
         tangent = int(kkt.free.sum()) - int(kkt.coupled.sum())
-        if tangent > 0:  # first the one sparse Cholesky of the augmented Hessian (kickocp.augmented_certificate)
-            smallest = self.augmented.smallest(kkt.J, kkt.H, kkt.free, kkt.coupled, kkt.tol)
-            if smallest is not None and smallest > kkt.tol:
-                return self._minimum(kkt, smallest, tangent, t0, "augmented Hessian")
+        if kkt.free.any():  # first the one sparse Cholesky of the augmented Hessian (kickocp.augmented_certificate)
+            proof = self.augmented.prove(kkt.J, kkt.H, kkt.free, kkt.coupled, kkt.tol)
+            # dependent rows (LICQ fails) leave the proof as it is and the tangent space larger
+            if proof is not None and proof[0] > kkt.tol and tangent + proof[1] > 0:
+                return self._minimum(replace(kkt, dependent=kkt.dependent + proof[1]), proof[0], tangent + proof[1],
+                                     t0, "augmented Hessian")
         factors, below = self.factor(kkt, kkt.tol)
+        if factors is not None and factors.inertia.zero:
+            # K singular: where its null vectors are dependent active rows (LICQ fails), those
+            # rows are decoupled and the rest proves the claim on the same tangent space
+            reduced = self.without_dependent_rows(kkt, factors)
+            if reduced is not None:
+                kkt, factors = reduced
+                below = self._count(kkt, factors)
+                tangent = int(kkt.free.sum()) - int(kkt.coupled.sum())
         smallest = float("inf")
         if below == 0 and tangent:
             # a Ritz value at or below tol would contradict the count: rounding decided it, so
@@ -192,11 +242,42 @@ class StructuredCertifier:
             return cert
         return self._minimum(kkt, smallest, tangent, t0, "KKT inertia")
 
+    def without_dependent_rows(self, kkt: "ActiveKKT", factors):
+        """``(kkt, factors)`` with the active rows that K's numerical null space shows dependent
+        decoupled (counted in ``dependent``) and K refactored; None where that null space is not
+        one of dependent rows, or K is still singular after ``NULL_ROUNDS`` rounds.
+
+        A null vector (x, y) of K has A x = 0 and Aᵀ y = -(H - σ I) x: for dependent rows x = 0
+        and Aᵀ y = 0, for an eigenvalue of the reduced Hessian at σ x ≠ 0 (then nothing is
+        picked). The rows are picked from the vectors' y parts by elimination with pivoting (the
+        largest weight first: each picked row is a combination of the others), one per null
+        vector. Decoupling rows only enlarges the tangent space, so what the refactored
+        K then proves holds on the tangent space of all the rows, whatever was picked, and by
+        Cauchy's interlacing a reduced eigenvalue at or below σ stays so on the larger space:
+        nothing is proven that is not true. Which rows count as dependent (the tangent dimension
+        reported) is K's numerical rank: its zero threshold (:mod:`kickocp.block_ldl`)."""
+        original, drop = kkt, np.zeros(self.ng, bool)
+        for _ in range(NULL_ROUNDS):
+            picked = self._dependent_candidates(kkt, factors)
+            if not picked:
+                return None
+            drop[picked] = True
+            kkt = replace(original, jv=np.where(drop[self._jr], 0.0, original.jv), coupled=original.coupled & ~drop,
+                          dependent=original.dependent + int(drop.sum()))
+            factors, _ = self.factor(kkt, kkt.tol)
+            if factors is None:
+                return None
+            if not factors.inertia.zero:
+                break
+        else:
+            return None
+        return kkt, factors
+
     @staticmethod
     def _minimum(kkt: "ActiveKKT", smallest: float, tangent: int, t0: float, proof: str) -> Certificate:
         return Certificate("strict local minimum", smallest, 0, tangent, kkt.active_rows, int((~kkt.free).sum()),
                            kkt.weakly_active, kkt.redundant == 0 and kkt.dependent == 0, kkt.redundant, kkt.tol, time.perf_counter() - t0,
-                           None, "structured", proof)
+                           None, "structured", proof, kkt.redundant + kkt.dependent)
 
     def _smallest(self, factors, hv, free, tangent: int) -> float:
         """The smallest Ritz value of H on the shift-invert block Krylov space (an upper bound on
