@@ -200,11 +200,19 @@ class DirectSolver:
         self.update(**changes)
         begin, use_warm = self._start(warm, start, cold_start)
         solution, solve_time = self.structure.run(self.data, begin, use_warm)
+        build_time, self.build_time = self.build_time, 0.0  # a re-solve builds nothing
+        result = self.certify(self.report(solution, build_time, solve_time), solution)
+        if "newton" in solution.stats and not result.solved:
+            # The Newton re-solve's KKT point did not pass the checks (a saddle, a defect):
+            # Ipopt from the same start decides, its time added to the Newton one's.
+            tried = {**solution.stats["newton"], "failed_check": result.summary["message"]}
+            solution, ipopt_time = self.structure.run(self.data, begin, use_warm, newton=False)
+            solution.stats["newton_tried"] = tried
+            result = self.certify(self.report(solution, build_time, solve_time + ipopt_time), solution)
         self.solution = solution  # the last solve's primal-dual point, converged or not
         if converged(solution.stats):
             self._last = solution
-        build_time, self.build_time = self.build_time, 0.0  # a re-solve builds nothing
-        return self.certify(self.report(solution, build_time, solve_time), solution)
+        return result
 
     @property
     def certifier(self):
@@ -363,7 +371,12 @@ def _plain(value):
 
 
 def status_message(stats: dict) -> str:
-    """Ipopt's return status; for fatrop, which returns a number, that number spelled out."""
+    """Ipopt's return status; for fatrop, which returns a number, that number spelled out; for
+    the Newton re-solve (kickocp.nlp_structure.NewtonResolve), its steps and KKT error."""
+    if "newton" in stats:
+        n = stats["newton"]
+        return (f"Newton re-solve from the last solution: {'converged' if n['converged'] else 'not converged'} in "
+                f"{n['steps']} step{'s' if n['steps'] != 1 else ''} (KKT error {n['kkt_error']:.1e})")
     if "fatrop" in stats:
         flag = stats["fatrop"].get("return_flag")
         return f"fatrop: {'converged' if converged(stats) else 'not converged'} (return flag {flag})"
@@ -415,6 +428,9 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
         "method": transcription.name,
         "method_description": transcription.describe(),
         "solver": as_spec(cfg).solver.name,
+        # A warm re-solve's Newton steps (kickocp.nlp_structure.NewtonResolve), or why Ipopt solved instead
+        **({"newton": dict(stats["newton"])} if "newton" in stats else {}),
+        **({"newton_tried": dict(stats["newton_tried"])} if "newton_tried" in stats else {}),
         # The stages fatrop detected (N, and per stage: states, controls, other constraints).
         **({"fatrop_structure": {key: _plain(stats[key]) for key in ("N", "nx", "nu", "ng")}} if "fatrop" in stats else {}),
         "N": transcription.N,

@@ -93,7 +93,10 @@ def last_line(exc: Exception) -> str:
 def converged(stats: dict) -> bool:
     """The solver's own full convergence only. Ipopt: "Solved_To_Acceptable_Level" (looser
     tolerances) is reported as failed, with that message, rather than passed off as a solution.
-    fatrop: its success flag with return flag 0 (it has no acceptable level)."""
+    fatrop: its success flag with return flag 0 (it has no acceptable level). The Newton
+    re-solve (:class:`NewtonResolve`): its KKT error at most ``solver.tol``."""
+    if "newton" in stats:
+        return bool(stats["newton"]["converged"])
     if "fatrop" in stats:
         return bool(stats.get("success")) and stats["fatrop"].get("return_flag") == 0
     return bool(stats.get("success")) and stats.get("return_status") == "Solve_Succeeded"
@@ -132,6 +135,7 @@ class NLPStructure:
         self._method, self._solver_cfg = method, solver_cfg
         self.solver_name = solver_cfg["name"]
         self.monitor = None
+        self.newton: NewtonResolve | None = None  # the warm re-solve's first try (Ipopt only)
         if self.solver_name == "fatrop":
             options = fatrop_options(solver_cfg, self.nlp.equality)
             if near_start:  # as for Ipopt below; fatrop takes the same mu_init
@@ -153,6 +157,10 @@ class NLPStructure:
         # The re-solver shares the NLP's interval-by-interval derivatives (kickocp.derivatives),
         # so it is cheap to build, except with jit (compiled again) or where those do not apply.
         self.warm = self._build(warm_options(options)) if resolvable else None
+        # A warm re-solve tries Newton's method first (Ipopt where it returns nothing); not with
+        # jit (its functions are not compiled) or without the staged derivatives.
+        if resolvable and not solver_cfg["jit"] and self.nlp.derivatives() is not None:
+            self.newton = NewtonResolve(self.nlp, solver_cfg["tol"])
 
     def _build(self, options):
         label = {"ipopt": "Ipopt"}.get(self.solver_name, self.solver_name)
@@ -184,13 +192,21 @@ class NLPStructure:
             raise ConfigError("this bound change adds or removes constraints: it needs a new DirectSolver")
         return NLPData(p=data.p, x0=nlp.guess, **nlp.bounds())
 
-    def run(self, data: NLPData, start: dict | None = None, warm: bool = False) -> tuple[NLPSolution, float]:
-        """One solver call on ``data`` from ``start`` (cold from ``data.x0`` without one); returns
-        the solution and the solver's wall time (s)."""
+    def run(self, data: NLPData, start: dict | None = None, warm: bool = False,
+            newton: bool = True) -> tuple[NLPSolution, float]:
+        """One solve on ``data`` from ``start`` (cold from ``data.x0`` without one); returns the
+        solution and the solver's wall time (s). A warm one tries :attr:`newton` first (unless
+        ``newton`` is False); where that returns nothing, Ipopt solves from the same start, its
+        stats saying what the Newton re-solve did (``newton_tried``) and its time included."""
         import time
 
         solver = self.warm if warm and self.warm is not None else self.cold
         t = time.perf_counter()
+        tried = None
+        if warm and newton and self.newton is not None and start is not None and "lam_g0" in start:
+            solution, tried = self.newton.solve(data, start)
+            if solution is not None:
+                return solution, time.perf_counter() - t
         try:
             out = solver(**data.arguments(start))
         except RuntimeError as exc:
@@ -200,6 +216,151 @@ class NLPStructure:
         elapsed = time.perf_counter() - t
         if self.monitor is not None:
             self.monitor.finish()
+        stats = solver.stats()
+        if tried is not None:
+            stats["newton_tried"] = tried["newton"]
         solution = NLPSolution(self.nlp, np.asarray(out["x"]).ravel(), np.asarray(out["lam_x"]).ravel(),
-                               np.asarray(out["lam_g"]).ravel(), float(out["f"]), solver.stats())
+                               np.asarray(out["lam_g"]).ravel(), float(out["f"]), stats)
         return solution, elapsed
+
+
+# The Newton re-solve's regularisation: λ⁺ = λ + ρ (A dx - r) solves the KKT system with -I/ρ in
+# its multiplier block, ρ this times |H| / |A|² (row sums, rows scaled to unit length). So large
+# that one solve per step is exact to well below the solver's tolerance (measured, planar N = 60:
+# 1e4 needed 4 steps, the same residuals to 1e-13 in 3 from 1e6 with two solves a step, from 1e8
+# with one); the KKT residual is evaluated exactly every step, so the regularisation can slow
+# the convergence, never move the point it converges to.
+NEWTON_PENALTY = 1e8
+NEWTON_MAX_STEPS = 6
+
+
+class NewtonResolve:
+    """A warm re-solve without Ipopt: Newton's method on the KKT conditions of the NLP with the
+    active set of the start (an SQP step whose QP keeps that active set is this step).
+
+    From a primal-dual point (the last solution), the active set is the certificates' one
+    (:func:`kickocp.implied_bounds.active_set`: equalities, strongly active rows and bounds, the
+    implied bounds set aside); its rows are imposed as equalities at their bound, its bounds fix
+    their variables, every other multiplier is zero. Each step solves the Newton system with the
+    exact Lagrangian Hessian, ``H dx + Aᵀ λ⁺ = -∇f``, ``A dx = b - g(x)``, through the augmented
+    Hessian ``H + ρ AᵀA`` (positive definite at a strict local minimum for ρ large: one sparse
+    LDLᵀ without pivoting, CasADi's ``ldl``, whose ordering is computed once). It returns a
+    solution only where, at the returned point, every constraint row and bound holds to ``tol``,
+    the gradient of the Lagrangian vanishes to ``tol`` on the free variables, and every active
+    inequality's multiplier has its sign: a KKT point of the NLP to ``tol`` with exact
+    complementarity. Otherwise (the active set changed, no convergence in
+    :data:`NEWTON_MAX_STEPS`, the error not halving) it returns None and the caller re-solves by
+    Ipopt. The returned point is then checked and certified like any other (kickocp.verify).
+    """
+
+    def __init__(self, nlp: NLP, tol: float):
+        import casadi as ca
+
+        derivatives = nlp.derivatives()
+        if derivatives is None:
+            raise ValueError("the Newton re-solve needs the NLP's interval-by-interval derivatives")
+        self.nlp, self.tol = nlp, tol
+        n, ng, npar = nlp.guess.size, len(nlp.bounds()["lbg"]), nlp.parameter_values.size
+        x, p, lam = ca.MX.sym("x", n), ca.MX.sym("p", npar), ca.MX.sym("lam_g", ng)
+        g, J = derivatives.jac_g(x, p)
+        f, gf = derivatives.grad_f(x, p)
+        self._jac_triplets = tuple(np.asarray(v, int) for v in J.sparsity().get_triplet())
+        self._jac_shape = ca.DM(J.sparsity(), 0.0)  # what active_set reads J's size from (its values: the triplets)
+        # the Jacobian as its nonzeros (a dense vector crosses into numpy without a Python list)
+        self._kkt = ca.Function("newton_kkt", [x, p, lam], [g, J.nz[:], f, gf + ca.mtimes(J.T, lam)],
+                                ["x", "p", "lam_g"], ["g", "jac_g_nz", "f", "grad_lagrangian"])
+        jnz, gv, grad = ca.MX.sym("jac_g_nz", J.nnz()), ca.MX.sym("g", ng), ca.MX.sym("grad", n)
+        Jv = ca.MX(J.sparsity(), jnz)
+        free, active, target = ca.MX.sym("free", n), ca.MX.sym("active", ng), ca.MX.sym("target", ng)
+        H = derivatives.hess_lag(x, p, 1.0, lam)
+        H = H + ca.triu(H, False).T
+        Hm = ca.mtimes(ca.mtimes(ca.diag(free), H), ca.diag(free))
+        Jm = ca.mtimes(ca.mtimes(ca.diag(active), Jv), ca.diag(free))
+        length = ca.sqrt(ca.sum2(Jm * Jm))
+        scale = ca.if_else(length > 0, 1 / ca.fmax(length, 1e-300), 0)
+        A = ca.mtimes(ca.diag(scale), Jm)
+        h_scale = ca.fmax(ca.mmax(ca.sum2(ca.fabs(Hm))), 1e-300)
+        a_scale = ca.fmax(ca.mmax(ca.sum2(ca.fabs(A))) * ca.mmax(ca.sum1(ca.fabs(A))), 1e-300)
+        rho = NEWTON_PENALTY * h_scale / a_scale
+        M = Hm + rho * ca.mtimes(A.T, A) + ca.diag(1 - free)
+        r = scale * active * (target - gv)  # the active rows' residuals, scaled
+        self._ldl = ca.Linsol("newton_augmented_hessian", "ldl", M.sparsity())
+        dx = self._ldl.solve(M, -free * grad + rho * ca.mtimes(A.T, r))
+        # λ⁺ = λ + ρ (A dx - r), unscaled; rows with no free entry keep their λ
+        lam_next = active * (lam + scale * rho * (ca.mtimes(A, dx) - r))
+        self._step = ca.Function("newton_step", [x, p, lam, jnz, gv, grad, free, active, target],
+                                 [x + free * dx, lam_next])
+
+    def _implied(self, jv: np.ndarray, rows: np.ndarray, fixed: np.ndarray) -> np.ndarray:
+        """Bound-fixed variables the active equality rows fix anyway: where two active rows fix
+        one and the same free variable alone once the fixed ones are eliminated (the planar
+        kick's terminal knee angle: its own row, and the continuity row from the Radau end point
+        at its bound), the fixed variables of those rows. Their bounds are set aside (the rows
+        keep them there): otherwise the rows are dependent, their multipliers not unique, and
+        the bound's multiplier may come out with the wrong sign at a KKT point."""
+        r, c = self._jac_triplets
+        significant = (np.abs(jv) > 1e-14 * max(1.0, float(np.max(np.abs(jv), initial=0.0)))) & rows[r]
+        on_free = significant & ~fixed[c]
+        count = np.bincount(r[on_free], minlength=rows.size)
+        single = on_free & (count[r] == 1)
+        per_column = np.bincount(c[single], minlength=fixed.size)
+        dependent = np.zeros(rows.size, bool)
+        dependent[r[single & (per_column[c] > 1)]] = True
+        implied = np.zeros(fixed.size, bool)
+        implied[c[significant & fixed[c] & dependent[r]]] = True
+        return implied
+
+    def solve(self, data: NLPData, start: dict, active_tol: float = 1e-6):
+        """(solution or None, its stats): from ``start`` (``x0``, ``lam_x0``, ``lam_g0``) on ``data``."""
+        from .implied_bounds import active_set
+
+        b = data.bounds()
+        lbx, ubx, lbg, ubg = (np.asarray(b[k], float) for k in ("lbx", "ubx", "lbg", "ubg"))
+        x = np.array(start["x0"], float)
+        lam = np.array(start["lam_g0"], float)
+        g, jv, f, grad = (np.asarray(v).ravel() for v in self._kkt(x, data.p, lam))
+        rows, _, fixed, _ = active_set(self._jac_shape, g, x, lam, start["lam_x0"], b, active_tol, (*self._jac_triplets, jv))
+        fixed = fixed & ~self._implied(jv, rows, fixed)
+        equal = lbg == ubg
+        lower = rows & ~equal & (np.abs(g - np.where(np.isfinite(lbg), lbg, np.inf)) <=
+                                 np.abs(np.where(np.isfinite(ubg), ubg, np.inf) - g))
+        upper = rows & ~equal & ~lower
+        target = np.where(equal | lower, np.where(np.isfinite(lbg), lbg, 0.0), np.where(np.isfinite(ubg), ubg, 0.0))
+        fixed_lower = fixed & (np.abs(x - np.where(np.isfinite(lbx), lbx, np.inf)) <=
+                               np.abs(np.where(np.isfinite(ubx), ubx, np.inf) - x))
+        free_f, active_f = (~fixed).astype(float), rows.astype(float)
+        lam = lam * active_f
+
+        def wrong_sign(lam, grad):
+            """The largest multiplier of an active inequality or bound against its sign
+            (Lagrangian f + λᵀg + λₓᵀx: λ ≤ 0 at a lower bound, ≥ 0 at an upper one)."""
+            lam_x = -grad
+            return max(float(np.max(lam[lower], initial=0.0)), float(np.max(-lam[upper], initial=0.0)),
+                       float(np.max(lam_x[fixed_lower], initial=0.0)), float(np.max(-lam_x[fixed & ~fixed_lower], initial=0.0)))
+
+        last, report = np.inf, {"active_rows": int(rows.sum()), "active_bounds": int(fixed.sum())}
+        for steps in range(NEWTON_MAX_STEPS + 1):
+            if steps:
+                g, jv, f, grad = (np.asarray(v).ravel() for v in self._kkt(x, data.p, lam))
+            with np.errstate(invalid="ignore"):
+                primal = max(float(np.max(np.fmax(lbg - g, g - ubg), initial=0.0)),
+                             float(np.max(np.fmax(lbx - x, x - ubx), initial=0.0)))
+            error = max(primal, float(np.max(np.abs(grad[~fixed]), initial=0.0)))
+            wrong = wrong_sign(lam, grad)
+            report.update(steps=steps, kkt_error=error, wrong_sign=wrong)
+            # Not converging, or a multiplier across zero by more than the iterate's error (the
+            # active set changed): Ipopt decides
+            if not np.isfinite(error) or error > 0.5 * last or wrong > max(100 * error, self.tol):
+                return None, {"newton": {"converged": False, **report}}
+            if error <= self.tol:
+                break
+            last = error
+            if steps == NEWTON_MAX_STEPS:
+                return None, {"newton": {"converged": False, **report}}
+            x_next, lam_next = self._step(x, data.p, lam, jv, g, grad, free_f, active_f, target)
+            x, lam = np.asarray(x_next).ravel(), np.asarray(lam_next).ravel()
+        stats = {"newton": {"converged": True, **report}, "iter_count": steps, "success": True}
+        # within the bounds as given (as Ipopt's honor_original_bounds): a variable an equality
+        # row keeps at its bound may sit a rounding error outside it
+        x = np.clip(x, lbx, ubx)
+        return NLPSolution(self.nlp, x, np.where(fixed, -grad, 0.0), lam, float(f[0]), stats), stats
