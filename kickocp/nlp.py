@@ -322,3 +322,50 @@ class NLPSolution:
 
     def multiplier(self, name) -> np.ndarray:
         return self.nlp.constraints[name].take(self.lam_g)
+
+
+class Buffered:
+    """A CasADi Function evaluated on preallocated numpy arrays: its inputs' and outputs' nonzeros.
+
+    ``Function.__call__`` converts every argument to a DM and every result back (measured: 78 µs
+    for a 3-vector, against 0.2 µs evaluated on bound buffers); the controller calls a few
+    functions each period, so the conversions were a third of its time. ``inputs[i]`` and
+    ``outputs[i]`` are the nonzeros of argument and result ``i`` in CasADi's (column-major)
+    order; they may be written in place, and an output array may be bound as another Buffered's
+    input (:meth:`bind_input`) so that no copy is made between two functions.
+    """
+
+    def __init__(self, function: ca.Function):
+        self.function = function
+        self._buffer, self._evaluate = function.buffer()
+        self.inputs = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
+        self.outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        self._bind()
+
+    def _bind(self):
+        for i, a in enumerate(self.inputs):
+            self._buffer.set_arg(i, memoryview(a))
+        for i, a in enumerate(self.outputs):
+            self._buffer.set_res(i, memoryview(a))
+
+    def bind_input(self, i: int, array: np.ndarray):
+        """Argument ``i`` read from ``array`` (contiguous float64, the argument's nonzeros) from now on."""
+        if array.dtype != np.float64 or not array.flags.c_contiguous or array.size != self.function.nnz_in(i):
+            raise ValueError(f"argument {i} of {self.function.name()} needs {self.function.nnz_in(i)} contiguous floats")
+        self.inputs[i] = array
+        self._buffer.set_arg(i, memoryview(array))
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        """Evaluate with the arguments given (None: keep what the input array holds); the outputs
+        are overwritten by the next call."""
+        for array, value in zip(self.inputs, args):
+            if value is not None:
+                array[...] = np.ravel(value, order="F")
+        # bound anew each call (a few µs): through CasADi's HPIPM interface a second evaluation on
+        # the same bindings returned the first one's solution (measured), the pointers moved
+        self._bind()
+        self._evaluate()
+        return self.outputs
+
+    def stats(self) -> dict:
+        return self._buffer.stats()

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .nlp import NLP, NLPData, NLPSolution
+from .nlp import NLP, Buffered, NLPData, NLPSolution
 from .problem import OptimalControlProblem
 from .schema import ConfigError
 from .transcriptions import Transcription, make_transcription
@@ -266,30 +266,40 @@ class NewtonResolve:
         f, gf = derivatives.grad_f(x, p)
         self._jac_triplets = tuple(np.asarray(v, int) for v in J.sparsity().get_triplet())
         self._jac_shape = ca.DM(J.sparsity(), 0.0)  # what active_set reads J's size from (its values: the triplets)
-        # the Jacobian as its nonzeros (a dense vector crosses into numpy without a Python list)
-        self._kkt = ca.Function("newton_kkt", [x, p, lam], [g, J.nz[:], f, gf + ca.mtimes(J.T, lam)],
-                                ["x", "p", "lam_g"], ["g", "jac_g_nz", "f", "grad_lagrangian"])
-        jnz, gv, grad = ca.MX.sym("jac_g_nz", J.nnz()), ca.MX.sym("g", ng), ca.MX.sym("grad", n)
-        Jv = ca.MX(J.sparsity(), jnz)
-        free, active, target = ca.MX.sym("free", n), ca.MX.sym("active", ng), ca.MX.sym("target", ng)
-        H = derivatives.hess_lag(x, p, 1.0, lam)
-        H = H + ca.triu(H, False).T
-        Hm = ca.mtimes(ca.mtimes(ca.diag(free), H), ca.diag(free))
-        Jm = ca.mtimes(ca.mtimes(ca.diag(active), Jv), ca.diag(free))
-        length = ca.sqrt(ca.sum2(Jm * Jm))
+        grad = gf + ca.mtimes(J.T, lam)
+        # Both functions evaluated on preallocated arrays (kickocp.nlp.Buffered): a CasADi call's
+        # conversions of its arguments and results took a fifth of the step (planar N = 60: the
+        # KKT values 1.29 -> 0.93 ms a call)
+        self._kkt = Buffered(ca.Function("newton_kkt", [x, p, lam], [g, J.nz[:], f, grad]))
+        jnz, gv, gradv = ca.MX.sym("jac_g_nz", J.nnz()), ca.MX.sym("g", ng), ca.MX.sym("grad", n)
+        free = ca.MX.sym("free", n)
+        active, target = ca.MX.sym("active", ng), ca.MX.sym("target", ng)
+        # M = H + ρ AᵀA on the free variables (+1 on the fixed ones' diagonal), built on the
+        # nonzeros: masks and the symmetric H by index maps, not diagonal matrix products
+        hsp = derivatives.hess_lag.sparsity_out(0)
+        hr, hc = (np.asarray(v, int) for v in hsp.get_triplet())
+        full = (hsp + hsp.T)
+        fr, fc = (np.asarray(v, int) for v in full.get_triplet())
+        position = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(hr, hc))}
+        mirror = [position[(min(i, j), max(i, j))] for i, j in zip(fr, fc)]
+        hnz = derivatives.hess_lag(x, p, 1.0, lam).nz[:]
+        Hm = ca.MX(full, hnz[mirror] * free[fr.tolist()] * free[fc.tolist()])
+        jr, jc = self._jac_triplets
+        scaled = jnz * active[jr.tolist()] * free[jc.tolist()]
+        length = ca.sqrt(ca.sum2(ca.MX(J.sparsity(), scaled * scaled)))
         scale = ca.if_else(length > 0, 1 / ca.fmax(length, 1e-300), 0)
-        A = ca.mtimes(ca.diag(scale), Jm)
+        A = ca.MX(J.sparsity(), scaled * scale[jr.tolist()])
         h_scale = ca.fmax(ca.mmax(ca.sum2(ca.fabs(Hm))), 1e-300)
         a_scale = ca.fmax(ca.mmax(ca.sum2(ca.fabs(A))) * ca.mmax(ca.sum1(ca.fabs(A))), 1e-300)
         rho = NEWTON_PENALTY * h_scale / a_scale
         M = Hm + rho * ca.mtimes(A.T, A) + ca.diag(1 - free)
         r = scale * active * (target - gv)  # the active rows' residuals, scaled
         self._ldl = ca.Linsol("newton_augmented_hessian", "ldl", M.sparsity())
-        dx = self._ldl.solve(M, -free * grad + rho * ca.mtimes(A.T, r))
+        dx = self._ldl.solve(M, -free * gradv + rho * ca.mtimes(A.T, r))
         # λ⁺ = λ + ρ (A dx - r), unscaled; rows with no free entry keep their λ
         lam_next = active * (lam + scale * rho * (ca.mtimes(A, dx) - r))
-        self._step = ca.Function("newton_step", [x, p, lam, jnz, gv, grad, free, active, target],
-                                 [x + free * dx, lam_next])
+        self._step = Buffered(ca.Function("newton_step", [x, p, lam, jnz, gv, gradv, free, active, target],
+                                          [x + free * dx, lam_next]))
 
     def _implied(self, jv: np.ndarray, rows: np.ndarray, fixed: np.ndarray) -> np.ndarray:
         """Bound-fixed variables the active equality rows fix anyway: where two active rows fix
@@ -318,7 +328,7 @@ class NewtonResolve:
         lbx, ubx, lbg, ubg = (np.asarray(b[k], float) for k in ("lbx", "ubx", "lbg", "ubg"))
         x = np.array(start["x0"], float)
         lam = np.array(start["lam_g0"], float)
-        g, jv, f, grad = (np.asarray(v).ravel() for v in self._kkt(x, data.p, lam))
+        g, jv, f, grad = self._kkt(x, data.p, lam)
         rows, _, fixed, _ = active_set(self._jac_shape, g, x, lam, start["lam_x0"], b, active_tol, (*self._jac_triplets, jv))
         fixed = fixed & ~self._implied(jv, rows, fixed)
         equal = lbg == ubg
@@ -328,25 +338,23 @@ class NewtonResolve:
         target = np.where(equal | lower, np.where(np.isfinite(lbg), lbg, 0.0), np.where(np.isfinite(ubg), ubg, 0.0))
         fixed_lower = fixed & (np.abs(x - np.where(np.isfinite(lbx), lbx, np.inf)) <=
                                np.abs(np.where(np.isfinite(ubx), ubx, np.inf) - x))
+        fixed_upper = fixed & ~fixed_lower
         free_f, active_f = (~fixed).astype(float), rows.astype(float)
+        # (the start's row multipliers outside the active set: zero, as the step's λ⁺ are)
         lam = lam * active_f
-
-        def wrong_sign(lam, grad):
-            """The largest multiplier of an active inequality or bound against its sign
-            (Lagrangian f + λᵀg + λₓᵀx: λ ≤ 0 at a lower bound, ≥ 0 at an upper one)."""
-            lam_x = -grad
-            return max(float(np.max(lam[lower], initial=0.0)), float(np.max(-lam[upper], initial=0.0)),
-                       float(np.max(lam_x[fixed_lower], initial=0.0)), float(np.max(-lam_x[fixed & ~fixed_lower], initial=0.0)))
-
+        if np.any(lam != np.asarray(start["lam_g0"], float)):
+            g, jv, f, grad = self._kkt(x, data.p, lam)  # ∇L with those multipliers
         last, report = np.inf, {"active_rows": int(rows.sum()), "active_bounds": int(fixed.sum())}
         for steps in range(NEWTON_MAX_STEPS + 1):
             if steps:
-                g, jv, f, grad = (np.asarray(v).ravel() for v in self._kkt(x, data.p, lam))
+                g, jv, f, grad = self._kkt(x, data.p, lam)
             with np.errstate(invalid="ignore"):
                 primal = max(float(np.max(np.fmax(lbg - g, g - ubg), initial=0.0)),
                              float(np.max(np.fmax(lbx - x, x - ubx), initial=0.0)))
             error = max(primal, float(np.max(np.abs(grad[~fixed]), initial=0.0)))
-            wrong = wrong_sign(lam, grad)
+            # Lagrangian f + λᵀg + λₓᵀx, λₓ = -∇L on the fixed variables: λ ≤ 0 at a lower bound, ≥ 0 at an upper one
+            wrong = max(float(np.max(lam[lower], initial=0.0)), float(np.max(-lam[upper], initial=0.0)),
+                        float(np.max(-grad[fixed_lower], initial=0.0)), float(np.max(grad[fixed_upper], initial=0.0)))
             report.update(steps=steps, kkt_error=error, wrong_sign=wrong)
             # Not converging, or a multiplier across zero by more than the iterate's error (the
             # active set changed): Ipopt decides
@@ -357,8 +365,8 @@ class NewtonResolve:
             last = error
             if steps == NEWTON_MAX_STEPS:
                 return None, {"newton": {"converged": False, **report}}
-            x_next, lam_next = self._step(x, data.p, lam, jv, g, grad, free_f, active_f, target)
-            x, lam = np.asarray(x_next).ravel(), np.asarray(lam_next).ravel()
+            x, lam = (v.copy() for v in self._step(x, data.p, lam, jv, g, grad, free_f, active_f, target))
+        grad = grad.copy()
         stats = {"newton": {"converged": True, **report}, "iter_count": steps, "success": True}
         # within the bounds as given (as Ipopt's honor_original_bounds): a variable an equality
         # row keeps at its bound may sit a rounding error outside it

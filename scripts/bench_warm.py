@@ -4,13 +4,16 @@
     python scripts/bench_warm.py --N 120 --repeat 20
 
 Each re-solve changes the effort weight a by 10 % (as scripts/bench.py's warm row) and runs the
-stages one by one: ``update`` (the data: parameters), the solver call (Ipopt, warm), ``report``
+stages one by one: ``update`` (the data: parameters), the solver call (the Newton re-solve,
+kickocp.nlp_structure.NewtonResolve; beside it Ipopt's warm call from the same start and data,
+its peer, timed but not used), ``report``
 (the Result, with the CVODES integration of the returned motion and the defect check) and
 ``certify`` (the second-order certificate and the verification of the returned trajectory, the
 between-node check reading that same integration); the NLP evaluations inside the solver call (Ipopt's
 own CPU record), the certificate and the between-node check are timed again on their own. CPU
 times (time.process_time: less sensitive to other processes than wall time), medians, in ms;
-the cold in-process solve of the same problem is the peer the ratio is against.
+the cold in-process solve of the same problem (the first 5 changes, each right after its warm
+re-solve) is the peer the ratio is against.
 """
 
 from __future__ import annotations
@@ -41,23 +44,27 @@ def breakdown(N: int, repeat: int) -> dict:
     solver.solve()
     a = cfg["cost"]["a"]
     rows: dict[str, list[float]] = {}
+    colds, steps = [], []
     for k in range(1, repeat + 1):
-        t0 = time.process_time()
-        _, dt = _cpu(lambda: solver.update(cost={"a": a * 1.1**k}))
-        rows.setdefault("update (parameters)", []).append(dt)
+        _, dt_update = _cpu(lambda: solver.update(cost={"a": a * 1.1**k}))
+        rows.setdefault("update (parameters)", []).append(dt_update)
         start = {"x0": solver.solution.x, "lam_x0": solver.solution.lam_x, "lam_g0": solver.solution.lam_g}
-        (solution, wall), dt = _cpu(lambda: solver.structure.run(solver.data, start, warm=True))
-        rows.setdefault("solver call (Ipopt)", []).append(dt)
-        # Ipopt's own record of the NLP function and derivative evaluations inside that call
-        evaluations = sum(v for name, v in solution.stats.items() if name.startswith("t_proc_nlp_"))
-        rows.setdefault("  of it: NLP evaluations (Ipopt stats)", []).append(evaluations)
+        # the same start and data solved by Ipopt alone: the peer of the Newton re-solve
+        (ipopt, _), dt = _cpu(lambda: solver.structure.run(solver.data, start, warm=True, newton=False))
+        rows.setdefault("  peer: Ipopt's warm call from the same start", []).append(dt)
+        (solution, wall), dt_solver = _cpu(lambda: solver.structure.run(solver.data, start, warm=True))
+        assert "newton" in solution.stats, solution.stats.get("newton_tried")
+        steps.append(solution.stats["newton"]["steps"])
+        rows.setdefault("solver call (Newton re-solve)", []).append(dt_solver)
         solver.solution = solution  # the next re-solve starts here
-        result, dt = _cpu(lambda: solver.report(solution, 0.0, wall))
-        rows.setdefault("report (Result, CVODES defects)", []).append(dt)
-        result, dt = _cpu(lambda: solver.certify(result, solution))
-        rows.setdefault("certify", []).append(dt)
-        rows.setdefault("whole re-solve", []).append(time.process_time() - t0)
+        result, dt_report = _cpu(lambda: solver.report(solution, 0.0, wall))
+        rows.setdefault("report (Result, CVODES defects)", []).append(dt_report)
+        result, dt_certify = _cpu(lambda: solver.certify(result, solution))
+        rows.setdefault("certify", []).append(dt_certify)
+        rows.setdefault("whole re-solve", []).append(dt_update + dt_solver + dt_report + dt_certify)
+        rows.setdefault("  the same with Ipopt's call", []).append(dt_update + dt + dt_report + dt_certify)
         assert result.solved, result.summary["message"]
+        assert abs(result.cost - ipopt.objective) <= 1e-8 * abs(ipopt.objective)
         certifier, d = solver._certifier, solver.data
         _, dt = _cpu(lambda: certifier.certificate(solution, d.p, d.bounds(), solver.config["verify"]))
         rows.setdefault("  of it: second-order certificate", []).append(dt)
@@ -68,12 +75,12 @@ def breakdown(N: int, repeat: int) -> dict:
         verifier._motion_of = None  # integrated again, as a new trajectory is: the CVODES run alone
         _, dt = _cpu(lambda: verifier.motion(traj))
         rows.setdefault("  of report: CVODES motion (defects, between nodes)", []).append(dt)
-    colds = []
-    for k in range(1, min(repeat, 5) + 1):
-        _, dt = _cpu(lambda: kickocp.solve(with_values(cfg, {"cost": {"a": a * 1.1**k}})))
-        colds.append(dt)
+        if k <= 5:  # the peer, interleaved with the re-solves (the machine's load drifts)
+            _, dt = _cpu(lambda: kickocp.solve(with_values(cfg, {"cost": {"a": a * 1.1**k}})))
+            colds.append(dt)
     out = {name: float(np.median(v)) for name, v in rows.items()}
     out["cold in-process solve (kickocp.solve)"] = float(np.median(colds))
+    out["newton_steps"] = steps
     return out
 
 
@@ -83,15 +90,20 @@ def main(argv=None) -> int:
     parser.add_argument("--repeat", type=int, default=10)
     args = parser.parse_args(argv)
     rows = breakdown(args.N, args.repeat)
-    print(f"warm re-solve, planar kick, collocation N = {args.N}: CPU time, median of {args.repeat} (ms)")
+    steps = rows.pop("newton_steps")
+    print(f"warm re-solve, planar kick, collocation N = {args.N}: CPU time, median of {args.repeat} (ms); "
+          f"Newton steps {', '.join(map(str, steps))}")
     for name, value in rows.items():
         print(f"  {name:52s} {1e3 * value:8.2f}")
-    cold = rows["cold in-process solve (kickocp.solve)"]
-    print(f"  cold / warm: {cold / rows['whole re-solve']:.1f}x")
-    # Ipopt's warm call alone (its 3 iterations, and a fixed cost of its own per call: the
-    # algorithm and MUMPS set up afresh by every CasADi call) bounds what any certify or report
-    # stage could reach: the ratio if everything after the solver call took no time.
-    print(f"  ceiling, cold / the solver call alone: {cold / rows['solver call (Ipopt)']:.1f}x")
+    cold, whole = rows["cold in-process solve (kickocp.solve)"], rows["whole re-solve"]
+    print(f"  cold / warm: {cold / whole:.1f}x (with Ipopt's call instead: {cold / rows['  the same with Ipopt' + chr(39) + 's call']:.1f}x)")
+    # Bounds on what any further work could reach, from the same run: the ratio if everything
+    # but the solver call took no time, and if everything but the solver call, the certificate
+    # and the CVODES integration (the checks every returned result gets) took none.
+    print(f"  ceiling, cold / the solver call alone: {cold / rows['solver call (Newton re-solve)']:.1f}x")
+    checks = (rows["solver call (Newton re-solve)"] + rows["  of it: second-order certificate"]
+              + rows["  of report: CVODES motion (defects, between nodes)"])
+    print(f"  ceiling, cold / (solver call + certificate + CVODES): {cold / checks:.1f}x")
     return 0
 
 
