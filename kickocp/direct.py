@@ -178,13 +178,13 @@ class DirectSolver:
         """(start, warm solver?): the primal-dual point a solve starts from."""
         if cold_start is not None:
             return {"x0": cold_start}, False
-        if start is not None and self.structure.warm is not None:
+        if start is not None and self.structure.resolvable:
             start = {"x0": np.asarray(start["x"], float), "lam_x0": np.asarray(start["lam_x"], float),
                      "lam_g0": np.asarray(start["lam_g"], float)}
             if start["x0"].shape != self.data.x0.shape:
                 raise ConfigError(f"the warm start has {start['x0'].size} variables, this NLP {self.data.x0.size}")
             return start, True
-        if warm and self._last is not None and self.structure.warm is not None:
+        if warm and self._last is not None and self.structure.resolvable:
             return {"x0": self._last.x, "lam_x0": self._last.lam_x, "lam_g0": self._last.lam_g}, True
         return None, False
 

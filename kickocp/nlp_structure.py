@@ -121,10 +121,11 @@ def _layout(nlp: NLP):
 class NLPStructure:
     """The transcribed NLP of one problem and the solvers built on it (built once).
 
-    ``cold`` solves from a guess; ``warm`` (Ipopt with :data:`WARM_START_OPTIONS`, a second
-    instance since Ipopt's options are fixed when it is built; None unless ``resolvable``)
-    re-solves from a primal-dual point. fatrop has no warm-start mode: its re-solver is the cold
-    one, started from the last solution.
+    ``cold`` solves from a guess; a re-solve from a primal-dual point (``resolvable`` only) is
+    first :attr:`newton` (:class:`NewtonResolve`, Ipopt's NLPs with the staged derivatives), then,
+    where that returns nothing, ``warm`` (Ipopt with :data:`WARM_START_OPTIONS`, a second
+    instance since Ipopt's options are fixed when it is built; built on first use). fatrop has
+    no warm-start mode: its re-solver is the cold one, started from the last solution.
     """
 
     def __init__(self, problem: OptimalControlProblem, method: dict, solver_cfg: dict, progress: bool = False,
@@ -136,12 +137,14 @@ class NLPStructure:
         self.solver_name = solver_cfg["name"]
         self.monitor = None
         self.newton: NewtonResolve | None = None  # the warm re-solve's first try (Ipopt only)
+        self.resolvable = resolvable
+        self._warm, self._warm_options = None, None
         if self.solver_name == "fatrop":
             options = fatrop_options(solver_cfg, self.nlp.equality)
             if near_start:  # as for Ipopt below; fatrop takes the same mu_init
                 options["fatrop"] = {**NEAR_START_OPTIONS, **options["fatrop"]}
             self.cold = self._build(options)
-            self.warm = self.cold if resolvable else None
+            self._warm = self.cold if resolvable else None
             return
         options = ipopt_options(solver_cfg)
         if near_start:  # the start solved this problem on a coarser mesh; the user's options win
@@ -156,7 +159,8 @@ class NLPStructure:
         self.cold = self._build(options)
         # The re-solver shares the NLP's interval-by-interval derivatives (kickocp.derivatives),
         # so it is cheap to build, except with jit (compiled again) or where those do not apply.
-        self.warm = self._build(warm_options(options)) if resolvable else None
+        # Built on first use (:attr:`warm`): a warm re-solve tries Newton first.
+        self._warm_options = warm_options(options) if resolvable else None
         # A warm re-solve tries Newton's method first (Ipopt where it returns nothing); not with
         # jit (its functions are not compiled) or without the staged derivatives.
         if resolvable and not solver_cfg["jit"] and self.nlp.derivatives() is not None:
@@ -169,6 +173,15 @@ class NLPStructure:
         except RuntimeError as exc:
             # Ipopt checks its options here; fatrop's structure detection runs here too.
             raise ConfigError(f"{label} rejected the problem or its options: {last_line(exc)}") from None
+
+    @property
+    def warm(self):
+        """The warm Ipopt (None unless ``resolvable``), built on first use: a warm re-solve
+        tries :attr:`newton` first, so a study whose re-solves all converge by Newton never
+        builds it (planar N = 60: 20 ms less in each worker's build)."""
+        if self._warm is None and self._warm_options is not None:
+            self._warm = self._build(self._warm_options)
+        return self._warm
 
     def data(self) -> NLPData:
         """The data the structure was built with (parameters, bounds, guess)."""
@@ -200,13 +213,13 @@ class NLPStructure:
         stats saying what the Newton re-solve did (``newton_tried``) and its time included."""
         import time
 
-        solver = self.warm if warm and self.warm is not None else self.cold
         t = time.perf_counter()
         tried = None
         if warm and newton and self.newton is not None and start is not None and "lam_g0" in start:
             solution, tried = self.newton.solve(data, start)
             if solution is not None:
                 return solution, time.perf_counter() - t
+        solver = self.warm if warm and self.warm is not None else self.cold
         try:
             out = solver(**data.arguments(start))
         except RuntimeError as exc:
@@ -342,8 +355,10 @@ class NewtonResolve:
         free_f, active_f = (~fixed).astype(float), rows.astype(float)
         # (the start's row multipliers outside the active set: zero, as the step's λ⁺ are)
         lam = lam * active_f
-        if np.any(lam != np.asarray(start["lam_g0"], float)):
-            g, jv, f, grad = self._kkt(x, data.p, lam)  # ∇L with those multipliers
+        dropped = np.asarray(start["lam_g0"], float) - lam
+        if np.any(dropped):  # ∇L with those multipliers: ∇f + Jᵀλ less the dropped rows' share
+            r, c = self._jac_triplets
+            grad = grad - np.bincount(c, jv * dropped[r], minlength=grad.size)
         last, report = np.inf, {"active_rows": int(rows.sum()), "active_bounds": int(fixed.sum())}
         for steps in range(NEWTON_MAX_STEPS + 1):
             if steps:
