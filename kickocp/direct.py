@@ -396,16 +396,24 @@ def _defect_of(problem, transcription, traj, defect, success: bool) -> float:
 
 
 def _outputs(problem: OptimalControlProblem, states: np.ndarray, maps: dict | None = None) -> dict:
-    """The problem's outputs at every node; ``maps`` keeps each output's map over the nodes (a
-    DirectSolver's: built once, not on every re-solve)."""
+    """The problem's outputs at every node; ``maps`` keeps one function of them all, mapped over
+    the nodes and evaluated on preallocated arrays (kickocp.nlp.Buffered: a DirectSolver's, built
+    once, not on every re-solve; one call instead of one per output, without DM conversions)."""
+    import casadi as ca
+
+    from .nlp import Buffered
+
+    if not problem.outputs:
+        return {}
     maps = {} if maps is None else maps
-    values = {}
-    for name, fn in problem.outputs.items():
-        mapped = maps.get((name, len(states)))
-        if mapped is None:
-            mapped = maps[(name, len(states))] = fn.map(len(states))
-        values[name] = np.asarray(mapped(states.T)).T
-    return values
+    K = len(states)
+    mapped = maps.get(("outputs", K))
+    if mapped is None:
+        X = ca.MX.sym("states", len(problem.state_names), K)
+        mapped = maps[("outputs", K)] = Buffered(ca.Function(
+            "outputs", [X], [ca.densify(fn.map(K)(X)) for fn in problem.outputs.values()]))
+    values = mapped(np.asarray(states, float).T)
+    return {name: v.reshape(-1, K, order="F").T.copy() for name, v in zip(problem.outputs, values)}
 
 
 def _result(cfg, problem, transcription, solution, traj, build_time, solve_time, defect=None, parameters=None,

@@ -32,6 +32,7 @@ import casadi as ca
 import numpy as np
 
 from .integrators import ReferenceIntegrator
+from .nlp import Buffered
 
 # Between-node sampling: the motion inside each interval from its start node under the returned
 # control polynomial, read at SAMPLES - 1 points inside it from the defect check's own CVODES
@@ -64,7 +65,8 @@ class Verifier:
 
     def __init__(self, problem, transcription, nlp, reference: ReferenceIntegrator | None = None):
         d = nlp.problem_dict(evaluated_only=True)
-        self._fg = ca.Function("objective_and_constraints", [d["x"], d["p"]], [d["f"], d["g"]], ["x", "p"], ["f", "g"])
+        # on preallocated arrays (kickocp.nlp.Buffered): no DM conversions on every re-solve
+        self._fg = Buffered(ca.Function("objective_and_constraints", [d["x"], d["p"]], [d["f"], d["g"]], ["x", "p"], ["f", "g"]))
         self.nlp, self.problem, self.N = nlp, problem, transcription.N
         self.reference = reference or ReferenceIntegrator(problem.dynamics, transcription.control_basis())
         self._motion_of = None  # (key, motion) of the last trajectory integrated: the two checks share it
@@ -77,7 +79,7 @@ class Verifier:
         last = self._fg_at
         if last is None or not (np.array_equal(last[0], x) and np.array_equal(last[1], p)):
             f, g = self._fg(x, p)
-            last = self._fg_at = (np.array(x, float), np.array(p, float), float(f), np.asarray(g).ravel())
+            last = self._fg_at = (np.array(x, float), np.array(p, float), float(f[0]), g.copy())
         return last[2], last[3]
 
     def motion(self, traj) -> tuple[np.ndarray, np.ndarray]:
