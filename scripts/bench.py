@@ -463,10 +463,10 @@ def markdown(rep: dict) -> str:
               f"Changing the effort weight a by 10 % (a = 1.1^k a0, k = 1..{len(rs['warm_iterations'])}, one change after "
               f"the other; collocation, N = {rep['rows'][1]['N']}). Warm: one `DirectSolver` re-solves each changed "
               f"problem (nothing rebuilt, primal and dual start from the last solution): {rs['warm_s']:.4f} s (median; "
-              f"{rs['warm_ipopt_s']:.4f} s of it in Ipopt"
+              f"{rs['warm_ipopt_s']:.4f} s of it in the solver stage: the Newton re-solve, Ipopt where that refuses"
               + (f", {rs['warm_certificate_s']:.4f} s in the second-order certificate; the rest the other checks of the "
                  "returned trajectory (CVODES defects, the path between nodes) and the Result" if "warm_certificate_s" in rs else "")
-              + f"), {', '.join(map(str, rs['warm_iterations']))} iterations. "
+              + f"), {', '.join(map(str, rs['warm_iterations']))} Newton steps (Ipopt iterations where Ipopt solved). "
               "Cold, the same changed problems:", "",
               "| cold solve | median | warm re-solve faster by |", "| --- | --- | --- |",
               f"| a whole `kickocp solve --set cost.a=...` process (the end-to-end row's measure, this config's "

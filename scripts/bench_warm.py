@@ -46,23 +46,24 @@ def breakdown(N: int, repeat: int) -> dict:
     rows: dict[str, list[float]] = {}
     colds, steps = [], []
     for k in range(1, repeat + 1):
+        t0 = time.process_time()
         _, dt_update = _cpu(lambda: solver.update(cost={"a": a * 1.1**k}))
         rows.setdefault("update (parameters)", []).append(dt_update)
         start = {"x0": solver.solution.x, "lam_x0": solver.solution.lam_x, "lam_g0": solver.solution.lam_g}
-        # the same start and data solved by Ipopt alone: the peer of the Newton re-solve
-        (ipopt, _), dt = _cpu(lambda: solver.structure.run(solver.data, start, warm=True, newton=False))
-        rows.setdefault("  peer: Ipopt's warm call from the same start", []).append(dt)
         (solution, wall), dt_solver = _cpu(lambda: solver.structure.run(solver.data, start, warm=True))
-        assert "newton" in solution.stats, solution.stats.get("newton_tried")
-        steps.append(solution.stats["newton"]["steps"])
+        # Newton's steps, or "Ipopt" where it refused (its time then in the solver call too)
+        steps.append(solution.stats["newton"]["steps"] if "newton" in solution.stats else "Ipopt")
         rows.setdefault("solver call (Newton re-solve)", []).append(dt_solver)
         solver.solution = solution  # the next re-solve starts here
         result, dt_report = _cpu(lambda: solver.report(solution, 0.0, wall))
         rows.setdefault("report (Result, CVODES defects)", []).append(dt_report)
         result, dt_certify = _cpu(lambda: solver.certify(result, solution))
         rows.setdefault("certify", []).append(dt_certify)
-        rows.setdefault("whole re-solve", []).append(dt_update + dt_solver + dt_report + dt_certify)
-        rows.setdefault("  the same with Ipopt's call", []).append(dt_update + dt + dt_report + dt_certify)
+        rows.setdefault("whole re-solve", []).append(time.process_time() - t0)
+        # the same start and data solved by Ipopt alone: the peer of the Newton re-solve
+        (ipopt, _), dt = _cpu(lambda: solver.structure.run(solver.data, start, warm=True, newton=False))
+        rows.setdefault("  peer: Ipopt's warm call from the same start", []).append(dt)
+        rows.setdefault("  the whole re-solve with Ipopt's call instead", []).append(dt_update + dt + dt_report + dt_certify)
         assert result.solved, result.summary["message"]
         assert abs(result.cost - ipopt.objective) <= 1e-8 * abs(ipopt.objective)
         certifier, d = solver._certifier, solver.data
@@ -96,7 +97,8 @@ def main(argv=None) -> int:
     for name, value in rows.items():
         print(f"  {name:52s} {1e3 * value:8.2f}")
     cold, whole = rows["cold in-process solve (kickocp.solve)"], rows["whole re-solve"]
-    print(f"  cold / warm: {cold / whole:.1f}x (with Ipopt's call instead: {cold / rows['  the same with Ipopt' + chr(39) + 's call']:.1f}x)")
+    with_ipopt = rows["  the whole re-solve with Ipopt's call instead"]
+    print(f"  cold / warm: {cold / whole:.1f}x (with Ipopt's call instead: {cold / with_ipopt:.1f}x)")
     # Bounds on what any further work could reach, from the same run: the ratio if everything
     # but the solver call took no time, and if everything but the solver call, the certificate
     # and the CVODES integration (the checks every returned result gets) took none.

@@ -90,6 +90,6 @@ def test_the_warm_breakdown_times_every_stage_of_a_resolve():
     finally:
         sys.path.remove(str(ROOT / "scripts"))
     rows = breakdown(8, 2)
-    stages = ["update (parameters)", "solver call (Ipopt)", "report (Result, CVODES defects)", "certify"]
-    assert all(rows[name] >= 0 for name in rows) and rows["solver call (Ipopt)"] > 0
+    stages = ["update (parameters)", "solver call (Newton re-solve)", "report (Result, CVODES defects)", "certify"]
+    assert all(rows[name] >= 0 for name in rows if name != "newton_steps") and rows["solver call (Newton re-solve)"] > 0
     assert sum(rows[name] for name in stages) <= rows["whole re-solve"] * (1 + 1e-9) + 1e-6
