@@ -362,7 +362,10 @@ class NewtonResolve:
         last, report = np.inf, {"active_rows": int(rows.sum()), "active_bounds": int(fixed.sum())}
         for steps in range(NEWTON_MAX_STEPS + 1):
             if steps:
-                g, jv, f, grad = self._kkt(x, data.p, lam)
+                try:
+                    g, jv, f, grad = self._kkt(x, data.p, lam)
+                except RuntimeError:  # a step so wild that the functions fail there: Ipopt decides
+                    return None, {"newton": {"converged": False, **report, "steps": steps, "kkt_error": float("nan")}}
             with np.errstate(invalid="ignore"):
                 primal = max(float(np.max(np.fmax(lbg - g, g - ubg), initial=0.0)),
                              float(np.max(np.fmax(lbx - x, x - ubx), initial=0.0)))

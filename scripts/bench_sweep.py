@@ -4,7 +4,8 @@ Runs ``kickocp sweep --config configs/planar_front_kick.toml --vary cost.a=0.5:2
 local Dask cluster of 1 worker and of 2 workers (each ``--repeat`` times, alternating, best
 taken), all in this one run, and prints the speed-up ratio: of the study alone (``study.json``'s
 ``elapsed_s``: first submit to last point, the cluster already up) and of the whole command
-(cluster start-up and interpreter included). Then Ipopt iterations per point: the study's
+(cluster start-up and interpreter included), and the study's own ceiling (its 1-worker run's
+per-worker build against the rest: Amdahl's bound on 2 workers). Then Ipopt iterations per point: the study's
 (continuation from a neighbour, roots cold) against a cold solve of every point from the default
 guess. Beside them, after each pair of studies, the machine's own 2-process ceiling (a pure-Python
 loop in two processes against one; the load average is printed with it): a ratio below about 2x
@@ -127,6 +128,12 @@ def main(argv=None):
         "retried_cold": sum(r["start"] == "retried cold" for r in rows1), "repeat": args.repeat,
         "ceiling_speedup": max(ceilings), "load_average": max(loads),
     }
+    # The study's own ceiling: each worker pays the solver's build once (the 1-worker study's
+    # build_time_s, its one worker's), a second worker halves only the rest (Amdahl; generous:
+    # the first certificate's set-up, the chains' lengths and Dask's round trips left out)
+    build = sum(r.get("build_time_s") or 0.0 for r in rows1)
+    t1 = report["study_s"][1]
+    report["build_s"], report["ceiling_build"] = build, t1 / (build + (t1 - build) / 2)
     print(f"{report['command']}: {report['solved']}/{report['points']} solved, {report['cores']} cores, best of {args.repeat}")
     print(f"  study time  1 worker {report['study_s'][1]:.3f} s   2 workers {report['study_s'][2]:.3f} s   "
           f"speed-up {report['speedup_study']:.2f}x")
@@ -134,6 +141,8 @@ def main(argv=None):
           f"speed-up {report['speedup_wall']:.2f}x (cluster start-up included)")
     print(f"  the machine's own ceiling in this run: {report['ceiling_speedup']:.2f}x (a pure-Python loop in 2 processes "
           f"against 1, best of {args.repeat}; load average up to {report['load_average']:.1f})")
+    print(f"  the study's own ceiling: {report['ceiling_build']:.2f}x (each worker builds its solver, "
+          f"{report['build_s']:.3f} s of the 1-worker study's {t1:.3f} s; a second worker halves only the rest)")
     print(f"  costs on 1 and 2 workers bit-identical: {identical}")
     print(f"  Ipopt iterations per point: continuation {report['iterations_per_point_continuation']:.2f} "
           f"({report['roots']} cold roots, warm points {report['iterations_per_warm_point']:.2f}, "
