@@ -5,7 +5,7 @@ local Dask cluster of 1 worker and of 2 workers (each ``--repeat`` times, altern
 taken), all in this one run, and prints the speed-up ratio: of the study alone (``study.json``'s
 ``elapsed_s``: first submit to last point, the cluster already up) and of the whole command
 (cluster start-up and interpreter included), and the study's own ceiling (its 1-worker run's
-per-worker build against the rest: Amdahl's bound on 2 workers). Then Ipopt iterations per point: the study's
+per-worker build against the rest: Amdahl's bound on 2 workers). Then iterations per point: the study's
 (continuation from a neighbour, roots cold) against a cold solve of every point from the default
 guess. Beside them, after each pair of studies, the machine's own 2-process ceiling (a pure-Python
 loop in two processes against one; the load average is printed with it): a ratio below about 2x
@@ -144,7 +144,8 @@ def main(argv=None):
     print(f"  the study's own ceiling: {report['ceiling_build']:.2f}x (each worker builds its solver, "
           f"{report['build_s']:.3f} s of the 1-worker study's {t1:.3f} s; a second worker halves only the rest)")
     print(f"  costs on 1 and 2 workers bit-identical: {identical}")
-    print(f"  Ipopt iterations per point: continuation {report['iterations_per_point_continuation']:.2f} "
+    print(f"  iterations per point (a warm point's: its Newton steps, or Ipopt's iterations where Ipopt solved it): "
+          f"continuation {report['iterations_per_point_continuation']:.2f} "
           f"({report['roots']} cold roots, warm points {report['iterations_per_warm_point']:.2f}, "
           f"{report['retried_cold']} retried cold); cold solves {report['iterations_per_point_cold']:.2f}")
     if args.json:
