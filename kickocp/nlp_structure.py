@@ -163,8 +163,8 @@ class NLPStructure:
         self._warm_options = warm_options(options) if resolvable else None
         # A warm re-solve tries Newton's method first (Ipopt where it returns nothing); not with
         # jit (its functions are not compiled) or without the staged derivatives.
-        if resolvable and not solver_cfg["jit"] and self.nlp.derivatives() is not None:
-            self.newton = NewtonResolve(self.nlp, solver_cfg["tol"])
+        if resolvable and not solver_cfg["jit"] and self.nlp.derivatives(solver_cfg["threads"]) is not None:
+            self.newton = NewtonResolve(self.nlp, solver_cfg["tol"], solver_cfg["threads"])
 
     def _build(self, options):
         label = {"ipopt": "Ipopt"}.get(self.solver_name, self.solver_name)
@@ -266,10 +266,10 @@ class NewtonResolve:
     Ipopt. The returned point is then checked and certified like any other (kickocp.verify).
     """
 
-    def __init__(self, nlp: NLP, tol: float):
+    def __init__(self, nlp: NLP, tol: float, threads: int = 1):
         import casadi as ca
 
-        derivatives = nlp.derivatives()
+        derivatives = nlp.derivatives(threads)  # Ipopt's (built once per thread count)
         if derivatives is None:
             raise ValueError("the Newton re-solve needs the NLP's interval-by-interval derivatives")
         self.nlp, self.tol = nlp, tol
