@@ -92,3 +92,18 @@ def test_an_active_set_change_is_left_to_ipopt():
     assert "newton" not in s and not s["newton_tried"]["converged"] and s["newton_tried"]["wrong_sign"] > 0
     cold = kickocp.solve(with_values(CONFIG, change))
     assert result.solved and abs(result.cost - cold.cost) <= 1e-9 * abs(cold.cost)
+
+
+def test_a_newton_point_that_fails_the_checks_is_re_solved_by_ipopt():
+    """The certify stage judges the Newton point like any other: with a defect threshold no
+    solution meets, it fails, and Ipopt re-solves from the same start (failing the same check:
+    the result says both)."""
+    cfg = with_values(CONFIG, {"verify": {"max_defect": 1e-14}})
+    solver = kickocp.DirectSolver(cfg)
+    first = solver.solve()
+    assert not first.solved and "max defect" in first.summary["message"]
+    result = solver.solve(start={"x": solver.solution.x, "lam_x": solver.solution.lam_x,
+                                 "lam_g": solver.solution.lam_g}, cost={"a": 1.1 * A0})
+    s = result.summary
+    assert not result.solved and "newton" not in s and s["newton_tried"]["converged"]
+    assert "max defect" in s["newton_tried"]["failed_check"] and "max defect" in s["message"]
