@@ -293,8 +293,11 @@ class NewtonResolve:
         hr, hc = (np.asarray(v, int) for v in hsp.get_triplet())
         full = (hsp + hsp.T)
         fr, fc = (np.asarray(v, int) for v in full.get_triplet())
-        position = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(hr, hc))}
-        mirror = [position[(min(i, j), max(i, j))] for i, j in zip(fr, fc)]
+        # each entry of the full pattern: the upper triangle's nonzero it mirrors (by its key)
+        upper = hr.astype(np.int64) * n + hc
+        order = np.argsort(upper)
+        wanted = np.minimum(fr, fc).astype(np.int64) * n + np.maximum(fr, fc)
+        mirror = order[np.searchsorted(upper, wanted, sorter=order)].tolist()
         hnz = derivatives.hess_lag(x, p, 1.0, lam).nz[:]
         Hm = ca.MX(full, hnz[mirror] * free[fr.tolist()] * free[fc.tolist()])
         jr, jc = self._jac_triplets
