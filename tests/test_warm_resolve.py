@@ -107,3 +107,17 @@ def test_a_newton_point_that_fails_the_checks_is_re_solved_by_ipopt():
     s = result.summary
     assert not result.solved and "newton" not in s and s["newton_tried"]["converged"]
     assert "max defect" in s["newton_tried"]["failed_check"] and "max defect" in s["message"]
+
+
+def test_multiple_shooting_newton_resolve_is_ipopts():
+    """The same on the planar kick's multiple shooting NLP (RK4 x4 intervals: another Jacobian
+    and Hessian pattern, no collocation states)."""
+    cfg = with_values(CONFIG, {"method": {"name": "ms", "N": 10}, "verify": {"max_defect": 1.0}})
+    change = {"cost": {"a": 1.1 * A0}}
+    newton, ipopt = kickocp.DirectSolver(cfg), kickocp.DirectSolver(cfg)
+    ipopt.structure.newton = None
+    assert newton.solve().solved and ipopt.solve().solved
+    a, b = newton.solve(**change), ipopt.solve(**change)
+    assert a.solved and a.summary["newton"]["converged"] and b.solved and "newton" not in b.summary
+    assert abs(a.cost - b.cost) <= 1e-9 * abs(b.cost)
+    assert np.max(np.abs(newton.solution.x - ipopt.solution.x)) <= 1e-6
