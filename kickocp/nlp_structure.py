@@ -301,7 +301,11 @@ class NewtonResolve:
         hnz = derivatives.hess_lag(x, p, 1.0, lam).nz[:]
         Hm = ca.MX(full, hnz[mirror] * free[fr.tolist()] * free[fc.tolist()])
         jr, jc = self._jac_triplets
-        scaled = jnz * active[jr.tolist()] * free[jc.tolist()]
+        # An entry of rounding size (a Radau end-point row's weights, 1e-16, on the other states)
+        # is no coupling: scaled to unit length, such a row would impose a spurious constraint
+        # (as the certificate, kickocp.structured_certificate.ZERO_ROW)
+        significant = ca.fabs(jnz) > 1e-14 * ca.fmax(1, ca.mmax(ca.fabs(jnz)))
+        scaled = jnz * significant * active[jr.tolist()] * free[jc.tolist()]
         length = ca.sqrt(ca.sum2(ca.MX(J.sparsity(), scaled * scaled)))
         scale = ca.if_else(length > 0, 1 / ca.fmax(length, 1e-300), 0)
         A = ca.MX(J.sparsity(), scaled * scale[jr.tolist()])
