@@ -178,13 +178,13 @@ class DirectSolver:
         """(start, warm solver?): the primal-dual point a solve starts from."""
         if cold_start is not None:
             return {"x0": cold_start}, False
-        if start is not None and self.structure.warm is not None:
+        if start is not None and self.structure.resolvable:
             start = {"x0": np.asarray(start["x"], float), "lam_x0": np.asarray(start["lam_x"], float),
                      "lam_g0": np.asarray(start["lam_g"], float)}
             if start["x0"].shape != self.data.x0.shape:
                 raise ConfigError(f"the warm start has {start['x0'].size} variables, this NLP {self.data.x0.size}")
             return start, True
-        if warm and self._last is not None and self.structure.warm is not None:
+        if warm and self._last is not None and self.structure.resolvable:
             return {"x0": self._last.x, "lam_x0": self._last.lam_x, "lam_g0": self._last.lam_g}, True
         return None, False
 
@@ -200,11 +200,19 @@ class DirectSolver:
         self.update(**changes)
         begin, use_warm = self._start(warm, start, cold_start)
         solution, solve_time = self.structure.run(self.data, begin, use_warm)
+        build_time, self.build_time = self.build_time, 0.0  # a re-solve builds nothing
+        result = self.certify(self.report(solution, build_time, solve_time), solution)
+        if "newton" in solution.stats and not result.solved:
+            # The Newton re-solve's KKT point did not pass the checks (a saddle, a defect):
+            # Ipopt from the same start decides, its time added to the Newton one's.
+            tried = {**solution.stats["newton"], "failed_check": result.summary["message"]}
+            solution, ipopt_time = self.structure.run(self.data, begin, use_warm, newton=False)
+            solution.stats["newton_tried"] = tried
+            result = self.certify(self.report(solution, build_time, solve_time + ipopt_time), solution)
         self.solution = solution  # the last solve's primal-dual point, converged or not
         if converged(solution.stats):
             self._last = solution
-        build_time, self.build_time = self.build_time, 0.0  # a re-solve builds nothing
-        return self.certify(self.report(solution, build_time, solve_time), solution)
+        return result
 
     @property
     def certifier(self):
@@ -363,7 +371,12 @@ def _plain(value):
 
 
 def status_message(stats: dict) -> str:
-    """Ipopt's return status; for fatrop, which returns a number, that number spelled out."""
+    """Ipopt's return status; for fatrop, which returns a number, that number spelled out; for
+    the Newton re-solve (kickocp.nlp_structure.NewtonResolve), its steps and KKT error."""
+    if "newton" in stats:
+        n = stats["newton"]
+        return (f"Newton re-solve from the last solution: {'converged' if n['converged'] else 'not converged'} in "
+                f"{n['steps']} step{'s' if n['steps'] != 1 else ''} (KKT error {n['kkt_error']:.1e})")
     if "fatrop" in stats:
         flag = stats["fatrop"].get("return_flag")
         return f"fatrop: {'converged' if converged(stats) else 'not converged'} (return flag {flag})"
@@ -383,16 +396,24 @@ def _defect_of(problem, transcription, traj, defect, success: bool) -> float:
 
 
 def _outputs(problem: OptimalControlProblem, states: np.ndarray, maps: dict | None = None) -> dict:
-    """The problem's outputs at every node; ``maps`` keeps each output's map over the nodes (a
-    DirectSolver's: built once, not on every re-solve)."""
+    """The problem's outputs at every node; ``maps`` keeps one function of them all, mapped over
+    the nodes and evaluated on preallocated arrays (kickocp.nlp.Buffered: a DirectSolver's, built
+    once, not on every re-solve; one call instead of one per output, without DM conversions)."""
+    import casadi as ca
+
+    from .nlp import Buffered
+
+    if not problem.outputs:
+        return {}
     maps = {} if maps is None else maps
-    values = {}
-    for name, fn in problem.outputs.items():
-        mapped = maps.get((name, len(states)))
-        if mapped is None:
-            mapped = maps[(name, len(states))] = fn.map(len(states))
-        values[name] = np.asarray(mapped(states.T)).T
-    return values
+    K = len(states)
+    mapped = maps.get(("outputs", K))
+    if mapped is None:
+        X = ca.MX.sym("states", len(problem.state_names), K)
+        mapped = maps[("outputs", K)] = Buffered(ca.Function(
+            "outputs", [X], [ca.densify(fn.map(K)(X)) for fn in problem.outputs.values()]))
+    values = mapped(np.asarray(states, float).T)
+    return {name: v.reshape(-1, K, order="F").T.copy() for name, v in zip(problem.outputs, values)}
 
 
 def _result(cfg, problem, transcription, solution, traj, build_time, solve_time, defect=None, parameters=None,
@@ -415,6 +436,9 @@ def _result(cfg, problem, transcription, solution, traj, build_time, solve_time,
         "method": transcription.name,
         "method_description": transcription.describe(),
         "solver": as_spec(cfg).solver.name,
+        # A warm re-solve's Newton steps (kickocp.nlp_structure.NewtonResolve), or why Ipopt solved instead
+        **({"newton": dict(stats["newton"])} if "newton" in stats else {}),
+        **({"newton_tried": dict(stats["newton_tried"])} if "newton_tried" in stats else {}),
         # The stages fatrop detected (N, and per stage: states, controls, other constraints).
         **({"fatrop_structure": {key: _plain(stats[key]) for key in ("N", "nx", "nu", "ng")}} if "fatrop" in stats else {}),
         "N": transcription.N,
