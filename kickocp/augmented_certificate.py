@@ -153,7 +153,11 @@ class AugmentedCertifier:
             return V - ca.mtimes(Jk.T, z)
 
         def normalised(V):
-            return V / ca.repmat(ca.fmax(ca.sqrt(ca.sum1(V * V)), 1e-300), V.size1(), 1)
+            # the column norms spread over the rows by an outer product with ones (exact: 1 x v),
+            # not repmat: an MX repmat down the rows is a vertcat of n nodes (a third of the
+            # function's build and its instructions)
+            norms = ca.fmax(ca.sqrt(ca.sum1(V * V)), 1e-300)
+            return V / ca.mtimes(ca.DM.ones(V.size1(), 1), norms)
 
         # M⁻¹ damps the directions out of the tangent space by about 1/ρ already: the space is
         # built by M⁻¹ alone and projected once, exactly
