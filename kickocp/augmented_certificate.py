@@ -140,15 +140,22 @@ class AugmentedCertifier:
         Jk, Hk, fk = ca.MX.sym("Jm", jmsp), ca.MX.sym("Hm", hmsp), ca.MX.sym("free", n)
         Jb = ca.densify(Jk[:, outer])
         nb = len(outer)
-        if nb:  # Woodbury: (G + Jb Jbᵀ)⁻¹ = G⁻¹ - W C⁻¹ Wᵀ, W = G⁻¹ Jb, C = I + Jbᵀ W
-            W = self._g_solver.solve(Gk, Jb)
-            C = ca.DM.eye(nb) + ca.mtimes(Jb.T, W)
+        woodbury = {}
 
         def project(V):
             """``V - Aᵀ (A Aᵀ)⁻¹ A V`` on the free variables."""
             V = V * ca.repmat(fk, 1, V.size2())
-            z = self._g_solver.solve(Gk, ca.mtimes(Jk, V))
+            rhs = ca.mtimes(Jk, V)
+            if nb and not woodbury:
+                # Woodbury: (G + Jb Jbᵀ)⁻¹ = G⁻¹ - W C⁻¹ Wᵀ, W = G⁻¹ Jb, C = I + Jbᵀ W; W solved
+                # with the first projection's right-hand sides (an MX solve factors G each time)
+                both = self._g_solver.solve(Gk, ca.horzcat(Jb, rhs))
+                woodbury["W"], z = both[:, :nb], both[:, nb:]
+                woodbury["C"] = ca.DM.eye(nb) + ca.mtimes(Jb.T, woodbury["W"])
+            else:
+                z = self._g_solver.solve(Gk, rhs)
             if nb:
+                W, C = woodbury["W"], woodbury["C"]
                 z = z - ca.mtimes(W, ca.solve(C, ca.mtimes(Jb.T, z)))
             return V - ca.mtimes(Jk.T, z)
 
@@ -200,10 +207,11 @@ class AugmentedCertifier:
         that proves LICQ where there are none, corrected for the border columns by the
         Haynsworth inertia of ``[[G_licq, J_B], [J_Bᵀ, -I]]``: the full Gram matrix's count is
         that of ``G_licq`` less the eigenvalues of ``J_Bᵀ G_licq⁻¹ J_B`` below -1."""
-        free = free.astype(float)
+        # the masks converted to CasADi once (0.1 µs an entry), for every call below
+        free_dm, coupled_dm = ca.DM(free.astype(float)), ca.DM(coupled.astype(float))
         dependent = shifted = 0
         for penalty in PENALTIES:
-            M, G, G_licq, Jm, Hm = self._values(J, H, free, coupled.astype(float), tol, penalty)
+            M, G, G_licq, Jm, Hm = self._values(J, H, free_dm, coupled_dm, tol, penalty)
             if penalty == PENALTIES[0]:
                 self._g_solver.nfact(G_licq)
                 if self._g_solver.rank(G_licq) != self.ng:
@@ -225,7 +233,7 @@ class AugmentedCertifier:
             if self._krylov_dependent is None:
                 self._krylov_dependent = self._krylov_function(PROJECTION_PASSES)
             krylov = self._krylov_dependent
-        gram, ritz = (np.asarray(v) for v in krylov(M, G, Jm, Hm, free))
+        gram, ritz = (np.asarray(v) for v in krylov(M, G, Jm, Hm, free_dm))
         if not (np.all(np.isfinite(gram)) and np.all(np.isfinite(ritz))):
             return None
         # Rayleigh-Ritz on the span, from its Gram matrix: the directions of singular value above

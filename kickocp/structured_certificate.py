@@ -92,8 +92,13 @@ class StructuredCertifier:
 
     def __init__(self, derivatives, groups=None, min_block: int = 48):
         t0 = time.perf_counter()
-        self._jac, self._hess = derivatives._jac, derivatives._hess
-        jsp, hsp = self._jac.sparsity_out(1), self._hess.sparsity_out(0)
+        jac, hess = derivatives._jac, derivatives._hess
+        jsp, hsp = jac.sparsity_out(1), hess.sparsity_out(0)
+        # g, J and H in one call: the point and the parameters converted to CasADi once, not per function
+        x, p = ca.MX.sym("x", jac.sparsity_in(0)), ca.MX.sym("p", jac.sparsity_in(1))
+        lam = ca.MX.sym("lam_g", hess.sparsity_in(3))
+        g, J = jac(x, p)
+        self._kkt_values = ca.Function("certificate_kkt_values", [x, p, lam], [g, J, hess(x, p, 1.0, lam)])
         self.n, self.ng = jsp.size2(), jsp.size1()
         self._jr, self._jc = (np.asarray(a, int) for a in jsp.get_triplet())
         self._hr, self._hc = (np.asarray(a, int) for a in hsp.get_triplet())
@@ -129,10 +134,9 @@ class StructuredCertifier:
                    curvature_tol: float = 1e-8) -> "ActiveKKT":
         """The KKT matrix's values on the active set at ``(x, λ)`` (the numeric part)."""
         x, lam_g, lam_x = (np.asarray(v, float).ravel() for v in (x, lam_g, lam_x))
-        g, J = self._jac(x, p)
+        g, J, H = self._kkt_values(x, p, lam_g)
         g = np.asarray(g).ravel()
         jv = np.asarray(J.nonzeros(), float)
-        H = ca.DM(self._hess(x, p, 1.0, lam_g))
         hv = np.asarray(H.nonzeros(), float)
         rows, weak_g, fixed, weak_x = active_set(J, g, x, lam_g, lam_x, bounds, active_tol, (self._jr, self._jc, jv))
         free = ~fixed
