@@ -67,6 +67,14 @@ def orthonormal(block: np.ndarray) -> np.ndarray:
     return Q[:, diagonal > 1e-10 * max(float(diagonal.max(initial=0.0)), 1e-300)]
 
 
+def triplet(sparsity: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
+    """The pattern's (rows, columns), as ``get_triplet`` gives them: from its column pointers and
+    one list of row indices (``get_triplet``'s two Python lists took twice the conversion time)."""
+    colind = np.asarray(sparsity.colind(), np.int64)
+    rows = np.fromiter(sparsity.row(), np.int64, sparsity.nnz())
+    return rows, np.repeat(np.arange(sparsity.size2(), dtype=np.int64), np.diff(colind))
+
+
 def _fill_bound(sparsity: ca.Sparsity) -> float:
     """A bound on |E|₂ / max diag(M) for the LDLᵀ's backward error E (positive pivots: |E| ≤
     γ_k |L| D |Lᵀ|, entries at most γ_k sqrt(m_ii m_jj) on the pattern P of L + Lᵀ): γ_k times
@@ -74,7 +82,7 @@ def _fill_bound(sparsity: ca.Sparsity) -> float:
     inner product (row count of L); the dense rows' own diagonal (longer products) adds γ_n."""
     n = sparsity.size1()
     upper, _ = sparsity.ldl(True)
-    rows, cols = (np.asarray(v, int) for v in upper.get_triplet())
+    rows, cols = triplet(upper)
     rows, cols = np.r_[rows, cols, np.arange(n)], np.r_[cols, rows, np.arange(n)]
     count = np.bincount(rows, minlength=n)
     dense = count > max(64.0, 8.0 * float(np.median(count)))
@@ -129,7 +137,9 @@ class AugmentedCertifier:
         # PROJECTION_PASSES times (built on the first such point, once per solver)
         self._krylov = self._krylov_function(1)
         self._krylov_dependent = None
-        self._warm_up(jac_sparsity, hess_sparsity, M.sparsity(), G.sparsity(), Jm.sparsity(), Hm.sparsity())
+        # No evaluation at set-up (it had one at identity matrices, for the work memory and the
+        # orderings): measured, a first certificate without it is no slower than the next, and
+        # build + first certificate 33.0 -> 28.9 ms CPU (planar N = 60, interleaved A/B, loaded)
 
     def _krylov_function(self, passes: int) -> ca.Function:
         """From M, G, Jm, Hm and the free mask to the Gram and Rayleigh-Ritz matrices of the
@@ -179,18 +189,6 @@ class AugmentedCertifier:
         return ca.Function("augmented_krylov", [Mk, Gk, Jk, Hk, fk],
                            [ca.mtimes(S.T, S), ca.mtimes(S.T, ca.mtimes(Hk, S))],
                            ["M", "G", "Jm", "Hm", "free"], ["gram", "ritz"])
-
-    def _warm_up(self, jsp, hsp, msp, gsp, jmsp, hmsp):
-        """Evaluate everything once (part of building it, as the solver's own set-up): a CasADi
-        function's first call sets up its work memory (9 ms for the values at N = 30) and its
-        LDLᵀ nodes their orderings. Identity matrices: no zero pivot, no warning."""
-        n, ng = self.n, self.ng
-        self._values(ca.DM(jsp, 0.0), ca.DM(hsp, 0.0), np.ones(n), np.ones(ng), 1.0, 1.0)
-        M, G = ca.DM(msp, 0.0) + ca.DM.eye(n), ca.DM(gsp, 0.0) + ca.DM.eye(ng)
-        for solver, matrix in ((self._m_solver, M), (self._g_solver, G)):
-            solver.sfact(matrix)
-            solver.nfact(matrix)
-        self._krylov(M, G, ca.DM(jmsp, 0.0), ca.DM(hmsp, 0.0), np.ones(n))
 
     def smallest(self, J: ca.DM, H: ca.DM, free: np.ndarray, coupled: np.ndarray, tol: float) -> float | None:
         """The smallest Ritz value where :meth:`prove` proves the minimum, else None."""

@@ -49,7 +49,7 @@ from dataclasses import dataclass, replace
 import casadi as ca
 import numpy as np
 
-from .augmented_certificate import KRYLOV_BLOCK, KRYLOV_STEPS, AugmentedCertifier, hashed, orthonormal
+from .augmented_certificate import KRYLOV_BLOCK, KRYLOV_STEPS, AugmentedCertifier, hashed, orthonormal, triplet
 from .block_ldl import GroupedStructure, LevelStructure
 from .implied_bounds import active_set
 from .second_order import Certificate
@@ -100,8 +100,8 @@ class StructuredCertifier:
         g, J = jac(x, p)
         self._kkt_values = ca.Function("certificate_kkt_values", [x, p, lam], [g, J, hess(x, p, 1.0, lam)])
         self.n, self.ng = jsp.size2(), jsp.size1()
-        self._jr, self._jc = (np.asarray(a, int) for a in jsp.get_triplet())
-        self._hr, self._hc = (np.asarray(a, int) for a in hsp.get_triplet())
+        self._jr, self._jc = triplet(jsp)
+        self._hr, self._hc = triplet(hsp)
         n = self.n
         rows = np.r_[self._hr, self._jr + n]
         cols = np.r_[self._hc, self._jc]
