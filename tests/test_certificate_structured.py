@@ -396,3 +396,20 @@ def test_casadis_own_openblas_runs_on_the_commands_thread_count():
     counts = json.loads(out.stdout.strip().splitlines()[-1])
     casadi = [n for name, n in counts.items() if name.startswith("libcasadi-tp-openblas")]
     assert casadi == [1] and all(n == 1 for n in counts.values()), counts
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_pattern_triplets_are_casadis_own(seed):
+    """augmented_certificate.triplet (column pointers and one row list) gives get_triplet's
+    (rows, columns) in its order, empty columns and rows included."""
+    import casadi as ca
+
+    rng = np.random.default_rng(seed)
+    dense = rng.random((7, 9)) * (rng.random((7, 9)) < 0.3)
+    dense[:, 4] = 0.0  # an empty column
+    sparsity = ca.sparsify(ca.DM(dense)).sparsity()
+    rows, cols = augmented_certificate.triplet(sparsity)
+    expected = [np.asarray(v, int) for v in sparsity.get_triplet()]
+    assert np.array_equal(rows, expected[0]) and np.array_equal(cols, expected[1])
+    # the nonzeros in CasADi's column-major order, read from the dense matrix independently
+    assert np.array_equal(dense[rows, cols], dense.T[dense.T != 0.0])
