@@ -102,6 +102,29 @@ def test_states_round_trip_and_power_is_kept(problem, rotor_joint, rng):
     assert np.allclose(np.sum(forces * speeds, axis=1), power, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("rotor_joint", ["gimbal", "ball"])
+def test_body_forces_invert_the_exported_forces(rotor_joint, rng):
+    """checks.body_forces (CasADi, OpenSim's forces back to kickocp's at a state) against the
+    export's own numpy map forces_of (F = Pᵀ f): the round trip is the identity, and it keeps the
+    power against the speeds of to_opensim."""
+    import casadi as ca
+
+    from kickocp.export.checks import body_forces
+
+    model = build_model(_config("roundhouse_kick", 10))
+    cmap = CoordinateMap(model, rotor_joint=rotor_joint)
+    q, F = ca.SX.sym("q", model.nq), ca.SX.sym("F", model.nv)
+    back = ca.Function("back", [q, F], [body_forces(cmap, q, F)])
+    states = _random_states(model, rng)
+    for x in states:
+        forces = rng.normal(size=model.nv)
+        f = np.asarray(back(x[: model.nq], forces)).ravel()
+        assert np.max(np.abs(cmap.forces_of(x[: model.nq], f) - forces)) < 1e-12
+        _, speeds = cmap.to_opensim(x[None, :])
+        v = np.asarray(model.velocities(x)).ravel()
+        assert abs(forces @ speeds[0] - f @ v) < 1e-12 * (1 + np.abs(forces) @ np.abs(speeds[0]))
+
+
 # --- OpenSim's own mechanics on the exported files ----------------------------------------------------
 def _export(results, problem, tmp_path, **kw):
     from kickocp.export import to_opensim
@@ -352,27 +375,32 @@ def test_an_indirect_result_exports_on_its_samples(tmp_path):
     assert inverse_dynamics_agreement(export)["relative_rms"] < 0.01
 
 
-
-
 @needs_opensim
 @pytest.mark.slow
 @pytest.mark.parametrize("problem", [
     "athlete_front_kick",
-    # The side-chamber roundhouse (the kick styles' optimum, the shipped default since 2026-12-20):
-    # OpenSim's forward miss is 2.27-2.29x kickocp's prediction at every spacing measured (0.5, 1
-    # and 1.8 ms: both second order, the constant off), against below 2x for the earlier optimum.
-    # Open: which part of the replay the prediction leaves out for this kick.
-    pytest.param("athlete_roundhouse_kick", marks=pytest.mark.xfail(
-        strict=True, reason="forward miss 2.27x the interpolation prediction (bound 2x), second order at every spacing")),
+    "athlete_roundhouse_kick",
 ])
 def test_athlete_kicks_agree_with_opensim(problem, tmp_path, default_solve):
     """The athlete kicks (general segments, torque limits, piecewise-constant torques) where
     this checkout has them: the model to 1e-12, inverse dynamics below 1 % at the default
-    spacing, the forward miss within twice kickocp's interpolation prediction."""
+    spacing, and OpenSim's forward simulation ending where the prediction of its interpolation
+    says (checks.opensim_interpolation_error: the exported generalized forces linear between the
+    samples, mapped to kickocp's torques at the current state, integrated by Gauss–Legendre 6).
+    That prediction integrates the very dynamics OpenSim integrates, so what is left between the
+    two final states is OpenSim's integration error (accuracy 1e-12) and Gauss–Legendre 6's, both
+    orders below the interpolation's: measured 5.1e-8 against a miss of 9.9e-3 on the roundhouse
+    (t1/1000 spacing, 5e-6 of the miss; 9.3e-9 of 3.6e-2 at 0.96 ms), 4.7e-12 of 3.7e-7 on the
+    front kick. The bound, 1e-3 of the miss, leaves 80-200x for OpenSim's error and fails the
+    torques interpolated instead (checks.interpolation_error: τ linear, not J(q)ᵀ τ; on the
+    side-chamber roundhouse's rotor hip the miss is 2.27x that prediction, whose final state is
+    0.56 of the miss off OpenSim's).
+    On a pin hip the map is constant, the two interpolants coincide and so must the predictions."""
     from pathlib import Path
 
     from kickocp.export import to_opensim
-    from kickocp.export.checks import forward_agreement, interpolation_error, inverse_dynamics_agreement, model_agreement
+    from kickocp.export.checks import (forward_agreement, interpolation_error, inverse_dynamics_agreement, model_agreement,
+                                       opensim_interpolation_error)
 
     config = Path(__file__).resolve().parents[1] / "configs" / f"{problem}.toml"
     if not config.exists():
@@ -386,4 +414,8 @@ def test_athlete_kicks_agree_with_opensim(problem, tmp_path, default_solve):
     got = model_agreement(export, nodes)
     assert max(got[k] for k in ("knee", "toe", "total_mass", "com", "mass_matrix", "thigh_rotation")) < 1e-12, got
     assert inverse_dynamics_agreement(export)["relative_rms"] < 0.01
-    assert forward_agreement(export, export.motion.state[-1])["state_error"] < 2 * interpolation_error(export)["state_error"]
+    predicted, got = opensim_interpolation_error(export), forward_agreement(export, export.motion.state[-1])
+    assert np.max(np.abs(got["state"] - predicted["state"])) < 1e-3 * predicted["state_error"], (got["state_error"], predicted)
+    if nodes.shape[1] != 9:  # a pin hip: OpenSim's forces are kickocp's torques
+        torques = interpolation_error(export)
+        assert np.max(np.abs(torques["state"] - predicted["state"])) < 1e-12 * (1 + np.max(np.abs(predicted["state"])))

@@ -16,10 +16,11 @@ import casadi as ca
 import numpy as np
 
 from .. import lie
+from ..integrators import make_stepper
 from ..kicks.library import model_outputs
 from ..models import HamiltonianModel
 from ..simulate import ReplayedTorque, simulate
-from .coordinates import GROUND_FROM_WORLD
+from .coordinates import GROUND_FROM_WORLD, CoordinateMap
 from .opensim import Export, run_worker
 
 
@@ -86,6 +87,59 @@ def interpolation_error(export: Export) -> dict:
     torque = ReplayedTorque.from_samples(motion.t, motion.control)
     sim = simulate(model, motion.state[0], torque, float(motion.t[-1]), float(motion.t[1] - motion.t[0]), "gauss6")
     return {"state": sim.state[-1], "state_error": float(np.max(np.abs(sim.state[-1] - motion.state[-1])))}
+
+
+def body_forces(cmap: CoordinateMap, q, forces):
+    """kickocp's generalized forces (conjugate to the body velocities) for the forces ``forces``
+    conjugate to OpenSim's speeds at configuration ``q`` (CasADi): the inverse of
+    :meth:`~.coordinates.CoordinateMap.forces_of`, ``f = P⁻ᵀ F`` with ``v = P u``. An SO(3) factor:
+    ball ``Rᵀ F``; gimbal ``J⁻ᵀ F``, J's columns ``Rᵀ e1``, ``R_z(c)ᵀ e2 = (sin c, cos c, 0)`` and ``e3``
+    (cos b sin c = −R[0,1], cos b cos c = R[0,0])."""
+    out, start = [], 0
+    for block, kind in zip(cmap.blocks, cmap.kinds):
+        if block.kind == "angle":
+            out.append(forces[start])
+            start += 1
+            continue
+        R, F = lie.rotation_matrix(q[block.slice]), forces[start : start + 3]
+        if kind == "ball":
+            out.append(ca.mtimes(R.T, F))
+        else:
+            cos_b = ca.sqrt(R[0, 0] ** 2 + R[0, 1] ** 2)
+            J = ca.horzcat(R[0, :].T, ca.vertcat(-R[0, 1] / cos_b, R[0, 0] / cos_b, 0), ca.DM([0, 0, 1]))
+            out.append(ca.solve(J.T, F))
+        start += 3
+    return ca.vertcat(*out)
+
+
+def opensim_interpolation_error(export: Export) -> dict:
+    """The prediction of what OpenSim's replay costs: the exported generalized forces (its
+    actuators' controls) piecewise linear between the samples, as OpenSim's PrescribedController
+    interpolates them, mapped to kickocp's torques at the current state (:func:`body_forces`;
+    on a rotor hip ``J(q)ᵀ τ`` linear is not ``τ`` linear, and the two interpolants differ at
+    second order), kickocp's model integrated by Gauss–Legendre 6 on the samples' grid, against
+    the motion's final state. On pin joints the map is constant and this is
+    :func:`interpolation_error`."""
+    motion, cmap = export.motion, export.model_map
+    model = cmap.model
+    forces, t, nv = np.asarray(export.forces, float), motion.t, export.forces.shape[1]
+    z, now, p = ca.SX.sym("z", model.nx + 1), ca.SX.sym("t"), ca.SX.sym("p", 2 + 2 * nv)
+    x, u = z[: model.nx], ca.SX.sym("u", model.nu)
+    q = x[: model.nq]
+    s = (now - p[0]) / p[1]
+    f = body_forces(cmap, q, (1 - s) * p[2 : 2 + nv] + s * p[2 + nv :])
+    # the torque convention is linear in the torques: f = A(q) u + f0(q)
+    force = model.generalized_force(q, u)
+    A = ca.jacobian(force, u)
+    torque = ca.solve(A, f - ca.substitute(force, u, ca.DM.zeros(model.nu)))
+    rhs = ca.Function("rhs", [z, now, p], [ca.vertcat(model.dynamics(x, torque), model.power(x, torque))])
+    stepper = make_stepper("gauss6", rhs)
+    state = np.append(motion.state[0], 0.0)
+    for k in range(len(t) - 1):
+        h = float(t[k + 1] - t[k])
+        state = stepper.segment(state, float(t[k]), h, 1, np.concatenate([[t[k], h], forces[k], forces[k + 1]]))[-1]
+    state = state[: model.nx]
+    return {"state": state, "state_error": float(np.max(np.abs(state - motion.state[-1])))}
 
 
 def inverse_dynamics_agreement(export: Export, skip: int = 10) -> dict:
