@@ -184,8 +184,12 @@ def test_opensim_inverse_dynamics_misreads_a_ball_joint(results, tmp_path):
 def test_opensim_forward_simulation_reaches_the_final_state(results, problem, tmp_path):
     """Driven by the exported controls (piecewise linear), OpenSim ends where kickocp's motion
     ends, within twice kickocp's own prediction of the interpolation error, which is second order:
-    halving the spacing divides the miss by about 4."""
-    from kickocp.export.checks import forward_agreement, interpolation_error
+    halving the spacing divides the miss by about 4. Exactly where the prediction of what OpenSim
+    interpolates says (the forces, not the torques, linear: the athlete test says why), to 1e-3 of
+    the miss; measured at 8e-3 and 4e-3: 5.7e-10 and 3.9e-10 of 1.1e-4 and 2.9e-5 (planar),
+    1.5e-10 and 2.8e-10 of 3.6e-4 and 1.0e-4 (roundhouse, whose miss is 0.91 of the torques-linear
+    prediction at both spacings)."""
+    from kickocp.export.checks import forward_agreement, interpolation_error, opensim_interpolation_error
 
     misses, spacings = [], []
     for step in (8e-3, 4e-3):
@@ -193,6 +197,8 @@ def test_opensim_forward_simulation_reaches_the_final_state(results, problem, tm
         predicted = interpolation_error(export)["state_error"]
         got = forward_agreement(export, export.motion.state[-1])
         assert got["state_error"] < 2 * predicted, (got["state_error"], predicted)
+        forces_linear = opensim_interpolation_error(export)
+        assert np.max(np.abs(got["state"] - forces_linear["state"])) < 1e-3 * forces_linear["state_error"]
         misses.append(got["state_error"])
         spacings.append(export.motion.t[1] - export.motion.t[0])
     second_order = (spacings[0] / spacings[1]) ** 2  # about 3.6: the spacings are about 0.0075 and 0.004
