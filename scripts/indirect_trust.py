@@ -55,9 +55,11 @@ def rounding_spread(shooting, z, samples=10, seed=0) -> float:
                for _ in range(samples))
 
 
-def measure(path, mode) -> dict:
+def measure(path, mode, solved=None) -> dict:
+    """The table's row of one kick and end; ``solved(config)`` may return ``solve_indirect(config)``
+    (the tests pass the solve the suite shares) instead of solving it here."""
     cfg = indirect_config(path, mode)
-    result = solve_indirect(cfg)
+    result = solved(cfg) if solved else solve_indirect(cfg)
     s = result.summary
     shooting = rebuilt_shooting(cfg, result)
     z = shooting.layout.pack(s["costate_initial"], result.final_time)

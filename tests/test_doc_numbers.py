@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from kickocp.config import apply_override, load_config
-from kickocp.methods import solve
+from shared_solves import shared_solve
 
 ROOT = Path(__file__).resolve().parents[1]
 NUMBER = r"[0-9]+\.[0-9]+"
@@ -83,7 +83,7 @@ def optimum():
             m = cfg["method"]
             # The labels the docs use must describe what runs.
             assert m["N"] == 60 and (m["scheme"], m["degree"]) == ("radau", 3) and m["substeps"] == 4
-            result = solve(cfg)
+            result = shared_solve(cfg)  # once per test run: test_verify's quoted table solves the same configs
             assert result.solved, result.summary["message"]
             solved[config, method] = (result.cost, result.final_time)
         return solved[config, method]

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from shared_solves import shared_solve
 from test_doc_numbers import table_rows
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,7 +35,8 @@ _measured = {}
 def measured(config, mode):
     key = (config, mode)
     if key not in _measured:
-        _measured[key] = indirect_trust.measure(f"configs/{config}.toml", mode)
+        # the extremal by solve_indirect, once per test run (other test files shoot the same kicks)
+        _measured[key] = indirect_trust.measure(f"configs/{config}.toml", mode, solved=shared_solve)
     return _measured[key]
 
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import kickocp
-from kickocp.indirect import solve_indirect
 from kickocp.indirect.verification import THRESHOLDS
+from shared_solves import shared_solve
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -57,7 +57,8 @@ def test_a_conjugate_point_fails_the_extremal():
     import indirect_trust
 
     cfg = indirect_trust.indirect_config("configs/planar_front_kick.toml", "hard")
-    r = solve_indirect(cfg)
+    r = shared_solve(cfg)  # solve_indirect(cfg), once per test run
+    assert r.summary["method"] == "indirect"
     shooting = indirect_trust.rebuilt_shooting(cfg, r)
     z = shooting.layout.pack(r.summary["costate_initial"], r.final_time)
     t, x = np.asarray(r["t"]), np.asarray(r["state"])

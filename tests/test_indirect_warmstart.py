@@ -11,11 +11,11 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 import kickocp
-from kickocp.indirect import solve_indirect
 from kickocp.indirect.contact import pinned_bounds, with_tangential_arrival
 from kickocp.indirect.warmstart import costate_estimate
 from kickocp.kicks import build_problem
 from kickocp.methods import solve
+from shared_solves import shared_solve
 
 #: One pytest-xdist worker for the module: its tests share the module's direct and indirect solves.
 pytestmark = pytest.mark.xdist_group("indirect_warmstart")
@@ -25,8 +25,8 @@ pytestmark = pytest.mark.xdist_group("indirect_warmstart")
 def reference():
     cfg = kickocp.load_config("configs/planar_front_kick.toml")
     cfg["method"]["name"] = "indirect"
-    indirect = solve_indirect(cfg)
-    assert indirect.solved
+    indirect = shared_solve(cfg)  # the shipped planar kick, shot: solved once per test run
+    assert indirect.solved and indirect.summary["method"] == "indirect"
     problem = build_problem(cfg)
     touched = with_tangential_arrival(problem, pinned_bounds(problem, indirect["state"][-1]))
     return cfg, touched, indirect, CubicSpline(indirect["t"], indirect["costate"])
