@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from kickocp import load, load_config, solve
+from kickocp import load_config, solve
 from kickocp.config import apply_override
 from kickocp.export.coordinates import (GROUND_FROM_WORLD, CoordinateMap, matrix_from_quaternion, matrix_from_xyz,
                                         quaternion_from_matrix, xyz_from_matrix, xyz_rate_matrix)
@@ -36,12 +36,13 @@ def _config(name, N):
 
 
 @pytest.fixture(scope="module")
-def results(tmp_path_factory):
+def results(shared_solve):
+    """Saved and loaded (as kickocp export reads them), once per test run for every pytest-xdist
+    worker that runs this module's tests (tests/shared_solves.py); read-only."""
     out = {}
     for name, N in (("planar_front_kick", 30), ("roundhouse_kick", 30), ("planar_front_kick_thesis", 30)):
-        result = solve(_config(name, N))
-        assert result.solved
-        out[name] = load(result.save(tmp_path_factory.mktemp(name)))
+        out[name] = shared_solve(_config(name, N))
+        assert out[name].solved
     return out
 
 
@@ -209,6 +210,26 @@ def test_export_without_opensim_is_one_line(results, tmp_path, monkeypatch, caps
     assert cli.main(["export", str(source), "--opensim", str(tmp_path / "out")]) == 2
     assert "pip install 'kickocp[opensim]'" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+@needs_opensim
+def test_one_opensim_process_answers_every_request_and_survives_a_failed_one(results, tmp_path, monkeypatch):
+    """kickocp.export.opensim's worker serves the requests of a process one after another: a failed
+    request is its caller's RuntimeError and the next is answered by the same process, which reads
+    the caller's relative paths from the caller's folder."""
+    from kickocp.export import opensim as export_opensim
+    from kickocp.export.checks import model_agreement
+
+    export = _export(results, "planar_front_kick", tmp_path)
+    worker = export_opensim._WORKER
+    before = worker.start().pid
+    with pytest.raises(RuntimeError, match="OpenSim inspect failed"):
+        export_opensim.run_worker("inspect", model=str(tmp_path / "missing.osim"), coordinates=[[0.0, 0.0]])
+    monkeypatch.chdir(export.files["model"].parent)
+    got = export_opensim.run_worker("inspect", model=export.files["model"].name, coordinates=[[0.1, -0.2]])
+    assert worker.proc.pid == before and len(got["total_mass"]) == 1
+    states = results["planar_front_kick"]["state"][:3]
+    assert model_agreement(export, states)["knee"] < 1e-12 and worker.proc.pid == before
 
 
 def test_worker_imports_no_casadi():

@@ -15,12 +15,15 @@ spacing (``max_step``) or a result saved without it. Or the motion is the result
 
 from __future__ import annotations
 
+import atexit
 import importlib.util
 import json
 import math
+import os
 import subprocess
 import sys
 import tempfile
+import threading
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -57,15 +60,57 @@ def opensim_importable() -> bool:
                                                   cwd=tempfile.gettempdir()).returncode == 0
 
 
+class _Worker:
+    """The OpenSim process of this kickocp process (``opensim_worker.py --serve``), started on the
+    first request and answering every later one: a Python start and ``import opensim`` (about
+    0.5 s of CPU) once, not once per request (a model, a check, a simulation each). Stopped when
+    this process ends (its stdin closes); started again if it died."""
+
+    def __init__(self):
+        self.proc: subprocess.Popen | None = None
+        self.stderr = None
+        self.lock = threading.Lock()
+
+    def start(self) -> subprocess.Popen:
+        if self.proc is None or self.proc.poll() is not None:
+            self.stderr = tempfile.TemporaryFile(mode="w+")  # read only if the process dies
+            self.proc = subprocess.Popen([sys.executable, str(WORKER), "--serve"], stdin=subprocess.PIPE,
+                                         stdout=subprocess.PIPE, stderr=self.stderr, text=True, bufsize=1)
+        return self.proc
+
+    def ask(self, command: str, request: dict) -> dict:
+        with self.lock:
+            proc = self.start()
+            try:
+                proc.stdin.write(json.dumps({"command": command, "cwd": os.getcwd(), **request}) + "\n")
+                proc.stdin.flush()
+                for line in proc.stdout:  # OpenSim's own lines first, then the answer's
+                    if line.startswith(ANSWER):
+                        answer = json.loads(line[len(ANSWER):])
+                        if isinstance(answer, dict) and "__error__" in answer:
+                            raise RuntimeError(f"OpenSim {command} failed: {answer['__error__']}")
+                        return answer
+            except BrokenPipeError:
+                pass
+            proc.wait()
+            self.stderr.seek(0)
+            raise RuntimeError(f"OpenSim {command} failed: {self.stderr.read().strip()[-2000:]}")
+
+    def stop(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.stdin.close()
+            self.proc.wait()
+
+
+_WORKER = _Worker()
+atexit.register(_WORKER.stop)
+
+
 def run_worker(command: str, **request) -> dict:
     """One request to OpenSim in its own process (a JSON answer); its error as a RuntimeError."""
     if not opensim_available():
         raise ConfigError("export --opensim needs the opensim package: pip install 'kickocp[opensim]'")
-    proc = subprocess.run([sys.executable, str(WORKER)], input=json.dumps({"command": command, **request}),
-                          capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise RuntimeError(f"OpenSim {command} failed: {proc.stderr.strip()[-2000:]}")
-    return json.loads(proc.stdout.rsplit(ANSWER, 1)[1])
+    return _WORKER.ask(command, request)
 
 
 @dataclass

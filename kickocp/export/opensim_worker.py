@@ -5,6 +5,10 @@ wheel kickocp uses (libcasadi.so.3.7) but of another version, so the two cannot 
 one process (either import order ends in an undefined-symbol ImportError, measured with
 opensim 4.6 and casadi 3.8.2). Hence this file imports only the standard library and opensim,
 never kickocp, and is run as a script: a JSON request on stdin, a JSON answer on stdout.
+
+``python opensim_worker.py --serve`` answers one request per line of stdin until stdin closes (one
+OpenSim process for every request of a kickocp process: kickocp/export/opensim.py). Every request
+loads its model from its file, so nothing but the imported library is carried from one to the next.
 """
 
 from __future__ import annotations
@@ -215,13 +219,27 @@ COMMANDS = {"build": build, "inspect": inspect, "inverse_dynamics": inverse_dyna
 ANSWER = "@@kickocp-opensim-answer@@"  # OpenSim prints its own lines on stdout; the answer follows this
 
 
+def _answer(request: dict) -> dict:
+    os.chdir(request.pop("cwd", os.getcwd()))  # the caller's folder: its relative paths
+    return COMMANDS[request.pop("command")](request)
+
+
 def main() -> int:
-    request = json.load(sys.stdin)
+    serve = "--serve" in sys.argv[1:]
+    requests = (json.loads(line) for line in sys.stdin if line.strip()) if serve else iter([json.load(sys.stdin)])
     import opensim
 
     opensim.Logger.removeFileSink()  # else every call leaves an opensim.log in the working folder
-    answer = COMMANDS[request.pop("command")](request)
-    sys.stdout.write("\n" + ANSWER + json.dumps(answer) + "\n")
+    for request in requests:
+        if not serve:
+            answer = _answer(request)
+        else:
+            try:
+                answer = _answer(request)
+            except Exception as exc:  # the request's error, for its caller; the next request still runs
+                answer = {"__error__": f"{type(exc).__name__}: {exc}"}
+        sys.stdout.write("\n" + ANSWER + json.dumps(answer) + "\n")
+        sys.stdout.flush()
     return 0
 
 
