@@ -181,3 +181,30 @@ def test_the_determinant_along_a_grid_is_the_pointwise_one():
         pointwise = np.array([at(v) for v in vs])
         assert np.all(pointwise != 0.0)
         np.testing.assert_allclose(det.along(vs), pointwise, rtol=1e-12, atol=0)
+
+
+def test_the_jacobi_step_of_a_rebuilt_flow_is_the_one_built_before_and_steps_alike(monkeypatch):
+    """A second JacobiFields of the same extremal flow (built again from the config, as a re-check
+    of a solved extremal does) takes the step built for the first (kickocp.indirect.conjugate keeps
+    them by the flow's serialized expression) and steps exactly as a step built afresh; another flow
+    gets its own."""
+    import kickocp
+    from kickocp.indirect import conjugate
+    from kickocp.kicks import build_problem
+
+    monkeypatch.setattr(conjugate, "_STEPS", {})
+    monkeypatch.setattr(conjugate, "_ACCUMULATED", {})
+    cfg = kickocp.resolve(kickocp.load_config("configs/planar_front_kick.toml"))
+    first = conjugate.JacobiFields(pmp_system(build_problem(cfg)))
+    again = conjugate.JacobiFields(pmp_system(build_problem(cfg)))
+    assert again.step is first.step and len(conjugate._STEPS) == 1
+    v0 = again.start(again.pmp.initial_state(), [0.3, -0.2, 0.1, 0.4])
+    shared = again.grid(v0, 1.2, 50)
+    assert (first._key, 50) in conjugate._ACCUMULATED
+    monkeypatch.setattr(conjugate, "_STEPS", {})
+    monkeypatch.setattr(conjugate, "_ACCUMULATED", {})
+    fresh = conjugate.JacobiFields(pmp_system(build_problem(cfg)))
+    assert fresh.step is not first.step
+    np.testing.assert_array_equal(fresh.grid(v0, 1.2, 50), shared)  # bit for bit
+    other = kickocp.resolve(kickocp.apply_override(kickocp.load_config("configs/planar_front_kick.toml"), "model.m2=1.3"))
+    assert conjugate.JacobiFields(pmp_system(build_problem(other))).step is not fresh.step

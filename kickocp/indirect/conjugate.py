@@ -43,6 +43,7 @@ changes are detected: a conjugate point of even multiplicity (no sign change) wo
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import casadi as ca
@@ -66,19 +67,51 @@ class ConjugateReport:
         return {"conjugate_time": self.time, "conjugate_test": self.test}
 
 
+#: Jacobi steps already built in this process, by the extremal flow's serialized expression: a
+#: solve's conjugate check, a second check of the same extremal (to 3 t1, scripts/indirect_trust.py)
+#: and another kick with the same flow (another end, another start) rebuild the same step, 1.4 s of
+#: CSE on the roundhouse. The same expression gives the same Function: the same values bit for bit.
+_STEPS: dict[tuple, ca.Function] = {}
+_STEPS_KEPT = 16
+_ACCUMULATED: dict[tuple, ca.Function] = {}  # the steps' mapaccum over a grid, by (step key, points)
+
+
+def _flow_key(pmp: PMPSystem):
+    try:
+        text = pmp.flow.serialize()
+    except Exception:  # a flow CasADi cannot serialize: built every time
+        return None
+    return (hashlib.sha256(text.encode()).hexdigest(), pmp.nx, pmp.nl, JACOBI_SEQUENCE)
+
+
+def _jacobi_step(pmp: PMPSystem) -> ca.Function:
+    nx, nl, ny = pmp.nx, pmp.nl, pmp.ny
+    y, Y, P, H = ca.SX.sym("y", ny), ca.SX.sym("Y", ny, nl), ca.SX.sym("P"), ca.SX.sym("H")
+    F = pmp.flow(y)
+    A = ca.jacobian(F, y)
+    v = ca.vertcat(y, ca.vec(Y))
+    rhs = ca.Function("jacobi_rhs", [v, P], [ca.vertcat(P * F, ca.vec(P * ca.mtimes(A, Y)))], {"cse": True})
+    return ca.Function("jacobi_step", [v, P, H], [gbs_step(lambda w: rhs(w, P), v, H, JACOBI_SEQUENCE)], {"cse": True})
+
+
 class JacobiFields:
     """The flow ``y = (x, λ)`` with ``Y = ∂y/∂λ(0)`` (``ny × nl``), stepped by extrapolation."""
 
     def __init__(self, pmp: PMPSystem):
         self.pmp = pmp
-        nx, nl, ny = pmp.nx, pmp.nl, pmp.ny
-        y, Y, P, H = ca.SX.sym("y", ny), ca.SX.sym("Y", ny, nl), ca.SX.sym("P"), ca.SX.sym("H")
-        F = pmp.flow(y)
-        A = ca.jacobian(F, y)
-        v = ca.vertcat(y, ca.vec(Y))
-        rhs = ca.Function("jacobi_rhs", [v, P], [ca.vertcat(P * F, ca.vec(P * ca.mtimes(A, Y)))], {"cse": True})
-        self.step = ca.Function("jacobi_step", [v, P, H], [gbs_step(lambda w: rhs(w, P), v, H, JACOBI_SEQUENCE)],
-                                {"cse": True})
+        nx, nl = pmp.nx, pmp.nl
+        self._key = _flow_key(pmp)
+        step = _STEPS.get(self._key) if self._key is not None else None
+        if step is None:
+            step = _jacobi_step(pmp)
+            if self._key is not None:
+                if len(_STEPS) >= _STEPS_KEPT:  # the oldest out (dicts keep insertion order)
+                    oldest = next(iter(_STEPS))
+                    del _STEPS[oldest]
+                    for k in [k for k in _ACCUMULATED if k[0] == oldest]:
+                        del _ACCUMULATED[k]
+                _STEPS[self._key] = step
+        self.step = step
         # T(x): tangent coordinates of a state variation, from the pairing ⟨λ, T(x) δx⟩.
         x, lam, xd = ca.SX.sym("x", nx), ca.SX.sym("lam", nl), ca.SX.sym("xd", nx)
         T = ca.jacobian(ca.gradient(pmp.space.pairing(x, lam, xd), lam), xd)
@@ -95,7 +128,11 @@ class JacobiFields:
 
     def grid(self, v0, t1, points):
         """The extended state at ``s = k / points`` (rows), ``k = 0..points``."""
-        acc = self.step.mapaccum(points)
+        acc = _ACCUMULATED.get((self._key, points)) if self._key is not None else None
+        if acc is None:
+            acc = self.step.mapaccum(points)
+            if self._key is not None and self._key in _STEPS:
+                _ACCUMULATED[self._key, points] = acc
         vs = np.asarray(acc(v0, t1, 1.0 / points)).T
         return np.vstack([v0, vs])
 
