@@ -7,6 +7,7 @@ torus, and finite differences along ``q ⊗ exp(ε a)``.
 """
 
 from indirect_checks import assert_shooting_converged
+from shared_solves import offer
 
 import casadi as ca
 import numpy as np
@@ -147,6 +148,8 @@ def command_line_run(tmp_path_factory):
     env = {**os.environ, "PYTHONPATH": str(root)}
     run = subprocess.run([sys.executable, "-m", "kickocp", "solve", "--config", CONFIG, "--method", "indirect",
                           "--out", str(out)], cwd=root, env=env, capture_output=True, text=True)
+    if run.returncode == 0:  # the shot roundhouse, for docs/indirect.md's table (test_indirect_doc_numbers)
+        offer(out)
     return run, out
 
 

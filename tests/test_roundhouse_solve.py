@@ -17,6 +17,7 @@ from kickocp.cli import main
 from kickocp.kicks import build_problem
 from kickocp.methods import solve
 from kickocp.starts import distinct_optima, multistart, perturbed, torus_guess
+from shared_solves import offer
 
 PLANAR_TARGET = {"hip_axis": [0.0, 1.0, 0.0], "hip_angle": np.pi / 2}
 
@@ -48,6 +49,7 @@ def test_roundhouse_config_solves_on_the_group(tmp_path, method):
     code = main(["solve", "--config", "configs/roundhouse_kick.toml", "--method", method, "--out", str(out), "-q"])
     assert code == 0
     summary = _check_saved(out)
+    offer(out)  # the shipped config's solve, for test_verify's and the certificate's tests (tests/shared_solves.py)
     # The config's coarse start (N = 15) leads both transcriptions to the cheaper optimum
     # (3.4276 collocation, 3.4290 ms; from the lift guess directly, ms reaches 4.1246).
     assert summary["coarse_start"]["N"] == 15 and summary["coarse_start"]["status"] == "solved"
