@@ -18,11 +18,14 @@ def kickocp(*args):
 
 
 @pytest.fixture(scope="module")
-def direct_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("direct")
-    run = kickocp("solve", "--config", "configs/planar_front_kick.toml", "--out", str(out), "-q")
-    assert run.returncode == 0, run.stderr
-    return out
+def direct_dir(tmp_path_factory, shared_solve):
+    """A saved direct solve of the shipped planar kick (the run's shared one, as `kickocp solve
+    --config configs/planar_front_kick.toml` writes it), for ``--init``."""
+    import kickocp
+
+    result = shared_solve(kickocp.load_config(ROOT / "configs" / "planar_front_kick.toml"))
+    assert result.solved and result.summary["method"] == "collocation"
+    return result.save(tmp_path_factory.mktemp("direct"))
 
 
 @pytest.mark.slow
