@@ -22,8 +22,22 @@ from .anthropometry import Segment
 TORQUE_CONVENTIONS = ("joint", "thesis")
 
 
+class _Inertias:
+    """The limbs' body-frame inertias, from the ``thigh`` and ``distal`` segments."""
+
+    @property
+    def thigh_inertia(self) -> ca.DM:
+        """The thigh's about the hip (its fixed point), so its kinetic energy is ½ ωᵀ I ω alone."""
+        return ca.diag(ca.DM(list(self.thigh.inertia_about_proximal())))
+
+    @property
+    def shank_inertia(self) -> ca.DM:
+        """The shank's about its centre of mass."""
+        return ca.diag(ca.DM(list(self.distal.inertia)))
+
+
 @dataclass(frozen=True)
-class LegParameters:
+class LegParameters(_Inertias):
     """Thesis Table 3.1 by default; ``radius`` sets the axial inertias (docs/model.md §3)."""
 
     l1: float = 1.0  # thigh length
@@ -48,19 +62,10 @@ class LegParameters:
     def distal(self) -> Segment:
         return Segment.thin_rod(2 * self.l2, self.m2, self.radius)
 
-    @property
-    def thigh_inertia(self) -> ca.DM:
-        """Body-frame inertia of the thigh about the hip: thin rod across, cylinder along."""
-        return _thigh_inertia(self.thigh)
-
-    @property
-    def shank_inertia(self) -> ca.DM:
-        """Body-frame inertia of the shank about its centre of mass."""
-        return ca.diag(ca.DM(list(self.distal.inertia)))
 
 
 @dataclass(frozen=True)
-class SegmentParameters:
+class SegmentParameters(_Inertias):
     """A leg of two general segments: the thigh (hip -> knee) and the distal segment (knee -> toe)."""
 
     thigh: Segment
@@ -79,18 +84,6 @@ class SegmentParameters:
     def m2(self) -> float:
         return self.distal.mass
 
-    @property
-    def thigh_inertia(self) -> ca.DM:
-        return _thigh_inertia(self.thigh)
-
-    @property
-    def shank_inertia(self) -> ca.DM:
-        return ca.diag(ca.DM(list(self.distal.inertia)))
-
-
-def _thigh_inertia(thigh: Segment) -> ca.DM:
-    """About the hip (the thigh's fixed point), so its kinetic energy is ½ ωᵀ I ω alone."""
-    return ca.diag(ca.DM(list(thigh.inertia_about_proximal())))
 
 
 class Leg:

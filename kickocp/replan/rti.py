@@ -71,11 +71,27 @@ def clip_eigenvalues(blocks: np.ndarray, floor: float) -> np.ndarray:
 UNSOLVED = ("2", "3", "4")  # HPIPM: minimum step, NaN in the solution, inconsistent equalities
 
 
-class RTIController:
+class ShiftedPlan:
+    """What both controllers do between periods: ``self.w`` (the plan on ``self.nlp``) shifted by
+    the period, its x_0 the model's prediction (``self.predict``) under the torque applied."""
+
+    def advance(self, dt: float, u_applied, lower: float):
+        """After a period: the shifted plan, its x_0 the model's prediction under ``u_applied``."""
+        L = self.nlp.layout
+        x_pred = self.predict(self.w[L.x(0)], u_applied, dt)
+        self.w = shifted(self.nlp, self.w, dt, lower)
+        self.w[L.x(0)] = x_pred
+
+    @property
+    def remaining(self) -> float:
+        return float(self.w[self.nlp.layout.T(0)])
+
+
+class RTIController(ShiftedPlan):
     """Real-time iterations of one :class:`ReplanNLP`; the QP solver built once.
 
     The linearisation, the QP and the model's prediction are evaluated on preallocated buffers
-    (:class:`~kickocp.replan.compiled.Buffered`): the QP reads the Jacobian's nonzeros straight
+    (:class:`~kickocp.nlp.Buffered`): the QP reads the Jacobian's nonzeros straight
     from the linearisation's output array, and each period's data is written in place.
     """
 
@@ -208,19 +224,8 @@ class RTIController:
         self.prepare(target, remaining)
         return self.feedback(x0, target)
 
-    def advance(self, dt: float, u_applied, lower: float):
-        """After a period: the shifted plan, its x_0 the model's prediction under ``u_applied``."""
-        L = self.nlp.layout
-        x_pred = self.predict(self.w[L.x(0)], u_applied, dt)
-        self.w = shifted(self.nlp, self.w, dt, lower)
-        self.w[L.x(0)] = x_pred
 
-    @property
-    def remaining(self) -> float:
-        return float(self.w[self.nlp.layout.T(0)])
-
-
-class FullResolve:
+class FullResolve(ShiftedPlan):
     """Ipopt to convergence on the same NLP each period, warm-started (the baseline)."""
 
     def __init__(self, nlp: ReplanNLP, tol: float = 1e-8, max_iter: int = 200, ipopt: dict | None = None):
@@ -264,16 +269,6 @@ class FullResolve:
     def feedback(self, x0, target, remaining) -> np.ndarray:
         self.solve(x0, target, remaining)
         return self.w[self.nlp.layout.u(0)].copy()
-
-    def advance(self, dt, u_applied, lower):
-        L = self.nlp.layout
-        x_pred = self.predict(self.w[L.x(0)], u_applied, dt)
-        self.w = shifted(self.nlp, self.w, dt, lower)
-        self.w[L.x(0)] = x_pred
-
-    @property
-    def remaining(self) -> float:
-        return float(self.w[self.nlp.layout.T(0)])
 
 
 def timed(fn, *args):
