@@ -47,7 +47,8 @@ def _parser() -> argparse.ArgumentParser:
                        help="athlete kicks: the start strategy's independent starts on W Dask worker processes "
                             "(the same result as without)")
     solve.add_argument("--scheduler", default="", metavar="ADDRESS",
-                       help="with --workers: the Dask scheduler to use instead of a local cluster")
+                       help="the athlete start strategy's starts on the workers of this running Dask scheduler "
+                            "(instead of a local cluster of --workers)")
     solve.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     solve.add_argument("--plot", action="store_true", help="then write the figures to <out>/figures/")
     solve.add_argument("--animate", action="store_true", help="then play the result in a live meshcat viewer")
@@ -320,13 +321,17 @@ def _solve_on_workers(args, cfg, started: bool, progress: bool):
     from .methods import start_strategy
     from .schema import DIRECT_METHODS
 
+    flag = "--workers" if args.workers is not None else "--scheduler"
     if args.workers is not None and args.workers < 1:
         raise _BadInput(f"--workers {args.workers}: give at least 1 worker process")
     if started:
-        raise _BadInput("--workers runs the default start strategy's starts; it does not combine with --init or --starts")
-    if start_strategy(cfg) is None or cfg.method.name not in DIRECT_METHODS:
-        raise _BadInput(f"--workers: {cfg.problem} ({cfg.method.name}) is one solve from one start, nothing to run on "
-                        "workers (the athlete kicks' start strategy runs there: configs/athlete_*.toml)")
+        raise _BadInput(f"{flag} runs the default start strategy's starts; it does not combine with --init or --starts")
+    if cfg.method.name not in DIRECT_METHODS:
+        raise _BadInput(f"{flag}: the start strategy runs with the direct methods ({', '.join(DIRECT_METHODS)}), "
+                        f"not method {cfg.method.name}")
+    if start_strategy(cfg) is None:
+        raise _BadInput(f"{flag}: {cfg.problem} as configured is one solve from one start, nothing to run on "
+                        "workers (the athlete kicks' default start strategy runs there: configs/athlete_*.toml)")
     from .studies.parallel_starts import solve_on_workers
 
     return solve_on_workers(cfg, workers=args.workers or 0, scheduler=args.scheduler, progress=progress)

@@ -205,7 +205,8 @@ class DirectSolver:
         if "newton" in solution.stats and not result.solved:
             # The Newton re-solve's KKT point did not pass the checks (a saddle, a defect):
             # Ipopt from the same start decides, its time added to the Newton one's.
-            tried = {**solution.stats["newton"], "failed_check": result.summary["message"]}
+            tried = {**solution.stats["newton"], "failed_check": result.summary["message"],
+                     "reason": "its point failed the checks"}
             solution, ipopt_time = self.structure.run(self.data, begin, use_warm, newton=False)
             solution.stats["newton_tried"] = tried
             result = self.certify(self.report(solution, build_time, solve_time + ipopt_time), solution)

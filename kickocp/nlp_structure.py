@@ -372,7 +372,8 @@ class NewtonResolve:
                 try:
                     g, jv, f, grad = self._kkt(x, data.p, lam)
                 except RuntimeError:  # a step so wild that the functions fail there: Ipopt decides
-                    return None, {"newton": {"converged": False, **report, "steps": steps, "kkt_error": float("nan")}}
+                    return None, {"newton": {"converged": False, **report, "steps": steps, "kkt_error": float("nan"),
+                                             "reason": "the functions failed to evaluate at a step"}}
             with np.errstate(invalid="ignore"):
                 primal = max(float(np.max(np.fmax(lbg - g, g - ubg), initial=0.0)),
                              float(np.max(np.fmax(lbx - x, x - ubx), initial=0.0)))
@@ -384,12 +385,14 @@ class NewtonResolve:
             # Not converging, or a multiplier across zero by more than the iterate's error (the
             # active set changed): Ipopt decides
             if not np.isfinite(error) or error > 0.5 * last or wrong > max(100 * error, self.tol):
-                return None, {"newton": {"converged": False, **report}}
+                reason = ("a multiplier changed sign: the active set changed" if wrong > max(100 * error, self.tol)
+                          else "the KKT error did not halve")
+                return None, {"newton": {"converged": False, **report, "reason": reason}}
             if error <= self.tol:
                 break
             last = error
             if steps == NEWTON_MAX_STEPS:
-                return None, {"newton": {"converged": False, **report}}
+                return None, {"newton": {"converged": False, **report, "reason": f"not converged in {steps} steps"}}
             x, lam = (v.copy() for v in self._step(x, data.p, lam, jv, g, grad, free_f, active_f, target))
         grad = grad.copy()
         stats = {"newton": {"converged": True, **report}, "iter_count": steps, "success": True}

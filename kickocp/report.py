@@ -96,7 +96,8 @@ def sensitivity_lines(s: dict) -> list[str]:
         return []
     lines = [f"  what the {sens['figure'].replace('_', ' ')} hinges on ({sens['unit']} strength, envelope theorem):"]
     for row in sens["parameters"]:
-        lines.append(f"    {row['parameter']:<40} {row['figure_per_percent']:+.5f}")
+        # + 0.0: a figure that rounds to zero prints +0.00000, not -0.00000
+        lines.append(f"    {row['parameter']:<40} {round(row['figure_per_percent'], 5) + 0.0:+.5f}")
     return lines
 
 
@@ -139,6 +140,12 @@ def _direct_lines(s: dict) -> list[str]:
         f"  boundary residual {s['boundary_residual']:.2e}   max defect {s['max_defect']:.2e}" + _unit_norm(s),
         f"  iterations {s['iterations']}   build {s['build_time_s']:.2f} s   solve {s['solve_time_s']:.2f} s",
     ]
+    if str(s.get("message", "")).startswith("Newton re-solve"):
+        lines.append(f"  {s['message']}; no Ipopt call")
+    elif isinstance(s.get("newton_tried"), dict):
+        tried = s["newton_tried"]
+        lines.append(f"  Newton's method from the warm start stopped after {tried.get('steps', 0)} steps"
+                     f" ({tried.get('reason', 'not converged')}); Ipopt solved from that start")
     if "coarse_start" in s:
         c = s["coarse_start"]
         lines.append(f"  started from its N = {c['N']} solution ({c['iterations']} iterations; included in the times)"
@@ -151,6 +158,9 @@ def _multistart_lines(s: dict) -> list[str]:
     units = (" [s]", " [rad/s]") if _si(s) else ("", "")
     # The roundhouse's activation formulation lists its starts' optima in the torque formulation (kickocp.athlete_starts).
     where = f" in the {s['starts_formulation']} formulation" if s.get("starts_formulation") else ""
+    levels = (s.get("discretisation_error") or {}).get("levels") or []
+    if len(levels) > 1 and "N" in levels[0]:  # the strategy ran on the first mesh; the headline is the finest's
+        where += f" on the first mesh, N = {levels[0]['N']}"
     lines = [f"  {len(s['starts'])} starts, best {s['best_start']!r}; distinct optima{where}"
              f" (cost, t1{units[0]}, final knee rate{units[1]}):"]
     # A rate on its bound n(t1) >= 0 to the verification's tolerance (Ipopt returns -1e-8) is

@@ -281,7 +281,10 @@ def test_a_simulation_that_would_never_end(capsys, tmp_path, override):
 
 @pytest.mark.parametrize("argv, message", [
     (["--config", PLANAR, "--workers", "0"], "--workers 0: give at least 1 worker process"),
-    (["--config", PLANAR, "--workers", "2"], "planar_front_kick (collocation) is one solve from one start"),
+    (["--config", PLANAR, "--workers", "2"], "--workers: planar_front_kick as configured is one solve from one start"),
+    (["--config", PLANAR, "--scheduler", "tcp://127.0.0.1:1"], "--scheduler: planar_front_kick as configured is one solve"),
+    (["--config", "configs/athlete_front_kick.toml", "--workers", "2", "--method", "indirect"],
+     "the start strategy runs with the direct methods"),
     (["--config", "configs/athlete_front_kick.toml", "--workers", "2", "--starts", "3"], "does not combine with --init"),
 ])
 def test_workers_only_where_a_start_strategy_runs(capsys, argv, message):

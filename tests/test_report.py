@@ -98,3 +98,25 @@ def test_a_verification_failure_keeps_its_certificate_but_no_figures():
     text = summary_text(Result(saddle, {}))
     assert "second order: saddle (min reduced-Hessian eigenvalue -0.5, 1 negative directions" in text
     assert "toe" not in text and "distinct optima" not in text
+
+
+def test_how_a_warm_re_solve_ran_is_one_printed_line():
+    """A re-solve Newton finished says so (its iterations are Newton steps); one it handed to
+    Ipopt says why (kickocp.nlp_structure.NewtonResolve's reason)."""
+    newton = {**BASE, "iterations": 3, "message": "Newton re-solve from the last solution: converged in 3 steps (KKT error 1.1e-12)"}
+    assert "\n  Newton re-solve from the last solution: converged in 3 steps (KKT error 1.1e-12); no Ipopt call" in \
+        summary_text(Result(newton, {}))
+    handed = {**BASE, "iterations": 39, "newton_tried": {"converged": False, "steps": 2, "kkt_error": 0.48,
+                                                          "reason": "the KKT error did not halve"}}
+    assert ("\n  Newton's method from the warm start stopped after 2 steps (the KKT error did not halve); "
+            "Ipopt solved from that start") in summary_text(Result(handed, {}))
+    assert "Newton" not in summary_text(Result(dict(BASE), {}))
+
+
+def test_optima_of_the_first_mesh_say_so_and_a_rounded_zero_has_no_sign():
+    levels = {"levels": [{"N": 40}, {"N": 80}], "converged": True, "tolerance": 1e-3}
+    sens = {"figure": "toe_speed_at_target", "unit": "m/s per 1 % more", "parameters": [
+        {"parameter": "strength.hip_extension_omega_max", "figure_per_percent": -2e-7}]}
+    text = summary_text(Result({**ATHLETE, "discretisation_error": levels, "sensitivities": sens}, {}))
+    assert "distinct optima on the first mesh, N = 40 (cost, t1 [s]" in text
+    assert "strength.hip_extension_omega_max" in text and "+0.00000" in text and "-0.00000" not in text
