@@ -91,7 +91,7 @@ def test_rti_qp_against_an_independent_qp_solver(setup):
 
 
 def test_buffered_feedback_is_the_qp_called_on_dms(setup):
-    """The controller's QP evaluated on preallocated buffers (kickocp.replan.compiled.Buffered)
+    """The controller's QP evaluated on preallocated buffers (kickocp.nlp.Buffered)
     gives the step that the same conic called on DMs gives, period after period (through
     CasADi's HPIPM interface a second evaluation on stale bindings returned the first solution)."""
     rti, L = setup.rti, setup.nlp.layout

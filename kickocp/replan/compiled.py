@@ -20,7 +20,6 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..nlp import Buffered  # noqa: F401  (defined with the NLP: the direct method's Newton re-solve uses it too)
 from ..schema import ConfigError
 
 # -O1 as kickocp's solver.jit: -O2 took 470 s to compile the planar kick's exact-Hessian stage on

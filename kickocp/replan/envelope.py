@@ -80,7 +80,7 @@ class EnvelopeProjection:
             from .compiled import compiled
 
             self.predict = compiled([self.predict], f"replan_envelope_{problem.name}_{samples}")[0]
-        from .compiled import Buffered
+        from ..nlp import Buffered
 
         self._predict = Buffered(self.predict)  # evaluated on preallocated arrays: no DM conversions
 

@@ -24,7 +24,7 @@ import casadi as ca
 import numpy as np
 
 from ..integrators import rk4_step
-from .compiled import Buffered
+from ..nlp import Buffered
 from .ocp import ReplanNLP
 
 

@@ -19,6 +19,7 @@ from collections import OrderedDict
 
 from ..athlete_starts import solve_athlete
 from .engine import open_client
+from .worker import kept
 
 # The worker process's NLPs, one per problem (a problem's starts share it: kickocp.direct.ColdStarts,
 # each result bit for bit a solve of its own); a worker runs one task at a time (threads_per_worker=1).
@@ -32,12 +33,8 @@ def solve_start_here(config: dict, guess):
     from ..spec import as_spec
 
     key = json.dumps(config, sort_keys=True, default=str)
-    if key not in _STARTS:
-        _STARTS[key] = ColdStarts(as_spec(config))
-        while len(_STARTS) > MAX_PROBLEMS:
-            _STARTS.popitem(last=False)
-    _STARTS.move_to_end(key)
-    return _STARTS[key].solve(guess)
+    starts, _ = kept(_STARTS, key, lambda: ColdStarts(as_spec(config)), MAX_PROBLEMS)
+    return starts.solve(guess)
 
 
 def dask_starts(client, workers: int):

@@ -74,17 +74,23 @@ def worker_address() -> str | None:
         return None
 
 
+def kept(cache: OrderedDict, key: str, build, limit: int):
+    """``cache[key]``, built by ``build()`` on first use (the least recently used dropped beyond
+    ``limit``), and whether it was built now: a worker process's built solvers."""
+    if key in cache:
+        cache.move_to_end(key)
+        return cache[key], False
+    cache[key] = build()
+    while len(cache) > limit:
+        cache.popitem(last=False)
+    return cache[key], True
+
+
 def cached_solver(key: str, structure: dict):
     """The worker's DirectSolver for ``structure`` (built on first use) and whether it was built now."""
     from ..direct import DirectSolver
 
-    if key in _SOLVERS:
-        _SOLVERS.move_to_end(key)
-        return _SOLVERS[key], False
-    _SOLVERS[key] = DirectSolver(structure)
-    while len(_SOLVERS) > MAX_CACHED:
-        _SOLVERS.popitem(last=False)
-    return _SOLVERS[key], True
+    return kept(_SOLVERS, key, lambda: DirectSolver(structure), MAX_CACHED)
 
 
 def prebuild(key: str, structure: dict) -> str:
